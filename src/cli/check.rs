@@ -1,0 +1,312 @@
+//! `hopper-dem check SCENE`: what will run, with the derived figures, as text or JSON.
+
+use crate::material::normal::linear_beta;
+use crate::scene::schema::{FillSource, RollingModel, StageSpec};
+use crate::scene::{ClassShape, EngineKind, Problem, Scene, StepLimit};
+use serde::Serialize;
+
+/// Particle-steps per second per thread assumed for run-time estimates (benchmark of record).
+pub const SPHERE_STEPS_PER_S_PER_THREAD: f64 = 4.0e6;
+/// Body-steps per second per thread assumed for the rapier engine (RAPIER-NOTES, hulls).
+pub const RAPIER_STEPS_PER_S_PER_THREAD: f64 = 7.5e4;
+/// Bytes per particle assumed for memory estimates, sphere engine.
+pub const SPHERE_BYTES_PER_PARTICLE: f64 = 700.0;
+/// Bytes per body assumed for memory estimates, rapier engine (RAPIER-NOTES: 240-300 MB / 10k).
+pub const RAPIER_BYTES_PER_PARTICLE: f64 = 30_000.0;
+
+/// One class as `check` reports it.
+#[derive(Debug, Serialize)]
+pub struct ClassReport {
+    /// Class name.
+    pub name: String,
+    /// Material name.
+    pub material: String,
+    /// Diameter, m.
+    pub diameter_m: f64,
+    /// "sphere" or the hull's name.
+    pub shape: String,
+    /// Particles inserted by Fill stages.
+    pub count: u64,
+    /// Mass of one particle, kg.
+    pub particle_mass_kg: f64,
+    /// Mass of the class's fill, kg.
+    pub mass_kg: f64,
+    /// Share of the fill mass, dimensionless.
+    pub mass_fraction: f64,
+}
+
+/// One material pair as `check` reports it.
+#[derive(Debug, Serialize)]
+pub struct PairReport {
+    /// First material.
+    pub a: String,
+    /// Second material.
+    pub b: String,
+    /// Effective Young's modulus, Pa.
+    pub e_star_pa: f64,
+    /// Input restitution.
+    pub restitution: f64,
+    /// β of the linear formula, which Hertz without tension would not honour.
+    pub beta_linear: f64,
+    /// β calibrated for Hertz without tension.
+    pub beta_calibrated: f64,
+    /// Sliding friction.
+    pub friction: f64,
+    /// Rolling friction.
+    pub rolling_friction: f64,
+}
+
+/// Upper-bound cost estimates.
+#[derive(Debug, Serialize)]
+pub struct Estimate {
+    /// Simulated time if every stage runs to its limit, s.
+    pub simulated_time_s: f64,
+    /// Steps.
+    pub steps: f64,
+    /// Particle-steps, assuming every particle is present throughout.
+    pub particle_steps: f64,
+    /// Memory, bytes.
+    pub memory_bytes: f64,
+    /// Wall time on one thread at the benchmark throughput, s.
+    pub run_time_s_one_thread: f64,
+}
+
+/// Everything `check` prints.
+#[derive(Debug, Serialize)]
+pub struct CheckReport {
+    /// Scene name.
+    pub scene: String,
+    /// Engine that will run.
+    pub engine: EngineKind,
+    /// Why.
+    pub engine_reason: String,
+    /// Normal and tangential law.
+    pub contact_model: String,
+    /// Rolling model in use.
+    pub rolling_model: String,
+    /// Classes.
+    pub classes: Vec<ClassReport>,
+    /// Particles placed by hand.
+    pub placed_particles: usize,
+    /// Total particles (fill + placed).
+    pub total_particles: u64,
+    /// Total mass (fill + placed), kg.
+    pub total_mass_kg: f64,
+    /// Time step, s.
+    pub dt_s: f64,
+    /// dt over the Rayleigh step, dimensionless.
+    pub dt_over_rayleigh: f64,
+    /// The limit applied.
+    pub limit: StepLimit,
+    /// Pair laws.
+    pub pairs: Vec<PairReport>,
+    /// Walls: name, kind, material.
+    pub walls: Vec<[String; 3]>,
+    /// Stages, one line each.
+    pub stages: Vec<String>,
+    /// Estimates.
+    pub estimate: Estimate,
+    /// Warnings.
+    pub warnings: Vec<Problem>,
+}
+
+/// Builds the report of a checked scene.
+pub fn report(s: &Scene) -> CheckReport {
+    let fill_mass: f64 = s
+        .classes
+        .iter()
+        .map(|c| c.fill_count as f64 * c.mass_kg)
+        .sum();
+    let classes = s
+        .classes
+        .iter()
+        .map(|c| ClassReport {
+            name: c.name.clone(),
+            material: s.materials[c.material].0.clone(),
+            diameter_m: c.diameter_m,
+            shape: match &c.shape {
+                ClassShape::Sphere => "sphere".into(),
+                ClassShape::Hull(h) => format!("hull {}", h.name),
+            },
+            count: c.fill_count,
+            particle_mass_kg: c.mass_kg,
+            mass_kg: c.fill_count as f64 * c.mass_kg,
+            mass_fraction: if fill_mass > 0.0 {
+                c.fill_count as f64 * c.mass_kg / fill_mass
+            } else {
+                0.0
+            },
+        })
+        .collect();
+    let placed_mass: f64 = s
+        .file
+        .particles
+        .iter()
+        .filter_map(|p| s.class_id(&p.class).map(|i| s.classes[i].mass_kg))
+        .sum();
+    let total_particles =
+        s.classes.iter().map(|c| c.fill_count).sum::<u64>() + s.file.particles.len() as u64;
+    let mut pairs = vec![];
+    for it in &s.file.interactions {
+        let (a, b) = (
+            s.material_id(&it.a).unwrap_or(0),
+            s.material_id(&it.b).unwrap_or(0),
+        );
+        if let Some(l) = s.pair(a, b) {
+            pairs.push(PairReport {
+                a: it.a.clone(),
+                b: it.b.clone(),
+                e_star_pa: l.e_star_pa,
+                restitution: l.restitution,
+                beta_linear: linear_beta(l.restitution),
+                beta_calibrated: l.beta,
+                friction: l.friction,
+                rolling_friction: l.rolling_friction,
+            });
+        }
+    }
+    let any_rolling = s.file.interactions.iter().any(|i| i.rolling_friction > 0.0);
+    let rolling_model = match (s.file.rolling_model, any_rolling) {
+        (RollingModel::None, _) => "none (rolling_model: None)".to_string(),
+        (_, false) => "none (every rolling_friction is 0)".to_string(),
+        (RollingModel::Cdt, true) => "CDT: constant directional torque mu_r Fn R_i".to_string(),
+        (RollingModel::Epsd, true) => {
+            "EPSD: elastic-plastic rolling spring, limit mu_r R* Fn".to_string()
+        }
+    };
+    let contact_model = match s.engine {
+        EngineKind::Sphere => "Hertz normal with restitution-calibrated damping (no tension), Mindlin tangential spring with history and Coulomb cap".to_string(),
+        EngineKind::Rapier => "Rapier constraint solver with per-pair friction/restitution hook and spring-dashpot damping".to_string(),
+    };
+    let estimate = estimate(s, total_particles as f64, fill_mass);
+    CheckReport {
+        scene: s.file.name.clone(),
+        engine: s.engine,
+        engine_reason: s.engine_reason.clone(),
+        contact_model,
+        rolling_model,
+        classes,
+        placed_particles: s.file.particles.len(),
+        total_particles,
+        total_mass_kg: fill_mass + placed_mass,
+        dt_s: s.dt_s,
+        dt_over_rayleigh: s.dt_s / s.limit.rayleigh_s,
+        limit: s.limit.clone(),
+        pairs,
+        walls: s
+            .file
+            .walls
+            .iter()
+            .map(|w| {
+                [
+                    w.name().to_string(),
+                    w.kind().to_string(),
+                    w.material().to_string(),
+                ]
+            })
+            .collect(),
+        stages: s.file.stages.iter().map(describe_stage).collect(),
+        estimate,
+        warnings: s.warnings.clone(),
+    }
+}
+
+fn estimate(s: &Scene, n: f64, fill_mass: f64) -> Estimate {
+    let g = s
+        .file
+        .gravity
+        .iter()
+        .map(|c| c * c)
+        .sum::<f64>()
+        .sqrt()
+        .max(1e-9);
+    let fall = 2.0 * s.limit.max_speed_m_per_s / g;
+    let simulated: f64 = s
+        .file
+        .stages
+        .iter()
+        .map(|st| match st {
+            StageSpec::Fill {
+                max_time: Some(t), ..
+            } => *t,
+            StageSpec::Fill {
+                source: FillSource::Pour { mass_rate, .. },
+                ..
+            } => fill_mass / mass_rate + fall,
+            StageSpec::Fill { .. } => 0.0,
+            StageSpec::Settle { max_time, .. } | StageSpec::Discharge { max_time, .. } => *max_time,
+            StageSpec::Run { time } => *time,
+        })
+        .sum();
+    let steps = (simulated / s.dt_s).ceil();
+    let (rate, bytes) = match s.engine {
+        EngineKind::Sphere => (SPHERE_STEPS_PER_S_PER_THREAD, SPHERE_BYTES_PER_PARTICLE),
+        EngineKind::Rapier => (RAPIER_STEPS_PER_S_PER_THREAD, RAPIER_BYTES_PER_PARTICLE),
+    };
+    Estimate {
+        simulated_time_s: simulated,
+        steps,
+        particle_steps: steps * n,
+        memory_bytes: 20.0e6 + bytes * n,
+        run_time_s_one_thread: steps * n / rate,
+    }
+}
+
+fn describe_stage(st: &StageSpec) -> String {
+    match st {
+        StageSpec::Fill { source: FillSource::Pour { center, radius, mass_rate, speed }, .. } => format!(
+            "Fill: pour through a {radius} m inlet at ({}, {}, {}) m, {mass_rate} kg/s, {speed} m/s down",
+            center[0], center[1], center[2]
+        ),
+        StageSpec::Fill { source: FillSource::Packed { region }, .. } => format!("Fill: packed in {region:?}"),
+        StageSpec::Settle { until, max_time } => format!("Settle: until {until:?}, at most {max_time} s"),
+        StageSpec::Discharge { open, until, max_time } => format!("Discharge: open {open:?}, until {until:?}, at most {max_time} s"),
+        StageSpec::Run { time } => format!("Run: {time} s"),
+    }
+}
+
+/// Human-readable form of the report.
+pub fn print_text(r: &CheckReport) {
+    println!("scene      {}", r.scene);
+    println!("engine     {} ({})", r.engine.name(), r.engine_reason);
+    println!("contact    {}", r.contact_model);
+    println!("rolling    {}", r.rolling_model);
+    println!(
+        "classes    {:<10} {:<10} {:>12} {:<16} {:>9} {:>12} {:>10}",
+        "name", "material", "diameter m", "shape", "count", "mass kg", "fraction"
+    );
+    for c in &r.classes {
+        println!(
+            "           {:<10} {:<10} {:>12.4e} {:<16} {:>9} {:>12.4e} {:>10.4}",
+            c.name, c.material, c.diameter_m, c.shape, c.count, c.mass_kg, c.mass_fraction
+        );
+    }
+    println!(
+        "particles  {} in all ({} placed), {:.4e} kg",
+        r.total_particles, r.placed_particles, r.total_mass_kg
+    );
+    println!(
+        "time step  dt = {:.4e} s = {:.3} T_R; Rayleigh T_R = {:.4e} s (class \"{}\"); limit applied: {} ({:.4e} s)",
+        r.dt_s, r.dt_over_rayleigh, r.limit.rayleigh_s, r.limit.rayleigh_class, r.limit.rule, r.limit.max_dt_s
+    );
+    for p in &r.pairs {
+        println!(
+            "pair       {}-{}: E* = {:.3e} Pa, e = {}, beta = {:.4} (linear formula {:.4}), mu = {}, mu_r = {}",
+            p.a, p.b, p.e_star_pa, p.restitution, p.beta_calibrated, p.beta_linear, p.friction, p.rolling_friction
+        );
+    }
+    for w in &r.walls {
+        println!("wall       {} ({}, {})", w[0], w[1], w[2]);
+    }
+    for s in &r.stages {
+        println!("stage      {s}");
+    }
+    let e = &r.estimate;
+    println!(
+        "estimate   at most {:.3} s simulated, {:.3e} steps, {:.3e} particle-steps; memory ~{:.0} MB; ~{:.0} s on one thread (~{:.1} h)",
+        e.simulated_time_s, e.steps, e.particle_steps, e.memory_bytes / 1e6, e.run_time_s_one_thread, e.run_time_s_one_thread / 3600.0
+    );
+    for w in &r.warnings {
+        println!("warning    {w}");
+    }
+}

@@ -1,0 +1,18 @@
+//! hopper-dem: discrete-element simulation of hopper charging and discharging, and of the size
+//! segregation it produces.
+//!
+//! Units: SI throughout, f64 state (see [`units`]). Module map:
+//! - [`scene`]: RON scene files, validation, derived quantities;
+//! - [`material`]: contact laws (Hertz-Mindlin, rolling resistance) and time-step limits;
+//! - [`shape`]: convex hulls for non-spherical particles;
+//! - [`cli`]: the `hopper-dem` command line.
+#![warn(missing_docs)]
+#![deny(bare_trait_objects)]
+// Scene errors carry the file text for their snippet; they are built once, on the cold path.
+#![allow(clippy::result_large_err)]
+
+pub mod cli;
+pub mod material;
+pub mod scene;
+pub mod shape;
+pub mod units;

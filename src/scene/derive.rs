@@ -1,0 +1,364 @@
+//! Derived quantities of a checked scene: shapes, pair laws, particle counts from mass
+//! fractions, the engine `Auto` picks, and the time-step limit of that engine.
+
+use super::diagnostics::{Problem, SceneError};
+use super::schema::*;
+use super::validate::Checker;
+use super::{resolve_relative, Class, ClassShape, Scene};
+use crate::material::timestep::{rayleigh_step_s, shear_modulus_for_step_pa};
+use crate::material::{Material, PairLaw};
+use std::path::Path;
+use std::sync::Arc;
+
+/// Which engine runs a scene.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum EngineKind {
+    /// Soft-sphere Hertz-Mindlin engine.
+    Sphere,
+    /// Polyhedral engine on Rapier.
+    Rapier,
+}
+
+impl EngineKind {
+    /// Name used in outputs: "sphere" or "rapier".
+    pub fn name(self) -> &'static str {
+        match self {
+            EngineKind::Sphere => "sphere",
+            EngineKind::Rapier => "rapier",
+        }
+    }
+}
+
+/// The time-step limit that binds the chosen engine.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct StepLimit {
+    /// Which rule applied: "rayleigh" (sphere engine) or "geometric" (rapier engine).
+    pub rule: &'static str,
+    /// Largest stable step under that rule, s.
+    pub max_dt_s: f64,
+    /// Rayleigh step of the smallest particle, s (reported for every engine).
+    pub rayleigh_s: f64,
+    /// The class whose particles set the Rayleigh step.
+    pub rayleigh_class: String,
+    /// Largest speed the scene can produce (free fall over its height plus inlet speeds), m/s.
+    pub max_speed_m_per_s: f64,
+}
+
+/// Fraction of the smallest radius a particle may travel in one step on the rapier engine.
+pub const RAPIER_TRAVEL_FRACTION: f64 = 0.2;
+/// dt / T_R above which the sphere engine warns.
+pub const RAYLEIGH_WARN_FRACTION: f64 = 0.4;
+
+/// Derives everything from a scene whose fields passed the checks.
+pub fn derive(path: &Path, file: SceneFile, mut c: Checker) -> Result<Scene, SceneError> {
+    let materials: Vec<(String, Material)> = file
+        .materials
+        .iter()
+        .map(|(n, m)| {
+            let mat = Material {
+                density_kg_per_m3: m.density,
+                shear_modulus_pa: m.shear_modulus,
+                poisson: m.poisson,
+            };
+            (n.clone(), mat)
+        })
+        .collect();
+    let mid = |name: &str| materials.iter().position(|(n, _)| n == name).unwrap_or(0);
+    let nm = materials.len();
+    let mut pairs = vec![None; nm * nm];
+    for it in &file.interactions {
+        let (a, b) = (mid(&it.a), mid(&it.b));
+        let law = PairLaw::new(
+            &materials[a].1,
+            &materials[b].1,
+            it.restitution,
+            it.friction,
+            it.rolling_friction,
+            file.rolling_model,
+        );
+        pairs[a * nm + b] = Some(law);
+        pairs[b * nm + a] = Some(law);
+    }
+    let classes = derive_classes(path, &file, &materials, &mut c);
+    let (engine, engine_reason) = choose_engine(&file, &classes, &mut c);
+    let limit = step_limit(&file, &classes, &materials, engine);
+    let dt_s = match file.dt {
+        TimeStep::Fixed(dt) => dt,
+        TimeStep::RayleighFraction(x) => x * limit.rayleigh_s,
+    };
+    check_step(&mut c, &classes, &materials, &limit, dt_s);
+    check_openings(&mut c, &file);
+    if !c.errors.is_empty() {
+        return Err(SceneError::Invalid {
+            path: path.to_path_buf(),
+            problems: c.errors,
+        });
+    }
+    Ok(Scene {
+        file,
+        path: path.to_path_buf(),
+        materials,
+        classes,
+        pairs,
+        engine,
+        engine_reason,
+        dt_s,
+        limit,
+        warnings: c.warnings,
+    })
+}
+
+fn derive_classes(
+    path: &Path,
+    f: &SceneFile,
+    materials: &[(String, Material)],
+    c: &mut Checker,
+) -> Vec<Class> {
+    let mut out = Vec::with_capacity(f.classes.len());
+    for (i, cl) in f.classes.iter().enumerate() {
+        let material = materials
+            .iter()
+            .position(|(n, _)| *n == cl.material)
+            .unwrap_or(0);
+        let rho = materials[material].1.density_kg_per_m3;
+        let mass_kg = rho * std::f64::consts::PI * cl.diameter.powi(3) / 6.0;
+        let shape = match &cl.shape {
+            ShapeSpec::Sphere => ClassShape::Sphere,
+            ShapeSpec::Hull(p) => match crate::shape::load_hull(&resolve_relative(path, p)) {
+                Ok(h) => {
+                    let d = h.equivalent_diameter();
+                    if (d - 1.0).abs() > 1e-3 {
+                        c.warnings.push(Problem::new(
+                            format!("classes[{i}].shape"),
+                            format!("hull \"{p}\" has equivalent diameter {d:.4}, not 1; it is rescaled so the class diameter holds"),
+                        ));
+                    }
+                    ClassShape::Hull(Arc::new(h))
+                }
+                Err(e) => {
+                    c.errors.push(
+                        Problem::new(format!("classes[{i}].shape"), e.to_string())
+                            .help("check the path (relative to the scene file) and the shape file"),
+                    );
+                    ClassShape::Sphere
+                }
+            },
+        };
+        let fill_count = match (cl.count, cl.mass_fraction, f.total_mass) {
+            (Some(n), _, _) => n,
+            (None, Some(x), Some(m)) => (m * x / mass_kg).round() as u64,
+            _ => 0,
+        };
+        if cl.mass_fraction.is_some() && fill_count == 0 {
+            c.errors.push(
+                Problem::new(
+                    format!("classes[{i}].mass_fraction"),
+                    format!(
+                        "{} of {} kg is less than half a particle of {mass_kg:.3e} kg",
+                        cl.mass_fraction.unwrap_or(0.0),
+                        f.total_mass.unwrap_or(0.0)
+                    ),
+                )
+                .help("raise total_mass or the fraction"),
+            );
+        }
+        out.push(Class {
+            name: cl.name.clone(),
+            material,
+            diameter_m: cl.diameter,
+            mass_kg,
+            shape,
+            fill_count,
+        });
+    }
+    out
+}
+
+fn choose_engine(f: &SceneFile, classes: &[Class], c: &mut Checker) -> (EngineKind, String) {
+    let hull = classes
+        .iter()
+        .position(|c| matches!(c.shape, ClassShape::Hull(_)));
+    match (f.engine, hull) {
+        (EngineChoice::Auto, None) => (EngineKind::Sphere, "Auto: every class is a sphere".into()),
+        (EngineChoice::Auto, Some(i)) => (
+            EngineKind::Rapier,
+            format!("Auto: class \"{}\" is a convex hull", classes[i].name),
+        ),
+        (EngineChoice::Sphere, Some(i)) => {
+            c.errors.push(
+                Problem::new(
+                    "engine",
+                    format!(
+                        "the sphere engine cannot run class \"{}\", a convex hull",
+                        classes[i].name
+                    ),
+                )
+                .help("use `engine: Rapier` or `engine: Auto`, or make the class a Sphere"),
+            );
+            (EngineKind::Sphere, "requested".into())
+        }
+        (EngineChoice::Sphere, None) => (EngineKind::Sphere, "requested in the scene".into()),
+        (EngineChoice::Rapier, _) => (EngineKind::Rapier, "requested in the scene".into()),
+    }
+}
+
+/// Height span of everything in the scene, m: walls, placed particles, insertion sources.
+fn scene_height_m(f: &SceneFile) -> f64 {
+    let mut zs: Vec<f64> = vec![];
+    for w in &f.walls {
+        match w {
+            WallSpec::Plane { point, .. } => zs.push(point[2]),
+            WallSpec::Box { min, max, .. } => zs.extend([min[2], max[2]]),
+            WallSpec::Cylinder { z_min, z_max, .. } => zs.extend([*z_min, *z_max]),
+            WallSpec::Cone {
+                z_bottom, z_top, ..
+            } => zs.extend([*z_bottom, *z_top]),
+            WallSpec::Disk { center, .. } => zs.push(center[2]),
+            WallSpec::Mesh { .. } => {}
+        }
+    }
+    zs.extend(f.particles.iter().map(|p| p.position[2]));
+    for s in &f.stages {
+        match s {
+            StageSpec::Fill {
+                source: FillSource::Pour { center, .. },
+                ..
+            } => zs.push(center[2]),
+            StageSpec::Fill {
+                source:
+                    FillSource::Packed {
+                        region: Region::Box { min, max },
+                    },
+                ..
+            } => zs.extend([min[2], max[2]]),
+            StageSpec::Fill {
+                source:
+                    FillSource::Packed {
+                        region: Region::Cylinder { z_min, z_max, .. },
+                    },
+                ..
+            } => zs.extend([*z_min, *z_max]),
+            _ => {}
+        }
+    }
+    let lo = zs.iter().copied().fold(f64::INFINITY, f64::min);
+    let hi = zs.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    if hi > lo {
+        hi - lo
+    } else {
+        0.0
+    }
+}
+
+fn step_limit(
+    f: &SceneFile,
+    classes: &[Class],
+    materials: &[(String, Material)],
+    engine: EngineKind,
+) -> StepLimit {
+    let (rayleigh_s, rayleigh_class) = classes
+        .iter()
+        .map(|c| {
+            (
+                rayleigh_step_s(c.radius_m(), &materials[c.material].1),
+                c.name.clone(),
+            )
+        })
+        .min_by(|a, b| a.0.total_cmp(&b.0))
+        .unwrap_or((f64::INFINITY, String::new()));
+    let g = (f.gravity[0].powi(2) + f.gravity[1].powi(2) + f.gravity[2].powi(2)).sqrt();
+    let inlet = f.stages.iter().filter_map(|s| match s {
+        StageSpec::Fill {
+            source: FillSource::Pour { speed, .. },
+            ..
+        } => Some(*speed),
+        _ => None,
+    });
+    let placed = f
+        .particles
+        .iter()
+        .map(|p| (p.velocity[0].powi(2) + p.velocity[1].powi(2) + p.velocity[2].powi(2)).sqrt());
+    let v0 = inlet.chain(placed).fold(0.0, f64::max);
+    let max_speed = ((2.0 * g * scene_height_m(f)).sqrt() + v0).max(1.0e-3);
+    let r_min = classes
+        .iter()
+        .map(|c| c.radius_m())
+        .fold(f64::INFINITY, f64::min);
+    let (rule, max_dt_s) = match engine {
+        EngineKind::Sphere => ("rayleigh", rayleigh_s),
+        EngineKind::Rapier => ("geometric", RAPIER_TRAVEL_FRACTION * r_min / max_speed),
+    };
+    StepLimit {
+        rule,
+        max_dt_s,
+        rayleigh_s,
+        rayleigh_class,
+        max_speed_m_per_s: max_speed,
+    }
+}
+
+fn check_step(
+    c: &mut Checker,
+    classes: &[Class],
+    materials: &[(String, Material)],
+    lim: &StepLimit,
+    dt: f64,
+) {
+    let Some(cl) = classes.iter().find(|c| c.name == lim.rayleigh_class) else {
+        return;
+    };
+    let (mname, mat) = &materials[cl.material];
+    let ratio = dt / lim.rayleigh_s;
+    match lim.rule {
+        "rayleigh" if dt > lim.max_dt_s => {
+            let g_ok = shear_modulus_for_step_pa(cl.radius_m(), mat, dt);
+            let g_good = shear_modulus_for_step_pa(cl.radius_m(), mat, dt / 0.2);
+            c.errors.push(Problem::new("dt", format!(
+                "dt = {dt:.3e} s is {ratio:.2} times the Rayleigh step T_R = {:.3e} s of class \"{}\" (d = {:.3e} m, material \"{mname}\", G = {:.3e} Pa); the explicit sphere engine is unstable above T_R",
+                lim.rayleigh_s, cl.name, cl.diameter_m, mat.shear_modulus_pa
+            )).help(format!(
+                "use dt <= {:.3e} s (0.2 T_R = {:.3e} s is usual, `dt: RayleighFraction(0.2)`), or lower materials.{mname}.shear_modulus to at most {g_ok:.3e} Pa for this dt ({g_good:.3e} Pa makes it 0.2 T_R)",
+                lim.rayleigh_s, 0.2 * lim.rayleigh_s
+            )));
+        }
+        "rayleigh" if ratio > RAYLEIGH_WARN_FRACTION => {
+            c.warnings.push(Problem::new("dt", format!(
+                "dt = {dt:.3e} s is {ratio:.2} T_R (T_R = {:.3e} s); above {RAYLEIGH_WARN_FRACTION} T_R contacts are poorly resolved", lim.rayleigh_s
+            )).help(format!("0.1 to 0.3 T_R is usual: dt <= {:.3e} s", 0.3 * lim.rayleigh_s)));
+        }
+        "geometric" if dt > lim.max_dt_s => {
+            c.errors.push(Problem::new("dt", format!(
+                "dt = {dt:.3e} s lets a particle at {:.2} m/s (the largest speed this scene can produce) travel more than {RAPIER_TRAVEL_FRACTION} of the smallest radius per step",
+                lim.max_speed_m_per_s
+            )).help(format!("use dt <= {:.3e} s on the rapier engine", lim.max_dt_s)));
+        }
+        _ => {}
+    }
+}
+
+fn check_openings(c: &mut Checker, f: &SceneFile) {
+    let mut openings: Vec<(String, f64)> = vec![];
+    for (i, w) in f.walls.iter().enumerate() {
+        match w {
+            WallSpec::Cone { r_bottom, .. } if *r_bottom > 0.0 => {
+                openings.push((format!("walls[{i}] (\"{}\")", w.name()), 2.0 * r_bottom))
+            }
+            WallSpec::Disk {
+                hole_radius: Some(h),
+                ..
+            } if *h > 0.0 => openings.push((format!("walls[{i}] (\"{}\")", w.name()), 2.0 * h)),
+            _ => {}
+        }
+    }
+    let Some((wall, d_open)) = openings.into_iter().min_by(|a, b| a.1.total_cmp(&b.1)) else {
+        return;
+    };
+    for (i, cl) in f.classes.iter().enumerate() {
+        if cl.diameter > d_open {
+            c.warnings.push(Problem::new(format!("classes[{i}].diameter"), format!(
+                "diameter {} m is larger than the opening of {wall}, {d_open} m: these particles cannot leave", cl.diameter
+            )).help("widen the outlet (at least 5 to 6 largest diameters for steady flow) or reduce the diameter"));
+        }
+    }
+}

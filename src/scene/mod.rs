@@ -1,0 +1,171 @@
+//! Scene files: RON schema (`schema`), field checks (`validate`), derived quantities
+//! (`derive`) and diagnostics. [`load`] turns a file into a checked [`Scene`] or a
+//! [`SceneError`] that lists every problem with its field path.
+
+pub mod derive;
+pub mod diagnostics;
+pub mod schema;
+pub mod validate;
+
+pub use derive::{EngineKind, StepLimit};
+pub use diagnostics::{Problem, SceneError};
+pub use schema::SceneFile;
+
+use crate::material::{Material, PairLaw};
+use crate::shape::Hull;
+use std::collections::BTreeSet;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+/// Shape of a class, resolved.
+#[derive(Debug, Clone, PartialEq)]
+pub enum ClassShape {
+    /// A sphere.
+    Sphere,
+    /// A convex hull (normalised to unit equivalent-volume diameter).
+    Hull(Arc<Hull>),
+}
+
+/// A size class, resolved.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Class {
+    /// Class name.
+    pub name: String,
+    /// Index into [`Scene::materials`].
+    pub material: usize,
+    /// Equivalent-volume diameter, m.
+    pub diameter_m: f64,
+    /// Mass of one particle, kg (ρ π d³ / 6 for any normalised shape).
+    pub mass_kg: f64,
+    /// Shape.
+    pub shape: ClassShape,
+    /// Particles of this class inserted by Fill stages (from `count` or mass fractions).
+    pub fill_count: u64,
+}
+
+impl Class {
+    /// Equivalent-volume radius, m.
+    pub fn radius_m(&self) -> f64 {
+        0.5 * self.diameter_m
+    }
+}
+
+/// A checked scene with everything derived from it.
+#[derive(Debug, Clone)]
+pub struct Scene {
+    /// The file as written.
+    pub file: SceneFile,
+    /// Where it was read from (for relative paths and messages).
+    pub path: PathBuf,
+    /// Materials, in name order; indices are material ids.
+    pub materials: Vec<(String, Material)>,
+    /// Classes, in file order; indices are class ids.
+    pub classes: Vec<Class>,
+    /// Pair laws, `pairs[a * n + b]` for material ids a, b (symmetric).
+    pub pairs: Vec<Option<PairLaw>>,
+    /// The engine that will run, and why.
+    pub engine: EngineKind,
+    /// Why that engine.
+    pub engine_reason: String,
+    /// Time step, s.
+    pub dt_s: f64,
+    /// The stability limit that applies to the chosen engine.
+    pub limit: StepLimit,
+    /// Warnings (the scene still runs).
+    pub warnings: Vec<Problem>,
+}
+
+impl Scene {
+    /// Material id by name.
+    pub fn material_id(&self, name: &str) -> Option<usize> {
+        self.materials.iter().position(|(n, _)| n == name)
+    }
+
+    /// The law of a material pair (present for every pair the scene can produce).
+    pub fn pair(&self, a: usize, b: usize) -> Option<&PairLaw> {
+        self.pairs[a * self.materials.len() + b].as_ref()
+    }
+
+    /// Class id by name.
+    pub fn class_id(&self, name: &str) -> Option<usize> {
+        self.classes.iter().position(|c| c.name == name)
+    }
+
+    /// Smallest class diameter, m.
+    pub fn min_diameter_m(&self) -> f64 {
+        self.classes
+            .iter()
+            .map(|c| c.diameter_m)
+            .fold(f64::INFINITY, f64::min)
+    }
+
+    /// Verlet skin of the sphere engine, m (default: half the smallest diameter).
+    pub fn skin_m(&self) -> f64 {
+        self.file
+            .neighbor_skin
+            .unwrap_or(0.5 * self.min_diameter_m())
+    }
+
+    /// Resolves a path written in the scene (relative to the scene's folder, else as given).
+    pub fn resolve_path(&self, p: &str) -> PathBuf {
+        resolve_relative(&self.path, p)
+    }
+}
+
+/// A path written in a scene: relative to the scene's folder if it exists there, else as given.
+pub fn resolve_relative(scene_path: &Path, p: &str) -> PathBuf {
+    let given = PathBuf::from(p);
+    if given.is_absolute() {
+        return given;
+    }
+    if let Some(dir) = scene_path.parent() {
+        let cand = dir.join(&given);
+        if cand.exists() {
+            return cand;
+        }
+    }
+    given
+}
+
+/// Reads, parses and checks a scene file.
+pub fn load(path: &Path) -> Result<Scene, SceneError> {
+    let text = std::fs::read_to_string(path).map_err(|e| SceneError::Unreadable {
+        path: path.to_path_buf(),
+        reason: e.to_string(),
+    })?;
+    load_str(path, &text)
+}
+
+/// Parses and checks scene text; `path` names it in messages and anchors relative paths.
+pub fn load_str(path: &Path, text: &str) -> Result<Scene, SceneError> {
+    let file: SceneFile = ron_options()
+        .from_str(text)
+        .map_err(|e| SceneError::from_ron(path.to_path_buf(), text, e))?;
+    from_file(path, file)
+}
+
+/// RON options for scene and shape files: `Some(x)` may be written as plain `x`.
+pub fn ron_options() -> ron::Options {
+    ron::Options::default().with_default_extension(ron::extensions::Extensions::IMPLICIT_SOME)
+}
+
+/// Checks an already parsed scene.
+pub fn from_file(path: &Path, file: SceneFile) -> Result<Scene, SceneError> {
+    let mut c = validate::Checker::default();
+    let mats: BTreeSet<String> = file.materials.keys().cloned().collect();
+    validate::check_globals(&mut c, &file);
+    validate::check_materials(&mut c, &file);
+    validate::check_interactions(&mut c, &file, &mats);
+    validate::check_classes(&mut c, &file, &mats);
+    validate::check_pairs_present(&mut c, &file);
+    validate::check_walls(&mut c, &file, &mats);
+    validate::check_particles(&mut c, &file);
+    validate::check_stages(&mut c, &file);
+    if !c.errors.is_empty() {
+        return Err(SceneError::Invalid {
+            path: path.to_path_buf(),
+            problems: c.errors,
+        });
+    }
+    derive::derive(path, file, c)
+}

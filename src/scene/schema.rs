@@ -1,0 +1,433 @@
+//! The serde mirror of a scene file: field names are the contract of DESIGN.md.
+//!
+//! Everything here is plain data, SI units (m, kg, s, Pa), as written in the file. Unknown
+//! fields are refused (`deny_unknown_fields`); meaning is checked later by `validate`.
+
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+
+/// A 3-vector as written in a scene file, `(x, y, z)`.
+pub type Vec3 = [f64; 3];
+
+/// A whole scene file.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields, rename = "Scene")]
+pub struct SceneFile {
+    /// Scene name, echoed in outputs.
+    pub name: String,
+    /// Seed of the run's one random generator.
+    #[serde(default)]
+    pub seed: u64,
+    /// Which engine runs the scene.
+    #[serde(default)]
+    pub engine: EngineChoice,
+    /// Gravity, m/s².
+    #[serde(default = "default_gravity")]
+    pub gravity: Vec3,
+    /// Time step rule.
+    pub dt: TimeStep,
+    /// Materials by name.
+    pub materials: BTreeMap<String, MaterialSpec>,
+    /// Symmetric material-pair contact parameters.
+    #[serde(default)]
+    pub interactions: Vec<InteractionSpec>,
+    /// Rolling-resistance model for every contact.
+    #[serde(default)]
+    pub rolling_model: RollingModel,
+    /// Size classes, finest first.
+    pub classes: Vec<ClassSpec>,
+    /// Total charge mass when classes give mass fractions, kg.
+    #[serde(default)]
+    pub total_mass: Option<f64>,
+    /// Walls.
+    #[serde(default)]
+    pub walls: Vec<WallSpec>,
+    /// Particles placed one by one (verification scenes).
+    #[serde(default)]
+    pub particles: Vec<PlacedParticle>,
+    /// Stages, run in order.
+    pub stages: Vec<StageSpec>,
+    /// What to measure.
+    #[serde(default)]
+    pub measure: MeasureSpec,
+    /// What to write.
+    #[serde(default)]
+    pub output: OutputSpec,
+    /// Verlet-list skin of the sphere engine, m (default: half the smallest diameter).
+    #[serde(default)]
+    pub neighbor_skin: Option<f64>,
+}
+
+fn default_gravity() -> Vec3 {
+    [0.0, 0.0, -crate::units::GRAVITY_M_PER_S2]
+}
+
+/// Engine selection.
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq, Eq, Default)]
+pub enum EngineChoice {
+    /// `Sphere` when every class is a sphere, else `Rapier`.
+    #[default]
+    Auto,
+    /// The soft-sphere Hertz-Mindlin engine.
+    Sphere,
+    /// The polyhedral engine on Rapier.
+    Rapier,
+}
+
+/// Time step rule.
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq)]
+pub enum TimeStep {
+    /// A fixed step, s.
+    Fixed(f64),
+    /// A fraction (dimensionless) of the Rayleigh step of the smallest particle.
+    RayleighFraction(f64),
+}
+
+/// A material's bulk properties.
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct MaterialSpec {
+    /// Density, kg/m³.
+    pub density: f64,
+    /// Shear modulus G, Pa.
+    pub shear_modulus: f64,
+    /// Poisson's ratio, dimensionless.
+    pub poisson: f64,
+}
+
+/// Contact parameters of one (unordered) material pair.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct InteractionSpec {
+    /// First material.
+    pub a: String,
+    /// Second material.
+    pub b: String,
+    /// Coefficient of restitution, dimensionless, in (0, 1].
+    pub restitution: f64,
+    /// Coulomb sliding friction coefficient, dimensionless.
+    pub friction: f64,
+    /// Rolling friction coefficient, dimensionless.
+    #[serde(default)]
+    pub rolling_friction: f64,
+}
+
+/// Rolling-resistance model.
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq, Eq, Default)]
+pub enum RollingModel {
+    /// Constant directional torque (Zhou et al. 1999).
+    Cdt,
+    /// Elastic-plastic spring-dashpot (Ai et al. 2011).
+    #[default]
+    Epsd,
+    /// No rolling resistance.
+    None,
+}
+
+/// One size class.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct ClassSpec {
+    /// Class name.
+    pub name: String,
+    /// Material name.
+    pub material: String,
+    /// Equivalent-volume diameter, m.
+    pub diameter: f64,
+    /// Particle shape.
+    #[serde(default)]
+    pub shape: ShapeSpec,
+    /// Number of particles (exclusive with `mass_fraction`).
+    #[serde(default)]
+    pub count: Option<u64>,
+    /// Mass fraction of the charge, dimensionless (exclusive with `count`).
+    #[serde(default)]
+    pub mass_fraction: Option<f64>,
+}
+
+/// Particle shape.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq, Default)]
+pub enum ShapeSpec {
+    /// A sphere.
+    #[default]
+    Sphere,
+    /// A convex hull read from a shape file (path relative to the scene file or the working folder).
+    Hull(String),
+}
+
+/// A wall.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub enum WallSpec {
+    /// An infinite plane; particles stay on the side the normal points to.
+    Plane {
+        /// Wall name.
+        name: String,
+        /// Material name.
+        material: String,
+        /// A point of the plane, m.
+        point: Vec3,
+        /// Normal, pointing to the particles' side.
+        normal: Vec3,
+    },
+    /// An axis-aligned box; particles stay inside.
+    Box {
+        /// Wall name.
+        name: String,
+        /// Material name.
+        material: String,
+        /// Lower corner, m.
+        min: Vec3,
+        /// Upper corner, m.
+        max: Vec3,
+        /// Leave the top face (z = max) out.
+        #[serde(default)]
+        open_top: bool,
+    },
+    /// The side of a vertical cylinder about the z axis.
+    Cylinder {
+        /// Wall name.
+        name: String,
+        /// Material name.
+        material: String,
+        /// Radius, m.
+        radius: f64,
+        /// Lower end, m.
+        z_min: f64,
+        /// Upper end, m.
+        z_max: f64,
+    },
+    /// The side of a cone frustum about the z axis.
+    Cone {
+        /// Wall name.
+        name: String,
+        /// Material name.
+        material: String,
+        /// Height of the lower rim, m.
+        z_bottom: f64,
+        /// Radius of the lower rim, m.
+        r_bottom: f64,
+        /// Height of the upper rim, m.
+        z_top: f64,
+        /// Radius of the upper rim, m.
+        r_top: f64,
+    },
+    /// A flat disk (a gate or floor), optionally with a central hole.
+    Disk {
+        /// Wall name.
+        name: String,
+        /// Material name.
+        material: String,
+        /// Centre, m.
+        center: Vec3,
+        /// Normal (either side is solid).
+        normal: Vec3,
+        /// Outer radius, m.
+        radius: f64,
+        /// Radius of a central hole, m.
+        #[serde(default)]
+        hole_radius: Option<f64>,
+    },
+    /// A triangle mesh read from an STL file.
+    Mesh {
+        /// Wall name.
+        name: String,
+        /// Material name.
+        material: String,
+        /// STL file path.
+        file: String,
+    },
+}
+
+impl WallSpec {
+    /// The wall's name.
+    pub fn name(&self) -> &str {
+        match self {
+            WallSpec::Plane { name, .. }
+            | WallSpec::Box { name, .. }
+            | WallSpec::Cylinder { name, .. }
+            | WallSpec::Cone { name, .. }
+            | WallSpec::Disk { name, .. }
+            | WallSpec::Mesh { name, .. } => name,
+        }
+    }
+
+    /// The wall's material name.
+    pub fn material(&self) -> &str {
+        match self {
+            WallSpec::Plane { material, .. }
+            | WallSpec::Box { material, .. }
+            | WallSpec::Cylinder { material, .. }
+            | WallSpec::Cone { material, .. }
+            | WallSpec::Disk { material, .. }
+            | WallSpec::Mesh { material, .. } => material,
+        }
+    }
+
+    /// The variant's name as written in a scene file.
+    pub fn kind(&self) -> &'static str {
+        match self {
+            WallSpec::Plane { .. } => "Plane",
+            WallSpec::Box { .. } => "Box",
+            WallSpec::Cylinder { .. } => "Cylinder",
+            WallSpec::Cone { .. } => "Cone",
+            WallSpec::Disk { .. } => "Disk",
+            WallSpec::Mesh { .. } => "Mesh",
+        }
+    }
+}
+
+/// One particle placed by hand.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct PlacedParticle {
+    /// Class name.
+    pub class: String,
+    /// Centre, m.
+    pub position: Vec3,
+    /// Velocity, m/s.
+    #[serde(default)]
+    pub velocity: Vec3,
+    /// Angular velocity, rad/s.
+    #[serde(default)]
+    pub angular_velocity: Vec3,
+}
+
+/// One stage of a run.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub enum StageSpec {
+    /// Insert the classes' particles.
+    Fill {
+        /// Where particles come from.
+        source: FillSource,
+        /// Longest time the stage may take, s (default: long enough for the source).
+        #[serde(default)]
+        max_time: Option<f64>,
+    },
+    /// Let the charge come to rest.
+    Settle {
+        /// The rest criterion.
+        until: SettleUntil,
+        /// Longest time the stage may take, s.
+        max_time: f64,
+    },
+    /// Remove gate walls and let particles flow out.
+    Discharge {
+        /// Names of the walls removed at the start of the stage.
+        open: Vec<String>,
+        /// When the stage ends.
+        until: DischargeUntil,
+        /// Longest time the stage may take, s.
+        max_time: f64,
+    },
+    /// Run for a fixed time, s.
+    Run {
+        /// Duration, s.
+        time: f64,
+    },
+}
+
+/// Where a fill stage's particles come from.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub enum FillSource {
+    /// A stream through a horizontal disk-shaped inlet.
+    Pour {
+        /// Centre of the inlet, m.
+        center: Vec3,
+        /// Radius of the inlet, m.
+        radius: f64,
+        /// Mass rate, kg/s.
+        mass_rate: f64,
+        /// Downward speed at the inlet, m/s.
+        speed: f64,
+    },
+    /// Random non-overlapping placement in a region, all at once.
+    Packed {
+        /// The region.
+        region: Region,
+    },
+}
+
+/// An insertion region.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub enum Region {
+    /// A vertical cylinder about the z axis.
+    Cylinder {
+        /// Radius, m.
+        radius: f64,
+        /// Lower end, m.
+        z_min: f64,
+        /// Upper end, m.
+        z_max: f64,
+    },
+    /// An axis-aligned box.
+    Box {
+        /// Lower corner, m.
+        min: Vec3,
+        /// Upper corner, m.
+        max: Vec3,
+    },
+}
+
+/// Rest criterion of a settle stage.
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq)]
+pub enum SettleUntil {
+    /// Translational + rotational kinetic energy per unit mass below this, J/kg.
+    KineticEnergyPerMassBelow(f64),
+}
+
+/// End criterion of a discharge stage.
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq)]
+pub enum DischargeUntil {
+    /// Until no particle is left above the capture plane.
+    Empty,
+    /// Until this mass fraction (dimensionless) of the charge has left.
+    DischargedFraction(f64),
+}
+
+/// What to measure.
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct MeasureSpec {
+    /// Number of equal-area annuli for the radial profile.
+    #[serde(default = "default_radial_bins")]
+    pub radial_bins: usize,
+    /// Number of equal-mass samples of the outflow.
+    #[serde(default = "default_discharge_samples")]
+    pub discharge_samples: usize,
+}
+
+fn default_radial_bins() -> usize {
+    8
+}
+
+fn default_discharge_samples() -> usize {
+    20
+}
+
+impl Default for MeasureSpec {
+    fn default() -> Self {
+        MeasureSpec {
+            radial_bins: default_radial_bins(),
+            discharge_samples: default_discharge_samples(),
+        }
+    }
+}
+
+/// What to write.
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq, Default)]
+#[serde(deny_unknown_fields)]
+pub struct OutputSpec {
+    /// Interval between time-series rows and frames, s.
+    #[serde(default)]
+    pub every: Option<f64>,
+    /// Write ParaView frames.
+    #[serde(default)]
+    pub vtk: bool,
+    /// Interval between checkpoints, s.
+    #[serde(default)]
+    pub checkpoint_every: Option<f64>,
+}

@@ -1,0 +1,208 @@
+//! Particle shapes: convex hulls read from `shapes/*.ron`, checked, with their volume and
+//! equivalent-volume diameter.
+//!
+//! A shape file holds the vertices of a convex polyhedron normalised to unit equivalent-volume
+//! diameter (a sphere of diameter 1 has the same volume), so that a class's `diameter` scales
+//! it and its mass is ρ π d³/6 whatever the shape. The hull is recomputed with parry.
+
+use parry3d_f64::math::Vector;
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+
+/// The contents of a shape file.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields, rename = "Shape")]
+pub struct ShapeFile {
+    /// Shape name.
+    pub name: String,
+    /// Vertices of the convex polyhedron, in units of the equivalent-volume diameter.
+    pub vertices: Vec<[f64; 3]>,
+    /// How the vertices were made (generator, parameters, seed).
+    #[serde(default)]
+    pub provenance: String,
+}
+
+/// A checked convex hull.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Hull {
+    /// Shape name.
+    pub name: String,
+    /// Hull vertices, in units of the equivalent-volume diameter.
+    pub vertices: Vec<[f64; 3]>,
+    /// Triangles of the hull surface, outward-oriented.
+    pub triangles: Vec<[u32; 3]>,
+    /// Volume in units of the equivalent-volume diameter cubed (π/6 when normalised).
+    pub volume: f64,
+}
+
+impl Hull {
+    /// Equivalent-volume diameter of the hull as stored (1 when normalised), dimensionless.
+    pub fn equivalent_diameter(&self) -> f64 {
+        (6.0 * self.volume / std::f64::consts::PI).cbrt()
+    }
+}
+
+/// Why a shape file cannot be used.
+#[derive(Debug, thiserror::Error, PartialEq)]
+pub enum ShapeError {
+    /// The file cannot be read. Fix: check the path (relative to the scene file).
+    #[error("{path}: cannot read shape file: {reason}")]
+    Unreadable {
+        /// The file.
+        path: PathBuf,
+        /// The operating system's reason.
+        reason: String,
+    },
+    /// The file is not a valid shape RON. Fix: follow `shapes/README.md`.
+    #[error("{path}:{line}:{col}: not a shape file: {reason}")]
+    Syntax {
+        /// The file.
+        path: PathBuf,
+        /// Line, 1-based.
+        line: usize,
+        /// Column, 1-based.
+        col: usize,
+        /// What the parser said.
+        reason: String,
+    },
+    /// The vertices do not make a solid. Fix: give at least 4 points not all in one plane.
+    #[error("{path}: vertices: {reason}")]
+    Degenerate {
+        /// The file.
+        path: PathBuf,
+        /// What is wrong.
+        reason: String,
+    },
+}
+
+/// Reads and checks a hull file.
+pub fn load_hull(path: &Path) -> Result<Hull, ShapeError> {
+    let text = std::fs::read_to_string(path).map_err(|e| ShapeError::Unreadable {
+        path: path.to_path_buf(),
+        reason: e.to_string(),
+    })?;
+    let file: ShapeFile =
+        crate::scene::ron_options()
+            .from_str(&text)
+            .map_err(|e| ShapeError::Syntax {
+                path: path.to_path_buf(),
+                line: e.position.line,
+                col: e.position.col,
+                reason: e.code.to_string(),
+            })?;
+    hull_from_points(&file.name, &file.vertices).map_err(|reason| ShapeError::Degenerate {
+        path: path.to_path_buf(),
+        reason,
+    })
+}
+
+/// Builds a checked hull from points; the error says what is degenerate.
+pub fn hull_from_points(name: &str, points: &[[f64; 3]]) -> Result<Hull, String> {
+    if points.len() < 4 {
+        return Err(format!(
+            "{} points given; a polyhedron needs at least 4",
+            points.len()
+        ));
+    }
+    if let Some(p) = points.iter().find(|p| p.iter().any(|c| !c.is_finite())) {
+        return Err(format!("point {p:?} is not finite"));
+    }
+    for (i, a) in points.iter().enumerate() {
+        for (j, b) in points.iter().enumerate().skip(i + 1) {
+            if a == b {
+                return Err(format!(
+                    "points {i} and {j} are the same ({a:?}); remove duplicates"
+                ));
+            }
+        }
+    }
+    let pts: Vec<Vector> = points
+        .iter()
+        .map(|p| Vector::new(p[0], p[1], p[2]))
+        .collect();
+    let (verts, tris) = parry3d_f64::transformation::try_convex_hull(&pts)
+        .map_err(|e| format!("convex hull failed ({e:?}); are the points coplanar?"))?;
+    let vertices: Vec<[f64; 3]> = verts.iter().map(|v| [v.x, v.y, v.z]).collect();
+    let volume = signed_volume(&vertices, &tris).abs();
+    let extent = bounding_extent(points);
+    if tris.len() < 4 || volume <= 1.0e-9 * extent.powi(3) {
+        return Err(format!(
+            "hull volume {volume:.3e} is near zero for an extent of {extent:.3e}: the points are (nearly) coplanar"
+        ));
+    }
+    Ok(Hull {
+        name: name.to_string(),
+        vertices,
+        triangles: tris,
+        volume,
+    })
+}
+
+fn signed_volume(v: &[[f64; 3]], tris: &[[u32; 3]]) -> f64 {
+    tris.iter()
+        .map(|t| {
+            let (a, b, c) = (v[t[0] as usize], v[t[1] as usize], v[t[2] as usize]);
+            let cross = [
+                b[1] * c[2] - b[2] * c[1],
+                b[2] * c[0] - b[0] * c[2],
+                b[0] * c[1] - b[1] * c[0],
+            ];
+            (a[0] * cross[0] + a[1] * cross[1] + a[2] * cross[2]) / 6.0
+        })
+        .sum()
+}
+
+fn bounding_extent(points: &[[f64; 3]]) -> f64 {
+    (0..3)
+        .map(|k| {
+            let lo = points.iter().map(|p| p[k]).fold(f64::INFINITY, f64::min);
+            let hi = points
+                .iter()
+                .map(|p| p[k])
+                .fold(f64::NEG_INFINITY, f64::max);
+            hi - lo
+        })
+        .fold(0.0, f64::max)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn unit_cube_has_unit_volume() {
+        let mut pts = vec![];
+        for x in [0.0, 1.0] {
+            for y in [0.0, 1.0] {
+                for z in [0.0, 1.0] {
+                    pts.push([x, y, z]);
+                }
+            }
+        }
+        let h = hull_from_points("cube", &pts).unwrap();
+        assert!((h.volume - 1.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn degenerate_inputs_are_refused_with_a_reason() {
+        let flat = [
+            [0.0, 0.0, 0.0],
+            [1.0, 0.0, 0.0],
+            [0.0, 1.0, 0.0],
+            [1.0, 1.0, 0.0],
+        ];
+        assert!(hull_from_points("flat", &flat).is_err());
+        let three = [[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]];
+        assert!(hull_from_points("three", &three)
+            .unwrap_err()
+            .contains("at least 4"));
+        let dup = [
+            [0.0; 3],
+            [0.0; 3],
+            [1.0, 0.0, 0.0],
+            [0.0, 1.0, 0.0],
+            [0.0, 0.0, 1.0],
+        ];
+        assert!(hull_from_points("dup", &dup).unwrap_err().contains("same"));
+    }
+}
