@@ -50,10 +50,11 @@ fn broken_scenes_give_their_own_clear_message() {
             "{} has no `// expect:` line",
             f.display()
         );
-        let result = std::panic::catch_unwind(|| scene::load(&f));
+        let result =
+            std::panic::catch_unwind(|| scene::load(&f).map(|_| ()).map_err(|e| e.to_string()));
         let err = match result {
-            Ok(Ok(_)) => panic!("{} should be refused", f.display()),
-            Ok(Err(e)) => e.to_string(),
+            Ok(Ok(())) => panic!("{} should be refused", f.display()),
+            Ok(Err(e)) => e,
             Err(_) => panic!("{} made the loader panic", f.display()),
         };
         let name = f.file_name().unwrap().to_string_lossy().to_string();
