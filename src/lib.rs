@@ -5,6 +5,9 @@
 //! - [`scene`]: RON scene files, validation, derived quantities;
 //! - [`material`]: contact laws (Hertz-Mindlin, rolling resistance) and time-step limits;
 //! - [`shape`]: convex hulls for non-spherical particles;
+//! - [`geometry`]: analytic walls; [`insert`]: packed fills and pour streams;
+//! - [`engine`]: the engine trait and the sphere engine;
+//! - [`run`]: stages and the run driver; [`measure`]: segregation and flow; [`output`]: files;
 //! - [`cli`]: the `hopper-dem` command line.
 #![warn(missing_docs)]
 #![deny(bare_trait_objects)]
@@ -12,7 +15,14 @@
 #![allow(clippy::result_large_err)]
 
 pub mod cli;
+pub mod engine;
+pub mod geometry;
+pub mod insert;
 pub mod material;
+pub mod measure;
+pub mod output;
+pub mod run;
 pub mod scene;
 pub mod shape;
 pub mod units;
+pub mod verify;

@@ -260,7 +260,7 @@ fn describe_stage(st: &StageSpec) -> String {
         ),
         StageSpec::Fill { source: FillSource::Packed { region }, .. } => format!("Fill: packed in {region:?}"),
         StageSpec::Settle { until, max_time } => format!("Settle: until {until:?}, at most {max_time} s"),
-        StageSpec::Discharge { open, until, max_time } => format!("Discharge: open {open:?}, until {until:?}, at most {max_time} s"),
+        StageSpec::Discharge { open, until, max_time, .. } => format!("Discharge: open {open:?}, until {until:?}, at most {max_time} s"),
         StageSpec::Run { time } => format!("Run: {time} s"),
     }
 }

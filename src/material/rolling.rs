@@ -4,9 +4,12 @@
 //! CDT (Zhou et al. 1999, model A of Ai et al. 2011): M_r,i = -μ_r F_n R_i ω̂_rel, with
 //! ω_rel = ω_i - ω_j, applied to each body with its own lever arm R_i (DESIGN.md). It chatters
 //! at rest because ω̂ flips; use EPSD for static beds.
-//! EPSD (Ai et al. 2011, model C, LIGGGHTS `epsd2`): a rolling spring k_r = 2.25 S_n μ_r² R*²
-//! on the accumulated relative rotation, M_r = -k_r θ_r, capped at μ_r R* F_n (the plastic
-//! limit; on reaching it the spring is reset to the cap). Without a dashpot it cannot chatter.
+//! EPSD (Ai et al. 2011, model C, as LIGGGHTS `epsd`): a rolling spring k_r = 2.25 S_n μ_r² R*²
+//! on the accumulated relative rotation, M_k = -k_r θ_r, capped at μ_r R* F_n (the plastic
+//! limit; on reaching it the spring is reset to the cap), plus a viscous torque
+//! M_d = -η_r 2√(I_r k_r) ω_r in the elastic regime only (f = 0 at the limit), with
+//! η_r = 0.3 and I_r = [1/(I_i + m_i R_i²) + 1/(I_j + m_j R_j²)]⁻¹. The dashpot damps the
+//! rocking of resting grains, so beds come to rest without chatter.
 
 /// CDT torque on body i (N·m), for the relative angular velocity ω_i - ω_j.
 #[inline]
@@ -26,10 +29,32 @@ pub fn epsd_stiffness(sn_n_per_m: f64, mu_r: f64, r_star_m: f64) -> f64 {
     2.25 * sn_n_per_m * mu_r * mu_r * r_star_m * r_star_m
 }
 
-/// One EPSD update: `theta` is the stored relative rotation (rad, rotated into the tangent
-/// plane and advanced by ω_rel dt by the caller). Returns the torque on body i.
+/// Viscous damping ratio η_r of the EPSD rolling dashpot (Ai et al. 2011 recommend 0.3).
+pub const EPSD_DAMPING_RATIO: f64 = 0.3;
+
+/// Rolling inertia I_r of a pair, kg·m²: [1/(1.4 m_i R_i²) + 1/(1.4 m_j R_j²)]⁻¹ for spheres
+/// (I + m R² = 1.4 m R²); pass `f64::INFINITY` as m_j for a wall.
 #[inline]
-pub fn epsd_torque(theta: &mut [f64; 3], kr: f64, cap_nm: f64) -> [f64; 3] {
+pub fn rolling_inertia(mi: f64, ri: f64, mj: f64, rj: f64) -> f64 {
+    let a = 1.4 * mi * ri * ri;
+    if mj.is_infinite() {
+        return a;
+    }
+    let b = 1.4 * mj * rj * rj;
+    a * b / (a + b)
+}
+
+/// One EPSD update: `theta` is the stored relative rotation (rad, rotated into the tangent
+/// plane and advanced by ω_rel dt by the caller), `w_roll` the relative rolling velocity,
+/// `inertia` the rolling inertia I_r. Returns the torque on body i.
+#[inline]
+pub fn epsd_torque(
+    theta: &mut [f64; 3],
+    kr: f64,
+    cap_nm: f64,
+    inertia: f64,
+    w_roll: [f64; 3],
+) -> [f64; 3] {
     let mut m = [-kr * theta[0], -kr * theta[1], -kr * theta[2]];
     let m2 = m[0] * m[0] + m[1] * m[1] + m[2] * m[2];
     if m2 > cap_nm * cap_nm {
@@ -38,6 +63,13 @@ pub fn epsd_torque(theta: &mut [f64; 3], kr: f64, cap_nm: f64) -> [f64; 3] {
         if kr > 0.0 {
             *theta = [-m[0] / kr, -m[1] / kr, -m[2] / kr];
         }
+        m
+    } else {
+        let c = EPSD_DAMPING_RATIO * 2.0 * (inertia * kr).sqrt();
+        [
+            m[0] - c * w_roll[0],
+            m[1] - c * w_roll[1],
+            m[2] - c * w_roll[2],
+        ]
     }
-    m
 }

@@ -320,6 +320,10 @@ pub enum StageSpec {
         until: DischargeUntil,
         /// Longest time the stage may take, s.
         max_time: f64,
+        /// Height below which particles count as discharged and are removed, m
+        /// (default: two largest diameters below the lowest wall).
+        #[serde(default)]
+        capture_below: Option<f64>,
     },
     /// Run for a fixed time, s.
     Run {

@@ -415,6 +415,7 @@ pub fn check_stages(c: &mut Checker, f: &SceneFile) {
                 open,
                 until,
                 max_time,
+                ..
             } => {
                 for (k, name) in open.iter().enumerate() {
                     c.known(format!("{p}.open[{k}]"), "wall", name, &walls);

@@ -1,0 +1,180 @@
+//! The one boundary between engines and the rest: the [`Engine`] trait and the plain data that
+//! crosses it ([`NewParticle`], [`Frame`], [`StepStats`], [`WallCommand`]).
+//!
+//! Stages, insertion, measurements and outputs see only this module; each engine keeps its
+//! own state layout behind it.
+
+pub mod sphere;
+
+use crate::scene::{EngineKind, Scene};
+use serde::{Deserialize, Serialize};
+
+/// Stable identity of a particle for the whole run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
+pub struct ParticleId(pub u64);
+
+/// A particle to insert.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct NewParticle {
+    /// Class id (index into `Scene::classes`).
+    pub class: u16,
+    /// Centre, m.
+    pub position_m: [f64; 3],
+    /// Velocity, m/s.
+    pub velocity_m_per_s: [f64; 3],
+    /// Angular velocity, rad/s.
+    pub angular_velocity_rad_per_s: [f64; 3],
+    /// Orientation quaternion (w, x, y, z).
+    pub orientation: [f64; 4],
+}
+
+/// What an insertion did.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize)]
+pub struct InsertReport {
+    /// Particles placed.
+    pub placed: usize,
+    /// Particles refused (invalid data).
+    pub rejected: usize,
+}
+
+/// A change to the walls, issued by a stage.
+#[derive(Debug, Clone, PartialEq)]
+pub enum WallCommand {
+    /// Remove the wall of that name (opening a gate).
+    Remove(String),
+}
+
+/// Figures of one step.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct StepStats {
+    /// Particle-particle and particle-wall contacts.
+    pub contacts: usize,
+    /// Largest overlap over the smaller diameter of its contact, dimensionless.
+    pub max_overlap_ratio: f64,
+}
+
+/// Engine-neutral snapshot of the particles, SI, struct-of-arrays; reused between calls.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct Frame {
+    /// Simulated time, s.
+    pub time_s: f64,
+    /// Particle ids.
+    pub id: Vec<ParticleId>,
+    /// Class ids.
+    pub class: Vec<u16>,
+    /// Centres, m.
+    pub position_m: Vec<[f64; 3]>,
+    /// Velocities, m/s.
+    pub velocity_m_per_s: Vec<[f64; 3]>,
+    /// Angular velocities, rad/s.
+    pub angular_velocity_rad_per_s: Vec<[f64; 3]>,
+    /// Orientations (w, x, y, z).
+    pub orientation: Vec<[f64; 4]>,
+    /// Equivalent-volume radii, m.
+    pub radius_m: Vec<f64>,
+    /// Masses, kg.
+    pub mass_kg: Vec<f64>,
+    /// Moments of inertia about the centre (isotropic for spheres), kg m².
+    pub inertia_kg_m2: Vec<f64>,
+    /// Force on each wall of the scene (in scene order; zero for removed walls), N.
+    pub wall_force_n: Vec<[f64; 3]>,
+}
+
+impl Frame {
+    /// Number of particles.
+    pub fn len(&self) -> usize {
+        self.id.len()
+    }
+
+    /// Whether there are no particles.
+    pub fn is_empty(&self) -> bool {
+        self.id.is_empty()
+    }
+
+    /// Total mass, kg.
+    pub fn total_mass_kg(&self) -> f64 {
+        self.mass_kg.iter().fold(0.0, |a, b| a + b)
+    }
+
+    /// Translational plus rotational kinetic energy, J.
+    pub fn kinetic_energy_j(&self) -> f64 {
+        let sq = |v: &[f64; 3]| v[0] * v[0] + v[1] * v[1] + v[2] * v[2];
+        (0..self.len())
+            .map(|i| {
+                0.5 * self.mass_kg[i] * sq(&self.velocity_m_per_s[i])
+                    + 0.5 * self.inertia_kg_m2[i] * sq(&self.angular_velocity_rad_per_s[i])
+            })
+            .sum()
+    }
+}
+
+/// Why an engine cannot go on.
+#[derive(Debug, thiserror::Error, PartialEq)]
+pub enum EngineError {
+    /// The state blew up. Fix: usually a smaller dt or a softer material (see the message).
+    #[error("unstable at step {step} (t = {time_s:.6e} s): {what}; particle {particle} at ({:.4e}, {:.4e}, {:.4e}) m. Likely cause: {cause}", position_m[0], position_m[1], position_m[2])]
+    Unstable {
+        /// Step number.
+        step: u64,
+        /// Simulated time, s.
+        time_s: f64,
+        /// What was found (NaN, overlap, speed).
+        what: String,
+        /// The particle involved.
+        particle: u64,
+        /// Its position, m.
+        position_m: [f64; 3],
+        /// The likely cause and fix.
+        cause: String,
+    },
+    /// The scene asks for something this engine does not do. Fix: as the message says.
+    #[error("engine {engine} cannot run this scene: {what}")]
+    Unsupported {
+        /// Engine name.
+        engine: &'static str,
+        /// What is missing.
+        what: String,
+    },
+    /// A wall command named no wall. Fix: use a wall name from the scene.
+    #[error("no wall named \"{0}\"")]
+    NoSuchWall(String),
+}
+
+/// A running simulation. Implemented by [`sphere::SphereEngine`].
+pub trait Engine: Send {
+    /// "sphere" or "rapier", used in outputs.
+    fn name(&self) -> &'static str;
+    /// Largest stable time step for the current scene, s.
+    fn max_stable_dt_s(&self) -> f64;
+    /// Adds particles; invalid ones (non-finite data, unknown class) are rejected and counted.
+    fn insert(&mut self, batch: &[NewParticle]) -> InsertReport;
+    /// Removes particles by id (discharged ones); unknown ids are ignored.
+    fn remove(&mut self, ids: &[ParticleId]);
+    /// Applies a wall command.
+    fn command(&mut self, cmd: &WallCommand) -> Result<(), EngineError>;
+    /// Advances by one step of `dt_s`.
+    fn step(&mut self, dt_s: f64) -> Result<StepStats, EngineError>;
+    /// Simulated time, s.
+    fn time_s(&self) -> f64;
+    /// Steps taken.
+    fn steps(&self) -> u64;
+    /// Number of particles.
+    fn len(&self) -> usize;
+    /// Whether there are no particles.
+    fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+    /// Fills `out` with the current state.
+    fn frame(&self, out: &mut Frame);
+}
+
+/// Builds the engine a scene asks for.
+pub fn build(scene: &Scene) -> Result<Box<dyn Engine>, EngineError> {
+    match scene.engine {
+        EngineKind::Sphere => Ok(Box::new(sphere::SphereEngine::new(scene)?)),
+        EngineKind::Rapier => Err(EngineError::Unsupported {
+            engine: "rapier",
+            what: "the polyhedral (rapier) engine is not built yet; make every class `shape: Sphere` to run on the sphere engine".into(),
+        }),
+    }
+}

@@ -1,0 +1,147 @@
+//! The contact kernel shared by particle-particle and particle-wall contacts: Hertz normal
+//! force with calibrated damping (no tension), Mindlin tangential spring with Coulomb cap,
+//! and CDT or EPSD rolling resistance (formulas in [`crate::material`]).
+//!
+//! Sign convention: `n` is the unit normal from body i towards body j (or the wall); the
+//! force returned acts on i, and j gets its opposite. Relative velocities are those of i's
+//! contact point with respect to j's.
+
+use super::V3;
+use crate::material::{rolling, tangential, PairLaw};
+use crate::scene::schema::RollingModel;
+
+/// A pair law reduced to what the kernel reads in its inner loop.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Law {
+    /// E*, Pa.
+    pub e_star: f64,
+    /// G*, Pa.
+    pub g_star: f64,
+    /// -2 √(5/6) β, dimensionless (≥ 0).
+    pub damp: f64,
+    /// μ.
+    pub mu: f64,
+    /// μ_r.
+    pub mu_r: f64,
+    /// Rolling model (None when μ_r = 0).
+    pub rolling: RollingModel,
+}
+
+impl Law {
+    /// Reduces a pair law.
+    pub fn from_pair(p: &PairLaw) -> Law {
+        Law {
+            e_star: p.e_star_pa,
+            g_star: p.g_star_pa,
+            damp: -2.0 * (5.0f64 / 6.0).sqrt() * p.beta,
+            mu: p.friction,
+            mu_r: p.rolling_friction,
+            rolling: p.rolling,
+        }
+    }
+}
+
+/// Kinematics of body j as seen by the kernel (a wall is at rest, with no lever arm).
+#[derive(Debug, Clone, Copy)]
+pub struct Other {
+    /// Velocity, m/s.
+    pub v: V3,
+    /// Angular velocity, rad/s.
+    pub w: V3,
+    /// Distance from j's centre to the contact point, m (0 for a wall).
+    pub lever: f64,
+    /// Mass, kg (∞ for a wall).
+    pub mass: f64,
+}
+
+/// Result of one contact evaluation.
+#[derive(Debug, Clone, Copy)]
+pub struct ContactOut {
+    /// Force on i, N.
+    pub f: V3,
+    /// Torque on i, N·m.
+    pub ti: V3,
+    /// Torque on j, N·m.
+    pub tj: V3,
+}
+
+/// Evaluates one contact of overlap `overlap` (> 0), updating its history in place.
+///
+/// `r_star` and `m_star` are the effective radius and mass, `vi`/`wi`/`ri`/`mi` body i's
+/// kinematics, radius and mass; `xi` the tangential spring and `theta` the rolling spring
+/// (EPSD; ignored otherwise).
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+pub fn evaluate(
+    law: &Law,
+    n: V3,
+    overlap: f64,
+    r_star: f64,
+    m_star: f64,
+    vi: V3,
+    wi: V3,
+    ri: f64,
+    mi: f64,
+    j: &Other,
+    xi: &mut [f64; 3],
+    theta: &mut [f64; 3],
+    dt: f64,
+) -> ContactOut {
+    // Velocity of i's contact point relative to j's.
+    let v_rel = vi - j.v + wi.cross(&(n * ri)) + j.w.cross(&(n * j.lever));
+    let vn = v_rel.dot(&n); // approach speed, > 0 when closing
+    let vt = v_rel - n * vn;
+    let sqrt_rd = (r_star * overlap).sqrt();
+    let sn = 2.0 * law.e_star * sqrt_rd;
+    let fn_elastic = 4.0 / 3.0 * law.e_star * sqrt_rd * overlap;
+    let fn_n = (fn_elastic + law.damp * (sn * m_star).sqrt() * vn).max(0.0);
+
+    let st = tangential::tangential_stiffness_n_per_m(law.g_star, r_star, overlap);
+    let gamma_t = law.damp * (st * m_star).sqrt();
+    let mut x = tangential::rotate_into_plane(*xi, [n.x, n.y, n.z]);
+    x[0] += vt.x * dt;
+    x[1] += vt.y * dt;
+    x[2] += vt.z * dt;
+    let ft = tangential::mindlin_force(&mut x, [vt.x, vt.y, vt.z], st, gamma_t, law.mu * fn_n);
+    *xi = x;
+    let ft = V3::new(ft[0], ft[1], ft[2]);
+    let f = ft - n * fn_n;
+    let c = n.cross(&ft);
+    let mut ti = c * ri;
+    let mut tj = c * j.lever;
+
+    match law.rolling {
+        RollingModel::None => {}
+        RollingModel::Cdt => {
+            let w_rel = wi - j.w;
+            let w_roll = w_rel - n * w_rel.dot(&n);
+            let m = rolling::cdt_torque(law.mu_r, fn_n, 1.0, [w_roll.x, w_roll.y, w_roll.z]);
+            let m = V3::new(m[0], m[1], m[2]);
+            ti += m * ri;
+            // j's own lever arm (zero for walls, which take no torque).
+            tj -= m * j.lever;
+        }
+        RollingModel::Epsd => {
+            let w_rel = wi - j.w;
+            let w_roll = w_rel - n * w_rel.dot(&n);
+            let mut th = tangential::rotate_into_plane(*theta, [n.x, n.y, n.z]);
+            th[0] += w_roll.x * dt;
+            th[1] += w_roll.y * dt;
+            th[2] += w_roll.z * dt;
+            let kr = rolling::epsd_stiffness(sn, law.mu_r, r_star);
+            let inertia = rolling::rolling_inertia(mi, ri, j.mass, j.lever);
+            let m = rolling::epsd_torque(
+                &mut th,
+                kr,
+                law.mu_r * r_star * fn_n,
+                inertia,
+                [w_roll.x, w_roll.y, w_roll.z],
+            );
+            *theta = th;
+            let m = V3::new(m[0], m[1], m[2]);
+            ti += m;
+            tj -= m;
+        }
+    }
+    ContactOut { f, ti, tj }
+}

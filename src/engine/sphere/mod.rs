@@ -1,0 +1,236 @@
+//! The sphere engine: explicit soft-sphere DEM with Hertz-Mindlin contacts, rolling
+//! resistance, analytic walls, Verlet lists on linked cells, and rayon.
+//!
+//! Integration is velocity Verlet (LIGGGHTS `nve/sphere` form): half kick, drift, forces at
+//! the half-step velocities, half kick. Every parallel loop works on fixed blocks and writes
+//! only its own particles or pairs; reductions are summed in block order. Results are
+//! therefore bit-identical for any thread count, and from run to run.
+
+mod contact;
+mod neighbors;
+mod state;
+mod step;
+
+pub use contact::Law;
+pub use neighbors::PairLists;
+
+use super::{
+    Engine, EngineError, Frame, InsertReport, NewParticle, ParticleId, StepStats, WallCommand,
+};
+use crate::geometry::Wall;
+use crate::scene::schema::RollingModel;
+use crate::scene::Scene;
+use state::Particles;
+
+/// f64 3-vector.
+pub type V3 = nalgebra::Vector3<f64>;
+
+/// Class data the engine needs per particle.
+#[derive(Debug, Clone, Copy)]
+struct ClassInfo {
+    radius_m: f64,
+    mass_kg: f64,
+    material: u16,
+}
+
+/// A wall of the engine: geometry, material, whether it is present.
+#[derive(Debug, Clone)]
+struct EngineWall {
+    name: String,
+    wall: Wall,
+    material: u16,
+    active: bool,
+}
+
+/// The sphere engine.
+pub struct SphereEngine {
+    p: Particles,
+    lists: PairLists,
+    /// Reaction force on the partner of each pair, N.
+    out_f: Vec<V3>,
+    /// Torque on the partner of each pair, N·m.
+    out_t: Vec<V3>,
+    classes: Vec<ClassInfo>,
+    walls: Vec<EngineWall>,
+    /// Laws by material pair, `laws[a * n_mat + b]`.
+    laws: Vec<Law>,
+    n_mat: usize,
+    gravity: V3,
+    skin_m: f64,
+    rebuild_needed: bool,
+    time_s: f64,
+    steps: u64,
+    next_id: u64,
+    max_dt_s: f64,
+    wall_force: Vec<V3>,
+    /// Lists rebuilt so far (for benchmarks).
+    pub rebuilds: u64,
+}
+
+impl SphereEngine {
+    /// Builds the engine for a scene (no particles yet).
+    pub fn new(scene: &Scene) -> Result<SphereEngine, EngineError> {
+        let n_mat = scene.materials.len();
+        let mut laws = vec![
+            Law {
+                e_star: 0.0,
+                g_star: 0.0,
+                damp: 0.0,
+                mu: 0.0,
+                mu_r: 0.0,
+                rolling: RollingModel::None
+            };
+            n_mat * n_mat
+        ];
+        for a in 0..n_mat {
+            for b in 0..n_mat {
+                if let Some(p) = scene.pair(a, b) {
+                    laws[a * n_mat + b] = Law::from_pair(p);
+                }
+            }
+        }
+        let mut walls = vec![];
+        for w in &scene.file.walls {
+            let wall = Wall::from_spec(w).ok_or_else(|| EngineError::Unsupported {
+                engine: "sphere",
+                what: format!("wall \"{}\" of kind {} is not analytic", w.name(), w.kind()),
+            })?;
+            let material = scene.material_id(w.material()).unwrap_or(0) as u16;
+            walls.push(EngineWall {
+                name: w.name().to_string(),
+                wall,
+                material,
+                active: true,
+            });
+        }
+        let with_theta = laws.iter().any(|l| l.rolling == RollingModel::Epsd);
+        let classes = scene
+            .classes
+            .iter()
+            .map(|c| ClassInfo {
+                radius_m: c.radius_m(),
+                mass_kg: c.mass_kg,
+                material: c.material as u16,
+            })
+            .collect();
+        let g = scene.file.gravity;
+        Ok(SphereEngine {
+            p: Particles::default(),
+            lists: PairLists::new(0, with_theta),
+            out_f: vec![],
+            out_t: vec![],
+            classes,
+            wall_force: vec![V3::zeros(); walls.len()],
+            walls,
+            laws,
+            n_mat,
+            gravity: V3::new(g[0], g[1], g[2]),
+            skin_m: scene.skin_m(),
+            rebuild_needed: true,
+            time_s: 0.0,
+            steps: 0,
+            next_id: 0,
+            max_dt_s: scene.limit.rayleigh_s,
+            rebuilds: 0,
+        })
+    }
+
+    /// Bytes held by particle state and contact lists (for memory reports).
+    pub fn bytes(&self) -> usize {
+        self.p.bytes() + self.lists.bytes() + (self.out_f.capacity() + self.out_t.capacity()) * 24
+    }
+
+    /// Pairs currently in the Verlet lists.
+    pub fn pair_count(&self) -> usize {
+        self.lists.len()
+    }
+}
+
+impl Engine for SphereEngine {
+    fn name(&self) -> &'static str {
+        "sphere"
+    }
+
+    fn max_stable_dt_s(&self) -> f64 {
+        self.max_dt_s
+    }
+
+    fn insert(&mut self, batch: &[NewParticle]) -> InsertReport {
+        let mut rep = InsertReport::default();
+        for np in batch {
+            let ok = (np.class as usize) < self.classes.len()
+                && np
+                    .position_m
+                    .iter()
+                    .chain(&np.velocity_m_per_s)
+                    .chain(&np.angular_velocity_rad_per_s)
+                    .all(|c| c.is_finite());
+            if !ok {
+                rep.rejected += 1;
+                continue;
+            }
+            let c = self.classes[np.class as usize];
+            self.p.push(
+                ParticleId(self.next_id),
+                np,
+                c.radius_m,
+                c.mass_kg,
+                c.material,
+            );
+            // Inserted without contacts: the first half kick sees gravity alone.
+            if let Some(f) = self.p.f.last_mut() {
+                *f = self.gravity * c.mass_kg;
+            }
+            self.next_id += 1;
+            rep.placed += 1;
+        }
+        self.lists.grow(rep.placed);
+        self.rebuild_needed = true;
+        rep
+    }
+
+    fn remove(&mut self, ids: &[ParticleId]) {
+        if ids.is_empty() {
+            return;
+        }
+        let map = self.p.remove(ids);
+        self.lists.compact(&map);
+        self.rebuild_needed = true;
+    }
+
+    fn command(&mut self, cmd: &WallCommand) -> Result<(), EngineError> {
+        match cmd {
+            WallCommand::Remove(name) => {
+                let w = self
+                    .walls
+                    .iter_mut()
+                    .find(|w| &w.name == name)
+                    .ok_or_else(|| EngineError::NoSuchWall(name.clone()))?;
+                w.active = false;
+                Ok(())
+            }
+        }
+    }
+
+    fn step(&mut self, dt_s: f64) -> Result<StepStats, EngineError> {
+        self.advance(dt_s)
+    }
+
+    fn time_s(&self) -> f64 {
+        self.time_s
+    }
+
+    fn steps(&self) -> u64 {
+        self.steps
+    }
+
+    fn len(&self) -> usize {
+        self.p.len()
+    }
+
+    fn frame(&self, out: &mut Frame) {
+        self.p.frame(out);
+        out.time_s = self.time_s;
+        out.wall_force_n = self.wall_force.iter().map(|f| [f.x, f.y, f.z]).collect();
+    }
+}

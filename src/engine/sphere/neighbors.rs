@@ -1,0 +1,355 @@
+//! Verlet neighbour lists with a skin, built from linked cells, stored as CSR (one contiguous
+//! run of pairs per owner), with per-pair contact history carried across rebuilds.
+//!
+//! Each pair is stored once, by its *owner*: the larger sphere, or the lower index between
+//! equal spheres. So an owner searches only partners no larger than itself, within
+//! 2 r_i + skin; with cells of size 2 r_min + skin a small sphere searches its 27 cells and a
+//! large one a wider cube, which keeps polydisperse beds cheap. Lists are sorted by partner,
+//! so the history of a pair that survives a rebuild is found by a merge.
+
+use super::V3;
+use rayon::prelude::*;
+
+/// Owners per parallel block (fixed, so results never depend on the thread count).
+pub const BLOCK: usize = 256;
+
+/// Half Verlet lists with history.
+#[derive(Debug, Clone, Default)]
+pub struct PairLists {
+    /// `start[i]..start[i + 1]` are the pairs owned by particle i.
+    pub start: Vec<u32>,
+    /// Partner of each pair.
+    pub j: Vec<u32>,
+    /// Accumulated tangential displacement of each pair, m (zero when not in contact).
+    pub xi: Vec<[f64; 3]>,
+    /// Accumulated relative rolling rotation, rad (EPSD only; empty otherwise).
+    pub theta: Vec<[f64; 3]>,
+    /// For each particle, the pairs in which it is the partner (CSR like `start`).
+    pub rev_start: Vec<u32>,
+    /// Pair indices, grouped by partner.
+    pub rev_pair: Vec<u32>,
+    /// Whether EPSD history is kept.
+    pub with_theta: bool,
+}
+
+impl PairLists {
+    /// Empty lists for `n` particles.
+    pub fn new(n: usize, with_theta: bool) -> PairLists {
+        PairLists {
+            start: vec![0; n + 1],
+            rev_start: vec![0; n + 1],
+            with_theta,
+            ..Default::default()
+        }
+    }
+
+    /// Number of stored pairs.
+    pub fn len(&self) -> usize {
+        self.j.len()
+    }
+
+    /// Whether no pairs are stored.
+    pub fn is_empty(&self) -> bool {
+        self.j.is_empty()
+    }
+
+    /// Bytes held, for memory reports.
+    pub fn bytes(&self) -> usize {
+        self.start.capacity() * 4
+            + self.j.capacity() * 4
+            + self.xi.capacity() * 24
+            + self.theta.capacity() * 24
+            + self.rev_start.capacity() * 4
+            + self.rev_pair.capacity() * 4
+    }
+
+    /// Rebuilds the lists for positions `x` and radii `r`, keeping the history of every pair
+    /// that persists.
+    pub fn rebuild(&mut self, x: &[V3], r: &[f64], skin_m: f64) {
+        let n = x.len();
+        let grid = Grid::new(x, r, skin_m);
+        let blocks: Vec<(Vec<u32>, Vec<u32>)> = (0..n.div_ceil(BLOCK))
+            .into_par_iter()
+            .map(|b| {
+                let (lo, hi) = (b * BLOCK, ((b + 1) * BLOCK).min(n));
+                let mut counts = Vec::with_capacity(hi - lo);
+                let mut js = Vec::with_capacity((hi - lo) * 8);
+                for i in lo..hi {
+                    let before = js.len();
+                    grid.partners(i, x, r, skin_m, &mut js);
+                    js[before..].sort_unstable();
+                    counts.push((js.len() - before) as u32);
+                }
+                (counts, js)
+            })
+            .collect();
+        let mut start = Vec::with_capacity(n + 1);
+        start.push(0u32);
+        let mut j = Vec::with_capacity(blocks.iter().map(|b| b.1.len()).sum());
+        for (counts, js) in blocks {
+            for c in counts {
+                start.push(start.last().copied().unwrap_or(0) + c);
+            }
+            j.extend_from_slice(&js);
+        }
+        let (xi, theta) = self.carry_history(&start, &j);
+        self.start = start;
+        self.j = j;
+        self.xi = xi;
+        self.theta = theta;
+        self.build_reverse(n);
+    }
+
+    /// History for new lists, copied from the current lists where a pair persists.
+    fn carry_history(&self, start: &[u32], j: &[u32]) -> (Vec<[f64; 3]>, Vec<[f64; 3]>) {
+        let n_old = self.start.len().saturating_sub(1);
+        let mut xi = vec![[0.0; 3]; j.len()];
+        let mut theta = if self.with_theta {
+            vec![[0.0; 3]; j.len()]
+        } else {
+            Vec::new()
+        };
+        for i in 0..(start.len() - 1).min(n_old) {
+            let (mut a, a_end) = (self.start[i] as usize, self.start[i + 1] as usize);
+            let (mut b, b_end) = (start[i] as usize, start[i + 1] as usize);
+            while a < a_end && b < b_end {
+                match self.j[a].cmp(&j[b]) {
+                    std::cmp::Ordering::Less => a += 1,
+                    std::cmp::Ordering::Greater => b += 1,
+                    std::cmp::Ordering::Equal => {
+                        xi[b] = self.xi[a];
+                        if self.with_theta {
+                            theta[b] = self.theta[a];
+                        }
+                        a += 1;
+                        b += 1;
+                    }
+                }
+            }
+        }
+        (xi, theta)
+    }
+
+    fn build_reverse(&mut self, n: usize) {
+        let mut counts = vec![0u32; n + 1];
+        for &jj in &self.j {
+            counts[jj as usize + 1] += 1;
+        }
+        for k in 0..n {
+            counts[k + 1] += counts[k];
+        }
+        let mut fill = counts.clone();
+        let mut rev = vec![0u32; self.j.len()];
+        // Pairs are visited in index order, so each partner's run is in pair order.
+        for (p, &jj) in self.j.iter().enumerate() {
+            let slot = &mut fill[jj as usize];
+            rev[*slot as usize] = p as u32;
+            *slot += 1;
+        }
+        self.rev_start = counts;
+        self.rev_pair = rev;
+    }
+
+    /// Adds empty lists for `k` particles appended at the end.
+    pub fn grow(&mut self, k: usize) {
+        let last = self.start.last().copied().unwrap_or(0);
+        self.start.extend(std::iter::repeat_n(last, k));
+        let n = self.start.len() - 1;
+        self.build_reverse(n);
+    }
+
+    /// Applies a compaction: `map[old] = Some(new)` or `None` for removed particles. New
+    /// indices must keep the old order, so each list stays sorted.
+    pub fn compact(&mut self, map: &[Option<u32>]) {
+        let mut start = vec![0u32];
+        let (mut j, mut xi, mut theta) = (vec![], vec![], vec![]);
+        for (old, m) in map.iter().enumerate() {
+            if m.is_none() {
+                continue;
+            }
+            for p in self.start[old] as usize..self.start[old + 1] as usize {
+                if let Some(nj) = map[self.j[p] as usize] {
+                    j.push(nj);
+                    xi.push(self.xi[p]);
+                    if self.with_theta {
+                        theta.push(self.theta[p]);
+                    }
+                }
+            }
+            start.push(j.len() as u32);
+        }
+        self.start = start;
+        self.j = j;
+        self.xi = xi;
+        self.theta = theta;
+        let n = self.start.len() - 1;
+        self.build_reverse(n);
+    }
+}
+
+/// Linked cells over the particles' bounding box.
+struct Grid {
+    lo: V3,
+    h: f64,
+    dims: [usize; 3],
+    cell_start: Vec<u32>,
+    cell_items: Vec<u32>,
+}
+
+impl Grid {
+    fn new(x: &[V3], r: &[f64], skin_m: f64) -> Grid {
+        let r_min = r.iter().copied().fold(f64::INFINITY, f64::min);
+        let mut lo = V3::repeat(f64::INFINITY);
+        let mut hi = V3::repeat(f64::NEG_INFINITY);
+        for p in x {
+            lo = lo.inf(p);
+            hi = hi.sup(p);
+        }
+        if x.is_empty() {
+            lo = V3::zeros();
+            hi = V3::zeros();
+        }
+        let mut h = (2.0 * r_min + skin_m).max(1e-12);
+        let cap = (4 * x.len() + 1000) as f64;
+        let ext = hi - lo;
+        let count = |h: f64| (0..3).map(|k| (ext[k] / h).floor() + 1.0).product::<f64>();
+        if count(h) > cap {
+            h *= (count(h) / cap).cbrt();
+            while count(h) > cap {
+                h *= 1.1;
+            }
+        }
+        let dims = [0, 1, 2].map(|k| (ext[k] / h).floor() as usize + 1);
+        let ncell = dims[0] * dims[1] * dims[2];
+        let mut cell_start = vec![0u32; ncell + 1];
+        let cells: Vec<usize> = x.iter().map(|p| Self::cell_of(&lo, h, &dims, p)).collect();
+        for &c in &cells {
+            cell_start[c + 1] += 1;
+        }
+        for c in 0..ncell {
+            cell_start[c + 1] += cell_start[c];
+        }
+        let mut fill = cell_start.clone();
+        let mut cell_items = vec![0u32; x.len()];
+        for (i, &c) in cells.iter().enumerate() {
+            cell_items[fill[c] as usize] = i as u32;
+            fill[c] += 1;
+        }
+        Grid {
+            lo,
+            h,
+            dims,
+            cell_start,
+            cell_items,
+        }
+    }
+
+    fn coords(lo: &V3, h: f64, dims: &[usize; 3], p: &V3) -> [usize; 3] {
+        [0, 1, 2].map(|k| (((p[k] - lo[k]) / h).floor().max(0.0) as usize).min(dims[k] - 1))
+    }
+
+    fn cell_of(lo: &V3, h: f64, dims: &[usize; 3], p: &V3) -> usize {
+        let c = Self::coords(lo, h, dims, p);
+        (c[2] * dims[1] + c[1]) * dims[0] + c[0]
+    }
+
+    /// Appends the partners owned by i: j no larger than i (lower index first among equals)
+    /// with centre distance below r_i + r_j + skin.
+    fn partners(&self, i: usize, x: &[V3], r: &[f64], skin: f64, out: &mut Vec<u32>) {
+        let (xi, ri) = (x[i], r[i]);
+        let k = ((2.0 * ri + skin) / self.h).ceil().max(1.0) as isize;
+        let c = Self::coords(&self.lo, self.h, &self.dims, &xi);
+        let rng = |d: usize, n: usize| {
+            (d as isize - k).max(0) as usize..=((d as isize + k) as usize).min(n - 1)
+        };
+        for cz in rng(c[2], self.dims[2]) {
+            for cy in rng(c[1], self.dims[1]) {
+                let row = (cz * self.dims[1] + cy) * self.dims[0];
+                let xs = rng(c[0], self.dims[0]);
+                let (a, b) = (
+                    self.cell_start[row + xs.start()] as usize,
+                    self.cell_start[row + xs.end() + 1] as usize,
+                );
+                for &jj in &self.cell_items[a..b] {
+                    let j = jj as usize;
+                    let rj = r[j];
+                    if j == i || rj > ri || (rj == ri && j < i) {
+                        continue;
+                    }
+                    let cut = ri + rj + skin;
+                    if (x[j] - xi).norm_squared() < cut * cut {
+                        out.push(jj);
+                    }
+                }
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn brute(x: &[V3], r: &[f64], skin: f64) -> Vec<(u32, u32)> {
+        let mut v = vec![];
+        for i in 0..x.len() {
+            for j in 0..x.len() {
+                let owns = r[j] < r[i] || (r[j] == r[i] && j > i);
+                if owns && (x[j] - x[i]).norm() < r[i] + r[j] + skin {
+                    v.push((i as u32, j as u32));
+                }
+            }
+        }
+        v
+    }
+
+    #[test]
+    fn lists_match_brute_force_for_a_polydisperse_cloud() {
+        let mut s = 12345u64;
+        let mut rnd = || {
+            s = s
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (s >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let n = 600;
+        let x: Vec<V3> = (0..n)
+            .map(|_| V3::new(rnd(), rnd(), 0.5 * rnd()) * 0.1)
+            .collect();
+        let r: Vec<f64> = (0..n).map(|i| [0.0015, 0.0045, 0.00708][i % 3]).collect();
+        let mut l = PairLists::new(n, false);
+        l.rebuild(&x, &r, 0.001);
+        let mut got = vec![];
+        for i in 0..n {
+            for p in l.start[i]..l.start[i + 1] {
+                got.push((i as u32, l.j[p as usize]));
+            }
+        }
+        assert_eq!(got, brute(&x, &r, 0.001));
+        // Reverse lists index every pair once.
+        let mut rev: Vec<u32> = l.rev_pair.clone();
+        rev.sort_unstable();
+        assert_eq!(rev, (0..l.len() as u32).collect::<Vec<_>>());
+    }
+
+    #[test]
+    fn history_survives_rebuild_and_compaction() {
+        let x = vec![
+            V3::new(0.0, 0.0, 0.0),
+            V3::new(0.0019, 0.0, 0.0),
+            V3::new(0.0038, 0.0, 0.0),
+        ];
+        let r = vec![0.001; 3];
+        let mut l = PairLists::new(3, true);
+        l.rebuild(&x, &r, 0.0005);
+        assert_eq!(l.j, vec![1, 2]);
+        l.xi[1] = [1.0, 2.0, 3.0];
+        l.rebuild(&x, &r, 0.0005);
+        assert_eq!(l.xi[1], [1.0, 2.0, 3.0]);
+        l.compact(&[None, Some(0), Some(1)]);
+        assert_eq!(
+            (l.start.clone(), l.j.clone(), l.xi[0]),
+            (vec![0, 1, 1], vec![1], [1.0, 2.0, 3.0])
+        );
+    }
+}

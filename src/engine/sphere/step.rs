@@ -1,0 +1,371 @@
+//! One time step of the sphere engine: half kick and drift, list maintenance, the pair pass
+//! (each pair once, by its owner), the particle pass (reactions, walls, gravity, half kick),
+//! and the stability checks.
+
+use super::contact::{evaluate, Other};
+use super::neighbors::BLOCK;
+use super::state::{WallHistory, WALL_SLOTS};
+use super::{SphereEngine, V3};
+use crate::engine::{EngineError, StepStats};
+use crate::geometry::{drop_seam_duplicates, WallHit};
+use rayon::prelude::*;
+
+/// Overlap over diameter above which a run is stopped as unstable.
+pub const MAX_OVERLAP_RATIO: f64 = 0.5;
+
+/// Splits `s` into consecutive pieces ending at `ends` (cumulative, last = len).
+fn split_at_ends<'a, T>(mut s: &'a mut [T], starts: &[usize]) -> Vec<&'a mut [T]> {
+    let mut out = Vec::with_capacity(starts.len().saturating_sub(1));
+    for w in starts.windows(2) {
+        let (a, b) = s.split_at_mut(w[1] - w[0]);
+        out.push(a);
+        s = b;
+    }
+    out
+}
+
+/// Per-block figures of a pass, merged in block order.
+#[derive(Clone, Default)]
+struct BlockStats {
+    contacts: usize,
+    max_ratio: f64,
+    max_at: usize,
+    bad: Option<usize>,
+    wall_force: Vec<V3>,
+}
+
+impl BlockStats {
+    fn merge(mut self, o: BlockStats) -> BlockStats {
+        self.contacts += o.contacts;
+        if o.max_ratio > self.max_ratio {
+            self.max_ratio = o.max_ratio;
+            self.max_at = o.max_at;
+        }
+        self.bad = self.bad.or(o.bad);
+        if self.wall_force.len() < o.wall_force.len() {
+            self.wall_force.resize(o.wall_force.len(), V3::zeros());
+        }
+        for (a, b) in self.wall_force.iter_mut().zip(&o.wall_force) {
+            *a += b;
+        }
+        self
+    }
+}
+
+const WALL: Other = Other {
+    v: V3::new(0.0, 0.0, 0.0),
+    w: V3::new(0.0, 0.0, 0.0),
+    lever: 0.0,
+    mass: f64::INFINITY,
+};
+
+impl SphereEngine {
+    /// Advances the state by `dt` seconds.
+    pub(super) fn advance(&mut self, dt: f64) -> Result<StepStats, EngineError> {
+        let n = self.p.len();
+        if n == 0 {
+            self.time_s += dt;
+            self.steps += 1;
+            return Ok(StepStats::default());
+        }
+        self.kick_drift(dt);
+        if self.rebuild_needed || self.max_displacement2() > 0.25 * self.skin_m * self.skin_m {
+            self.lists.rebuild(&self.p.x, &self.p.r, self.skin_m);
+            self.p.x_build.clone_from(&self.p.x);
+            self.out_f.resize(self.lists.len(), V3::zeros());
+            self.out_t.resize(self.lists.len(), V3::zeros());
+            self.rebuild_needed = false;
+            self.rebuilds += 1;
+        }
+        let s1 = self.pair_pass(dt);
+        let s2 = self.particle_pass(dt);
+        self.time_s += dt;
+        self.steps += 1;
+        let stats = s1.merge(s2);
+        self.wall_force = stats.wall_force.clone();
+        self.wall_force.resize(self.walls.len(), V3::zeros());
+        self.check(&stats)?;
+        Ok(StepStats {
+            contacts: stats.contacts,
+            max_overlap_ratio: stats.max_ratio,
+        })
+    }
+
+    fn check(&self, s: &BlockStats) -> Result<(), EngineError> {
+        let unstable = |i: usize, what: String, cause: &str| EngineError::Unstable {
+            step: self.steps,
+            time_s: self.time_s,
+            what,
+            particle: self.p.id[i].0,
+            position_m: [self.p.x[i].x, self.p.x[i].y, self.p.x[i].z],
+            cause: cause.to_string(),
+        };
+        if let Some(i) = s.bad {
+            return Err(unstable(i, "non-finite position or velocity".into(), "dt too large for the stiffest contact, or a material with extreme moduli; run `hopper-dem check` and keep dt <= 0.3 T_R"));
+        }
+        if s.max_ratio > MAX_OVERLAP_RATIO {
+            return Err(unstable(
+                s.max_at,
+                format!("overlap of {:.2} diameters (limit {MAX_OVERLAP_RATIO})", s.max_ratio),
+                "contacts too soft for the impact speeds (raise shear_modulus) or dt too large (lower dt), or particles inserted overlapping",
+            ));
+        }
+        Ok(())
+    }
+
+    fn max_displacement2(&self) -> f64 {
+        self.p
+            .x
+            .par_iter()
+            .zip(&self.p.x_build)
+            .map(|(a, b)| (a - b).norm_squared())
+            .reduce(|| 0.0, f64::max)
+    }
+
+    fn kick_drift(&mut self, dt: f64) {
+        let p = &mut self.p;
+        let h = 0.5 * dt;
+        p.v.par_iter_mut()
+            .zip(p.w.par_iter_mut())
+            .zip(p.x.par_iter_mut())
+            .zip(p.q.par_iter_mut())
+            .zip(p.f.par_iter().zip(p.t.par_iter()))
+            .zip(p.m.par_iter().zip(p.r.par_iter()))
+            .for_each(|(((((v, w), x), q), (f, t)), (m, r))| {
+                *v += f * (h / m);
+                *w += t * (h / (0.4 * m * r * r));
+                *x += *v * dt;
+                integrate_orientation(q, w, dt);
+            });
+    }
+
+    fn pair_pass(&mut self, dt: f64) -> BlockStats {
+        let n = self.p.len();
+        let owners: Vec<usize> = (0..=n.div_ceil(BLOCK))
+            .map(|b| (b * BLOCK).min(n))
+            .collect();
+        let pairs: Vec<usize> = owners
+            .iter()
+            .map(|&o| self.lists.start[o] as usize)
+            .collect();
+        let with_theta = self.lists.with_theta;
+        let (x, v, w, r, m, mat) = (
+            &self.p.x,
+            &self.p.v,
+            &self.p.w,
+            &self.p.r,
+            &self.p.m,
+            &self.p.material,
+        );
+        let (start, lj) = (&self.lists.start, &self.lists.j);
+        let (laws, nm) = (&self.laws, self.n_mat);
+        let xi_b = split_at_ends(&mut self.lists.xi, &pairs);
+        let th_b = if with_theta {
+            split_at_ends(&mut self.lists.theta, &pairs)
+        } else {
+            owners.windows(2).map(|_| &mut [][..]).collect()
+        };
+        let of_b = split_at_ends(&mut self.out_f, &pairs);
+        let ot_b = split_at_ends(&mut self.out_t, &pairs);
+        let f_b = split_at_ends(&mut self.p.f, &owners);
+        let t_b = split_at_ends(&mut self.p.t, &owners);
+        xi_b.into_par_iter()
+            .zip(th_b)
+            .zip(of_b)
+            .zip(ot_b)
+            .zip(f_b.into_par_iter().zip(t_b))
+            .enumerate()
+            .map(|(b, ((((hxi, hth), of), ot), (fb, tb)))| {
+                let (lo, pa) = (owners[b], pairs[b]);
+                let mut st = BlockStats::default();
+                let mut scratch = [0.0; 3];
+                for k in 0..fb.len() {
+                    let i = lo + k;
+                    let (xi, vi, wi, ri, mi) = (x[i], v[i], w[i], r[i], m[i]);
+                    let (mut fi, mut ti) = (V3::zeros(), V3::zeros());
+                    let (p0, p1) = (start[i] as usize, start[i + 1] as usize);
+                    for (lp, &jj) in (p0 - pa..p1 - pa).zip(&lj[p0..p1]) {
+                        let j = jj as usize;
+                        let d = x[j] - xi;
+                        let rs = ri + r[j];
+                        let dist2 = d.norm_squared();
+                        if dist2 >= rs * rs {
+                            hxi[lp] = [0.0; 3];
+                            if with_theta {
+                                hth[lp] = [0.0; 3];
+                            }
+                            of[lp] = V3::zeros();
+                            ot[lp] = V3::zeros();
+                            continue;
+                        }
+                        let dist = dist2.sqrt();
+                        let overlap = rs - dist;
+                        let law = &laws[mat[i] as usize * nm + mat[j] as usize];
+                        let other = Other {
+                            v: v[j],
+                            w: w[j],
+                            lever: r[j],
+                            mass: m[j],
+                        };
+                        let th = if with_theta {
+                            &mut hth[lp]
+                        } else {
+                            &mut scratch
+                        };
+                        let c = evaluate(
+                            law,
+                            d / dist,
+                            overlap,
+                            ri * r[j] / rs,
+                            mi * m[j] / (mi + m[j]),
+                            vi,
+                            wi,
+                            ri,
+                            mi,
+                            &other,
+                            &mut hxi[lp],
+                            th,
+                            dt,
+                        );
+                        fi += c.f;
+                        ti += c.ti;
+                        of[lp] = -c.f;
+                        ot[lp] = c.tj;
+                        st.contacts += 1;
+                        let ratio = overlap / (2.0 * ri.min(r[j]));
+                        if ratio > st.max_ratio {
+                            st.max_ratio = ratio;
+                            st.max_at = i;
+                        }
+                    }
+                    fb[k] = fi;
+                    tb[k] = ti;
+                }
+                st
+            })
+            .collect::<Vec<_>>()
+            .into_iter()
+            .fold(BlockStats::default(), BlockStats::merge)
+    }
+
+    fn particle_pass(&mut self, dt: f64) -> BlockStats {
+        let n = self.p.len();
+        let owners: Vec<usize> = (0..=n.div_ceil(BLOCK))
+            .map(|b| (b * BLOCK).min(n))
+            .collect();
+        let (x, r, m, mat) = (&self.p.x, &self.p.r, &self.p.m, &self.p.material);
+        let (rev_start, rev_pair) = (&self.lists.rev_start, &self.lists.rev_pair);
+        let (out_f, out_t) = (&self.out_f, &self.out_t);
+        let (laws, nm, walls, g) = (&self.laws, self.n_mat, &self.walls, self.gravity);
+        let nw = walls.len();
+        let f_b = split_at_ends(&mut self.p.f, &owners);
+        let t_b = split_at_ends(&mut self.p.t, &owners);
+        let v_b = split_at_ends(&mut self.p.v, &owners);
+        let w_b = split_at_ends(&mut self.p.w, &owners);
+        let h_b = split_at_ends(&mut self.p.wall_hist, &owners);
+        f_b.into_par_iter()
+            .zip(t_b)
+            .zip(v_b)
+            .zip(w_b)
+            .zip(h_b)
+            .enumerate()
+            .map(|(b, ((((fb, tb), vb), wb), hb))| {
+                let lo = owners[b];
+                let mut st = BlockStats {
+                    wall_force: vec![V3::zeros(); nw],
+                    ..Default::default()
+                };
+                let mut hits: Vec<(u16, WallHit)> = Vec::with_capacity(8);
+                let mut tmp: Vec<WallHit> = Vec::with_capacity(4);
+                for k in 0..fb.len() {
+                    let i = lo + k;
+                    let mut fi = fb[k] + g * m[i];
+                    let mut ti = tb[k];
+                    for &p in &rev_pair[rev_start[i] as usize..rev_start[i + 1] as usize] {
+                        fi += out_f[p as usize];
+                        ti += out_t[p as usize];
+                    }
+                    hits.clear();
+                    for (wi, wall) in walls.iter().enumerate() {
+                        if wall.active {
+                            tmp.clear();
+                            wall.wall.contacts(&x[i], r[i], &mut tmp);
+                            hits.extend(tmp.iter().map(|h| (wi as u16, *h)));
+                        }
+                    }
+                    if !hits.is_empty() {
+                        drop_seam_duplicates(&mut hits);
+                        let old = hb[k];
+                        let mut new = WallHistory::default();
+                        let mut slot = 0;
+                        for (wi, h) in &hits {
+                            let key = *wi * 8 + h.feature as u16 + 1;
+                            let found = old.key.iter().position(|&k| k == key);
+                            let (mut hx, mut ht) =
+                                found.map_or(([0.0; 3], [0.0; 3]), |s| (old.xi[s], old.theta[s]));
+                            let overlap = r[i] - h.distance_m;
+                            let law =
+                                &laws[mat[i] as usize * nm + walls[*wi as usize].material as usize];
+                            let c = evaluate(
+                                law, h.normal, overlap, r[i], m[i], vb[k], wb[k], r[i], m[i],
+                                &WALL, &mut hx, &mut ht, dt,
+                            );
+                            fi += c.f;
+                            ti += c.ti;
+                            st.wall_force[*wi as usize] -= c.f;
+                            if slot < WALL_SLOTS {
+                                new.key[slot] = key;
+                                new.xi[slot] = hx;
+                                new.theta[slot] = ht;
+                                slot += 1;
+                            }
+                            st.contacts += 1;
+                            let ratio = overlap / (2.0 * r[i]);
+                            if ratio > st.max_ratio {
+                                st.max_ratio = ratio;
+                                st.max_at = i;
+                            }
+                        }
+                        hb[k] = new;
+                    } else if hb[k].key[0] != 0 {
+                        hb[k] = WallHistory::default();
+                    }
+                    fb[k] = fi;
+                    tb[k] = ti;
+                    vb[k] += fi * (0.5 * dt / m[i]);
+                    wb[k] += ti * (0.5 * dt / (0.4 * m[i] * r[i] * r[i]));
+                    let finite = vb[k]
+                        .iter()
+                        .chain(wb[k].iter())
+                        .chain(x[i].iter())
+                        .all(|c| c.is_finite());
+                    if !finite && st.bad.is_none() {
+                        st.bad = Some(i);
+                    }
+                }
+                st
+            })
+            .collect::<Vec<_>>()
+            .into_iter()
+            .fold(BlockStats::default(), BlockStats::merge)
+    }
+}
+
+/// Advances a unit quaternion (w, x, y, z) by angular velocity ω over dt: q += ½ dt (0, ω) q.
+#[inline]
+fn integrate_orientation(q: &mut [f64; 4], w: &V3, dt: f64) {
+    let h = 0.5 * dt;
+    let [qw, qx, qy, qz] = *q;
+    let d = [
+        -w.x * qx - w.y * qy - w.z * qz,
+        w.x * qw + w.y * qz - w.z * qy,
+        w.y * qw + w.z * qx - w.x * qz,
+        w.z * qw + w.x * qy - w.y * qx,
+    ];
+    let mut nq = [qw + h * d[0], qx + h * d[1], qy + h * d[2], qz + h * d[3]];
+    let norm = nq.iter().map(|c| c * c).sum::<f64>().sqrt();
+    if norm > 0.0 {
+        nq.iter_mut().for_each(|c| *c /= norm);
+    }
+    *q = nq;
+}

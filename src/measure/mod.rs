@@ -1,0 +1,306 @@
+//! Measurements on frames and on the record of discharged particles: the in-bin radial size
+//! distribution (equal-area annuli) with the top-surface profile, the discharge segregation
+//! curve (Standish-style, equal discharged-mass samples), a segregation index, flow
+//! continuity, and the bulk density of a settled bed. Reads only plain data.
+
+use crate::engine::Frame;
+use crate::scene::Scene;
+use serde::{Deserialize, Serialize};
+
+/// One discharged (or escaped) particle.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct DischargeRecord {
+    /// When it crossed the capture plane, s.
+    pub time_s: f64,
+    /// Class id.
+    pub class: u16,
+    /// Mass, kg.
+    pub mass_kg: f64,
+}
+
+/// Radial size distribution in equal-area annuli about the z axis.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Radial {
+    /// Outer radius of each annulus, m.
+    pub r_outer: Vec<f64>,
+    /// Class names.
+    pub classes: Vec<String>,
+    /// Mass fraction of each class in each annulus, `[bin][class]`.
+    pub mass_fraction: Vec<Vec<f64>>,
+    /// Deviation of each fraction from the feed's, `[bin][class]`.
+    pub deviation_from_feed: Vec<Vec<f64>>,
+    /// Mass in each annulus, kg.
+    pub mass_kg: Vec<f64>,
+    /// Height of the top surface in each annulus (highest particle top), m.
+    pub surface_height_m: Vec<f64>,
+}
+
+/// Discharge segregation curve.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Discharge {
+    /// Cumulative discharged mass fraction at the middle of each sample, of the mass
+    /// discharged in all (dimensionless).
+    pub discharged_fraction: Vec<f64>,
+    /// Class names.
+    pub classes: Vec<String>,
+    /// Mass fraction of each class in each sample, `[sample][class]`.
+    pub mass_fraction: Vec<Vec<f64>>,
+    /// Time at the middle of each sample, s.
+    pub time_s: Vec<f64>,
+}
+
+/// Flow continuity of the discharge.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Flow {
+    /// Mean mass rate between 20% and 80% of the discharged mass, kg/s.
+    pub mean: f64,
+    /// Coefficient of variation of the rate over 20 equal time bins in that window.
+    pub cv: f64,
+    /// Longest interval with no particle discharged, between the first and the last, s.
+    pub longest_stall_s: f64,
+    /// Mass discharged, kg.
+    pub mass_kg: f64,
+    /// Duration from the first to the last particle, s.
+    pub duration_s: f64,
+}
+
+/// Feed mass fraction of each class (from fill counts, else from placed particles).
+pub fn feed_fractions(s: &Scene) -> Vec<f64> {
+    let m: Vec<f64> = s
+        .classes
+        .iter()
+        .map(|c| c.fill_count as f64 * c.mass_kg)
+        .collect();
+    let total: f64 = m.iter().sum();
+    m.iter()
+        .map(|x| if total > 0.0 { x / total } else { 0.0 })
+        .collect()
+}
+
+/// Radial profile of a frame in `bins` equal-area annuli out to the outermost particle edge.
+pub fn radial(
+    frame: &Frame,
+    n_classes: usize,
+    bins: usize,
+    classes: &[String],
+    feed: &[f64],
+) -> Option<Radial> {
+    if frame.is_empty() || bins == 0 {
+        return None;
+    }
+    let rho: Vec<f64> = frame
+        .position_m
+        .iter()
+        .map(|x| (x[0] * x[0] + x[1] * x[1]).sqrt())
+        .collect();
+    let r_max = rho
+        .iter()
+        .zip(&frame.radius_m)
+        .map(|(a, r)| a + r)
+        .fold(0.0, f64::max);
+    let r_outer: Vec<f64> = (1..=bins)
+        .map(|k| r_max * (k as f64 / bins as f64).sqrt())
+        .collect();
+    let mut mass = vec![vec![0.0; n_classes]; bins];
+    let mut top = vec![f64::NEG_INFINITY; bins];
+    for i in 0..frame.len() {
+        let b = (((rho[i] / r_max).powi(2) * bins as f64) as usize).min(bins - 1);
+        mass[b][frame.class[i] as usize] += frame.mass_kg[i];
+        top[b] = top[b].max(frame.position_m[i][2] + frame.radius_m[i]);
+    }
+    let mass_kg: Vec<f64> = mass.iter().map(|m| m.iter().sum()).collect();
+    let mass_fraction: Vec<Vec<f64>> = mass
+        .iter()
+        .zip(&mass_kg)
+        .map(|(m, t)| {
+            m.iter()
+                .map(|x| if *t > 0.0 { x / t } else { 0.0 })
+                .collect()
+        })
+        .collect();
+    let deviation_from_feed = mass_fraction
+        .iter()
+        .map(|row| row.iter().zip(feed).map(|(a, f)| a - f).collect())
+        .collect();
+    Some(Radial {
+        r_outer,
+        classes: classes.to_vec(),
+        mass_fraction,
+        deviation_from_feed,
+        mass_kg,
+        surface_height_m: top,
+    })
+}
+
+/// Discharge curve in `samples` equal-mass samples of the outflow, in order of discharge.
+pub fn discharge_curve(
+    records: &[DischargeRecord],
+    n_classes: usize,
+    samples: usize,
+    classes: &[String],
+) -> Option<Discharge> {
+    if records.is_empty() || samples == 0 {
+        return None;
+    }
+    let mut recs = records.to_vec();
+    recs.sort_by(|a, b| a.time_s.total_cmp(&b.time_s));
+    let total: f64 = recs.iter().map(|r| r.mass_kg).sum();
+    let mut mass = vec![vec![0.0; n_classes]; samples];
+    let mut time = vec![(0.0, 0.0); samples];
+    let mut cum = 0.0;
+    for r in &recs {
+        let mid = cum + 0.5 * r.mass_kg;
+        cum += r.mass_kg;
+        let k = ((mid / total * samples as f64) as usize).min(samples - 1);
+        mass[k][r.class as usize] += r.mass_kg;
+        time[k].0 += r.time_s * r.mass_kg;
+        time[k].1 += r.mass_kg;
+    }
+    let mass_fraction = mass
+        .iter()
+        .map(|m| {
+            let t: f64 = m.iter().sum();
+            m.iter()
+                .map(|x| if t > 0.0 { x / t } else { 0.0 })
+                .collect()
+        })
+        .collect();
+    Some(Discharge {
+        discharged_fraction: (0..samples)
+            .map(|k| (k as f64 + 0.5) / samples as f64)
+            .collect(),
+        classes: classes.to_vec(),
+        mass_fraction,
+        time_s: time
+            .iter()
+            .map(|(a, b)| if *b > 0.0 { a / b } else { 0.0 })
+            .collect(),
+    })
+}
+
+/// Segregation index: RMS deviation of the finest class's fraction in the outflow from its
+/// feed fraction, over the discharge curve (0 = no segregation).
+pub fn segregation_index(d: &Discharge, feed: &[f64]) -> f64 {
+    let f0 = feed.first().copied().unwrap_or(0.0);
+    let n = d.mass_fraction.len().max(1) as f64;
+    (d.mass_fraction
+        .iter()
+        .map(|row| (row[0] - f0).powi(2))
+        .sum::<f64>()
+        / n)
+        .sqrt()
+}
+
+/// Flow continuity of the outflow; `None` with fewer than two particles discharged.
+pub fn flow_continuity(records: &[DischargeRecord], dt_s: f64) -> Option<Flow> {
+    if records.len() < 2 {
+        return None;
+    }
+    let mut recs = records.to_vec();
+    recs.sort_by(|a, b| a.time_s.total_cmp(&b.time_s));
+    let total: f64 = recs.iter().map(|r| r.mass_kg).sum();
+    let mut cum = 0.0;
+    let (mut t20, mut t80) = (recs[0].time_s, recs[recs.len() - 1].time_s);
+    let (mut m20, mut m80) = (0.0, total);
+    let mut found20 = false;
+    for r in &recs {
+        cum += r.mass_kg;
+        if !found20 && cum >= 0.2 * total {
+            t20 = r.time_s;
+            m20 = cum;
+            found20 = true;
+        }
+        if cum >= 0.8 * total {
+            t80 = r.time_s;
+            m80 = cum;
+            break;
+        }
+    }
+    let window = (t80 - t20).max(dt_s);
+    let mean = (m80 - m20) / window;
+    let nb = 20;
+    let mut bins = vec![0.0; nb];
+    for r in recs.iter().filter(|r| r.time_s > t20 && r.time_s <= t80) {
+        let k = (((r.time_s - t20) / window * nb as f64) as usize).min(nb - 1);
+        bins[k] += r.mass_kg;
+    }
+    let avg = bins.iter().sum::<f64>() / nb as f64;
+    let var = bins.iter().map(|b| (b - avg).powi(2)).sum::<f64>() / nb as f64;
+    let cv = if avg > 0.0 { var.sqrt() / avg } else { 0.0 };
+    let longest_stall_s = recs
+        .windows(2)
+        .map(|w| w[1].time_s - w[0].time_s)
+        .fold(0.0, f64::max);
+    Some(Flow {
+        mean,
+        cv,
+        longest_stall_s,
+        mass_kg: total,
+        duration_s: recs[recs.len() - 1].time_s - recs[0].time_s,
+    })
+}
+
+/// Bulk density of a settled bed, kg/m³: particle mass with centres in a central column of
+/// 0.3 times the bed's radial extent, between two largest diameters above the column's lowest
+/// particle and below its top minus the drop of a 35° heap over the column radius.
+pub fn bulk_density(frame: &Frame) -> Option<f64> {
+    if frame.len() < 50 {
+        return None;
+    }
+    let d_max = 2.0 * frame.radius_m.iter().copied().fold(0.0, f64::max);
+    let rho = |x: &[f64; 3]| (x[0] * x[0] + x[1] * x[1]).sqrt();
+    let r_ext = frame.position_m.iter().map(rho).fold(0.0, f64::max);
+    let rc = 0.3 * r_ext;
+    let col: Vec<usize> = (0..frame.len())
+        .filter(|&i| rho(&frame.position_m[i]) < rc)
+        .collect();
+    let z_lo = col
+        .iter()
+        .map(|&i| frame.position_m[i][2])
+        .fold(f64::INFINITY, f64::min)
+        + 2.0 * d_max;
+    let z_hi = col
+        .iter()
+        .map(|&i| frame.position_m[i][2])
+        .fold(f64::NEG_INFINITY, f64::max)
+        - rc * 35f64.to_radians().tan()
+        - 2.0 * d_max;
+    if z_hi <= z_lo + d_max {
+        return None;
+    }
+    let m: f64 = col
+        .iter()
+        .filter(|&&i| frame.position_m[i][2] >= z_lo && frame.position_m[i][2] < z_hi)
+        .map(|&i| frame.mass_kg[i])
+        .sum();
+    Some(m / (std::f64::consts::PI * rc * rc * (z_hi - z_lo)))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn discharge_curve_splits_mass_equally_in_order() {
+        let recs: Vec<DischargeRecord> = (0..100)
+            .map(|k| DischargeRecord {
+                time_s: k as f64,
+                class: if k < 50 { 0 } else { 1 },
+                mass_kg: 1.0,
+            })
+            .collect();
+        let d = discharge_curve(&recs, 2, 4, &["a".into(), "b".into()]).unwrap();
+        assert_eq!(
+            d.mass_fraction,
+            vec![
+                vec![1.0, 0.0],
+                vec![1.0, 0.0],
+                vec![0.0, 1.0],
+                vec![0.0, 1.0]
+            ]
+        );
+        assert!((segregation_index(&d, &[0.5, 0.5]) - 0.5).abs() < 1e-12);
+        let f = flow_continuity(&recs, 1e-3).unwrap();
+        assert!((f.mean - 1.0).abs() < 0.05 && f.longest_stall_s == 1.0);
+    }
+}

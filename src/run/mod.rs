@@ -1,0 +1,372 @@
+//! The run driver: the only code that holds both an [`Engine`] and the outputs. It places the
+//! scene's particles, runs the stages in order, samples the time series, guards against
+//! instability and energy growth, and assembles the [`Summary`].
+
+mod stages;
+
+use crate::engine::{self, Engine, EngineError, Frame, ParticleId};
+use crate::geometry::Wall;
+use crate::measure::{self, DischargeRecord};
+use crate::output::summary::{MassBalance, ParticleState, Stability, StageRecord, Summary};
+use crate::scene::Scene;
+use rand::SeedableRng;
+use rand_pcg::Pcg64;
+use std::time::Instant;
+
+/// How to run.
+#[derive(Debug, Clone, Default)]
+pub struct RunOptions {
+    /// Print no progress lines.
+    pub quiet: bool,
+}
+
+/// Why a run stopped early.
+#[derive(Debug, thiserror::Error)]
+pub enum RunError {
+    /// The engine failed (unstable, unsupported).
+    #[error(transparent)]
+    Engine(#[from] EngineError),
+    /// Mechanical energy grew with no input: the integration is unstable.
+    #[error("unstable at t = {time_s:.6e} s (stage {stage}): kinetic + potential energy grew by {growth_j:.3e} J with no particle or wall change (reference {reference_j:.3e} J). Likely cause: dt too large or contacts too stiff for it; lower dt (see `hopper-dem check`)")]
+    EnergyGrowth {
+        /// Simulated time, s.
+        time_s: f64,
+        /// Stage index.
+        stage: usize,
+        /// Growth, J.
+        growth_j: f64,
+        /// Energy at the reference point, J.
+        reference_j: f64,
+    },
+}
+
+/// One row of the time series.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct Sample {
+    /// Simulated time, s.
+    pub time_s: f64,
+    /// Stage index.
+    pub stage: usize,
+    /// Particles in the simulation.
+    pub particles: usize,
+    /// Mass in the simulation, kg.
+    pub in_bin_mass_kg: f64,
+    /// Mass discharged so far, kg.
+    pub discharged_mass_kg: f64,
+    /// Kinetic energy, J.
+    pub kinetic_energy_j: f64,
+    /// Largest overlap ratio of the last step.
+    pub max_overlap_ratio: f64,
+    /// Contacts in the last step.
+    pub contacts: usize,
+}
+
+/// A run in progress.
+pub struct Runner<'a> {
+    pub(crate) scene: &'a Scene,
+    pub(crate) engine: Box<dyn Engine>,
+    pub(crate) frame: Frame,
+    pub(crate) rng: Pcg64,
+    pub(crate) walls: Vec<Option<Wall>>,
+    pub(crate) dt_s: f64,
+    pub(crate) stage: usize,
+    pub(crate) records: Vec<StageRecord>,
+    pub(crate) samples: Vec<Sample>,
+    pub(crate) discharged: Vec<DischargeRecord>,
+    pub(crate) escaped: Vec<DischargeRecord>,
+    pub(crate) inserted: (usize, f64),
+    pub(crate) rejected: usize,
+    pub(crate) max_overlap_ratio: f64,
+    pub(crate) particle_steps: f64,
+    pub(crate) next_sample_s: f64,
+    pub(crate) sample_every_s: f64,
+    pub(crate) energy_ref: Option<f64>,
+    pub(crate) radial_after_fill: Option<measure::Radial>,
+    pub(crate) radial_after_settle: Option<measure::Radial>,
+    pub(crate) bulk_density: Option<f64>,
+    pub(crate) last_stats: crate::engine::StepStats,
+    pub(crate) opts: RunOptions,
+    pub(crate) started: Instant,
+    pub(crate) last_report: Instant,
+}
+
+/// Runs a scene to the end and returns its summary.
+pub fn run(scene: &Scene, opts: &RunOptions) -> Result<(Summary, Vec<Sample>), RunError> {
+    let engine = engine::build(scene)?;
+    let mut r = Runner::new(scene, engine, opts.clone());
+    r.place_particles();
+    for (k, st) in scene.file.stages.iter().enumerate() {
+        r.stage = k;
+        let rec = r.run_stage(k, st)?;
+        r.records.push(rec);
+    }
+    Ok((r.summary(), r.samples))
+}
+
+impl<'a> Runner<'a> {
+    /// A runner over an engine built for the scene.
+    pub fn new(scene: &'a Scene, engine: Box<dyn Engine>, opts: RunOptions) -> Runner<'a> {
+        let sample_every_s = scene.file.output.every.unwrap_or(0.01);
+        Runner {
+            scene,
+            engine,
+            frame: Frame::default(),
+            rng: Pcg64::seed_from_u64(scene.file.seed),
+            walls: scene.file.walls.iter().map(Wall::from_spec).collect(),
+            dt_s: scene.dt_s,
+            stage: 0,
+            records: vec![],
+            samples: vec![],
+            discharged: vec![],
+            escaped: vec![],
+            inserted: (0, 0.0),
+            rejected: 0,
+            max_overlap_ratio: 0.0,
+            particle_steps: 0.0,
+            next_sample_s: 0.0,
+            sample_every_s,
+            energy_ref: None,
+            radial_after_fill: None,
+            radial_after_settle: None,
+            bulk_density: None,
+            last_stats: Default::default(),
+            opts,
+            started: Instant::now(),
+            last_report: Instant::now(),
+        }
+    }
+
+    /// Active analytic walls (for insertion checks).
+    pub(crate) fn active_walls(&self) -> Vec<Wall> {
+        self.walls.iter().flatten().cloned().collect()
+    }
+
+    fn place_particles(&mut self) {
+        let batch: Vec<engine::NewParticle> = self
+            .scene
+            .file
+            .particles
+            .iter()
+            .map(|p| engine::NewParticle {
+                class: self.scene.class_id(&p.class).unwrap_or(0) as u16,
+                position_m: p.position,
+                velocity_m_per_s: p.velocity,
+                angular_velocity_rad_per_s: p.angular_velocity,
+                orientation: [1.0, 0.0, 0.0, 0.0],
+            })
+            .collect();
+        self.insert(&batch);
+    }
+
+    /// Inserts particles and books them; resets the energy reference (an input).
+    pub(crate) fn insert(&mut self, batch: &[engine::NewParticle]) {
+        if batch.is_empty() {
+            return;
+        }
+        let rep = self.engine.insert(batch);
+        let mass: f64 = batch
+            .iter()
+            .map(|p| self.scene.classes[p.class as usize].mass_kg)
+            .sum();
+        self.inserted.0 += rep.placed;
+        self.inserted.1 += mass;
+        self.rejected += rep.rejected;
+        self.energy_ref = None;
+    }
+
+    /// One step, with bookkeeping.
+    pub(crate) fn step(&mut self) -> Result<(), RunError> {
+        let n = self.engine.len();
+        let stats = self.engine.step(self.dt_s)?;
+        self.particle_steps += n as f64;
+        self.max_overlap_ratio = self.max_overlap_ratio.max(stats.max_overlap_ratio);
+        self.last_stats = stats;
+        if self.engine.time_s() + 1e-12 >= self.next_sample_s {
+            self.sample();
+            self.next_sample_s += self.sample_every_s;
+        }
+        Ok(())
+    }
+
+    /// Refreshes the frame and records a time-series row.
+    pub(crate) fn sample(&mut self) {
+        self.engine.frame(&mut self.frame);
+        let row = Sample {
+            time_s: self.engine.time_s(),
+            stage: self.stage,
+            particles: self.frame.len(),
+            in_bin_mass_kg: self.frame.total_mass_kg(),
+            discharged_mass_kg: self
+                .discharged
+                .iter()
+                .map(|d| d.mass_kg)
+                .fold(0.0, |a, b| a + b),
+            kinetic_energy_j: self.frame.kinetic_energy_j(),
+            max_overlap_ratio: self.last_stats.max_overlap_ratio,
+            contacts: self.last_stats.contacts,
+        };
+        self.samples.push(row);
+        self.progress();
+    }
+
+    fn progress(&mut self) {
+        if self.opts.quiet || self.last_report.elapsed().as_secs_f64() < 2.0 {
+            return;
+        }
+        self.last_report = Instant::now();
+        if let Some(s) = self.samples.last() {
+            eprintln!(
+                "[{:>7.1} s] t = {:.4} s  stage {} ({})  particles {}  discharged {:.4} kg  KE {:.3e} J",
+                self.started.elapsed().as_secs_f64(),
+                s.time_s,
+                s.stage,
+                stages::stage_name(&self.scene.file.stages[s.stage]),
+                s.particles,
+                s.discharged_mass_kg,
+                s.kinetic_energy_j
+            );
+        }
+    }
+
+    /// Kinetic plus gravitational potential energy of the current frame, J.
+    pub(crate) fn mechanical_energy_j(&self) -> f64 {
+        let g = self.scene.file.gravity;
+        let pe: f64 = self
+            .frame
+            .position_m
+            .iter()
+            .zip(&self.frame.mass_kg)
+            .map(|(x, m)| -m * (g[0] * x[0] + g[1] * x[1] + g[2] * x[2]))
+            .sum();
+        self.frame.kinetic_energy_j() + pe
+    }
+
+    /// Checks that energy has not grown since the last input; call with a fresh frame.
+    pub(crate) fn check_energy(&mut self) -> Result<(), RunError> {
+        let e = self.mechanical_energy_j();
+        let Some(e0) = self.energy_ref else {
+            self.energy_ref = Some(e);
+            return Ok(());
+        };
+        // Allowance: the charge lifted by 1% of the smallest diameter, plus 1% of e0's KE part.
+        let g = self
+            .scene
+            .file
+            .gravity
+            .iter()
+            .map(|c| c * c)
+            .sum::<f64>()
+            .sqrt();
+        let allowance = self.frame.total_mass_kg() * g * 0.01 * self.scene.min_diameter_m()
+            + 0.01 * self.frame.kinetic_energy_j()
+            + 1e-12;
+        if e - e0 > allowance.max(1e-6 * e0.abs()) {
+            return Err(RunError::EnergyGrowth {
+                time_s: self.engine.time_s(),
+                stage: self.stage,
+                growth_j: e - e0,
+                reference_j: e0,
+            });
+        }
+        self.energy_ref = Some(e0.min(e));
+        Ok(())
+    }
+
+    /// Removes particles below the capture plane; books them as discharged or escaped.
+    pub(crate) fn capture(&mut self, z_capture_m: f64, discharging: bool) {
+        let mut ids: Vec<ParticleId> = vec![];
+        for i in 0..self.frame.len() {
+            let x = self.frame.position_m[i];
+            if x[2] < z_capture_m {
+                ids.push(self.frame.id[i]);
+                let rec = DischargeRecord {
+                    time_s: self.frame.time_s,
+                    class: self.frame.class[i],
+                    mass_kg: self.frame.mass_kg[i],
+                };
+                if discharging {
+                    self.discharged.push(rec);
+                } else {
+                    self.escaped.push(rec);
+                }
+            }
+        }
+        if !ids.is_empty() {
+            self.engine.remove(&ids);
+            self.engine.frame(&mut self.frame);
+            self.energy_ref = None;
+        }
+    }
+
+    fn summary(&mut self) -> Summary {
+        self.engine.frame(&mut self.frame);
+        let wall_time = self.started.elapsed().as_secs_f64();
+        let s = self.scene;
+        let placed = !s.file.particles.is_empty();
+        let classes: Vec<String> = s.classes.iter().map(|c| c.name.clone()).collect();
+        let discharge = measure::discharge_curve(
+            &self.discharged,
+            s.classes.len(),
+            s.file.measure.discharge_samples,
+            &classes,
+        );
+        let feed = measure::feed_fractions(s);
+        let segregation_index = discharge
+            .as_ref()
+            .map(|d| measure::segregation_index(d, &feed));
+        let flow = measure::flow_continuity(&self.discharged, self.dt_s);
+        let escaped_mass: f64 = self
+            .escaped
+            .iter()
+            .map(|d| d.mass_kg)
+            .fold(0.0, |a, b| a + b);
+        Summary {
+            scene: s.file.name.clone(),
+            engine: self.engine.name().to_string(),
+            n_particles: self.inserted.0,
+            steps: self.engine.steps(),
+            dt: self.dt_s,
+            simulated_time: self.engine.time_s(),
+            wall_time,
+            particle_steps_per_second: self.particle_steps / wall_time.max(1e-9),
+            stages: self.records.clone(),
+            radial: self.radial_after_fill.clone(),
+            radial_after_settle: self.radial_after_settle.clone(),
+            discharge,
+            segregation_index,
+            discharge_rate: flow,
+            mass_balance: MassBalance {
+                inserted_kg: self.inserted.1,
+                in_bin_kg: self.frame.total_mass_kg(),
+                discharged_kg: self
+                    .discharged
+                    .iter()
+                    .map(|d| d.mass_kg)
+                    .fold(0.0, |a, b| a + b),
+                escaped_kg: escaped_mass,
+                inserted: self.inserted.0,
+                in_bin: self.frame.len(),
+                discharged: self.discharged.len(),
+                escaped: self.escaped.len(),
+                rejected: self.rejected,
+            },
+            bulk_density: self.bulk_density,
+            stability: Stability {
+                max_overlap_ratio: self.max_overlap_ratio,
+                escaped: self.escaped.len(),
+                final_kinetic_energy_j: self.frame.kinetic_energy_j(),
+            },
+            particles: placed.then(|| {
+                (0..self.frame.len())
+                    .map(|i| ParticleState {
+                        id: self.frame.id[i].0,
+                        class: classes[self.frame.class[i] as usize].clone(),
+                        position: self.frame.position_m[i],
+                        velocity: self.frame.velocity_m_per_s[i],
+                        angular_velocity: self.frame.angular_velocity_rad_per_s[i],
+                    })
+                    .collect()
+            }),
+        }
+    }
+}

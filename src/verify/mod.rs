@@ -1,0 +1,147 @@
+//! `hopper-dem verify`: the sphere engine against analytic answers (Hertz impact, restitution,
+//! oblique impact, rolling resistance, Coulomb slip, incline, energy conservation, a bed at
+//! rest), printed as a table of expected, measured, error and tolerance.
+
+pub mod cases;
+pub mod harness;
+
+use rayon::prelude::*;
+use serde::Serialize;
+
+/// One measured-against-analytic comparison.
+#[derive(Debug, Clone, Serialize)]
+pub struct Check {
+    /// What is compared.
+    pub name: String,
+    /// Unit of the values.
+    pub unit: &'static str,
+    /// Analytic value.
+    pub expected: f64,
+    /// Simulated value.
+    pub measured: f64,
+    /// Error: relative (|m-e|/|e|) or absolute, as `relative` says.
+    pub error: f64,
+    /// Tolerance on `error`.
+    pub tolerance: f64,
+    /// Whether `error` is relative.
+    pub relative: bool,
+    /// Whether it passes.
+    pub pass: bool,
+}
+
+impl Check {
+    /// A check on the relative error.
+    pub fn rel(
+        name: String,
+        unit: &'static str,
+        expected: f64,
+        measured: f64,
+        tolerance: f64,
+    ) -> Check {
+        let error = ((measured - expected) / expected).abs();
+        Check {
+            name,
+            unit,
+            expected,
+            measured,
+            error,
+            tolerance,
+            relative: true,
+            pass: error <= tolerance,
+        }
+    }
+
+    /// A check on the absolute error.
+    pub fn abs(
+        name: String,
+        unit: &'static str,
+        expected: f64,
+        measured: f64,
+        tolerance: f64,
+    ) -> Check {
+        let error = (measured - expected).abs();
+        Check {
+            name,
+            unit,
+            expected,
+            measured,
+            error,
+            tolerance,
+            relative: false,
+            pass: error <= tolerance,
+        }
+    }
+}
+
+/// Names of the case groups, in table order.
+pub const GROUPS: [&str; 8] = [
+    "hertz",
+    "restitution",
+    "oblique",
+    "rolling",
+    "slip",
+    "incline",
+    "energy",
+    "rest",
+];
+
+/// Runs one group of cases.
+pub fn group(name: &str) -> Vec<Check> {
+    use crate::scene::schema::RollingModel;
+    match name {
+        "hertz" => [cases::hertz(false), cases::hertz(true)].concat(),
+        "restitution" => [false, true]
+            .iter()
+            .flat_map(|&w| [0.2, 0.45, 0.7, 0.9].map(|e| cases::restitution(w, e)))
+            .collect(),
+        "oblique" => [40.0, 55.0, 70.0, 80.0]
+            .iter()
+            .flat_map(|&t| cases::oblique(t))
+            .collect(),
+        "rolling" => vec![
+            cases::rolling(RollingModel::Cdt),
+            cases::rolling(RollingModel::Epsd),
+        ],
+        "slip" => cases::sliding_to_rolling(),
+        "incline" => vec![
+            cases::incline(20.0, 0.2, 0.0),
+            cases::incline(45.0, 0.2, 0.0),
+            cases::incline(10.0, 0.5, 0.3),
+            cases::incline(30.0, 0.5, 0.3),
+        ],
+        "energy" => vec![cases::energy_gas()],
+        "rest" => cases::bed_at_rest(),
+        _ => vec![],
+    }
+}
+
+/// Runs every group (in parallel; each case is deterministic on its own).
+pub fn suite() -> Vec<Check> {
+    GROUPS
+        .par_iter()
+        .map(|g| group(g))
+        .collect::<Vec<_>>()
+        .concat()
+}
+
+/// Prints the table.
+pub fn print_table(checks: &[Check]) {
+    println!(
+        "{:<62} {:>13} {:>13} {:>10} {:>9}  pass",
+        "test", "expected", "measured", "error", "tolerance"
+    );
+    for c in checks {
+        let kind = if c.relative { "rel" } else { "abs" };
+        println!(
+            "{:<62} {:>13.6e} {:>13.6e} {:>6.2e} {kind} {:>9.1e}  {}",
+            format!("{} [{}]", c.name, c.unit),
+            c.expected,
+            c.measured,
+            c.error,
+            c.tolerance,
+            if c.pass { "pass" } else { "FAIL" }
+        );
+    }
+    let failed = checks.iter().filter(|c| !c.pass).count();
+    println!("{} passed, {} failed", checks.len() - failed, failed);
+}
