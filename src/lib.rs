@@ -14,6 +14,7 @@
 // Scene errors carry the file text for their snippet; they are built once, on the cold path.
 #![allow(clippy::result_large_err)]
 
+pub mod bench;
 pub mod cli;
 pub mod engine;
 pub mod geometry;

@@ -18,10 +18,7 @@ fn ron_files(dir: &str) -> Vec<PathBuf> {
 
 #[test]
 fn shipped_and_good_scenes_load() {
-    let files: Vec<PathBuf> = ron_files("scenes")
-        .into_iter()
-        .chain(ron_files("tests/scenes/good"))
-        .collect();
+    let files: Vec<PathBuf> = ron_files("scenes").into_iter().chain(ron_files("tests/scenes/good")).collect();
     assert!(files.len() >= 3);
     for f in files {
         if let Err(e) = scene::load(&f) {
@@ -33,50 +30,26 @@ fn shipped_and_good_scenes_load() {
 #[test]
 fn broken_scenes_give_their_own_clear_message() {
     let files = ron_files("tests/scenes/bad");
-    assert!(
-        files.len() >= 15,
-        "need at least 15 broken scenes, have {}",
-        files.len()
-    );
+    assert!(files.len() >= 15, "need at least 15 broken scenes, have {}", files.len());
     let mut seen_messages = std::collections::HashSet::new();
     for f in files {
         let text = std::fs::read_to_string(&f).unwrap();
-        let expects: Vec<&str> = text
-            .lines()
-            .filter_map(|l| l.strip_prefix("// expect: "))
-            .collect();
-        assert!(
-            !expects.is_empty(),
-            "{} has no `// expect:` line",
-            f.display()
-        );
-        let result =
-            std::panic::catch_unwind(|| scene::load(&f).map(|_| ()).map_err(|e| e.to_string()));
+        let expects: Vec<&str> = text.lines().filter_map(|l| l.strip_prefix("// expect: ")).collect();
+        assert!(!expects.is_empty(), "{} has no `// expect:` line", f.display());
+        let result = std::panic::catch_unwind(|| scene::load(&f).map(|_| ()).map_err(|e| e.to_string()));
         let err = match result {
             Ok(Ok(())) => panic!("{} should be refused", f.display()),
             Ok(Err(e)) => e,
             Err(_) => panic!("{} made the loader panic", f.display()),
         };
         let name = f.file_name().unwrap().to_string_lossy().to_string();
-        assert!(
-            err.contains(&name),
-            "{}: message does not name the file: {err}",
-            f.display()
-        );
+        assert!(err.contains(&name), "{}: message does not name the file: {err}", f.display());
         for e in expects {
-            assert!(
-                err.contains(e),
-                "{}: message lacks `{e}`:\n{err}",
-                f.display()
-            );
+            assert!(err.contains(e), "{}: message lacks `{e}`:\n{err}", f.display());
         }
         // Each broken file gets its own message, not a generic one.
         let body = err.replace(&f.display().to_string(), "");
-        assert!(
-            seen_messages.insert(body.clone()),
-            "{}: same message as another file: {body}",
-            f.display()
-        );
+        assert!(seen_messages.insert(body.clone()), "{}: same message as another file: {body}", f.display());
     }
 }
 
@@ -86,10 +59,7 @@ fn published_step_is_refused_with_the_stable_value() {
     let text = std::fs::read_to_string(&path).unwrap();
     let published = text
         .replace("dt: RayleighFraction(0.2)", "dt: Fixed(4.0e-5)")
-        .replace(
-            "shear_modulus: 1.0e7, poisson: 0.25)",
-            "shear_modulus: 1.0e9, poisson: 0.25)",
-        );
+        .replace("shear_modulus: 1.0e7, poisson: 0.25)", "shear_modulus: 1.0e9, poisson: 0.25)");
     assert_ne!(published, text);
     let err = scene::load_str(&path, &published).unwrap_err().to_string();
     // T_R of 1.5 mm coke at G = 1 GPa is 2.568e-6 s: the message must give it and the ratio.
@@ -104,18 +74,10 @@ fn step_near_the_limit_warns() {
     let text = std::fs::read_to_string(&path).unwrap();
     let s = scene::load_str(
         &path,
-        &text
-            .replace("RayleighFraction(0.2)", "x")
-            .replace("Fixed(1.0e-5)", "RayleighFraction(0.6)"),
+        &text.replace("RayleighFraction(0.2)", "x").replace("Fixed(1.0e-5)", "RayleighFraction(0.6)"),
     )
     .unwrap();
-    assert!(
-        s.warnings
-            .iter()
-            .any(|w| w.path == "dt" && w.message.contains("0.60 T_R")),
-        "{:?}",
-        s.warnings
-    );
+    assert!(s.warnings.iter().any(|w| w.path == "dt" && w.message.contains("0.60 T_R")), "{:?}", s.warnings);
 }
 
 #[test]
@@ -125,9 +87,7 @@ fn outlet_narrower_than_a_class_warns() {
     let narrow = text.replace("r_bottom: 0.04", "r_bottom: 0.006");
     let s = scene::load_str(&path, &narrow).unwrap();
     assert!(
-        s.warnings
-            .iter()
-            .any(|w| w.path == "classes[2].diameter" && w.message.contains("cannot leave")),
+        s.warnings.iter().any(|w| w.path == "classes[2].diameter" && w.message.contains("cannot leave")),
         "{:?}",
         s.warnings
     );
@@ -140,7 +100,10 @@ fn mass_fractions_give_counts() {
         "shape: Sphere) ]",
         "shape: Sphere, mass_fraction: 0.5), (name: \"big\", material: \"glass\", diameter: 0.02, mass_fraction: 0.5) ],\n    total_mass: 1.0",
     );
-    let text = text.replace("stages: [ Run(time: 0.01) ]", "stages: [ Fill(source: Packed(region: Box(min: (-0.1, -0.1, 0.0), max: (0.1, 0.1, 0.1)))) ]");
+    let text = text.replace(
+        "stages: [ Run(time: 0.01) ]",
+        "stages: [ Fill(source: Packed(region: Box(min: (-0.1, -0.1, 0.0), max: (0.1, 0.1, 0.1)))) ]",
+    );
     let s = scene::load_str(&path, &text).unwrap();
     // m(10 mm glass) = 2500 pi 1e-6 / 6 = 1.309e-3 kg: 0.5 kg -> 382 particles; 20 mm: 47.7 -> 48.
     assert_eq!(s.classes[0].fill_count, 382);

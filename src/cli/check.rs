@@ -112,11 +112,7 @@ pub struct CheckReport {
 
 /// Builds the report of a checked scene.
 pub fn report(s: &Scene) -> CheckReport {
-    let fill_mass: f64 = s
-        .classes
-        .iter()
-        .map(|c| c.fill_count as f64 * c.mass_kg)
-        .sum();
+    let fill_mass: f64 = s.classes.iter().map(|c| c.fill_count as f64 * c.mass_kg).sum();
     let classes = s
         .classes
         .iter()
@@ -131,27 +127,15 @@ pub fn report(s: &Scene) -> CheckReport {
             count: c.fill_count,
             particle_mass_kg: c.mass_kg,
             mass_kg: c.fill_count as f64 * c.mass_kg,
-            mass_fraction: if fill_mass > 0.0 {
-                c.fill_count as f64 * c.mass_kg / fill_mass
-            } else {
-                0.0
-            },
+            mass_fraction: if fill_mass > 0.0 { c.fill_count as f64 * c.mass_kg / fill_mass } else { 0.0 },
         })
         .collect();
-    let placed_mass: f64 = s
-        .file
-        .particles
-        .iter()
-        .filter_map(|p| s.class_id(&p.class).map(|i| s.classes[i].mass_kg))
-        .sum();
-    let total_particles =
-        s.classes.iter().map(|c| c.fill_count).sum::<u64>() + s.file.particles.len() as u64;
+    let placed_mass: f64 =
+        s.file.particles.iter().filter_map(|p| s.class_id(&p.class).map(|i| s.classes[i].mass_kg)).sum();
+    let total_particles = s.classes.iter().map(|c| c.fill_count).sum::<u64>() + s.file.particles.len() as u64;
     let mut pairs = vec![];
     for it in &s.file.interactions {
-        let (a, b) = (
-            s.material_id(&it.a).unwrap_or(0),
-            s.material_id(&it.b).unwrap_or(0),
-        );
+        let (a, b) = (s.material_id(&it.a).unwrap_or(0), s.material_id(&it.b).unwrap_or(0));
         if let Some(l) = s.pair(a, b) {
             pairs.push(PairReport {
                 a: it.a.clone(),
@@ -170,9 +154,7 @@ pub fn report(s: &Scene) -> CheckReport {
         (RollingModel::None, _) => "none (rolling_model: None)".to_string(),
         (_, false) => "none (every rolling_friction is 0)".to_string(),
         (RollingModel::Cdt, true) => "CDT: constant directional torque mu_r Fn R_i".to_string(),
-        (RollingModel::Epsd, true) => {
-            "EPSD: elastic-plastic rolling spring, limit mu_r R* Fn".to_string()
-        }
+        (RollingModel::Epsd, true) => "EPSD: elastic-plastic rolling spring, limit mu_r R* Fn".to_string(),
     };
     let contact_model = match s.engine {
         EngineKind::Sphere => "Hertz normal with restitution-calibrated damping (no tension), Mindlin tangential spring with history and Coulomb cap".to_string(),
@@ -197,13 +179,7 @@ pub fn report(s: &Scene) -> CheckReport {
             .file
             .walls
             .iter()
-            .map(|w| {
-                [
-                    w.name().to_string(),
-                    w.kind().to_string(),
-                    w.material().to_string(),
-                ]
-            })
+            .map(|w| [w.name().to_string(), w.kind().to_string(), w.material().to_string()])
             .collect(),
         stages: s.file.stages.iter().map(describe_stage).collect(),
         estimate,
@@ -212,27 +188,15 @@ pub fn report(s: &Scene) -> CheckReport {
 }
 
 fn estimate(s: &Scene, n: f64, fill_mass: f64) -> Estimate {
-    let g = s
-        .file
-        .gravity
-        .iter()
-        .map(|c| c * c)
-        .sum::<f64>()
-        .sqrt()
-        .max(1e-9);
+    let g = s.file.gravity.iter().map(|c| c * c).sum::<f64>().sqrt().max(1e-9);
     let fall = 2.0 * s.limit.max_speed_m_per_s / g;
     let simulated: f64 = s
         .file
         .stages
         .iter()
         .map(|st| match st {
-            StageSpec::Fill {
-                max_time: Some(t), ..
-            } => *t,
-            StageSpec::Fill {
-                source: FillSource::Pour { mass_rate, .. },
-                ..
-            } => fill_mass / mass_rate + fall,
+            StageSpec::Fill { max_time: Some(t), .. } => *t,
+            StageSpec::Fill { source: FillSource::Pour { mass_rate, .. }, .. } => fill_mass / mass_rate + fall,
             StageSpec::Fill { .. } => 0.0,
             StageSpec::Settle { max_time, .. } | StageSpec::Discharge { max_time, .. } => *max_time,
             StageSpec::Run { time } => *time,
@@ -260,7 +224,9 @@ fn describe_stage(st: &StageSpec) -> String {
         ),
         StageSpec::Fill { source: FillSource::Packed { region }, .. } => format!("Fill: packed in {region:?}"),
         StageSpec::Settle { until, max_time } => format!("Settle: until {until:?}, at most {max_time} s"),
-        StageSpec::Discharge { open, until, max_time, .. } => format!("Discharge: open {open:?}, until {until:?}, at most {max_time} s"),
+        StageSpec::Discharge { open, until, max_time, .. } => {
+            format!("Discharge: open {open:?}, until {until:?}, at most {max_time} s")
+        }
         StageSpec::Run { time } => format!("Run: {time} s"),
     }
 }
@@ -281,10 +247,7 @@ pub fn print_text(r: &CheckReport) {
             c.name, c.material, c.diameter_m, c.shape, c.count, c.mass_kg, c.mass_fraction
         );
     }
-    println!(
-        "particles  {} in all ({} placed), {:.4e} kg",
-        r.total_particles, r.placed_particles, r.total_mass_kg
-    );
+    println!("particles  {} in all ({} placed), {:.4e} kg", r.total_particles, r.placed_particles, r.total_mass_kg);
     println!(
         "time step  dt = {:.4e} s = {:.3} T_R; Rayleigh T_R = {:.4e} s (class \"{}\"); limit applied: {} ({:.4e} s)",
         r.dt_s, r.dt_over_rayleigh, r.limit.rayleigh_s, r.limit.rayleigh_class, r.limit.rule, r.limit.max_dt_s

@@ -22,32 +22,14 @@ pub fn print_run(s: &Summary, dir: &Path) {
         mb.inserted_kg, mb.inserted, mb.in_bin_kg, mb.in_bin, mb.discharged_kg, mb.discharged, mb.escaped_kg, mb.escaped, mb.rejected);
     if let Some(r) = &s.radial {
         println!("  radial mass fractions after filling (equal-area annuli, centre -> wall):");
-        println!(
-            "    {:>10} {}",
-            "r_outer m",
-            r.classes
-                .iter()
-                .map(|c| format!("{c:>9}"))
-                .collect::<String>()
-        );
+        println!("    {:>10} {}", "r_outer m", r.classes.iter().map(|c| format!("{c:>9}")).collect::<String>());
         for (b, row) in r.mass_fraction.iter().enumerate() {
-            println!(
-                "    {:>10.4} {}",
-                r.r_outer[b],
-                row.iter().map(|x| format!("{x:>9.3}")).collect::<String>()
-            );
+            println!("    {:>10.4} {}", r.r_outer[b], row.iter().map(|x| format!("{x:>9.3}")).collect::<String>());
         }
     }
     if let Some(d) = &s.discharge {
         println!("  discharge curve (class mass fraction against discharged fraction):");
-        println!(
-            "    {:>10} {}",
-            "fraction",
-            d.classes
-                .iter()
-                .map(|c| format!("{c:>9}"))
-                .collect::<String>()
-        );
+        println!("    {:>10} {}", "fraction", d.classes.iter().map(|c| format!("{c:>9}")).collect::<String>());
         for (k, row) in d.mass_fraction.iter().enumerate() {
             println!(
                 "    {:>10.3} {}",
@@ -60,17 +42,10 @@ pub fn print_run(s: &Summary, dir: &Path) {
         println!("  segregation index (RMS fines deviation over the discharge): {i:.4}");
     }
     if let Some(f) = &s.discharge_rate {
-        println!(
-            "  discharge rate {:.4} kg/s, cv {:.3}, longest stall {:.4} s",
-            f.mean, f.cv, f.longest_stall_s
-        );
+        println!("  discharge rate {:.4} kg/s, cv {:.3}, longest stall {:.4} s", f.mean, f.cv, f.longest_stall_s);
     }
     if let Some(b) = s.bulk_density {
         println!("  bulk density after settling {b:.1} kg/m3");
     }
-    println!(
-        "  max overlap {:.4} d; outputs in {}",
-        s.stability.max_overlap_ratio,
-        dir.display()
-    );
+    println!("  max overlap {:.4} d; outputs in {}", s.stability.max_overlap_ratio, dir.display());
 }

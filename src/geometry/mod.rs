@@ -85,46 +85,15 @@ impl Wall {
     pub fn from_spec(w: &WallSpec) -> Option<Wall> {
         let v = |a: &[f64; 3]| V3::new(a[0], a[1], a[2]);
         Some(match w {
-            WallSpec::Plane { point, normal, .. } => Wall::Plane {
-                point: v(point),
-                normal: v(normal).normalize(),
-            },
-            WallSpec::Box {
-                min, max, open_top, ..
-            } => Wall::Box {
-                min: v(min),
-                max: v(max),
-                open_top: *open_top,
-            },
-            WallSpec::Cylinder {
-                radius,
-                z_min,
-                z_max,
-                ..
-            } => Wall::Cylinder {
-                radius: *radius,
-                z_min: *z_min,
-                z_max: *z_max,
-            },
-            WallSpec::Cone {
-                z_bottom,
-                r_bottom,
-                z_top,
-                r_top,
-                ..
-            } => Wall::Cone {
-                z_bottom: *z_bottom,
-                r_bottom: *r_bottom,
-                z_top: *z_top,
-                r_top: *r_top,
-            },
-            WallSpec::Disk {
-                center,
-                normal,
-                radius,
-                hole_radius,
-                ..
-            } => Wall::Disk {
+            WallSpec::Plane { point, normal, .. } => Wall::Plane { point: v(point), normal: v(normal).normalize() },
+            WallSpec::Box { min, max, open_top, .. } => Wall::Box { min: v(min), max: v(max), open_top: *open_top },
+            WallSpec::Cylinder { radius, z_min, z_max, .. } => {
+                Wall::Cylinder { radius: *radius, z_min: *z_min, z_max: *z_max }
+            }
+            WallSpec::Cone { z_bottom, r_bottom, z_top, r_top, .. } => {
+                Wall::Cone { z_bottom: *z_bottom, r_bottom: *r_bottom, z_top: *z_top, r_top: *r_top }
+            }
+            WallSpec::Disk { center, normal, radius, hole_radius, .. } => Wall::Disk {
                 center: v(center),
                 normal: v(normal).normalize(),
                 radius: *radius,
@@ -141,12 +110,7 @@ impl Wall {
             Wall::Plane { point, normal } => {
                 let s = (x - point).dot(normal);
                 if s < r {
-                    out.push(WallHit {
-                        feature: 0,
-                        distance_m: s,
-                        normal: -normal,
-                        edge: false,
-                    });
+                    out.push(WallHit { feature: 0, distance_m: s, normal: -normal, edge: false });
                 }
             }
             Wall::Box { min, max, open_top } => {
@@ -155,53 +119,29 @@ impl Wall {
                     if lo < r {
                         let mut n = V3::zeros();
                         n[k] = -1.0;
-                        out.push(WallHit {
-                            feature: 2 * k as u8,
-                            distance_m: lo,
-                            normal: n,
-                            edge: false,
-                        });
+                        out.push(WallHit { feature: 2 * k as u8, distance_m: lo, normal: n, edge: false });
                     }
                     let hi = max[k] - x[k];
                     if hi < r && !(k == 2 && *open_top) {
                         let mut n = V3::zeros();
                         n[k] = 1.0;
-                        out.push(WallHit {
-                            feature: 2 * k as u8 + 1,
-                            distance_m: hi,
-                            normal: n,
-                            edge: false,
-                        });
+                        out.push(WallHit { feature: 2 * k as u8 + 1, distance_m: hi, normal: n, edge: false });
                     }
                 }
             }
-            Wall::Cylinder {
-                radius,
-                z_min,
-                z_max,
-            } => {
+            Wall::Cylinder { radius, z_min, z_max } => {
                 let hit = closest_on_profile(x, r, (*radius, *z_min), (*radius, *z_max));
                 if let Some(h) = hit {
                     out.push(h);
                 }
             }
-            Wall::Cone {
-                z_bottom,
-                r_bottom,
-                z_top,
-                r_top,
-            } => {
+            Wall::Cone { z_bottom, r_bottom, z_top, r_top } => {
                 let hit = closest_on_profile(x, r, (*r_bottom, *z_bottom), (*r_top, *z_top));
                 if let Some(h) = hit {
                     out.push(h);
                 }
             }
-            Wall::Disk {
-                center,
-                normal,
-                radius,
-                hole_radius,
-            } => {
+            Wall::Disk { center, normal, radius, hole_radius } => {
                 let d = x - center;
                 let h = d.dot(normal);
                 if h.abs() >= r {
@@ -209,11 +149,7 @@ impl Wall {
                 }
                 let q = d - h * normal;
                 let rho = q.norm();
-                let dir = if rho > 1e-300 {
-                    q / rho
-                } else {
-                    any_perpendicular(normal)
-                };
+                let dir = if rho > 1e-300 { q / rho } else { any_perpendicular(normal) };
                 let (cp, edge, feature) = if rho > *radius {
                     (center + *radius * dir, true, 1)
                 } else if rho < *hole_radius {
@@ -246,22 +182,14 @@ fn closest_on_profile(x: &V3, r: f64, a: (f64, f64), b: (f64, f64)) -> Option<Wa
     // Quick reject: distance to the segment's bounding box in (ρ, z).
     let (rlo, rhi) = (a.0.min(b.0), a.0.max(b.0));
     let (zlo, zhi) = (a.1.min(b.1), a.1.max(b.1));
-    if rho < rlo - r && (rlo - rho) > r + (rhi - rlo)
-        || rho > rhi + r
-        || x.z < zlo - r
-        || x.z > zhi + r
-    {
+    if rho < rlo - r && (rlo - rho) > r + (rhi - rlo) || rho > rhi + r || x.z < zlo - r || x.z > zhi + r {
         return None;
     }
     let (dr, dz) = (b.0 - a.0, b.1 - a.1);
     let len2 = dr * dr + dz * dz;
     let t = (((rho - a.0) * dr + (x.z - a.1) * dz) / len2).clamp(0.0, 1.0);
     let (cr, cz) = (a.0 + t * dr, a.1 + t * dz);
-    let dir = if rho > 1e-300 {
-        V3::new(x.x / rho, x.y / rho, 0.0)
-    } else {
-        V3::x()
-    };
+    let dir = if rho > 1e-300 { V3::new(x.x / rho, x.y / rho, 0.0) } else { V3::x() };
     let cp = V3::new(cr * dir.x, cr * dir.y, cz);
     let edge = t <= 0.0 || t >= 1.0;
     let feature = if t <= 0.0 {
@@ -279,12 +207,7 @@ fn closest_on_profile(x: &V3, r: f64, a: (f64, f64), b: (f64, f64)) -> Option<Wa
 fn point_hit(x: &V3, r: f64, cp: &V3, feature: u8, edge: bool) -> Option<WallHit> {
     let d = cp - x;
     let dist = d.norm();
-    (dist < r && dist > 1e-300).then(|| WallHit {
-        feature,
-        distance_m: dist,
-        normal: d / dist,
-        edge,
-    })
+    (dist < r && dist > 1e-300).then(|| WallHit { feature, distance_m: dist, normal: d / dist, edge })
 }
 
 fn any_perpendicular(n: &V3) -> V3 {
@@ -302,17 +225,8 @@ pub fn drop_seam_duplicates(hits: &mut Vec<(u16, WallHit)>) {
     if hits.len() < 2 || !hits.iter().any(|h| h.1.edge) {
         return;
     }
-    let faces: Vec<(u16, V3)> = hits
-        .iter()
-        .filter(|h| !h.1.edge)
-        .map(|h| (h.0, h.1.normal))
-        .collect();
-    hits.retain(|(w, h)| {
-        !h.edge
-            || !faces
-                .iter()
-                .any(|(fw, n)| fw != w && n.dot(&h.normal) > SEAM_COS)
-    });
+    let faces: Vec<(u16, V3)> = hits.iter().filter(|h| !h.1.edge).map(|h| (h.0, h.1.normal)).collect();
+    hits.retain(|(w, h)| !h.edge || !faces.iter().any(|(fw, n)| fw != w && n.dot(&h.normal) > SEAM_COS));
 }
 
 #[cfg(test)]
@@ -327,11 +241,7 @@ mod tests {
 
     #[test]
     fn cylinder_face_and_rim() {
-        let w = Wall::Cylinder {
-            radius: 1.0,
-            z_min: 0.0,
-            z_max: 1.0,
-        };
+        let w = Wall::Cylinder { radius: 1.0, z_min: 0.0, z_max: 1.0 };
         let h = hits(&w, V3::new(0.95, 0.0, 0.5), 0.1);
         assert_eq!(h.len(), 1);
         assert!((h[0].distance_m - 0.05).abs() < 1e-12 && !h[0].edge);
@@ -344,12 +254,7 @@ mod tests {
     #[test]
     fn cone_normal_is_perpendicular_to_the_side() {
         // 45° cone: r = z.
-        let w = Wall::Cone {
-            z_bottom: 0.0,
-            r_bottom: 0.0,
-            z_top: 1.0,
-            r_top: 1.0,
-        };
+        let w = Wall::Cone { z_bottom: 0.0, r_bottom: 0.0, z_top: 1.0, r_top: 1.0 };
         let x = V3::new(0.45, 0.0, 0.55);
         let h = hits(&w, x, 0.1);
         assert_eq!(h.len(), 1);
@@ -360,12 +265,7 @@ mod tests {
 
     #[test]
     fn disk_with_hole_has_face_and_hole_rim() {
-        let w = Wall::Disk {
-            center: V3::zeros(),
-            normal: V3::z(),
-            radius: 1.0,
-            hole_radius: 0.2,
-        };
+        let w = Wall::Disk { center: V3::zeros(), normal: V3::z(), radius: 1.0, hole_radius: 0.2 };
         assert!(!hits(&w, V3::new(0.5, 0.0, 0.05), 0.1)[0].edge);
         let h = hits(&w, V3::new(0.15, 0.0, 0.0), 0.1);
         assert!(h[0].edge && (h[0].distance_m - 0.05).abs() < 1e-12);
@@ -376,18 +276,8 @@ mod tests {
     fn seams_count_once() {
         // A gate disk of radius 0.5 closing the hole of an annulus: a sphere resting on the gate
         // next to the seam (overlap 1% of r) also reaches the annulus's hole rim.
-        let gate = Wall::Disk {
-            center: V3::zeros(),
-            normal: V3::z(),
-            radius: 0.5,
-            hole_radius: 0.0,
-        };
-        let floor = Wall::Disk {
-            center: V3::zeros(),
-            normal: V3::z(),
-            radius: 2.0,
-            hole_radius: 0.5,
-        };
+        let gate = Wall::Disk { center: V3::zeros(), normal: V3::z(), radius: 0.5, hole_radius: 0.0 };
+        let floor = Wall::Disk { center: V3::zeros(), normal: V3::z(), radius: 2.0, hole_radius: 0.5 };
         let x = V3::new(0.49, 0.0, 0.099);
         let mut all = vec![];
         for (i, w) in [gate, floor].iter().enumerate() {
@@ -399,18 +289,10 @@ mod tests {
         drop_seam_duplicates(&mut all);
         assert_eq!(all.len(), 1);
         assert_eq!(all[0].0, 0);
-        // Cylinder over a cone: just above the seam the cone's top rim duplicates the side.
-        let cyl = Wall::Cylinder {
-            radius: 1.0,
-            z_min: 1.0,
-            z_max: 2.0,
-        };
-        let cone = Wall::Cone {
-            z_bottom: 0.0,
-            r_bottom: 0.5,
-            z_top: 1.0,
-            r_top: 1.0,
-        };
+        // Cylinder over a cone is a concave corner: a sphere in the corner truly overlaps both
+        // faces, and both face contacts stay.
+        let cyl = Wall::Cylinder { radius: 1.0, z_min: 1.0, z_max: 2.0 };
+        let cone = Wall::Cone { z_bottom: 0.0, r_bottom: 0.5, z_top: 1.0, r_top: 1.0 };
         let x = V3::new(0.901, 0.0, 1.005);
         let mut all = vec![];
         for (i, w) in [cyl, cone].iter().enumerate() {
@@ -418,8 +300,8 @@ mod tests {
             w.contacts(&x, 0.1, &mut v);
             all.extend(v.into_iter().map(|h| (i as u16, h)));
         }
-        assert_eq!(all.len(), 2, "{all:?}");
         drop_seam_duplicates(&mut all);
-        assert_eq!((all.len(), all[0].0), (1, 0));
+        assert_eq!(all.len(), 2, "{all:?}");
+        assert!(all.iter().all(|h| !h.1.edge));
     }
 }

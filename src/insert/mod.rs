@@ -24,18 +24,11 @@ pub struct Occupancy {
 impl Occupancy {
     /// An empty grid whose cells fit the largest diameter, m.
     pub fn new(max_diameter_m: f64) -> Occupancy {
-        Occupancy {
-            cell_m: max_diameter_m.max(1e-9),
-            cells: HashMap::new(),
-        }
+        Occupancy { cell_m: max_diameter_m.max(1e-9), cells: HashMap::new() }
     }
 
     fn key(&self, x: &V3) -> (i64, i64, i64) {
-        (
-            (x.x / self.cell_m).floor() as i64,
-            (x.y / self.cell_m).floor() as i64,
-            (x.z / self.cell_m).floor() as i64,
-        )
+        ((x.x / self.cell_m).floor() as i64, (x.y / self.cell_m).floor() as i64, (x.z / self.cell_m).floor() as i64)
     }
 
     /// Adds a sphere.
@@ -52,9 +45,7 @@ impl Occupancy {
             for j in b - 1..=b + 1 {
                 for k in c - 1..=c + 1 {
                     if let Some(v) = self.cells.get(&(i, j, k)) {
-                        if v.iter()
-                            .any(|(y, s)| (y - x).norm_squared() < (r + s + gap_m).powi(2))
-                        {
+                        if v.iter().any(|(y, s)| (y - x).norm_squared() < (r + s + gap_m).powi(2)) {
                             return true;
                         }
                     }
@@ -80,12 +71,7 @@ pub fn random_orientation(rng: &mut Pcg64) -> [f64; 4] {
     let (u1, u2, u3): (f64, f64, f64) = (rng.random(), rng.random(), rng.random());
     let tau = std::f64::consts::TAU;
     let (a, b) = ((1.0 - u1).sqrt(), u1.sqrt());
-    [
-        a * (tau * u2).sin(),
-        a * (tau * u2).cos(),
-        b * (tau * u3).sin(),
-        b * (tau * u3).cos(),
-    ]
+    [a * (tau * u2).sin(), a * (tau * u2).cos(), b * (tau * u3).sin(), b * (tau * u3).cos()]
 }
 
 /// A random point of a region at least `margin` inside its boundary, if the region is wide
@@ -103,22 +89,14 @@ fn sample_region(region: &Region, margin: f64, rng: &mut Pcg64) -> Option<V3> {
             }
             Some(p)
         }
-        Region::Cylinder {
-            radius,
-            z_min,
-            z_max,
-        } => {
+        Region::Cylinder { radius, z_min, z_max } => {
             let (rr, lo, hi) = (radius - margin, z_min + margin, z_max - margin);
             if rr <= 0.0 || lo >= hi {
                 return None;
             }
             let rho = rr * rng.random::<f64>().sqrt();
             let phi = rng.random_range(0.0..std::f64::consts::TAU);
-            Some(V3::new(
-                rho * phi.cos(),
-                rho * phi.sin(),
-                rng.random_range(lo..hi),
-            ))
+            Some(V3::new(rho * phi.cos(), rho * phi.sin(), rng.random_range(lo..hi)))
         }
     }
 }
@@ -173,29 +151,17 @@ mod tests {
 
     #[test]
     fn packed_fill_never_overlaps_and_stays_inside() {
-        let region = Region::Box {
-            min: [0.0; 3],
-            max: [0.05, 0.05, 0.05],
-        };
+        let region = Region::Box { min: [0.0; 3], max: [0.05, 0.05, 0.05] };
         let mut occ = Occupancy::new(0.01);
         let mut rng = Pcg64::seed_from_u64(3);
-        let (ps, rej) = packed(
-            &region,
-            &[(0, 0.001, 300), (1, 0.005, 10)],
-            &mut occ,
-            &[],
-            &mut rng,
-        );
+        let (ps, rej) = packed(&region, &[(0, 0.001, 300), (1, 0.005, 10)], &mut occ, &[], &mut rng);
         assert_eq!((ps.len(), rej), (310, 0));
         for (a, p) in ps.iter().enumerate() {
             let ra = if p.class == 0 { 0.001 } else { 0.005 };
             assert!(p.position_m.iter().all(|c| *c >= ra && *c <= 0.05 - ra));
             for q in &ps[a + 1..] {
                 let rb = if q.class == 0 { 0.001 } else { 0.005 };
-                let d: f64 = (0..3)
-                    .map(|k| (p.position_m[k] - q.position_m[k]).powi(2))
-                    .sum::<f64>()
-                    .sqrt();
+                let d: f64 = (0..3).map(|k| (p.position_m[k] - q.position_m[k]).powi(2)).sum::<f64>().sqrt();
                 assert!(d >= ra + rb, "overlap");
             }
         }

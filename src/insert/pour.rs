@@ -97,13 +97,7 @@ impl Pour {
 
     /// One insertion event at `elapsed_s` since the stage began, given the current particles
     /// and walls. Returns the particles to insert now.
-    pub fn event(
-        &mut self,
-        elapsed_s: f64,
-        frame: &Frame,
-        walls: &[Wall],
-        rng: &mut Pcg64,
-    ) -> Vec<NewParticle> {
+    pub fn event(&mut self, elapsed_s: f64, frame: &Frame, walls: &[Wall], rng: &mut Pcg64) -> Vec<NewParticle> {
         self.events += 1;
         let d_max = self.slab_m / 1.5;
         let (z_top, z_bot) = (self.center.z, self.center.z - self.slab_m);
@@ -146,11 +140,7 @@ impl Pour {
             let rho = rr * rng.random::<f64>().sqrt();
             let phi = rng.random_range(0.0..std::f64::consts::TAU);
             let z = rng.random_range(self.center.z - self.slab_m + r..self.center.z - r);
-            let x = V3::new(
-                self.center.x + rho * phi.cos(),
-                self.center.y + rho * phi.sin(),
-                z,
-            );
+            let x = V3::new(self.center.x + rho * phi.cos(), self.center.y + rho * phi.sin(), z);
             if !occ.overlaps(&x, r, 0.01 * r) && !touches_walls(walls, &x, r) {
                 return Some(x);
             }

@@ -15,8 +15,8 @@ use super::Material;
 /// assert!((effective_youngs_modulus(&m, &m) - 2.5e7 / 1.875).abs() < 1e-3);
 /// ```
 pub fn effective_youngs_modulus(a: &Material, b: &Material) -> f64 {
-    let inv = (1.0 - a.poisson * a.poisson) / a.youngs_modulus_pa()
-        + (1.0 - b.poisson * b.poisson) / b.youngs_modulus_pa();
+    let inv =
+        (1.0 - a.poisson * a.poisson) / a.youngs_modulus_pa() + (1.0 - b.poisson * b.poisson) / b.youngs_modulus_pa();
     1.0 / inv
 }
 

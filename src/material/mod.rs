@@ -61,11 +61,7 @@ impl PairLaw {
         rolling_friction: f64,
         rolling: RollingModel,
     ) -> PairLaw {
-        let rolling = if rolling_friction > 0.0 {
-            rolling
-        } else {
-            RollingModel::None
-        };
+        let rolling = if rolling_friction > 0.0 { rolling } else { RollingModel::None };
         PairLaw {
             e_star_pa: mixing::effective_youngs_modulus(a, b),
             g_star_pa: mixing::effective_shear_modulus(a, b),

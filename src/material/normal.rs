@@ -79,11 +79,7 @@ pub fn calibrated_beta(restitution: f64) -> f64 {
     }
     static CACHE: OnceLock<Mutex<HashMap<u64, f64>>> = OnceLock::new();
     let cache = CACHE.get_or_init(|| Mutex::new(HashMap::new()));
-    if let Some(b) = cache
-        .lock()
-        .ok()
-        .and_then(|c| c.get(&restitution.to_bits()).copied())
-    {
+    if let Some(b) = cache.lock().ok().and_then(|c| c.get(&restitution.to_bits()).copied()) {
         return b;
     }
     // e(b) decreases monotonically in b = -β; bracket, then bisect.
@@ -108,30 +104,17 @@ pub fn calibrated_beta(restitution: f64) -> f64 {
 }
 
 /// Gamma-function constant of the Hertz contact time: 2∫₀¹ dξ/√(1-ξ^{5/2}) = 0.8 B(2/5, 1/2).
-const HERTZ_TIME_FACTOR: f64 =
-    0.8 * 2.218_159_543_757_688 * 1.772_453_850_905_516 / 1.068_628_702_119_319;
+const HERTZ_TIME_FACTOR: f64 = 0.8 * 2.218_159_543_757_688 * 1.772_453_850_905_516 / 1.068_628_702_119_319;
 
 /// Peak overlap of an elastic Hertz impact at approach speed v, m:
 /// δ_max = (15 m* v² / (16 E* √R*))^{2/5} (Johnson 1985, §11.4).
-pub fn hertz_peak_overlap_m(
-    e_star_pa: f64,
-    r_star_m: f64,
-    m_star_kg: f64,
-    speed_m_per_s: f64,
-) -> f64 {
-    (15.0 * m_star_kg * speed_m_per_s * speed_m_per_s / (16.0 * e_star_pa * r_star_m.sqrt()))
-        .powf(0.4)
+pub fn hertz_peak_overlap_m(e_star_pa: f64, r_star_m: f64, m_star_kg: f64, speed_m_per_s: f64) -> f64 {
+    (15.0 * m_star_kg * speed_m_per_s * speed_m_per_s / (16.0 * e_star_pa * r_star_m.sqrt())).powf(0.4)
 }
 
 /// Duration of an elastic Hertz impact at approach speed v, s: t_c = 2.9432 δ_max / v.
-pub fn hertz_contact_duration_s(
-    e_star_pa: f64,
-    r_star_m: f64,
-    m_star_kg: f64,
-    speed_m_per_s: f64,
-) -> f64 {
-    HERTZ_TIME_FACTOR * hertz_peak_overlap_m(e_star_pa, r_star_m, m_star_kg, speed_m_per_s)
-        / speed_m_per_s
+pub fn hertz_contact_duration_s(e_star_pa: f64, r_star_m: f64, m_star_kg: f64, speed_m_per_s: f64) -> f64 {
+    HERTZ_TIME_FACTOR * hertz_peak_overlap_m(e_star_pa, r_star_m, m_star_kg, speed_m_per_s) / speed_m_per_s
 }
 
 #[cfg(test)]
@@ -157,11 +140,7 @@ mod tests {
             assert!((restitution_of_beta(beta) - e).abs() < 1e-6, "e = {e}");
             // No tension removes the pull-back phase, so the law needs *more* damping
             // than the linear formula to lose the same energy.
-            assert!(
-                beta < linear_beta(e),
-                "e = {e}: {beta} vs {}",
-                linear_beta(e)
-            );
+            assert!(beta < linear_beta(e), "e = {e}: {beta} vs {}", linear_beta(e));
         }
     }
 

@@ -48,13 +48,7 @@ pub fn rolling_inertia(mi: f64, ri: f64, mj: f64, rj: f64) -> f64 {
 /// plane and advanced by ω_rel dt by the caller), `w_roll` the relative rolling velocity,
 /// `inertia` the rolling inertia I_r. Returns the torque on body i.
 #[inline]
-pub fn epsd_torque(
-    theta: &mut [f64; 3],
-    kr: f64,
-    cap_nm: f64,
-    inertia: f64,
-    w_roll: [f64; 3],
-) -> [f64; 3] {
+pub fn epsd_torque(theta: &mut [f64; 3], kr: f64, cap_nm: f64, inertia: f64, w_roll: [f64; 3]) -> [f64; 3] {
     let mut m = [-kr * theta[0], -kr * theta[1], -kr * theta[2]];
     let m2 = m[0] * m[0] + m[1] * m[1] + m[2] * m[2];
     if m2 > cap_nm * cap_nm {
@@ -66,10 +60,6 @@ pub fn epsd_torque(
         m
     } else {
         let c = EPSD_DAMPING_RATIO * 2.0 * (inertia * kr).sqrt();
-        [
-            m[0] - c * w_roll[0],
-            m[1] - c * w_roll[1],
-            m[2] - c * w_roll[2],
-        ]
+        [m[0] - c * w_roll[0], m[1] - c * w_roll[1], m[2] - c * w_roll[2]]
     }
 }

@@ -12,14 +12,19 @@ pub fn tangential_stiffness_n_per_m(g_star_pa: f64, r_star_m: f64, overlap_m: f6
 }
 
 /// Projects a stored displacement onto the plane normal to `n`, keeping its length, m.
+///
+/// Between two steps the normal turns by a tiny angle, so the length lost by the projection
+/// is a tiny fraction ε = d²/|p|²; the rescale √(1+ε) is then taken as 1 + ε/2 (error below
+/// ε²/8, under 1e-12 for ε < 1e-6), and exactly otherwise.
 #[inline]
 pub fn rotate_into_plane(xi: [f64; 3], n: [f64; 3]) -> [f64; 3] {
     let d = xi[0] * n[0] + xi[1] * n[1] + xi[2] * n[2];
     let p = [xi[0] - d * n[0], xi[1] - d * n[1], xi[2] - d * n[2]];
-    let old2 = xi[0] * xi[0] + xi[1] * xi[1] + xi[2] * xi[2];
     let new2 = p[0] * p[0] + p[1] * p[1] + p[2] * p[2];
-    if new2 > 0.0 && old2 > new2 {
-        let s = (old2 / new2).sqrt();
+    let lost = d * d;
+    if new2 > 0.0 && lost > 0.0 {
+        let eps = lost / new2;
+        let s = if eps < 1e-6 { 1.0 + 0.5 * eps } else { (1.0 + eps).sqrt() };
         [p[0] * s, p[1] * s, p[2] * s]
     } else {
         p
@@ -30,18 +35,8 @@ pub fn rotate_into_plane(xi: [f64; 3], n: [f64; 3]) -> [f64; 3] {
 /// advanced by v_t dt), `vt` the tangential relative velocity of the contact point (m/s).
 /// Returns the force on body i and updates `xi` on slip.
 #[inline]
-pub fn mindlin_force(
-    xi: &mut [f64; 3],
-    vt: [f64; 3],
-    st: f64,
-    gamma_t: f64,
-    cap_n: f64,
-) -> [f64; 3] {
-    let mut f = [
-        -st * xi[0] - gamma_t * vt[0],
-        -st * xi[1] - gamma_t * vt[1],
-        -st * xi[2] - gamma_t * vt[2],
-    ];
+pub fn mindlin_force(xi: &mut [f64; 3], vt: [f64; 3], st: f64, gamma_t: f64, cap_n: f64) -> [f64; 3] {
+    let mut f = [-st * xi[0] - gamma_t * vt[0], -st * xi[1] - gamma_t * vt[1], -st * xi[2] - gamma_t * vt[2]];
     let f2 = f[0] * f[0] + f[1] * f[1] + f[2] * f[2];
     if f2 > cap_n * cap_n {
         let fm = f2.sqrt();

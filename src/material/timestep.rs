@@ -14,8 +14,7 @@ use super::Material;
 /// assert!((t - 2.5685e-6).abs() < 1e-9);
 /// ```
 pub fn rayleigh_step_s(radius_m: f64, m: &Material) -> f64 {
-    std::f64::consts::PI * radius_m * (m.density_kg_per_m3 / m.shear_modulus_pa).sqrt()
-        / (0.1631 * m.poisson + 0.8766)
+    std::f64::consts::PI * radius_m * (m.density_kg_per_m3 / m.shear_modulus_pa).sqrt() / (0.1631 * m.poisson + 0.8766)
 }
 
 /// Shear modulus at which the Rayleigh step of this sphere equals `dt_s`, Pa

@@ -66,41 +66,19 @@ pub struct Flow {
 
 /// Feed mass fraction of each class (from fill counts, else from placed particles).
 pub fn feed_fractions(s: &Scene) -> Vec<f64> {
-    let m: Vec<f64> = s
-        .classes
-        .iter()
-        .map(|c| c.fill_count as f64 * c.mass_kg)
-        .collect();
+    let m: Vec<f64> = s.classes.iter().map(|c| c.fill_count as f64 * c.mass_kg).collect();
     let total: f64 = m.iter().sum();
-    m.iter()
-        .map(|x| if total > 0.0 { x / total } else { 0.0 })
-        .collect()
+    m.iter().map(|x| if total > 0.0 { x / total } else { 0.0 }).collect()
 }
 
 /// Radial profile of a frame in `bins` equal-area annuli out to the outermost particle edge.
-pub fn radial(
-    frame: &Frame,
-    n_classes: usize,
-    bins: usize,
-    classes: &[String],
-    feed: &[f64],
-) -> Option<Radial> {
+pub fn radial(frame: &Frame, n_classes: usize, bins: usize, classes: &[String], feed: &[f64]) -> Option<Radial> {
     if frame.is_empty() || bins == 0 {
         return None;
     }
-    let rho: Vec<f64> = frame
-        .position_m
-        .iter()
-        .map(|x| (x[0] * x[0] + x[1] * x[1]).sqrt())
-        .collect();
-    let r_max = rho
-        .iter()
-        .zip(&frame.radius_m)
-        .map(|(a, r)| a + r)
-        .fold(0.0, f64::max);
-    let r_outer: Vec<f64> = (1..=bins)
-        .map(|k| r_max * (k as f64 / bins as f64).sqrt())
-        .collect();
+    let rho: Vec<f64> = frame.position_m.iter().map(|x| (x[0] * x[0] + x[1] * x[1]).sqrt()).collect();
+    let r_max = rho.iter().zip(&frame.radius_m).map(|(a, r)| a + r).fold(0.0, f64::max);
+    let r_outer: Vec<f64> = (1..=bins).map(|k| r_max * (k as f64 / bins as f64).sqrt()).collect();
     let mut mass = vec![vec![0.0; n_classes]; bins];
     let mut top = vec![f64::NEG_INFINITY; bins];
     for i in 0..frame.len() {
@@ -112,16 +90,10 @@ pub fn radial(
     let mass_fraction: Vec<Vec<f64>> = mass
         .iter()
         .zip(&mass_kg)
-        .map(|(m, t)| {
-            m.iter()
-                .map(|x| if *t > 0.0 { x / t } else { 0.0 })
-                .collect()
-        })
+        .map(|(m, t)| m.iter().map(|x| if *t > 0.0 { x / t } else { 0.0 }).collect())
         .collect();
-    let deviation_from_feed = mass_fraction
-        .iter()
-        .map(|row| row.iter().zip(feed).map(|(a, f)| a - f).collect())
-        .collect();
+    let deviation_from_feed =
+        mass_fraction.iter().map(|row| row.iter().zip(feed).map(|(a, f)| a - f).collect()).collect();
     Some(Radial {
         r_outer,
         classes: classes.to_vec(),
@@ -160,21 +132,14 @@ pub fn discharge_curve(
         .iter()
         .map(|m| {
             let t: f64 = m.iter().sum();
-            m.iter()
-                .map(|x| if t > 0.0 { x / t } else { 0.0 })
-                .collect()
+            m.iter().map(|x| if t > 0.0 { x / t } else { 0.0 }).collect()
         })
         .collect();
     Some(Discharge {
-        discharged_fraction: (0..samples)
-            .map(|k| (k as f64 + 0.5) / samples as f64)
-            .collect(),
+        discharged_fraction: (0..samples).map(|k| (k as f64 + 0.5) / samples as f64).collect(),
         classes: classes.to_vec(),
         mass_fraction,
-        time_s: time
-            .iter()
-            .map(|(a, b)| if *b > 0.0 { a / b } else { 0.0 })
-            .collect(),
+        time_s: time.iter().map(|(a, b)| if *b > 0.0 { a / b } else { 0.0 }).collect(),
     })
 }
 
@@ -183,12 +148,7 @@ pub fn discharge_curve(
 pub fn segregation_index(d: &Discharge, feed: &[f64]) -> f64 {
     let f0 = feed.first().copied().unwrap_or(0.0);
     let n = d.mass_fraction.len().max(1) as f64;
-    (d.mass_fraction
-        .iter()
-        .map(|row| (row[0] - f0).powi(2))
-        .sum::<f64>()
-        / n)
-        .sqrt()
+    (d.mass_fraction.iter().map(|row| (row[0] - f0).powi(2)).sum::<f64>() / n).sqrt()
 }
 
 /// Flow continuity of the outflow; `None` with fewer than two particles discharged.
@@ -227,17 +187,8 @@ pub fn flow_continuity(records: &[DischargeRecord], dt_s: f64) -> Option<Flow> {
     let avg = bins.iter().sum::<f64>() / nb as f64;
     let var = bins.iter().map(|b| (b - avg).powi(2)).sum::<f64>() / nb as f64;
     let cv = if avg > 0.0 { var.sqrt() / avg } else { 0.0 };
-    let longest_stall_s = recs
-        .windows(2)
-        .map(|w| w[1].time_s - w[0].time_s)
-        .fold(0.0, f64::max);
-    Some(Flow {
-        mean,
-        cv,
-        longest_stall_s,
-        mass_kg: total,
-        duration_s: recs[recs.len() - 1].time_s - recs[0].time_s,
-    })
+    let longest_stall_s = recs.windows(2).map(|w| w[1].time_s - w[0].time_s).fold(0.0, f64::max);
+    Some(Flow { mean, cv, longest_stall_s, mass_kg: total, duration_s: recs[recs.len() - 1].time_s - recs[0].time_s })
 }
 
 /// Bulk density of a settled bed, kg/m³: particle mass with centres in a central column of
@@ -251,18 +202,9 @@ pub fn bulk_density(frame: &Frame) -> Option<f64> {
     let rho = |x: &[f64; 3]| (x[0] * x[0] + x[1] * x[1]).sqrt();
     let r_ext = frame.position_m.iter().map(rho).fold(0.0, f64::max);
     let rc = 0.3 * r_ext;
-    let col: Vec<usize> = (0..frame.len())
-        .filter(|&i| rho(&frame.position_m[i]) < rc)
-        .collect();
-    let z_lo = col
-        .iter()
-        .map(|&i| frame.position_m[i][2])
-        .fold(f64::INFINITY, f64::min)
-        + 2.0 * d_max;
-    let z_hi = col
-        .iter()
-        .map(|&i| frame.position_m[i][2])
-        .fold(f64::NEG_INFINITY, f64::max)
+    let col: Vec<usize> = (0..frame.len()).filter(|&i| rho(&frame.position_m[i]) < rc).collect();
+    let z_lo = col.iter().map(|&i| frame.position_m[i][2]).fold(f64::INFINITY, f64::min) + 2.0 * d_max;
+    let z_hi = col.iter().map(|&i| frame.position_m[i][2]).fold(f64::NEG_INFINITY, f64::max)
         - rc * 35f64.to_radians().tan()
         - 2.0 * d_max;
     if z_hi <= z_lo + d_max {
@@ -283,22 +225,10 @@ mod tests {
     #[test]
     fn discharge_curve_splits_mass_equally_in_order() {
         let recs: Vec<DischargeRecord> = (0..100)
-            .map(|k| DischargeRecord {
-                time_s: k as f64,
-                class: if k < 50 { 0 } else { 1 },
-                mass_kg: 1.0,
-            })
+            .map(|k| DischargeRecord { time_s: k as f64, class: if k < 50 { 0 } else { 1 }, mass_kg: 1.0 })
             .collect();
         let d = discharge_curve(&recs, 2, 4, &["a".into(), "b".into()]).unwrap();
-        assert_eq!(
-            d.mass_fraction,
-            vec![
-                vec![1.0, 0.0],
-                vec![1.0, 0.0],
-                vec![0.0, 1.0],
-                vec![0.0, 1.0]
-            ]
-        );
+        assert_eq!(d.mass_fraction, vec![vec![1.0, 0.0], vec![1.0, 0.0], vec![0.0, 1.0], vec![0.0, 1.0]]);
         assert!((segregation_index(&d, &[0.5, 0.5]) - 0.5).abs() < 1e-12);
         let f = flow_continuity(&recs, 1e-3).unwrap();
         assert!((f.mean - 1.0).abs() < 0.05 && f.longest_stall_s == 1.0);

@@ -23,14 +23,8 @@ pub enum OutputError {
 
 /// Writes `bytes` to `path` atomically (temporary file, flush, sync, rename).
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), OutputError> {
-    let err = |e: std::io::Error| OutputError::Write {
-        path: path.to_path_buf(),
-        reason: e.to_string(),
-    };
-    let tmp = path.with_extension(format!(
-        "{}.tmp",
-        path.extension().and_then(|e| e.to_str()).unwrap_or("")
-    ));
+    let err = |e: std::io::Error| OutputError::Write { path: path.to_path_buf(), reason: e.to_string() };
+    let tmp = path.with_extension(format!("{}.tmp", path.extension().and_then(|e| e.to_str()).unwrap_or("")));
     let mut f = std::fs::File::create(&tmp).map_err(err)?;
     f.write_all(bytes).map_err(err)?;
     f.sync_all().map_err(err)?;
@@ -40,10 +34,7 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), OutputError> {
 
 /// Creates the output folder, or says why it cannot.
 pub fn prepare_dir(dir: &Path) -> Result<(), OutputError> {
-    std::fs::create_dir_all(dir).map_err(|e| OutputError::Write {
-        path: dir.to_path_buf(),
-        reason: e.to_string(),
-    })?;
+    std::fs::create_dir_all(dir).map_err(|e| OutputError::Write { path: dir.to_path_buf(), reason: e.to_string() })?;
     let probe = dir.join(".write-test");
     write_atomic(&probe, b"ok")?;
     let _ = std::fs::remove_file(probe);
@@ -52,12 +43,11 @@ pub fn prepare_dir(dir: &Path) -> Result<(), OutputError> {
 
 /// Writes summary.json, timeseries.csv, and radial/discharge CSVs when measured.
 pub fn write_run(dir: &Path, s: &Summary, samples: &[Sample]) -> Result<(), OutputError> {
-    let json = serde_json::to_vec_pretty(s).map_err(|e| OutputError::Write {
-        path: dir.join("summary.json"),
-        reason: e.to_string(),
-    })?;
+    let json = serde_json::to_vec_pretty(s)
+        .map_err(|e| OutputError::Write { path: dir.join("summary.json"), reason: e.to_string() })?;
     write_atomic(&dir.join("summary.json"), &json)?;
-    let mut ts = String::from("time,stage,particles,in_bin_mass,discharged_mass,kinetic_energy,max_overlap_ratio,contacts\n");
+    let mut ts =
+        String::from("time,stage,particles,in_bin_mass,discharged_mass,kinetic_energy,max_overlap_ratio,contacts\n");
     for r in samples {
         ts.push_str(&format!(
             "{:.6e},{},{},{:.6e},{:.6e},{:.6e},{:.4e},{}\n",
@@ -72,20 +62,11 @@ pub fn write_run(dir: &Path, s: &Summary, samples: &[Sample]) -> Result<(), Outp
         ));
     }
     write_atomic(&dir.join("timeseries.csv"), ts.as_bytes())?;
-    for (name, radial) in [
-        ("radial.csv", &s.radial),
-        ("radial_after_settle.csv", &s.radial_after_settle),
-    ] {
+    for (name, radial) in [("radial.csv", &s.radial), ("radial_after_settle.csv", &s.radial_after_settle)] {
         if let Some(r) = radial {
-            let mut t = format!(
-                "r_outer_m,mass_kg,surface_height_m,{}\n",
-                r.classes.join(",")
-            );
+            let mut t = format!("r_outer_m,mass_kg,surface_height_m,{}\n", r.classes.join(","));
             for b in 0..r.r_outer.len() {
-                let fr: Vec<String> = r.mass_fraction[b]
-                    .iter()
-                    .map(|x| format!("{x:.6}"))
-                    .collect();
+                let fr: Vec<String> = r.mass_fraction[b].iter().map(|x| format!("{x:.6}")).collect();
                 t.push_str(&format!(
                     "{:.6e},{:.6e},{:.6e},{}\n",
                     r.r_outer[b],
@@ -100,16 +81,8 @@ pub fn write_run(dir: &Path, s: &Summary, samples: &[Sample]) -> Result<(), Outp
     if let Some(d) = &s.discharge {
         let mut t = format!("discharged_fraction,time_s,{}\n", d.classes.join(","));
         for k in 0..d.discharged_fraction.len() {
-            let fr: Vec<String> = d.mass_fraction[k]
-                .iter()
-                .map(|x| format!("{x:.6}"))
-                .collect();
-            t.push_str(&format!(
-                "{:.6},{:.6e},{}\n",
-                d.discharged_fraction[k],
-                d.time_s[k],
-                fr.join(",")
-            ));
+            let fr: Vec<String> = d.mass_fraction[k].iter().map(|x| format!("{x:.6}")).collect();
+            t.push_str(&format!("{:.6},{:.6e},{}\n", d.discharged_fraction[k], d.time_s[k], fr.join(",")));
         }
         write_atomic(&dir.join("discharge.csv"), t.as_bytes())?;
     }

@@ -90,8 +90,23 @@ pub struct Runner<'a> {
     pub(crate) last_report: Instant,
 }
 
-/// Runs a scene to the end and returns its summary.
-pub fn run(scene: &Scene, opts: &RunOptions) -> Result<(Summary, Vec<Sample>), RunError> {
+/// What a finished run leaves: its summary, time series and final frame.
+pub struct Outcome {
+    /// The summary (summary.json).
+    pub summary: Summary,
+    /// The time series (timeseries.csv).
+    pub samples: Vec<Sample>,
+    /// The particles at the end.
+    pub frame: Frame,
+}
+
+/// Runs a scene to the end.
+pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Outcome, RunError> {
+    run_keep(scene, opts).map(|(o, _)| o)
+}
+
+/// Runs a scene to the end and hands back the engine too (benchmarks go on stepping it).
+pub fn run_keep(scene: &Scene, opts: &RunOptions) -> Result<(Outcome, Box<dyn Engine>), RunError> {
     let engine = engine::build(scene)?;
     let mut r = Runner::new(scene, engine, opts.clone());
     r.place_particles();
@@ -100,7 +115,8 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<(Summary, Vec<Sample>), R
         let rec = r.run_stage(k, st)?;
         r.records.push(rec);
     }
-    Ok((r.summary(), r.samples))
+    let summary = r.summary();
+    Ok((Outcome { summary, samples: r.samples, frame: r.frame }, r.engine))
 }
 
 impl<'a> Runner<'a> {
@@ -164,10 +180,7 @@ impl<'a> Runner<'a> {
             return;
         }
         let rep = self.engine.insert(batch);
-        let mass: f64 = batch
-            .iter()
-            .map(|p| self.scene.classes[p.class as usize].mass_kg)
-            .sum();
+        let mass: f64 = batch.iter().map(|p| self.scene.classes[p.class as usize].mass_kg).sum();
         self.inserted.0 += rep.placed;
         self.inserted.1 += mass;
         self.rejected += rep.rejected;
@@ -196,11 +209,7 @@ impl<'a> Runner<'a> {
             stage: self.stage,
             particles: self.frame.len(),
             in_bin_mass_kg: self.frame.total_mass_kg(),
-            discharged_mass_kg: self
-                .discharged
-                .iter()
-                .map(|d| d.mass_kg)
-                .fold(0.0, |a, b| a + b),
+            discharged_mass_kg: self.discharged.iter().map(|d| d.mass_kg).fold(0.0, |a, b| a + b),
             kinetic_energy_j: self.frame.kinetic_energy_j(),
             max_overlap_ratio: self.last_stats.max_overlap_ratio,
             contacts: self.last_stats.contacts,
@@ -249,14 +258,7 @@ impl<'a> Runner<'a> {
             return Ok(());
         };
         // Allowance: the charge lifted by 1% of the smallest diameter, plus 1% of e0's KE part.
-        let g = self
-            .scene
-            .file
-            .gravity
-            .iter()
-            .map(|c| c * c)
-            .sum::<f64>()
-            .sqrt();
+        let g = self.scene.file.gravity.iter().map(|c| c * c).sum::<f64>().sqrt();
         let allowance = self.frame.total_mass_kg() * g * 0.01 * self.scene.min_diameter_m()
             + 0.01 * self.frame.kinetic_energy_j()
             + 1e-12;
@@ -304,22 +306,12 @@ impl<'a> Runner<'a> {
         let s = self.scene;
         let placed = !s.file.particles.is_empty();
         let classes: Vec<String> = s.classes.iter().map(|c| c.name.clone()).collect();
-        let discharge = measure::discharge_curve(
-            &self.discharged,
-            s.classes.len(),
-            s.file.measure.discharge_samples,
-            &classes,
-        );
+        let discharge =
+            measure::discharge_curve(&self.discharged, s.classes.len(), s.file.measure.discharge_samples, &classes);
         let feed = measure::feed_fractions(s);
-        let segregation_index = discharge
-            .as_ref()
-            .map(|d| measure::segregation_index(d, &feed));
+        let segregation_index = discharge.as_ref().map(|d| measure::segregation_index(d, &feed));
         let flow = measure::flow_continuity(&self.discharged, self.dt_s);
-        let escaped_mass: f64 = self
-            .escaped
-            .iter()
-            .map(|d| d.mass_kg)
-            .fold(0.0, |a, b| a + b);
+        let escaped_mass: f64 = self.escaped.iter().map(|d| d.mass_kg).fold(0.0, |a, b| a + b);
         Summary {
             scene: s.file.name.clone(),
             engine: self.engine.name().to_string(),
@@ -338,11 +330,7 @@ impl<'a> Runner<'a> {
             mass_balance: MassBalance {
                 inserted_kg: self.inserted.1,
                 in_bin_kg: self.frame.total_mass_kg(),
-                discharged_kg: self
-                    .discharged
-                    .iter()
-                    .map(|d| d.mass_kg)
-                    .fold(0.0, |a, b| a + b),
+                discharged_kg: self.discharged.iter().map(|d| d.mass_kg).fold(0.0, |a, b| a + b),
                 escaped_kg: escaped_mass,
                 inserted: self.inserted.0,
                 in_bin: self.frame.len(),

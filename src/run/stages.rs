@@ -45,18 +45,12 @@ impl Runner<'_> {
     }
 
     fn d_max(&self) -> f64 {
-        self.scene
-            .classes
-            .iter()
-            .map(|c| c.diameter_m)
-            .fold(0.0, f64::max)
+        self.scene.classes.iter().map(|c| c.diameter_m).fold(0.0, f64::max)
     }
 
     /// Default capture plane: two largest diameters below the lowest wall.
     pub(crate) fn capture_z(&self, given: Option<f64>) -> f64 {
-        given.unwrap_or_else(|| {
-            lowest_wall_z(&self.scene.file.walls).unwrap_or(f64::NEG_INFINITY) - 2.0 * self.d_max()
-        })
+        given.unwrap_or_else(|| lowest_wall_z(&self.scene.file.walls).unwrap_or(f64::NEG_INFINITY) - 2.0 * self.d_max())
     }
 
     /// Runs stage `k`.
@@ -70,10 +64,7 @@ impl Runner<'_> {
                 self.steps_checked(n)?;
                 (true, format!("ran {time} s"))
             }
-            StageSpec::Fill {
-                source: FillSource::Packed { region },
-                ..
-            } => {
+            StageSpec::Fill { source: FillSource::Packed { region }, .. } => {
                 self.engine.frame(&mut self.frame);
                 let mut occ = Occupancy::new(self.d_max());
                 for (x, r) in self.frame.position_m.iter().zip(&self.frame.radius_m) {
@@ -87,40 +78,23 @@ impl Runner<'_> {
                     .map(|(i, c)| (i as u16, c.radius_m(), c.fill_count))
                     .collect();
                 let walls = self.active_walls();
-                let (batch, rejected) =
-                    insert::packed(region, &todo, &mut occ, &walls, &mut self.rng);
+                let (batch, rejected) = insert::packed(region, &todo, &mut occ, &walls, &mut self.rng);
                 self.insert(&batch);
                 self.rejected += rejected;
                 self.after_fill();
-                (
-                    rejected == 0,
-                    format!("packed {} particles, {rejected} found no room", batch.len()),
-                )
+                (rejected == 0, format!("packed {} particles, {rejected} found no room", batch.len()))
             }
-            StageSpec::Fill {
-                source:
-                    FillSource::Pour {
-                        center,
-                        radius,
-                        mass_rate,
-                        speed,
-                    },
-                max_time,
-            } => {
+            StageSpec::Fill { source: FillSource::Pour { center, radius, mass_rate, speed }, max_time } => {
                 let r = self.pour(k, *center, *radius, *mass_rate, *speed, *max_time)?;
                 self.after_fill();
                 r
             }
-            StageSpec::Settle {
-                until: SettleUntil::KineticEnergyPerMassBelow(limit),
-                max_time,
-            } => self.settle(*limit, *max_time)?,
-            StageSpec::Discharge {
-                open,
-                until,
-                max_time,
-                capture_below,
-            } => self.discharge(open, *until, *max_time, *capture_below)?,
+            StageSpec::Settle { until: SettleUntil::KineticEnergyPerMassBelow(limit), max_time } => {
+                self.settle(*limit, *max_time)?
+            }
+            StageSpec::Discharge { open, until, max_time, capture_below } => {
+                self.discharge(open, *until, *max_time, *capture_below)?
+            }
         };
         self.sample();
         Ok(StageRecord {
@@ -154,13 +128,8 @@ impl Runner<'_> {
         self.engine.frame(&mut self.frame);
         let names: Vec<String> = self.scene.classes.iter().map(|c| c.name.clone()).collect();
         let feed = measure::feed_fractions(self.scene);
-        self.radial_after_fill = measure::radial(
-            &self.frame,
-            names.len(),
-            self.scene.file.measure.radial_bins,
-            &names,
-            &feed,
-        );
+        self.radial_after_fill =
+            measure::radial(&self.frame, names.len(), self.scene.file.measure.radial_bins, &names, &feed);
     }
 
     #[allow(clippy::too_many_arguments)]
@@ -173,14 +142,7 @@ impl Runner<'_> {
         speed: f64,
         max_time: Option<f64>,
     ) -> Result<(bool, String), RunError> {
-        let g = self
-            .scene
-            .file
-            .gravity
-            .iter()
-            .map(|c| c * c)
-            .sum::<f64>()
-            .sqrt();
+        let g = self.scene.file.gravity.iter().map(|c| c * c).sum::<f64>().sqrt();
         let classes = self
             .scene
             .classes
@@ -189,12 +151,7 @@ impl Runner<'_> {
             .map(|(i, c)| (i as u16, c.radius_m(), c.mass_kg, c.fill_count))
             .collect();
         let mut pour = Pour::new(center, radius, mass_rate, speed, g, classes);
-        let total: f64 = self
-            .scene
-            .classes
-            .iter()
-            .map(|c| c.fill_count as f64 * c.mass_kg)
-            .sum();
+        let total: f64 = self.scene.classes.iter().map(|c| c.fill_count as f64 * c.mass_kg).sum();
         let limit = max_time.unwrap_or(2.0 * total / mass_rate + 1.0);
         let event_steps = ((pour.interval_s / self.dt_s).floor() as u64).max(1);
         let every = self.check_steps();
@@ -205,12 +162,7 @@ impl Runner<'_> {
             if s % event_steps == 0 {
                 self.engine.frame(&mut self.frame);
                 let walls = self.active_walls();
-                let batch = pour.event(
-                    self.engine.time_s() - t0,
-                    &self.frame,
-                    &walls,
-                    &mut self.rng,
-                );
+                let batch = pour.event(self.engine.time_s() - t0, &self.frame, &walls, &mut self.rng);
                 self.insert(&batch);
             }
             self.step()?;
@@ -227,11 +179,7 @@ impl Runner<'_> {
             pour.inserted_mass_kg(),
             pour.events,
             pour.deferred,
-            if left > 0 {
-                format!("; time limit reached with {left} particles not inserted")
-            } else {
-                String::new()
-            }
+            if left > 0 { format!("; time limit reached with {left} particles not inserted") } else { String::new() }
         );
         Ok((left == 0, msg))
     }
@@ -250,11 +198,7 @@ impl Runner<'_> {
                 self.capture(z_cap, false);
                 self.check_energy()?;
                 let m = self.frame.total_mass_kg();
-                ke_m = if m > 0.0 {
-                    self.frame.kinetic_energy_j() / m
-                } else {
-                    0.0
-                };
+                ke_m = if m > 0.0 { self.frame.kinetic_energy_j() / m } else { 0.0 };
                 if ke_m < limit {
                     break;
                 }
@@ -264,21 +208,18 @@ impl Runner<'_> {
         self.bulk_density = measure::bulk_density(&self.frame).or(self.bulk_density);
         let names: Vec<String> = self.scene.classes.iter().map(|c| c.name.clone()).collect();
         let feed = measure::feed_fractions(self.scene);
-        self.radial_after_settle = measure::radial(
-            &self.frame,
-            names.len(),
-            self.scene.file.measure.radial_bins,
-            &names,
-            &feed,
-        );
+        self.radial_after_settle =
+            measure::radial(&self.frame, names.len(), self.scene.file.measure.radial_bins, &names, &feed);
         let t = self.engine.time_s() - t0;
         Ok(if ke_m < limit {
-            (
-                true,
-                format!("kinetic energy {ke_m:.3e} J/kg below {limit:.3e} after {t:.4} s"),
-            )
+            (true, format!("kinetic energy {ke_m:.3e} J/kg below {limit:.3e} after {t:.4} s"))
         } else {
-            (false, format!("NOT SETTLED: kinetic energy still {ke_m:.3e} J/kg (limit {limit:.3e}) at max_time {max_time} s"))
+            (
+                false,
+                format!(
+                    "NOT SETTLED: kinetic energy still {ke_m:.3e} J/kg (limit {limit:.3e}) at max_time {max_time} s"
+                ),
+            )
         })
     }
 
@@ -300,19 +241,12 @@ impl Runner<'_> {
         let z_cap = self.capture_z(capture_below);
         let t0 = self.engine.time_s();
         self.engine.frame(&mut self.frame);
-        let charge =
-            self.frame.total_mass_kg() + self.discharged.iter().map(|d| d.mass_kg).sum::<f64>();
+        let charge = self.frame.total_mass_kg() + self.discharged.iter().map(|d| d.mass_kg).sum::<f64>();
         let mut last_out = t0;
         let mut s = 0u64;
         let outcome = loop {
             if self.engine.time_s() - t0 >= max_time {
-                break (
-                    false,
-                    format!(
-                        "time limit {max_time} s reached with {} particles left",
-                        self.engine.len()
-                    ),
-                );
+                break (false, format!("time limit {max_time} s reached with {} particles left", self.engine.len()));
             }
             self.step()?;
             s += 1;
@@ -328,29 +262,18 @@ impl Runner<'_> {
             let out: f64 = self.discharged.iter().map(|d| d.mass_kg).sum();
             match until {
                 DischargeUntil::Empty if self.engine.is_empty() => {
-                    break (
-                        true,
-                        format!("empty after {:.4} s", self.engine.time_s() - t0),
-                    )
+                    break (true, format!("empty after {:.4} s", self.engine.time_s() - t0))
                 }
                 DischargeUntil::DischargedFraction(x) if out >= x * charge => {
                     break (
                         true,
-                        format!(
-                            "{:.3} of the charge out after {:.4} s",
-                            out / charge,
-                            self.engine.time_s() - t0
-                        ),
+                        format!("{:.3} of the charge out after {:.4} s", out / charge, self.engine.time_s() - t0),
                     )
                 }
                 _ => {}
             }
             let m = self.frame.total_mass_kg();
-            let ke_m = if m > 0.0 {
-                self.frame.kinetic_energy_j() / m
-            } else {
-                0.0
-            };
+            let ke_m = if m > 0.0 { self.frame.kinetic_energy_j() / m } else { 0.0 };
             if self.engine.time_s() - last_out > STALL_TIMEOUT_S && ke_m < 1e-6 {
                 break (false, format!("flow stopped: nothing discharged for {STALL_TIMEOUT_S} s, {} particles ({m:.4} kg) remain at rest", self.engine.len()));
             }

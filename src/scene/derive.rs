@@ -56,11 +56,7 @@ pub fn derive(path: &Path, file: SceneFile, mut c: Checker) -> Result<Scene, Sce
         .materials
         .iter()
         .map(|(n, m)| {
-            let mat = Material {
-                density_kg_per_m3: m.density,
-                shear_modulus_pa: m.shear_modulus,
-                poisson: m.poisson,
-            };
+            let mat = Material { density_kg_per_m3: m.density, shear_modulus_pa: m.shear_modulus, poisson: m.poisson };
             (n.clone(), mat)
         })
         .collect();
@@ -90,10 +86,7 @@ pub fn derive(path: &Path, file: SceneFile, mut c: Checker) -> Result<Scene, Sce
     check_step(&mut c, &classes, &materials, &limit, dt_s);
     check_openings(&mut c, &file);
     if !c.errors.is_empty() {
-        return Err(SceneError::Invalid {
-            path: path.to_path_buf(),
-            problems: c.errors,
-        });
+        return Err(SceneError::Invalid { path: path.to_path_buf(), problems: c.errors });
     }
     Ok(Scene {
         file,
@@ -109,18 +102,10 @@ pub fn derive(path: &Path, file: SceneFile, mut c: Checker) -> Result<Scene, Sce
     })
 }
 
-fn derive_classes(
-    path: &Path,
-    f: &SceneFile,
-    materials: &[(String, Material)],
-    c: &mut Checker,
-) -> Vec<Class> {
+fn derive_classes(path: &Path, f: &SceneFile, materials: &[(String, Material)], c: &mut Checker) -> Vec<Class> {
     let mut out = Vec::with_capacity(f.classes.len());
     for (i, cl) in f.classes.iter().enumerate() {
-        let material = materials
-            .iter()
-            .position(|(n, _)| *n == cl.material)
-            .unwrap_or(0);
+        let material = materials.iter().position(|(n, _)| *n == cl.material).unwrap_or(0);
         let rho = materials[material].1.density_kg_per_m3;
         let mass_kg = rho * std::f64::consts::PI * cl.diameter.powi(3) / 6.0;
         let shape = match &cl.shape {
@@ -163,36 +148,23 @@ fn derive_classes(
                 .help("raise total_mass or the fraction"),
             );
         }
-        out.push(Class {
-            name: cl.name.clone(),
-            material,
-            diameter_m: cl.diameter,
-            mass_kg,
-            shape,
-            fill_count,
-        });
+        out.push(Class { name: cl.name.clone(), material, diameter_m: cl.diameter, mass_kg, shape, fill_count });
     }
     out
 }
 
 fn choose_engine(f: &SceneFile, classes: &[Class], c: &mut Checker) -> (EngineKind, String) {
-    let hull = classes
-        .iter()
-        .position(|c| matches!(c.shape, ClassShape::Hull(_)));
+    let hull = classes.iter().position(|c| matches!(c.shape, ClassShape::Hull(_)));
     match (f.engine, hull) {
         (EngineChoice::Auto, None) => (EngineKind::Sphere, "Auto: every class is a sphere".into()),
-        (EngineChoice::Auto, Some(i)) => (
-            EngineKind::Rapier,
-            format!("Auto: class \"{}\" is a convex hull", classes[i].name),
-        ),
+        (EngineChoice::Auto, Some(i)) => {
+            (EngineKind::Rapier, format!("Auto: class \"{}\" is a convex hull", classes[i].name))
+        }
         (EngineChoice::Sphere, Some(i)) => {
             c.errors.push(
                 Problem::new(
                     "engine",
-                    format!(
-                        "the sphere engine cannot run class \"{}\", a convex hull",
-                        classes[i].name
-                    ),
+                    format!("the sphere engine cannot run class \"{}\", a convex hull", classes[i].name),
                 )
                 .help("use `engine: Rapier` or `engine: Auto`, or make the class a Sphere"),
             );
@@ -211,9 +183,7 @@ fn scene_height_m(f: &SceneFile) -> f64 {
             WallSpec::Plane { point, .. } => zs.push(point[2]),
             WallSpec::Box { min, max, .. } => zs.extend([min[2], max[2]]),
             WallSpec::Cylinder { z_min, z_max, .. } => zs.extend([*z_min, *z_max]),
-            WallSpec::Cone {
-                z_bottom, z_top, ..
-            } => zs.extend([*z_bottom, *z_top]),
+            WallSpec::Cone { z_bottom, z_top, .. } => zs.extend([*z_bottom, *z_top]),
             WallSpec::Disk { center, .. } => zs.push(center[2]),
             WallSpec::Mesh { .. } => {}
         }
@@ -221,23 +191,12 @@ fn scene_height_m(f: &SceneFile) -> f64 {
     zs.extend(f.particles.iter().map(|p| p.position[2]));
     for s in &f.stages {
         match s {
+            StageSpec::Fill { source: FillSource::Pour { center, .. }, .. } => zs.push(center[2]),
+            StageSpec::Fill { source: FillSource::Packed { region: Region::Box { min, max } }, .. } => {
+                zs.extend([min[2], max[2]])
+            }
             StageSpec::Fill {
-                source: FillSource::Pour { center, .. },
-                ..
-            } => zs.push(center[2]),
-            StageSpec::Fill {
-                source:
-                    FillSource::Packed {
-                        region: Region::Box { min, max },
-                    },
-                ..
-            } => zs.extend([min[2], max[2]]),
-            StageSpec::Fill {
-                source:
-                    FillSource::Packed {
-                        region: Region::Cylinder { z_min, z_max, .. },
-                    },
-                ..
+                source: FillSource::Packed { region: Region::Cylinder { z_min, z_max, .. } }, ..
             } => zs.extend([*z_min, *z_max]),
             _ => {}
         }
@@ -251,60 +210,30 @@ fn scene_height_m(f: &SceneFile) -> f64 {
     }
 }
 
-fn step_limit(
-    f: &SceneFile,
-    classes: &[Class],
-    materials: &[(String, Material)],
-    engine: EngineKind,
-) -> StepLimit {
+fn step_limit(f: &SceneFile, classes: &[Class], materials: &[(String, Material)], engine: EngineKind) -> StepLimit {
     let (rayleigh_s, rayleigh_class) = classes
         .iter()
-        .map(|c| {
-            (
-                rayleigh_step_s(c.radius_m(), &materials[c.material].1),
-                c.name.clone(),
-            )
-        })
+        .map(|c| (rayleigh_step_s(c.radius_m(), &materials[c.material].1), c.name.clone()))
         .min_by(|a, b| a.0.total_cmp(&b.0))
         .unwrap_or((f64::INFINITY, String::new()));
     let g = (f.gravity[0].powi(2) + f.gravity[1].powi(2) + f.gravity[2].powi(2)).sqrt();
     let inlet = f.stages.iter().filter_map(|s| match s {
-        StageSpec::Fill {
-            source: FillSource::Pour { speed, .. },
-            ..
-        } => Some(*speed),
+        StageSpec::Fill { source: FillSource::Pour { speed, .. }, .. } => Some(*speed),
         _ => None,
     });
-    let placed = f
-        .particles
-        .iter()
-        .map(|p| (p.velocity[0].powi(2) + p.velocity[1].powi(2) + p.velocity[2].powi(2)).sqrt());
+    let placed =
+        f.particles.iter().map(|p| (p.velocity[0].powi(2) + p.velocity[1].powi(2) + p.velocity[2].powi(2)).sqrt());
     let v0 = inlet.chain(placed).fold(0.0, f64::max);
     let max_speed = ((2.0 * g * scene_height_m(f)).sqrt() + v0).max(1.0e-3);
-    let r_min = classes
-        .iter()
-        .map(|c| c.radius_m())
-        .fold(f64::INFINITY, f64::min);
+    let r_min = classes.iter().map(|c| c.radius_m()).fold(f64::INFINITY, f64::min);
     let (rule, max_dt_s) = match engine {
         EngineKind::Sphere => ("rayleigh", rayleigh_s),
         EngineKind::Rapier => ("geometric", RAPIER_TRAVEL_FRACTION * r_min / max_speed),
     };
-    StepLimit {
-        rule,
-        max_dt_s,
-        rayleigh_s,
-        rayleigh_class,
-        max_speed_m_per_s: max_speed,
-    }
+    StepLimit { rule, max_dt_s, rayleigh_s, rayleigh_class, max_speed_m_per_s: max_speed }
 }
 
-fn check_step(
-    c: &mut Checker,
-    classes: &[Class],
-    materials: &[(String, Material)],
-    lim: &StepLimit,
-    dt: f64,
-) {
+fn check_step(c: &mut Checker, classes: &[Class], materials: &[(String, Material)], lim: &StepLimit, dt: f64) {
     let Some(cl) = classes.iter().find(|c| c.name == lim.rayleigh_class) else {
         return;
     };
@@ -344,10 +273,9 @@ fn check_openings(c: &mut Checker, f: &SceneFile) {
             WallSpec::Cone { r_bottom, .. } if *r_bottom > 0.0 => {
                 openings.push((format!("walls[{i}] (\"{}\")", w.name()), 2.0 * r_bottom))
             }
-            WallSpec::Disk {
-                hole_radius: Some(h),
-                ..
-            } if *h > 0.0 => openings.push((format!("walls[{i}] (\"{}\")", w.name()), 2.0 * h)),
+            WallSpec::Disk { hole_radius: Some(h), .. } if *h > 0.0 => {
+                openings.push((format!("walls[{i}] (\"{}\")", w.name()), 2.0 * h))
+            }
             _ => {}
         }
     }
@@ -356,9 +284,16 @@ fn check_openings(c: &mut Checker, f: &SceneFile) {
     };
     for (i, cl) in f.classes.iter().enumerate() {
         if cl.diameter > d_open {
-            c.warnings.push(Problem::new(format!("classes[{i}].diameter"), format!(
-                "diameter {} m is larger than the opening of {wall}, {d_open} m: these particles cannot leave", cl.diameter
-            )).help("widen the outlet (at least 5 to 6 largest diameters for steady flow) or reduce the diameter"));
+            c.warnings.push(
+                Problem::new(
+                    format!("classes[{i}].diameter"),
+                    format!(
+                        "diameter {} m is larger than the opening of {wall}, {d_open} m: these particles cannot leave",
+                        cl.diameter
+                    ),
+                )
+                .help("widen the outlet (at least 5 to 6 largest diameters for steady flow) or reduce the diameter"),
+            );
         }
     }
 }

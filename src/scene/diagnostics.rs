@@ -19,11 +19,7 @@ pub struct Problem {
 impl Problem {
     /// A problem without specific help.
     pub fn new(path: impl Into<String>, message: impl Into<String>) -> Problem {
-        Problem {
-            path: path.into(),
-            message: message.into(),
-            help: None,
-        }
+        Problem { path: path.into(), message: message.into(), help: None }
     }
 
     /// Adds a fix.
@@ -88,11 +84,7 @@ pub enum SceneError {
 }
 
 fn list(problems: &[Problem]) -> String {
-    problems
-        .iter()
-        .map(|p| format!("  - {p}"))
-        .collect::<Vec<_>>()
-        .join("\n")
+    problems.iter().map(|p| format!("  - {p}")).collect::<Vec<_>>().join("\n")
 }
 
 impl SceneError {
@@ -117,15 +109,13 @@ impl SceneError {
 fn syntax_help(code: &ron::Error) -> Option<String> {
     use ron::Error as E;
     match code {
-        E::NoSuchStructField {
-            expected, found, ..
-        } => Some(match closest(found, expected.iter().copied()) {
+        E::NoSuchStructField { expected, found, .. } => Some(match closest(found, expected.iter().copied()) {
             Some(c) => format!("did you mean `{c}`?"),
             None => format!("remove `{found}`"),
         }),
-        E::NoSuchEnumVariant {
-            expected, found, ..
-        } => closest(found, expected.iter().copied()).map(|c| format!("did you mean `{c}`?")),
+        E::NoSuchEnumVariant { expected, found, .. } => {
+            closest(found, expected.iter().copied()).map(|c| format!("did you mean `{c}`?"))
+        }
         E::MissingStructField { field, .. } => Some(format!("add `{field}: ...`")),
         E::DuplicateStructField { field, .. } => Some(format!("give `{field}` once")),
         _ => None,
@@ -170,11 +160,7 @@ fn line_col_to_offset(text: &str, line: usize, col: usize) -> usize {
     let mut offset = 0;
     for (i, l) in text.split_inclusive('\n').enumerate() {
         if i + 1 == line {
-            let within: usize = l
-                .chars()
-                .take(col.saturating_sub(1))
-                .map(char::len_utf8)
-                .sum();
+            let within: usize = l.chars().take(col.saturating_sub(1)).map(char::len_utf8).sum();
             return (offset + within).min(text.len().saturating_sub(1));
         }
         offset += l.len();

@@ -93,17 +93,12 @@ impl Scene {
 
     /// Smallest class diameter, m.
     pub fn min_diameter_m(&self) -> f64 {
-        self.classes
-            .iter()
-            .map(|c| c.diameter_m)
-            .fold(f64::INFINITY, f64::min)
+        self.classes.iter().map(|c| c.diameter_m).fold(f64::INFINITY, f64::min)
     }
 
     /// Verlet skin of the sphere engine, m (default: half the smallest diameter).
     pub fn skin_m(&self) -> f64 {
-        self.file
-            .neighbor_skin
-            .unwrap_or(0.5 * self.min_diameter_m())
+        self.file.neighbor_skin.unwrap_or(0.5 * self.min_diameter_m())
     }
 
     /// Resolves a path written in the scene (relative to the scene's folder, else as given).
@@ -129,18 +124,15 @@ pub fn resolve_relative(scene_path: &Path, p: &str) -> PathBuf {
 
 /// Reads, parses and checks a scene file.
 pub fn load(path: &Path) -> Result<Scene, SceneError> {
-    let text = std::fs::read_to_string(path).map_err(|e| SceneError::Unreadable {
-        path: path.to_path_buf(),
-        reason: e.to_string(),
-    })?;
+    let text = std::fs::read_to_string(path)
+        .map_err(|e| SceneError::Unreadable { path: path.to_path_buf(), reason: e.to_string() })?;
     load_str(path, &text)
 }
 
 /// Parses and checks scene text; `path` names it in messages and anchors relative paths.
 pub fn load_str(path: &Path, text: &str) -> Result<Scene, SceneError> {
-    let file: SceneFile = ron_options()
-        .from_str(text)
-        .map_err(|e| SceneError::from_ron(path.to_path_buf(), text, e))?;
+    let file: SceneFile =
+        ron_options().from_str(text).map_err(|e| SceneError::from_ron(path.to_path_buf(), text, e))?;
     from_file(path, file)
 }
 
@@ -162,10 +154,7 @@ pub fn from_file(path: &Path, file: SceneFile) -> Result<Scene, SceneError> {
     validate::check_particles(&mut c, &file);
     validate::check_stages(&mut c, &file);
     if !c.errors.is_empty() {
-        return Err(SceneError::Invalid {
-            path: path.to_path_buf(),
-            problems: c.errors,
-        });
+        return Err(SceneError::Invalid { path: path.to_path_buf(), problems: c.errors });
     }
     derive::derive(path, file, c)
 }

@@ -414,10 +414,7 @@ fn default_discharge_samples() -> usize {
 
 impl Default for MeasureSpec {
     fn default() -> Self {
-        MeasureSpec {
-            radial_bins: default_radial_bins(),
-            discharge_samples: default_discharge_samples(),
-        }
+        MeasureSpec { radial_bins: default_radial_bins(), discharge_samples: default_discharge_samples() }
     }
 }
 

@@ -24,29 +24,20 @@ impl Checker {
 
     fn positive(&mut self, path: String, what: &str, v: f64, unit: &str) {
         if !(v.is_finite() && v > 0.0) {
-            self.err(Problem::new(
-                path,
-                format!("{what} must be positive and finite, got {v} {unit}"),
-            ));
+            self.err(Problem::new(path, format!("{what} must be positive and finite, got {v} {unit}")));
         }
     }
 
     fn finite3(&mut self, path: String, v: &Vec3) {
         if v.iter().any(|c| !c.is_finite()) {
-            self.err(Problem::new(
-                path,
-                format!("{v:?} has a non-finite component"),
-            ));
+            self.err(Problem::new(path, format!("{v:?} has a non-finite component")));
         }
     }
 
     fn nonzero3(&mut self, path: String, v: &Vec3) {
         let n = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
         if !(n.is_finite() && n > 0.0) {
-            self.err(Problem::new(
-                path,
-                format!("normal {v:?} must be a non-zero finite vector"),
-            ));
+            self.err(Problem::new(path, format!("normal {v:?} must be a non-zero finite vector")));
         }
     }
 
@@ -64,27 +55,18 @@ impl Checker {
 pub fn check_materials(c: &mut Checker, f: &SceneFile) {
     if f.materials.is_empty() {
         c.err(
-            Problem::new("materials", "no materials defined").help(
-                "add e.g. `\"coke\": (density: 1000.0, shear_modulus: 1.0e7, poisson: 0.25)`",
-            ),
+            Problem::new("materials", "no materials defined")
+                .help("add e.g. `\"coke\": (density: 1000.0, shear_modulus: 1.0e7, poisson: 0.25)`"),
         );
     }
     for (name, m) in &f.materials {
         let p = format!("materials.{name}");
         c.positive(format!("{p}.density"), "density", m.density, "kg/m3");
-        c.positive(
-            format!("{p}.shear_modulus"),
-            "shear modulus",
-            m.shear_modulus,
-            "Pa",
-        );
+        c.positive(format!("{p}.shear_modulus"), "shear modulus", m.shear_modulus, "Pa");
         if !(m.poisson > -1.0 && m.poisson < 0.5) {
             c.err(
-                Problem::new(
-                    format!("{p}.poisson"),
-                    format!("Poisson's ratio {} is outside (-1, 0.5)", m.poisson),
-                )
-                .help("granular solids are typically 0.2 to 0.35"),
+                Problem::new(format!("{p}.poisson"), format!("Poisson's ratio {} is outside (-1, 0.5)", m.poisson))
+                    .help("granular solids are typically 0.2 to 0.35"),
             );
         }
     }
@@ -100,11 +82,8 @@ pub fn check_interactions(c: &mut Checker, f: &SceneFile, mats: &BTreeSet<String
         let key = ordered(&it.a, &it.b);
         if !seen.insert(key.clone()) {
             c.err(
-                Problem::new(
-                    p.clone(),
-                    format!("pair ({}, {}) is given twice", key.0, key.1),
-                )
-                .help("keep one entry per unordered pair"),
+                Problem::new(p.clone(), format!("pair ({}, {}) is given twice", key.0, key.1))
+                    .help("keep one entry per unordered pair"),
             );
         }
         if !(it.restitution > 0.0 && it.restitution <= 1.0) {
@@ -114,10 +93,7 @@ pub fn check_interactions(c: &mut Checker, f: &SceneFile, mats: &BTreeSet<String
             ));
         }
         if !(it.friction.is_finite() && it.friction >= 0.0) {
-            c.err(Problem::new(
-                format!("{p}.friction"),
-                format!("friction {} must be >= 0", it.friction),
-            ));
+            c.err(Problem::new(format!("{p}.friction"), format!("friction {} must be >= 0", it.friction)));
         }
         if !(it.rolling_friction.is_finite() && it.rolling_friction >= 0.0) {
             c.err(Problem::new(
@@ -149,68 +125,46 @@ pub fn check_classes(c: &mut Checker, f: &SceneFile, mats: &BTreeSet<String>) {
     for (i, cl) in f.classes.iter().enumerate() {
         let p = format!("classes[{i}]");
         if !names.insert(cl.name.as_str()) {
-            c.err(Problem::new(
-                format!("{p}.name"),
-                format!("class name \"{}\" is used twice", cl.name),
-            ));
+            c.err(Problem::new(format!("{p}.name"), format!("class name \"{}\" is used twice", cl.name)));
         }
         c.known(format!("{p}.material"), "material", &cl.material, mats);
         c.positive(format!("{p}.diameter"), "diameter", cl.diameter, "m");
         match (cl.count, cl.mass_fraction) {
-            (Some(_), Some(_)) => c.err(
-                Problem::new(p.clone(), "gives both count and mass_fraction")
-                    .help("keep exactly one of them"),
-            ),
+            (Some(_), Some(_)) => {
+                c.err(Problem::new(p.clone(), "gives both count and mass_fraction").help("keep exactly one of them"))
+            }
             (Some(_), None) => n_count += 1,
             (None, Some(x)) => {
                 n_frac += 1;
                 sum += x;
                 if !(x > 0.0 && x <= 1.0) {
-                    c.err(Problem::new(
-                        format!("{p}.mass_fraction"),
-                        format!("mass fraction {x} is outside (0, 1]"),
-                    ));
+                    c.err(Problem::new(format!("{p}.mass_fraction"), format!("mass fraction {x} is outside (0, 1]")));
                 }
             }
             (None, None) if !used_by_particles.contains(cl.name.as_str()) => c.err(
-                Problem::new(
-                    p.clone(),
-                    format!(
-                        "class \"{}\" gives neither count nor mass_fraction",
-                        cl.name
-                    ),
-                )
-                .help("give one, or use the class in `particles`"),
+                Problem::new(p.clone(), format!("class \"{}\" gives neither count nor mass_fraction", cl.name))
+                    .help("give one, or use the class in `particles`"),
             ),
             (None, None) => {}
         }
     }
     if n_count > 0 && n_frac > 0 {
         c.err(
-            Problem::new(
-                "classes",
-                "some classes give count and others mass_fraction",
-            )
-            .help("all classes give count, or all give mass_fraction"),
+            Problem::new("classes", "some classes give count and others mass_fraction")
+                .help("all classes give count, or all give mass_fraction"),
         );
     }
     if n_frac > 0 {
         if (sum - 1.0).abs() > 1e-6 {
             c.err(
-                Problem::new(
-                    "classes",
-                    format!("mass fractions sum to {sum}, not 1 (tolerance 1e-6)"),
-                )
-                .help("adjust the fractions so they add up to 1"),
+                Problem::new("classes", format!("mass fractions sum to {sum}, not 1 (tolerance 1e-6)"))
+                    .help("adjust the fractions so they add up to 1"),
             );
         }
         match f.total_mass {
             None => c.err(
-                Problem::new(
-                    "total_mass",
-                    "classes give mass fractions but total_mass is missing",
-                )
-                .help("add `total_mass: <kg>,`"),
+                Problem::new("total_mass", "classes give mass fractions but total_mass is missing")
+                    .help("add `total_mass: <kg>,`"),
             ),
             Some(m) => c.positive("total_mass".into(), "total mass", m, "kg"),
         }
@@ -219,8 +173,7 @@ pub fn check_classes(c: &mut Checker, f: &SceneFile, mats: &BTreeSet<String>) {
 
 /// Checks that every material pair the scene can produce has an interaction.
 pub fn check_pairs_present(c: &mut Checker, f: &SceneFile) {
-    let have: HashSet<(String, String)> =
-        f.interactions.iter().map(|i| ordered(&i.a, &i.b)).collect();
+    let have: HashSet<(String, String)> = f.interactions.iter().map(|i| ordered(&i.a, &i.b)).collect();
     let class_mats: BTreeSet<&str> = f.classes.iter().map(|c| c.material.as_str()).collect();
     let mut needed: Vec<((String, String), String)> = vec![];
     for a in &class_mats {
@@ -230,10 +183,7 @@ pub fn check_pairs_present(c: &mut Checker, f: &SceneFile) {
             }
         }
         for w in &f.walls {
-            needed.push((
-                ordered(a, w.material()),
-                format!("particle-wall (wall \"{}\")", w.name()),
-            ));
+            needed.push((ordered(a, w.material()), format!("particle-wall (wall \"{}\")", w.name())));
         }
     }
     let mut reported = HashSet::new();
@@ -259,10 +209,7 @@ pub fn check_walls(c: &mut Checker, f: &SceneFile, mats: &BTreeSet<String>) {
     for (i, w) in f.walls.iter().enumerate() {
         let p = format!("walls[{i}]");
         if !names.insert(w.name()) {
-            c.err(Problem::new(
-                format!("{p}.name"),
-                format!("wall name \"{}\" is used twice", w.name()),
-            ));
+            c.err(Problem::new(format!("{p}.name"), format!("wall name \"{}\" is used twice", w.name())));
         }
         c.known(format!("{p}.material"), "material", w.material(), mats);
         match w {
@@ -280,32 +227,15 @@ pub fn check_walls(c: &mut Checker, f: &SceneFile, mats: &BTreeSet<String>) {
                     ));
                 }
             }
-            WallSpec::Cylinder {
-                radius,
-                z_min,
-                z_max,
-                ..
-            } => {
+            WallSpec::Cylinder { radius, z_min, z_max, .. } => {
                 c.positive(format!("{p}.radius"), "radius", *radius, "m");
                 if !(z_min < z_max) {
-                    c.err(Problem::new(
-                        format!("{p}.z_max"),
-                        format!("z_max {z_max} must exceed z_min {z_min}"),
-                    ));
+                    c.err(Problem::new(format!("{p}.z_max"), format!("z_max {z_max} must exceed z_min {z_min}")));
                 }
             }
-            WallSpec::Cone {
-                z_bottom,
-                r_bottom,
-                z_top,
-                r_top,
-                ..
-            } => {
+            WallSpec::Cone { z_bottom, r_bottom, z_top, r_top, .. } => {
                 if !(z_bottom < z_top) {
-                    c.err(Problem::new(
-                        format!("{p}.z_top"),
-                        format!("z_top {z_top} must exceed z_bottom {z_bottom}"),
-                    ));
+                    c.err(Problem::new(format!("{p}.z_top"), format!("z_top {z_top} must exceed z_bottom {z_bottom}")));
                 }
                 if !(*r_bottom >= 0.0 && *r_top >= 0.0 && r_bottom + r_top > 0.0) {
                     c.err(Problem::new(
@@ -314,13 +244,7 @@ pub fn check_walls(c: &mut Checker, f: &SceneFile, mats: &BTreeSet<String>) {
                     ));
                 }
             }
-            WallSpec::Disk {
-                center,
-                normal,
-                radius,
-                hole_radius,
-                ..
-            } => {
+            WallSpec::Disk { center, normal, radius, hole_radius, .. } => {
                 c.finite3(format!("{p}.center"), center);
                 c.nonzero3(format!("{p}.normal"), normal);
                 c.positive(format!("{p}.radius"), "radius", *radius, "m");
@@ -334,11 +258,8 @@ pub fn check_walls(c: &mut Checker, f: &SceneFile, mats: &BTreeSet<String>) {
                 }
             }
             WallSpec::Mesh { file, .. } => c.err(
-                Problem::new(
-                    p.clone(),
-                    format!("Mesh walls (\"{file}\") are not supported by this build yet"),
-                )
-                .help("describe the wall with Plane, Box, Cylinder, Cone and Disk primitives"),
+                Problem::new(p.clone(), format!("Mesh walls (\"{file}\") are not supported by this build yet"))
+                    .help("describe the wall with Plane, Box, Cylinder, Cone and Disk primitives"),
             ),
         }
     }
@@ -362,48 +283,27 @@ pub fn check_stages(c: &mut Checker, f: &SceneFile) {
         c.err(Problem::new("stages", "no stages").help("add e.g. `Run(time: 0.01)`"));
     }
     let walls: BTreeSet<String> = f.walls.iter().map(|w| w.name().to_string()).collect();
-    let fills = f
-        .classes
-        .iter()
-        .any(|c| c.count.is_some() || c.mass_fraction.is_some());
+    let fills = f.classes.iter().any(|c| c.count.is_some() || c.mass_fraction.is_some());
     for (i, s) in f.stages.iter().enumerate() {
         let p = format!("stages[{i}]");
         match s {
             StageSpec::Fill { source, max_time } => {
                 if !fills {
-                    c.err(Problem::new(
-                        p.clone(),
-                        "Fill has nothing to insert: no class gives count or mass_fraction",
-                    ));
+                    c.err(Problem::new(p.clone(), "Fill has nothing to insert: no class gives count or mass_fraction"));
                 }
                 if let Some(t) = max_time {
                     c.positive(format!("{p}.max_time"), "max_time", *t, "s");
                 }
                 match source {
-                    FillSource::Pour {
-                        center,
-                        radius,
-                        mass_rate,
-                        speed,
-                    } => {
+                    FillSource::Pour { center, radius, mass_rate, speed } => {
                         c.finite3(format!("{p}.source.center"), center);
                         c.positive(format!("{p}.source.radius"), "inlet radius", *radius, "m");
-                        c.positive(
-                            format!("{p}.source.mass_rate"),
-                            "mass rate",
-                            *mass_rate,
-                            "kg/s",
-                        );
+                        c.positive(format!("{p}.source.mass_rate"), "mass rate", *mass_rate, "kg/s");
                         if !(speed.is_finite() && *speed >= 0.0) {
-                            c.err(Problem::new(
-                                format!("{p}.source.speed"),
-                                format!("speed {speed} must be >= 0"),
-                            ));
+                            c.err(Problem::new(format!("{p}.source.speed"), format!("speed {speed} must be >= 0")));
                         }
                     }
-                    FillSource::Packed { region } => {
-                        check_region(c, &format!("{p}.source.region"), region)
-                    }
+                    FillSource::Packed { region } => check_region(c, &format!("{p}.source.region"), region),
                 }
             }
             StageSpec::Settle { until, max_time } => {
@@ -411,21 +311,13 @@ pub fn check_stages(c: &mut Checker, f: &SceneFile) {
                 c.positive(format!("{p}.until"), "kinetic energy threshold", *k, "J/kg");
                 c.positive(format!("{p}.max_time"), "max_time", *max_time, "s");
             }
-            StageSpec::Discharge {
-                open,
-                until,
-                max_time,
-                ..
-            } => {
+            StageSpec::Discharge { open, until, max_time, .. } => {
                 for (k, name) in open.iter().enumerate() {
                     c.known(format!("{p}.open[{k}]"), "wall", name, &walls);
                 }
                 if let DischargeUntil::DischargedFraction(x) = until {
                     if !(*x > 0.0 && *x <= 1.0) {
-                        c.err(Problem::new(
-                            format!("{p}.until"),
-                            format!("discharged fraction {x} is outside (0, 1]"),
-                        ));
+                        c.err(Problem::new(format!("{p}.until"), format!("discharged fraction {x} is outside (0, 1]")));
                     }
                 }
                 c.positive(format!("{p}.max_time"), "max_time", *max_time, "s");
@@ -437,25 +329,15 @@ pub fn check_stages(c: &mut Checker, f: &SceneFile) {
 
 fn check_region(c: &mut Checker, p: &str, r: &Region) {
     match r {
-        Region::Cylinder {
-            radius,
-            z_min,
-            z_max,
-        } => {
+        Region::Cylinder { radius, z_min, z_max } => {
             c.positive(format!("{p}.radius"), "radius", *radius, "m");
             if !(z_min < z_max) {
-                c.err(Problem::new(
-                    format!("{p}.z_max"),
-                    format!("z_max {z_max} must exceed z_min {z_min}"),
-                ));
+                c.err(Problem::new(format!("{p}.z_max"), format!("z_max {z_max} must exceed z_min {z_min}")));
             }
         }
         Region::Box { min, max } => {
             if (0..3).any(|k| !(min[k] < max[k])) {
-                c.err(Problem::new(
-                    format!("{p}.max"),
-                    format!("max {max:?} must exceed min {min:?} on every axis"),
-                ));
+                c.err(Problem::new(format!("{p}.max"), format!("max {max:?} must exceed min {min:?} on every axis")));
             }
         }
     }
@@ -472,8 +354,7 @@ pub fn check_globals(c: &mut Checker, f: &SceneFile) {
         TimeStep::RayleighFraction(x) => {
             if !(x > 0.0 && x <= 1.0) {
                 c.err(
-                    Problem::new("dt", format!("Rayleigh fraction {x} is outside (0, 1]"))
-                        .help("0.1 to 0.3 is usual"),
+                    Problem::new("dt", format!("Rayleigh fraction {x} is outside (0, 1]")).help("0.1 to 0.3 is usual"),
                 );
             }
         }
@@ -482,21 +363,13 @@ pub fn check_globals(c: &mut Checker, f: &SceneFile) {
         c.err(Problem::new("measure.radial_bins", "needs at least 1 bin"));
     }
     if f.measure.discharge_samples == 0 {
-        c.err(Problem::new(
-            "measure.discharge_samples",
-            "needs at least 1 sample",
-        ));
+        c.err(Problem::new("measure.discharge_samples", "needs at least 1 sample"));
     }
     if let Some(e) = f.output.every {
         c.positive("output.every".into(), "output interval", e, "s");
     }
     if let Some(e) = f.output.checkpoint_every {
-        c.positive(
-            "output.checkpoint_every".into(),
-            "checkpoint interval",
-            e,
-            "s",
-        );
+        c.positive("output.checkpoint_every".into(), "checkpoint interval", e, "s");
     }
     if let Some(s) = f.neighbor_skin {
         c.positive("neighbor_skin".into(), "neighbour skin", s, "m");

@@ -77,32 +77,22 @@ pub enum ShapeError {
 
 /// Reads and checks a hull file.
 pub fn load_hull(path: &Path) -> Result<Hull, ShapeError> {
-    let text = std::fs::read_to_string(path).map_err(|e| ShapeError::Unreadable {
+    let text = std::fs::read_to_string(path)
+        .map_err(|e| ShapeError::Unreadable { path: path.to_path_buf(), reason: e.to_string() })?;
+    let file: ShapeFile = crate::scene::ron_options().from_str(&text).map_err(|e| ShapeError::Syntax {
         path: path.to_path_buf(),
-        reason: e.to_string(),
+        line: e.position.line,
+        col: e.position.col,
+        reason: e.code.to_string(),
     })?;
-    let file: ShapeFile =
-        crate::scene::ron_options()
-            .from_str(&text)
-            .map_err(|e| ShapeError::Syntax {
-                path: path.to_path_buf(),
-                line: e.position.line,
-                col: e.position.col,
-                reason: e.code.to_string(),
-            })?;
-    hull_from_points(&file.name, &file.vertices).map_err(|reason| ShapeError::Degenerate {
-        path: path.to_path_buf(),
-        reason,
-    })
+    hull_from_points(&file.name, &file.vertices)
+        .map_err(|reason| ShapeError::Degenerate { path: path.to_path_buf(), reason })
 }
 
 /// Builds a checked hull from points; the error says what is degenerate.
 pub fn hull_from_points(name: &str, points: &[[f64; 3]]) -> Result<Hull, String> {
     if points.len() < 4 {
-        return Err(format!(
-            "{} points given; a polyhedron needs at least 4",
-            points.len()
-        ));
+        return Err(format!("{} points given; a polyhedron needs at least 4", points.len()));
     }
     if let Some(p) = points.iter().find(|p| p.iter().any(|c| !c.is_finite())) {
         return Err(format!("point {p:?} is not finite"));
@@ -110,16 +100,11 @@ pub fn hull_from_points(name: &str, points: &[[f64; 3]]) -> Result<Hull, String>
     for (i, a) in points.iter().enumerate() {
         for (j, b) in points.iter().enumerate().skip(i + 1) {
             if a == b {
-                return Err(format!(
-                    "points {i} and {j} are the same ({a:?}); remove duplicates"
-                ));
+                return Err(format!("points {i} and {j} are the same ({a:?}); remove duplicates"));
             }
         }
     }
-    let pts: Vec<Vector> = points
-        .iter()
-        .map(|p| Vector::new(p[0], p[1], p[2]))
-        .collect();
+    let pts: Vec<Vector> = points.iter().map(|p| Vector::new(p[0], p[1], p[2])).collect();
     let (verts, tris) = parry3d_f64::transformation::try_convex_hull(&pts)
         .map_err(|e| format!("convex hull failed ({e:?}); are the points coplanar?"))?;
     let vertices: Vec<[f64; 3]> = verts.iter().map(|v| [v.x, v.y, v.z]).collect();
@@ -130,23 +115,14 @@ pub fn hull_from_points(name: &str, points: &[[f64; 3]]) -> Result<Hull, String>
             "hull volume {volume:.3e} is near zero for an extent of {extent:.3e}: the points are (nearly) coplanar"
         ));
     }
-    Ok(Hull {
-        name: name.to_string(),
-        vertices,
-        triangles: tris,
-        volume,
-    })
+    Ok(Hull { name: name.to_string(), vertices, triangles: tris, volume })
 }
 
 fn signed_volume(v: &[[f64; 3]], tris: &[[u32; 3]]) -> f64 {
     tris.iter()
         .map(|t| {
             let (a, b, c) = (v[t[0] as usize], v[t[1] as usize], v[t[2] as usize]);
-            let cross = [
-                b[1] * c[2] - b[2] * c[1],
-                b[2] * c[0] - b[0] * c[2],
-                b[0] * c[1] - b[1] * c[0],
-            ];
+            let cross = [b[1] * c[2] - b[2] * c[1], b[2] * c[0] - b[0] * c[2], b[0] * c[1] - b[1] * c[0]];
             (a[0] * cross[0] + a[1] * cross[1] + a[2] * cross[2]) / 6.0
         })
         .sum()
@@ -156,10 +132,7 @@ fn bounding_extent(points: &[[f64; 3]]) -> f64 {
     (0..3)
         .map(|k| {
             let lo = points.iter().map(|p| p[k]).fold(f64::INFINITY, f64::min);
-            let hi = points
-                .iter()
-                .map(|p| p[k])
-                .fold(f64::NEG_INFINITY, f64::max);
+            let hi = points.iter().map(|p| p[k]).fold(f64::NEG_INFINITY, f64::max);
             hi - lo
         })
         .fold(0.0, f64::max)
@@ -185,24 +158,11 @@ mod tests {
 
     #[test]
     fn degenerate_inputs_are_refused_with_a_reason() {
-        let flat = [
-            [0.0, 0.0, 0.0],
-            [1.0, 0.0, 0.0],
-            [0.0, 1.0, 0.0],
-            [1.0, 1.0, 0.0],
-        ];
+        let flat = [[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [1.0, 1.0, 0.0]];
         assert!(hull_from_points("flat", &flat).is_err());
         let three = [[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]];
-        assert!(hull_from_points("three", &three)
-            .unwrap_err()
-            .contains("at least 4"));
-        let dup = [
-            [0.0; 3],
-            [0.0; 3],
-            [1.0, 0.0, 0.0],
-            [0.0, 1.0, 0.0],
-            [0.0, 0.0, 1.0],
-        ];
+        assert!(hull_from_points("three", &three).unwrap_err().contains("at least 4"));
+        let dup = [[0.0; 3], [0.0; 3], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
         assert!(hull_from_points("dup", &dup).unwrap_err().contains("same"));
     }
 }

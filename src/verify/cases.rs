@@ -14,11 +14,7 @@ use crate::scene::schema::{MaterialSpec, RollingModel, TimeStep, WallSpec};
 const G: f64 = 9.81;
 
 fn mat(m: &MaterialSpec) -> Material {
-    Material {
-        density_kg_per_m3: m.density,
-        shear_modulus_pa: m.shear_modulus,
-        poisson: m.poisson,
-    }
+    Material { density_kg_per_m3: m.density, shear_modulus_pa: m.shear_modulus, poisson: m.poisson }
 }
 
 fn mass(m: &MaterialSpec, d: f64) -> f64 {
@@ -39,35 +35,15 @@ pub fn hertz(wall: bool) -> Vec<Check> {
     let r = 0.5 * d;
     let m = mass(&GLASS, d);
     let (other, es, r_star, m_star, v) = if wall {
-        (
-            STEEL,
-            effective_youngs_modulus(&mat(&GLASS), &mat(&STEEL)),
-            r,
-            m,
-            0.2,
-        )
+        (STEEL, effective_youngs_modulus(&mat(&GLASS), &mat(&STEEL)), r, m, 0.2)
     } else {
-        (
-            GLASS,
-            effective_youngs_modulus(&mat(&GLASS), &mat(&GLASS)),
-            0.5 * r,
-            0.5 * m,
-            0.2,
-        )
+        (GLASS, effective_youngs_modulus(&mat(&GLASS), &mat(&GLASS)), 0.5 * r, 0.5 * m, 0.2)
     };
     let tc = hertz_contact_duration_s(es, r_star, m_star, v);
     let peak = hertz_peak_overlap_m(es, r_star, m_star, v);
     let dt = tc / 200.0;
     let walls = if wall { vec![floor()] } else { vec![] };
-    let s = scene(
-        GLASS,
-        other,
-        d,
-        Coeffs::ELASTIC,
-        walls,
-        [0.0; 3],
-        TimeStep::Fixed(dt),
-    );
+    let s = scene(GLASS, other, d, Coeffs::ELASTIC, walls, [0.0; 3], TimeStep::Fixed(dt));
     let gap = 1e-5;
     let ps = if wall {
         vec![particle([0.0, 0.0, r + gap], [0.0, 0.0, -v], [0.0; 3])]
@@ -80,30 +56,14 @@ pub fn hertz(wall: bool) -> Vec<Check> {
     let mut e = engine(&s, &ps);
     let mut clock = ContactClock::default();
     run_until(&mut e, dt, 2000, |f, _| {
-        let ov = if wall {
-            r - f.position_m[0][2]
-        } else {
-            2.0 * r - (f.position_m[1][0] - f.position_m[0][0])
-        };
+        let ov = if wall { r - f.position_m[0][2] } else { 2.0 * r - (f.position_m[1][0] - f.position_m[0][0]) };
         clock.feed(f.time_s, ov);
         clock.end_s.is_some()
     });
     let what = if wall { "sphere-wall" } else { "sphere-sphere" };
     vec![
-        Check::rel(
-            format!("hertz {what} contact duration"),
-            "s",
-            tc,
-            clock.duration_s().unwrap_or(f64::NAN),
-            0.01,
-        ),
-        Check::rel(
-            format!("hertz {what} peak overlap"),
-            "m",
-            peak,
-            clock.peak_m,
-            0.005,
-        ),
+        Check::rel(format!("hertz {what} contact duration"), "s", tc, clock.duration_s().unwrap_or(f64::NAN), 0.01),
+        Check::rel(format!("hertz {what} peak overlap"), "m", peak, clock.peak_m, 0.005),
     ]
 }
 
@@ -116,27 +76,12 @@ pub fn restitution(wall: bool, e_in: f64) -> Check {
     let m = mass(&SOFT, d);
     let v = 0.5;
     let (other, es, r_star, m_star) = if wall {
-        (
-            STEEL,
-            effective_youngs_modulus(&mat(&SOFT), &mat(&STEEL)),
-            r,
-            m,
-        )
+        (STEEL, effective_youngs_modulus(&mat(&SOFT), &mat(&STEEL)), r, m)
     } else {
-        (
-            SOFT,
-            effective_youngs_modulus(&mat(&SOFT), &mat(&SOFT)),
-            0.5 * r,
-            0.5 * m,
-        )
+        (SOFT, effective_youngs_modulus(&mat(&SOFT), &mat(&SOFT)), 0.5 * r, 0.5 * m)
     };
     let dt = hertz_contact_duration_s(es, r_star, m_star, v) / 100.0;
-    let c = Coeffs {
-        e: e_in,
-        mu: 0.0,
-        mu_r: 0.0,
-        rolling: RollingModel::None,
-    };
+    let c = Coeffs { e: e_in, mu: 0.0, mu_r: 0.0, rolling: RollingModel::None };
     let walls = if wall { vec![floor()] } else { vec![] };
     let s = scene(SOFT, other, d, c, walls, [0.0; 3], TimeStep::Fixed(dt));
     let ps = if wall {
@@ -150,27 +95,14 @@ pub fn restitution(wall: bool, e_in: f64) -> Check {
     let mut eng = engine(&s, &ps);
     let mut touched = false;
     let f = run_until(&mut eng, dt, 5000, |f, _| {
-        let ov = if wall {
-            r - f.position_m[0][2]
-        } else {
-            2.0 * r - (f.position_m[1][0] - f.position_m[0][0])
-        };
+        let ov = if wall { r - f.position_m[0][2] } else { 2.0 * r - (f.position_m[1][0] - f.position_m[0][0]) };
         touched |= ov > 0.0;
         touched && ov < 0.0
     });
-    let e_out = if wall {
-        f.velocity_m_per_s[0][2] / v
-    } else {
-        (f.velocity_m_per_s[1][0] - f.velocity_m_per_s[0][0]) / v
-    };
+    let e_out =
+        if wall { f.velocity_m_per_s[0][2] / v } else { (f.velocity_m_per_s[1][0] - f.velocity_m_per_s[0][0]) / v };
     let what = if wall { "sphere-wall" } else { "sphere-sphere" };
-    Check::abs(
-        format!("restitution {what} e = {e_in}"),
-        "-",
-        e_in,
-        e_out,
-        0.01,
-    )
+    Check::abs(format!("restitution {what} e = {e_in}"), "-", e_in, e_out, 0.01)
 }
 
 /// Oblique impact on a wall in the gross-sliding regime (tan θ > 3.5 μ (1+e); Chung & Ooi
@@ -180,31 +112,12 @@ pub fn oblique(theta_deg: f64) -> Vec<Check> {
     let d = 0.02;
     let r = 0.5 * d;
     let (e_in, mu, v) = (0.5, 0.1, 1.0);
-    let (vn, vt) = (
-        v * theta_deg.to_radians().cos(),
-        v * theta_deg.to_radians().sin(),
-    );
+    let (vn, vt) = (v * theta_deg.to_radians().cos(), v * theta_deg.to_radians().sin());
     let es = effective_youngs_modulus(&mat(&GLASS), &mat(&STEEL));
     let dt = hertz_contact_duration_s(es, r, mass(&GLASS, d), vn) / 200.0;
-    let c = Coeffs {
-        e: e_in,
-        mu,
-        mu_r: 0.0,
-        rolling: RollingModel::None,
-    };
-    let s = scene(
-        GLASS,
-        STEEL,
-        d,
-        c,
-        vec![floor()],
-        [0.0; 3],
-        TimeStep::Fixed(dt),
-    );
-    let mut eng = engine(
-        &s,
-        &[particle([0.0, 0.0, r + 1e-6], [vt, 0.0, -vn], [0.0; 3])],
-    );
+    let c = Coeffs { e: e_in, mu, mu_r: 0.0, rolling: RollingModel::None };
+    let s = scene(GLASS, STEEL, d, c, vec![floor()], [0.0; 3], TimeStep::Fixed(dt));
+    let mut eng = engine(&s, &[particle([0.0, 0.0, r + 1e-6], [vt, 0.0, -vn], [0.0; 3])]);
     let mut touched = false;
     let f = run_until(&mut eng, dt, 5000, |f, _| {
         let ov = r - f.position_m[0][2];
@@ -235,15 +148,7 @@ fn resting(c: Coeffs, d: f64, g: [f64; 3], v: [f64; 3], w: [f64; 3]) -> (SphereE
     let r = 0.5 * d;
     let gn = -g[2];
     let delta = rest_overlap(&SOFT, &STEEL, r, mass(&SOFT, d), gn);
-    let s = scene(
-        SOFT,
-        STEEL,
-        d,
-        c,
-        vec![floor()],
-        g,
-        TimeStep::RayleighFraction(0.1),
-    );
+    let s = scene(SOFT, STEEL, d, c, vec![floor()], g, TimeStep::RayleighFraction(0.1));
     let dt = s.dt_s;
     (engine(&s, &[particle([0.0, 0.0, r - delta], v, w)]), dt)
 }
@@ -253,30 +158,11 @@ fn resting(c: Coeffs, d: f64, g: [f64; 3], v: [f64; 3], w: [f64; 3]) -> (SphereE
 /// the normal force oscillates about m g by < 0.5% after placement at the resting overlap.
 pub fn rolling(model: RollingModel) -> Check {
     let (d, v0, mu_r) = (0.01, 0.2, 0.1);
-    let c = Coeffs {
-        e: 0.5,
-        mu: 0.5,
-        mu_r,
-        rolling: model,
-    };
-    let (mut eng, dt) = resting(
-        c,
-        d,
-        [0.0, 0.0, -G],
-        [v0, 0.0, 0.0],
-        [0.0, v0 / (0.5 * d), 0.0],
-    );
-    let f = run_until(&mut eng, dt, 200_000, |f, _| {
-        f.velocity_m_per_s[0][0] <= 0.0
-    });
+    let c = Coeffs { e: 0.5, mu: 0.5, mu_r, rolling: model };
+    let (mut eng, dt) = resting(c, d, [0.0, 0.0, -G], [v0, 0.0, 0.0], [0.0, v0 / (0.5 * d), 0.0]);
+    let f = run_until(&mut eng, dt, 200_000, |f, _| f.velocity_m_per_s[0][0] <= 0.0);
     let expected = 7.0 * v0 * v0 / (10.0 * mu_r * G);
-    Check::rel(
-        format!("rolling friction {model:?}: stopping distance"),
-        "m",
-        expected,
-        f.position_m[0][0],
-        0.02,
-    )
+    Check::rel(format!("rolling friction {model:?}: stopping distance"), "m", expected, f.position_m[0][0], 0.02)
 }
 
 /// Coulomb slip: a sphere launched sliding without spin rolls after t = 2 v0/(7 μ g) at
@@ -284,12 +170,7 @@ pub fn rolling(model: RollingModel) -> Check {
 pub fn sliding_to_rolling() -> Vec<Check> {
     let (d, v0, mu) = (0.01, 1.0, 0.3);
     let r = 0.5 * d;
-    let c = Coeffs {
-        e: 0.5,
-        mu,
-        mu_r: 0.0,
-        rolling: RollingModel::None,
-    };
+    let c = Coeffs { e: 0.5, mu, mu_r: 0.0, rolling: RollingModel::None };
     let (mut eng, dt) = resting(c, d, [0.0, 0.0, -G], [v0, 0.0, 0.0], [0.0; 3]);
     let mut t_roll = f64::NAN;
     let f = run_until(&mut eng, dt, 200_000, |f, _| {
@@ -300,20 +181,8 @@ pub fn sliding_to_rolling() -> Vec<Check> {
         f.time_s > 0.2
     });
     vec![
-        Check::rel(
-            "sliding to rolling: time to roll".into(),
-            "s",
-            2.0 * v0 / (7.0 * mu * G),
-            t_roll,
-            0.01,
-        ),
-        Check::rel(
-            "sliding to rolling: final speed".into(),
-            "m/s",
-            5.0 / 7.0 * v0,
-            f.velocity_m_per_s[0][0],
-            0.005,
-        ),
+        Check::rel("sliding to rolling: time to roll".into(), "s", 2.0 * v0 / (7.0 * mu * G), t_roll, 0.01),
+        Check::rel("sliding to rolling: final speed".into(), "m/s", 5.0 / 7.0 * v0, f.velocity_m_per_s[0][0], 0.005),
     ]
 }
 
@@ -325,17 +194,8 @@ pub fn sliding_to_rolling() -> Vec<Check> {
 pub fn incline(alpha_deg: f64, mu: f64, mu_r: f64) -> Check {
     let a = alpha_deg.to_radians();
     let g = [G * a.sin(), 0.0, -G * a.cos()];
-    let rolling = if mu_r > 0.0 {
-        RollingModel::Epsd
-    } else {
-        RollingModel::None
-    };
-    let c = Coeffs {
-        e: 0.5,
-        mu,
-        mu_r,
-        rolling,
-    };
+    let rolling = if mu_r > 0.0 { RollingModel::Epsd } else { RollingModel::None };
+    let c = Coeffs { e: 0.5, mu, mu_r, rolling };
     let (mut eng, dt) = resting(c, 0.01, g, [0.0; 3], [0.0; 3]);
     let f1 = run_until(&mut eng, dt, 1_000_000, |f, _| f.time_s >= 0.05);
     let f = run_until(&mut eng, dt, 1_000_000, |f, _| f.time_s >= 0.1);
@@ -369,31 +229,17 @@ pub fn energy_gas() -> Check {
         max: [l; 3],
         open_top: false,
     }];
-    let s = scene(
-        SOFT,
-        STEEL,
-        d,
-        Coeffs::ELASTIC,
-        walls,
-        [0.0; 3],
-        TimeStep::RayleighFraction(0.1),
-    );
+    let s = scene(SOFT, STEEL, d, Coeffs::ELASTIC, walls, [0.0; 3], TimeStep::RayleighFraction(0.1));
     let mut ps = vec![];
     let mut seed = 7u64;
     let mut rnd = || {
-        seed = seed
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
+        seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
         (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
     };
     for i in 0..5 {
         for j in 0..5 {
             for k in 0..5 {
-                let x = [
-                    (i as f64 + 0.5) * l / 5.0,
-                    (j as f64 + 0.5) * l / 5.0,
-                    (k as f64 + 0.5) * l / 5.0,
-                ];
+                let x = [(i as f64 + 0.5) * l / 5.0, (j as f64 + 0.5) * l / 5.0, (k as f64 + 0.5) * l / 5.0];
                 ps.push(particle(x, [rnd(), rnd(), rnd()], [0.0; 3]));
             }
         }
@@ -408,8 +254,7 @@ pub fn energy_gas() -> Check {
             let x = f.position_m[a];
             for b in a + 1..f.len() {
                 let y = f.position_m[b];
-                let dist =
-                    ((x[0] - y[0]).powi(2) + (x[1] - y[1]).powi(2) + (x[2] - y[2]).powi(2)).sqrt();
+                let dist = ((x[0] - y[0]).powi(2) + (x[1] - y[1]).powi(2) + (x[2] - y[2]).powi(2)).sqrt();
                 let ov = d - dist;
                 if ov > 0.0 {
                     e += 8.0 / 15.0 * law.e_star * (0.5 * r).sqrt() * ov.powf(2.5);
@@ -430,13 +275,7 @@ pub fn energy_gas() -> Check {
     eng.frame(&mut f0);
     let e0 = energy(&f0);
     let f = run_until(&mut eng, dt, 10_000_000, |f, _| f.time_s >= 0.5);
-    Check::rel(
-        "elastic gas: total energy after 0.5 s".into(),
-        "J",
-        e0,
-        energy(&f),
-        0.002,
-    )
+    Check::rel("elastic gas: total energy after 0.5 s".into(), "J", e0, energy(&f), 0.002)
 }
 
 /// A block of spheres at rest on a floor does not creep: after settling, over 0.2 s the
@@ -452,21 +291,8 @@ pub fn bed_at_rest() -> Vec<Check> {
         max: [l, l, 0.1],
         open_top: true,
     }];
-    let c = Coeffs {
-        e: 0.3,
-        mu: 0.5,
-        mu_r: 0.1,
-        rolling: RollingModel::Epsd,
-    };
-    let s = scene(
-        SOFT,
-        STEEL,
-        d,
-        c,
-        walls,
-        [0.0, 0.0, -G],
-        TimeStep::RayleighFraction(0.2),
-    );
+    let c = Coeffs { e: 0.3, mu: 0.5, mu_r: 0.1, rolling: RollingModel::Epsd };
+    let s = scene(SOFT, STEEL, d, c, walls, [0.0, 0.0, -G], TimeStep::RayleighFraction(0.2));
     let mut ps = vec![];
     for k in 0..4 {
         for j in 0..4 {
@@ -491,21 +317,10 @@ pub fn bed_at_rest() -> Vec<Check> {
     eng.frame(&mut f0);
     let f = run_until(&mut eng, dt, 10_000_000, |f, _| f.time_s >= 1.2);
     let moved = (0..f.len())
-        .map(|i| {
-            (0..3)
-                .map(|k| (f.position_m[i][k] - f0.position_m[i][k]).powi(2))
-                .sum::<f64>()
-                .sqrt()
-        })
+        .map(|i| (0..3).map(|k| (f.position_m[i][k] - f0.position_m[i][k]).powi(2)).sum::<f64>().sqrt())
         .fold(0.0, f64::max);
     vec![
-        Check::abs(
-            "bed at rest: largest creep over 0.2 s / d".into(),
-            "-",
-            0.0,
-            moved / d,
-            1e-4,
-        ),
+        Check::abs("bed at rest: largest creep over 0.2 s / d".into(), "-", 0.0, moved / d, 1e-4),
         Check::abs(
             "bed at rest: kinetic energy per mass".into(),
             "J/kg",

@@ -9,23 +9,11 @@ use std::collections::BTreeMap;
 use std::path::Path;
 
 /// Glass: ρ 2500 kg/m³, G 2.0e10 Pa (E 4.8e10), ν 0.2 (Chung & Ooi 2011 test 1 uses glass).
-pub const GLASS: MaterialSpec = MaterialSpec {
-    density: 2500.0,
-    shear_modulus: 2.0e10,
-    poisson: 0.2,
-};
+pub const GLASS: MaterialSpec = MaterialSpec { density: 2500.0, shear_modulus: 2.0e10, poisson: 0.2 };
 /// Steel wall: ρ 7800, G 7.9e10, ν 0.3.
-pub const STEEL: MaterialSpec = MaterialSpec {
-    density: 7800.0,
-    shear_modulus: 7.9e10,
-    poisson: 0.3,
-};
+pub const STEEL: MaterialSpec = MaterialSpec { density: 7800.0, shear_modulus: 7.9e10, poisson: 0.3 };
 /// A soft grain (coke-like after DEM softening): ρ 1000, G 1e7, ν 0.25.
-pub const SOFT: MaterialSpec = MaterialSpec {
-    density: 1000.0,
-    shear_modulus: 1.0e7,
-    poisson: 0.25,
-};
+pub const SOFT: MaterialSpec = MaterialSpec { density: 1000.0, shear_modulus: 1.0e7, poisson: 0.25 };
 
 /// Contact coefficients of a verification scene.
 #[derive(Debug, Clone, Copy)]
@@ -42,12 +30,7 @@ pub struct Coeffs {
 
 impl Coeffs {
     /// Elastic, frictionless.
-    pub const ELASTIC: Coeffs = Coeffs {
-        e: 1.0,
-        mu: 0.0,
-        mu_r: 0.0,
-        rolling: RollingModel::None,
-    };
+    pub const ELASTIC: Coeffs = Coeffs { e: 1.0, mu: 0.0, mu_r: 0.0, rolling: RollingModel::None };
 }
 
 /// A one-class scene: particles of `diameter_m` of `grain`, walls of `wall`, no stages.
@@ -100,18 +83,12 @@ pub fn scene(
         output: OutputSpec::default(),
         neighbor_skin: None,
     };
-    scene::from_file(Path::new("<verify>"), file)
-        .unwrap_or_else(|e| panic!("verification scene is invalid: {e}"))
+    scene::from_file(Path::new("<verify>"), file).unwrap_or_else(|e| panic!("verification scene is invalid: {e}"))
 }
 
 /// A floor plane at z = 0 of the wall material.
 pub fn floor() -> WallSpec {
-    WallSpec::Plane {
-        name: "floor".into(),
-        material: "wall".into(),
-        point: [0.0; 3],
-        normal: [0.0, 0.0, 1.0],
-    }
+    WallSpec::Plane { name: "floor".into(), material: "wall".into(), point: [0.0; 3], normal: [0.0, 0.0, 1.0] }
 }
 
 /// A particle of class 0.
@@ -134,16 +111,10 @@ pub fn engine(s: &Scene, ps: &[NewParticle]) -> SphereEngine {
 }
 
 /// Steps until `done(frame, step)` or `max_steps`; returns the frame at the end.
-pub fn run_until(
-    e: &mut SphereEngine,
-    dt: f64,
-    max_steps: u64,
-    mut done: impl FnMut(&Frame, u64) -> bool,
-) -> Frame {
+pub fn run_until(e: &mut SphereEngine, dt: f64, max_steps: u64, mut done: impl FnMut(&Frame, u64) -> bool) -> Frame {
     let mut f = Frame::default();
     for s in 0..max_steps {
-        e.step(dt)
-            .unwrap_or_else(|err| panic!("verification run failed: {err}"));
+        e.step(dt).unwrap_or_else(|err| panic!("verification run failed: {err}"));
         e.frame(&mut f);
         if done(&f, s) {
             break;

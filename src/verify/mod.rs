@@ -31,77 +31,31 @@ pub struct Check {
 
 impl Check {
     /// A check on the relative error.
-    pub fn rel(
-        name: String,
-        unit: &'static str,
-        expected: f64,
-        measured: f64,
-        tolerance: f64,
-    ) -> Check {
+    pub fn rel(name: String, unit: &'static str, expected: f64, measured: f64, tolerance: f64) -> Check {
         let error = ((measured - expected) / expected).abs();
-        Check {
-            name,
-            unit,
-            expected,
-            measured,
-            error,
-            tolerance,
-            relative: true,
-            pass: error <= tolerance,
-        }
+        Check { name, unit, expected, measured, error, tolerance, relative: true, pass: error <= tolerance }
     }
 
     /// A check on the absolute error.
-    pub fn abs(
-        name: String,
-        unit: &'static str,
-        expected: f64,
-        measured: f64,
-        tolerance: f64,
-    ) -> Check {
+    pub fn abs(name: String, unit: &'static str, expected: f64, measured: f64, tolerance: f64) -> Check {
         let error = (measured - expected).abs();
-        Check {
-            name,
-            unit,
-            expected,
-            measured,
-            error,
-            tolerance,
-            relative: false,
-            pass: error <= tolerance,
-        }
+        Check { name, unit, expected, measured, error, tolerance, relative: false, pass: error <= tolerance }
     }
 }
 
 /// Names of the case groups, in table order.
-pub const GROUPS: [&str; 8] = [
-    "hertz",
-    "restitution",
-    "oblique",
-    "rolling",
-    "slip",
-    "incline",
-    "energy",
-    "rest",
-];
+pub const GROUPS: [&str; 8] = ["hertz", "restitution", "oblique", "rolling", "slip", "incline", "energy", "rest"];
 
 /// Runs one group of cases.
 pub fn group(name: &str) -> Vec<Check> {
     use crate::scene::schema::RollingModel;
     match name {
         "hertz" => [cases::hertz(false), cases::hertz(true)].concat(),
-        "restitution" => [false, true]
-            .iter()
-            .flat_map(|&w| [0.2, 0.45, 0.7, 0.9].map(|e| cases::restitution(w, e)))
-            .collect(),
-        "oblique" => [40.0, 55.0, 70.0, 80.0]
-            .iter()
-            .flat_map(|&t| cases::oblique(t))
-            .collect(),
-        "rolling" => vec![
-            cases::rolling(RollingModel::Cdt),
-            cases::rolling(RollingModel::Epsd),
-        ],
+        "restitution" => {
+            [false, true].iter().flat_map(|&w| [0.2, 0.45, 0.7, 0.9].map(|e| cases::restitution(w, e))).collect()
+        }
+        "oblique" => [40.0, 55.0, 70.0, 80.0].iter().flat_map(|&t| cases::oblique(t)).collect(),
+        "rolling" => vec![cases::rolling(RollingModel::Cdt), cases::rolling(RollingModel::Epsd)],
         "slip" => cases::sliding_to_rolling(),
         "incline" => vec![
             cases::incline(20.0, 0.2, 0.0),
@@ -117,19 +71,12 @@ pub fn group(name: &str) -> Vec<Check> {
 
 /// Runs every group (in parallel; each case is deterministic on its own).
 pub fn suite() -> Vec<Check> {
-    GROUPS
-        .par_iter()
-        .map(|g| group(g))
-        .collect::<Vec<_>>()
-        .concat()
+    GROUPS.par_iter().map(|g| group(g)).collect::<Vec<_>>().concat()
 }
 
 /// Prints the table.
 pub fn print_table(checks: &[Check]) {
-    println!(
-        "{:<62} {:>13} {:>13} {:>10} {:>9}  pass",
-        "test", "expected", "measured", "error", "tolerance"
-    );
+    println!("{:<62} {:>13} {:>13} {:>10} {:>9}  pass", "test", "expected", "measured", "error", "tolerance");
     for c in checks {
         let kind = if c.relative { "rel" } else { "abs" };
         println!(

@@ -41,6 +41,56 @@ impl Law {
     }
 }
 
+/// Everything about a contact between two classes (or a class and a wall material) that does
+/// not depend on the overlap, so that a contact costs two square roots for its laws:
+/// with s = √δ and q = √s, F_el = k_n δ s, F_damp = c_n q δ̇, S_n = s_n s, S_t = k_t s,
+/// γ_t = c_t q.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PairConst {
+    /// R*, m.
+    pub r_star: f64,
+    /// 4/3 E* √R*, N/m^1.5.
+    pub kn: f64,
+    /// 2 E* √R*, the normal stiffness per √δ.
+    pub sn: f64,
+    /// -2√(5/6) β √(2 E* √R* m*), normal damping per δ^¼.
+    pub cn: f64,
+    /// 8 G* √R*, tangential stiffness per √δ.
+    pub kt: f64,
+    /// -2√(5/6) β √(8 G* √R* m*), tangential damping per δ^¼.
+    pub ct: f64,
+    /// μ.
+    pub mu: f64,
+    /// μ_r.
+    pub mu_r: f64,
+    /// Rolling model.
+    pub rolling: RollingModel,
+    /// Rolling inertia I_r (EPSD), kg·m².
+    pub inertia: f64,
+}
+
+impl PairConst {
+    /// Constants of a contact between spheres of radii/masses (ri, mi) and (rj, mj); pass
+    /// `f64::INFINITY` for a wall's radius and mass.
+    pub fn new(law: &Law, ri: f64, mi: f64, rj: f64, mj: f64) -> PairConst {
+        let r_star = crate::material::mixing::effective_radius(ri, rj);
+        let m_star = crate::material::mixing::effective_mass(mi, mj);
+        let sr = r_star.sqrt();
+        PairConst {
+            r_star,
+            kn: 4.0 / 3.0 * law.e_star * sr,
+            sn: 2.0 * law.e_star * sr,
+            cn: law.damp * (2.0 * law.e_star * sr * m_star).sqrt(),
+            kt: 8.0 * law.g_star * sr,
+            ct: law.damp * (8.0 * law.g_star * sr * m_star).sqrt(),
+            mu: law.mu,
+            mu_r: law.mu_r,
+            rolling: law.rolling,
+            inertia: rolling::rolling_inertia(mi, ri, mj, rj),
+        }
+    }
+}
+
 /// Kinematics of body j as seen by the kernel (a wall is at rest, with no lever arm).
 #[derive(Debug, Clone, Copy)]
 pub struct Other {
@@ -50,8 +100,6 @@ pub struct Other {
     pub w: V3,
     /// Distance from j's centre to the contact point, m (0 for a wall).
     pub lever: f64,
-    /// Mass, kg (∞ for a wall).
-    pub mass: f64,
 }
 
 /// Result of one contact evaluation.
@@ -67,21 +115,17 @@ pub struct ContactOut {
 
 /// Evaluates one contact of overlap `overlap` (> 0), updating its history in place.
 ///
-/// `r_star` and `m_star` are the effective radius and mass, `vi`/`wi`/`ri`/`mi` body i's
-/// kinematics, radius and mass; `xi` the tangential spring and `theta` the rolling spring
-/// (EPSD; ignored otherwise).
+/// `vi`/`wi`/`ri` are body i's kinematics and radius; `xi` the tangential spring and `theta`
+/// the rolling spring (EPSD; ignored otherwise).
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
 pub fn evaluate(
-    law: &Law,
+    pc: &PairConst,
     n: V3,
     overlap: f64,
-    r_star: f64,
-    m_star: f64,
     vi: V3,
     wi: V3,
     ri: f64,
-    mi: f64,
     j: &Other,
     xi: &mut [f64; 3],
     theta: &mut [f64; 3],
@@ -91,18 +135,16 @@ pub fn evaluate(
     let v_rel = vi - j.v + wi.cross(&(n * ri)) + j.w.cross(&(n * j.lever));
     let vn = v_rel.dot(&n); // approach speed, > 0 when closing
     let vt = v_rel - n * vn;
-    let sqrt_rd = (r_star * overlap).sqrt();
-    let sn = 2.0 * law.e_star * sqrt_rd;
-    let fn_elastic = 4.0 / 3.0 * law.e_star * sqrt_rd * overlap;
-    let fn_n = (fn_elastic + law.damp * (sn * m_star).sqrt() * vn).max(0.0);
+    let s = overlap.sqrt();
+    let q = s.sqrt();
+    let fn_n = (pc.kn * overlap * s + pc.cn * q * vn).max(0.0);
 
-    let st = tangential::tangential_stiffness_n_per_m(law.g_star, r_star, overlap);
-    let gamma_t = law.damp * (st * m_star).sqrt();
+    let st = pc.kt * s;
     let mut x = tangential::rotate_into_plane(*xi, [n.x, n.y, n.z]);
     x[0] += vt.x * dt;
     x[1] += vt.y * dt;
     x[2] += vt.z * dt;
-    let ft = tangential::mindlin_force(&mut x, [vt.x, vt.y, vt.z], st, gamma_t, law.mu * fn_n);
+    let ft = tangential::mindlin_force(&mut x, [vt.x, vt.y, vt.z], st, pc.ct * q, pc.mu * fn_n);
     *xi = x;
     let ft = V3::new(ft[0], ft[1], ft[2]);
     let f = ft - n * fn_n;
@@ -110,12 +152,12 @@ pub fn evaluate(
     let mut ti = c * ri;
     let mut tj = c * j.lever;
 
-    match law.rolling {
+    match pc.rolling {
         RollingModel::None => {}
         RollingModel::Cdt => {
             let w_rel = wi - j.w;
             let w_roll = w_rel - n * w_rel.dot(&n);
-            let m = rolling::cdt_torque(law.mu_r, fn_n, 1.0, [w_roll.x, w_roll.y, w_roll.z]);
+            let m = rolling::cdt_torque(pc.mu_r, fn_n, 1.0, [w_roll.x, w_roll.y, w_roll.z]);
             let m = V3::new(m[0], m[1], m[2]);
             ti += m * ri;
             // j's own lever arm (zero for walls, which take no torque).
@@ -128,13 +170,12 @@ pub fn evaluate(
             th[0] += w_roll.x * dt;
             th[1] += w_roll.y * dt;
             th[2] += w_roll.z * dt;
-            let kr = rolling::epsd_stiffness(sn, law.mu_r, r_star);
-            let inertia = rolling::rolling_inertia(mi, ri, j.mass, j.lever);
+            let kr = rolling::epsd_stiffness(pc.sn * s, pc.mu_r, pc.r_star);
             let m = rolling::epsd_torque(
                 &mut th,
                 kr,
-                law.mu_r * r_star * fn_n,
-                inertia,
+                pc.mu_r * pc.r_star * fn_n,
+                pc.inertia,
                 [w_roll.x, w_roll.y, w_roll.z],
             );
             *theta = th;

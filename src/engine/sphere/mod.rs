@@ -11,12 +11,10 @@ mod neighbors;
 mod state;
 mod step;
 
-pub use contact::Law;
+pub use contact::{Law, PairConst};
 pub use neighbors::PairLists;
 
-use super::{
-    Engine, EngineError, Frame, InsertReport, NewParticle, ParticleId, StepStats, WallCommand,
-};
+use super::{Engine, EngineError, Frame, InsertReport, NewParticle, ParticleId, StepStats, WallCommand};
 use crate::geometry::Wall;
 use crate::scene::schema::RollingModel;
 use crate::scene::Scene;
@@ -52,8 +50,11 @@ pub struct SphereEngine {
     out_t: Vec<V3>,
     classes: Vec<ClassInfo>,
     walls: Vec<EngineWall>,
-    /// Laws by material pair, `laws[a * n_mat + b]`.
-    laws: Vec<Law>,
+    /// Contact constants by class pair, `[ci * n_class + cj]`.
+    pair_consts: Vec<PairConst>,
+    /// Contact constants of a class against a wall material, `[ci * n_mat + m]`.
+    wall_consts: Vec<PairConst>,
+    n_class: usize,
     n_mat: usize,
     gravity: V3,
     skin_m: f64,
@@ -72,14 +73,7 @@ impl SphereEngine {
     pub fn new(scene: &Scene) -> Result<SphereEngine, EngineError> {
         let n_mat = scene.materials.len();
         let mut laws = vec![
-            Law {
-                e_star: 0.0,
-                g_star: 0.0,
-                damp: 0.0,
-                mu: 0.0,
-                mu_r: 0.0,
-                rolling: RollingModel::None
-            };
+            Law { e_star: 0.0, g_star: 0.0, damp: 0.0, mu: 0.0, mu_r: 0.0, rolling: RollingModel::None };
             n_mat * n_mat
         ];
         for a in 0..n_mat {
@@ -96,23 +90,40 @@ impl SphereEngine {
                 what: format!("wall \"{}\" of kind {} is not analytic", w.name(), w.kind()),
             })?;
             let material = scene.material_id(w.material()).unwrap_or(0) as u16;
-            walls.push(EngineWall {
-                name: w.name().to_string(),
-                wall,
-                material,
-                active: true,
-            });
+            walls.push(EngineWall { name: w.name().to_string(), wall, material, active: true });
         }
         let with_theta = laws.iter().any(|l| l.rolling == RollingModel::Epsd);
-        let classes = scene
+        let classes: Vec<ClassInfo> = scene
             .classes
             .iter()
-            .map(|c| ClassInfo {
-                radius_m: c.radius_m(),
-                mass_kg: c.mass_kg,
-                material: c.material as u16,
-            })
+            .map(|c| ClassInfo { radius_m: c.radius_m(), mass_kg: c.mass_kg, material: c.material as u16 })
             .collect();
+        let n_class = classes.len();
+        let law = |a: u16, b: usize| &laws[a as usize * n_mat + b];
+        let mut pair_consts = vec![];
+        for a in &classes {
+            for b in &classes {
+                pair_consts.push(PairConst::new(
+                    law(a.material, b.material as usize),
+                    a.radius_m,
+                    a.mass_kg,
+                    b.radius_m,
+                    b.mass_kg,
+                ));
+            }
+        }
+        let mut wall_consts = vec![];
+        for a in &classes {
+            for m in 0..n_mat {
+                wall_consts.push(PairConst::new(
+                    law(a.material, m),
+                    a.radius_m,
+                    a.mass_kg,
+                    f64::INFINITY,
+                    f64::INFINITY,
+                ));
+            }
+        }
         let g = scene.file.gravity;
         Ok(SphereEngine {
             p: Particles::default(),
@@ -122,7 +133,9 @@ impl SphereEngine {
             classes,
             wall_force: vec![V3::zeros(); walls.len()],
             walls,
-            laws,
+            n_class,
+            pair_consts,
+            wall_consts,
             n_mat,
             gravity: V3::new(g[0], g[1], g[2]),
             skin_m: scene.skin_m(),
@@ -170,13 +183,7 @@ impl Engine for SphereEngine {
                 continue;
             }
             let c = self.classes[np.class as usize];
-            self.p.push(
-                ParticleId(self.next_id),
-                np,
-                c.radius_m,
-                c.mass_kg,
-                c.material,
-            );
+            self.p.push(ParticleId(self.next_id), np, c.radius_m, c.mass_kg, c.material);
             // Inserted without contacts: the first half kick sees gravity alone.
             if let Some(f) = self.p.f.last_mut() {
                 *f = self.gravity * c.mass_kg;

@@ -1,8 +1,8 @@
 //! Verlet neighbour lists with a skin, built from linked cells, stored as CSR (one contiguous
 //! run of pairs per owner), with per-pair contact history carried across rebuilds.
 //!
-//! Each pair is stored once, by its *owner*: the larger sphere, or the lower index between
-//! equal spheres. So an owner searches only partners no larger than itself, within
+//! Each pair is stored once, by its *owner*: the larger sphere, or the lower particle id between
+//! equal spheres (ids, not indices, so that ownership survives the spatial re-sorting). So an owner searches only partners no larger than itself, within
 //! 2 r_i + skin; with cells of size 2 r_min + skin a small sphere searches its 27 cells and a
 //! large one a wider cube, which keeps polydisperse beds cheap. Lists are sorted by partner,
 //! so the history of a pair that survives a rebuild is found by a merge.
@@ -28,6 +28,8 @@ pub struct PairLists {
     pub rev_start: Vec<u32>,
     /// Pair indices, grouped by partner.
     pub rev_pair: Vec<u32>,
+    /// Whether each pair was in contact at the last force evaluation.
+    pub active: Vec<bool>,
     /// Whether EPSD history is kept.
     pub with_theta: bool,
 }
@@ -35,12 +37,7 @@ pub struct PairLists {
 impl PairLists {
     /// Empty lists for `n` particles.
     pub fn new(n: usize, with_theta: bool) -> PairLists {
-        PairLists {
-            start: vec![0; n + 1],
-            rev_start: vec![0; n + 1],
-            with_theta,
-            ..Default::default()
-        }
+        PairLists { start: vec![0; n + 1], rev_start: vec![0; n + 1], with_theta, ..Default::default() }
     }
 
     /// Number of stored pairs.
@@ -65,7 +62,7 @@ impl PairLists {
 
     /// Rebuilds the lists for positions `x` and radii `r`, keeping the history of every pair
     /// that persists.
-    pub fn rebuild(&mut self, x: &[V3], r: &[f64], skin_m: f64) {
+    pub fn rebuild(&mut self, x: &[V3], r: &[f64], id: &[u64], skin_m: f64) {
         let n = x.len();
         let grid = Grid::new(x, r, skin_m);
         let blocks: Vec<(Vec<u32>, Vec<u32>)> = (0..n.div_ceil(BLOCK))
@@ -76,7 +73,7 @@ impl PairLists {
                 let mut js = Vec::with_capacity((hi - lo) * 8);
                 for i in lo..hi {
                     let before = js.len();
-                    grid.partners(i, x, r, skin_m, &mut js);
+                    grid.partners(i, x, r, id, skin_m, &mut js);
                     js[before..].sort_unstable();
                     counts.push((js.len() - before) as u32);
                 }
@@ -92,23 +89,52 @@ impl PairLists {
             }
             j.extend_from_slice(&js);
         }
-        let (xi, theta) = self.carry_history(&start, &j);
+        let (xi, theta, active) = self.carry_history(&start, &j);
         self.start = start;
         self.j = j;
         self.xi = xi;
         self.theta = theta;
+        self.active = active;
+        self.build_reverse(n);
+    }
+
+    /// Renumbers particles: `order[new] = old`, `inv[old] = new`. Each owner keeps its pairs
+    /// (ownership is by id), re-sorted by the partners' new indices.
+    pub fn permute(&mut self, order: &[u32], inv: &[u32]) {
+        let mut start = Vec::with_capacity(self.start.len());
+        start.push(0u32);
+        let (mut j, mut xi, mut theta, mut active) = (vec![], vec![], vec![], vec![]);
+        let mut tmp: Vec<(u32, usize)> = vec![];
+        for &old in order {
+            let (a, b) = (self.start[old as usize] as usize, self.start[old as usize + 1] as usize);
+            tmp.clear();
+            tmp.extend((a..b).map(|p| (inv[self.j[p] as usize], p)));
+            tmp.sort_unstable();
+            for &(nj, p) in &tmp {
+                j.push(nj);
+                xi.push(self.xi[p]);
+                active.push(self.active[p]);
+                if self.with_theta {
+                    theta.push(self.theta[p]);
+                }
+            }
+            start.push(j.len() as u32);
+        }
+        self.start = start;
+        self.j = j;
+        self.xi = xi;
+        self.theta = theta;
+        self.active = active;
+        let n = self.start.len() - 1;
         self.build_reverse(n);
     }
 
     /// History for new lists, copied from the current lists where a pair persists.
-    fn carry_history(&self, start: &[u32], j: &[u32]) -> (Vec<[f64; 3]>, Vec<[f64; 3]>) {
+    fn carry_history(&self, start: &[u32], j: &[u32]) -> (Vec<[f64; 3]>, Vec<[f64; 3]>, Vec<bool>) {
         let n_old = self.start.len().saturating_sub(1);
         let mut xi = vec![[0.0; 3]; j.len()];
-        let mut theta = if self.with_theta {
-            vec![[0.0; 3]; j.len()]
-        } else {
-            Vec::new()
-        };
+        let mut active = vec![false; j.len()];
+        let mut theta = if self.with_theta { vec![[0.0; 3]; j.len()] } else { Vec::new() };
         for i in 0..(start.len() - 1).min(n_old) {
             let (mut a, a_end) = (self.start[i] as usize, self.start[i + 1] as usize);
             let (mut b, b_end) = (start[i] as usize, start[i + 1] as usize);
@@ -118,6 +144,7 @@ impl PairLists {
                     std::cmp::Ordering::Greater => b += 1,
                     std::cmp::Ordering::Equal => {
                         xi[b] = self.xi[a];
+                        active[b] = self.active[a];
                         if self.with_theta {
                             theta[b] = self.theta[a];
                         }
@@ -127,7 +154,7 @@ impl PairLists {
                 }
             }
         }
-        (xi, theta)
+        (xi, theta, active)
     }
 
     fn build_reverse(&mut self, n: usize) {
@@ -162,7 +189,7 @@ impl PairLists {
     /// indices must keep the old order, so each list stays sorted.
     pub fn compact(&mut self, map: &[Option<u32>]) {
         let mut start = vec![0u32];
-        let (mut j, mut xi, mut theta) = (vec![], vec![], vec![]);
+        let (mut j, mut xi, mut theta, mut active) = (vec![], vec![], vec![], vec![]);
         for (old, m) in map.iter().enumerate() {
             if m.is_none() {
                 continue;
@@ -171,6 +198,7 @@ impl PairLists {
                 if let Some(nj) = map[self.j[p] as usize] {
                     j.push(nj);
                     xi.push(self.xi[p]);
+                    active.push(self.active[p]);
                     if self.with_theta {
                         theta.push(self.theta[p]);
                     }
@@ -182,9 +210,20 @@ impl PairLists {
         self.j = j;
         self.xi = xi;
         self.theta = theta;
+        self.active = active;
         let n = self.start.len() - 1;
         self.build_reverse(n);
     }
+}
+
+/// A spatial order of the particles (by linked cell, z slowest), for cache locality:
+/// `order[new] = old`. Ties keep the current order, so the result is deterministic.
+pub fn spatial_order(x: &[V3], r: &[f64], skin_m: f64) -> Vec<u32> {
+    let grid = Grid::new(x, r, skin_m);
+    let mut keyed: Vec<(usize, u32)> =
+        x.iter().enumerate().map(|(i, p)| (Grid::cell_of(&grid.lo, grid.h, &grid.dims, p), i as u32)).collect();
+    keyed.sort_unstable();
+    keyed.into_iter().map(|(_, i)| i).collect()
 }
 
 /// Linked cells over the particles' bounding box.
@@ -235,13 +274,7 @@ impl Grid {
             cell_items[fill[c] as usize] = i as u32;
             fill[c] += 1;
         }
-        Grid {
-            lo,
-            h,
-            dims,
-            cell_start,
-            cell_items,
-        }
+        Grid { lo, h, dims, cell_start, cell_items }
     }
 
     fn coords(lo: &V3, h: f64, dims: &[usize; 3], p: &V3) -> [usize; 3] {
@@ -253,27 +286,22 @@ impl Grid {
         (c[2] * dims[1] + c[1]) * dims[0] + c[0]
     }
 
-    /// Appends the partners owned by i: j no larger than i (lower index first among equals)
+    /// Appends the partners owned by i: j no larger than i (lower id first among equals)
     /// with centre distance below r_i + r_j + skin.
-    fn partners(&self, i: usize, x: &[V3], r: &[f64], skin: f64, out: &mut Vec<u32>) {
+    fn partners(&self, i: usize, x: &[V3], r: &[f64], id: &[u64], skin: f64, out: &mut Vec<u32>) {
         let (xi, ri) = (x[i], r[i]);
         let k = ((2.0 * ri + skin) / self.h).ceil().max(1.0) as isize;
         let c = Self::coords(&self.lo, self.h, &self.dims, &xi);
-        let rng = |d: usize, n: usize| {
-            (d as isize - k).max(0) as usize..=((d as isize + k) as usize).min(n - 1)
-        };
+        let rng = |d: usize, n: usize| (d as isize - k).max(0) as usize..=((d as isize + k) as usize).min(n - 1);
         for cz in rng(c[2], self.dims[2]) {
             for cy in rng(c[1], self.dims[1]) {
                 let row = (cz * self.dims[1] + cy) * self.dims[0];
                 let xs = rng(c[0], self.dims[0]);
-                let (a, b) = (
-                    self.cell_start[row + xs.start()] as usize,
-                    self.cell_start[row + xs.end() + 1] as usize,
-                );
+                let (a, b) = (self.cell_start[row + xs.start()] as usize, self.cell_start[row + xs.end() + 1] as usize);
                 for &jj in &self.cell_items[a..b] {
                     let j = jj as usize;
                     let rj = r[j];
-                    if j == i || rj > ri || (rj == ri && j < i) {
+                    if j == i || rj > ri || (rj == ri && id[j] < id[i]) {
                         continue;
                     }
                     let cut = ri + rj + skin;
@@ -307,18 +335,15 @@ mod tests {
     fn lists_match_brute_force_for_a_polydisperse_cloud() {
         let mut s = 12345u64;
         let mut rnd = || {
-            s = s
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
+            s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
             (s >> 11) as f64 / (1u64 << 53) as f64
         };
         let n = 600;
-        let x: Vec<V3> = (0..n)
-            .map(|_| V3::new(rnd(), rnd(), 0.5 * rnd()) * 0.1)
-            .collect();
+        let x: Vec<V3> = (0..n).map(|_| V3::new(rnd(), rnd(), 0.5 * rnd()) * 0.1).collect();
         let r: Vec<f64> = (0..n).map(|i| [0.0015, 0.0045, 0.00708][i % 3]).collect();
         let mut l = PairLists::new(n, false);
-        l.rebuild(&x, &r, 0.001);
+        let ids: Vec<u64> = (0..n as u64).collect();
+        l.rebuild(&x, &r, &ids, 0.001);
         let mut got = vec![];
         for i in 0..n {
             for p in l.start[i]..l.start[i + 1] {
@@ -334,22 +359,20 @@ mod tests {
 
     #[test]
     fn history_survives_rebuild_and_compaction() {
-        let x = vec![
-            V3::new(0.0, 0.0, 0.0),
-            V3::new(0.0019, 0.0, 0.0),
-            V3::new(0.0038, 0.0, 0.0),
-        ];
+        let x = vec![V3::new(0.0, 0.0, 0.0), V3::new(0.0019, 0.0, 0.0), V3::new(0.0038, 0.0, 0.0)];
         let r = vec![0.001; 3];
         let mut l = PairLists::new(3, true);
-        l.rebuild(&x, &r, 0.0005);
+        let ids = [0, 1, 2];
+        l.rebuild(&x, &r, &ids, 0.0005);
         assert_eq!(l.j, vec![1, 2]);
         l.xi[1] = [1.0, 2.0, 3.0];
-        l.rebuild(&x, &r, 0.0005);
+        l.rebuild(&x, &r, &ids, 0.0005);
         assert_eq!(l.xi[1], [1.0, 2.0, 3.0]);
+        // Reverse the numbering: the pair (id 1, id 2) stays with owner id 1, now index 1.
+        l.permute(&[2, 1, 0], &[2, 1, 0]);
+        assert_eq!((l.start.clone(), l.j.clone(), l.xi[0]), (vec![0, 0, 1, 2], vec![0, 1], [1.0, 2.0, 3.0]));
+        l.permute(&[2, 1, 0], &[2, 1, 0]);
         l.compact(&[None, Some(0), Some(1)]);
-        assert_eq!(
-            (l.start.clone(), l.j.clone(), l.xi[0]),
-            (vec![0, 1, 1], vec![1], [1.0, 2.0, 3.0])
-        );
+        assert_eq!((l.start.clone(), l.j.clone(), l.xi[0]), (vec![0, 1, 1], vec![1], [1.0, 2.0, 3.0]));
     }
 }

@@ -52,14 +52,7 @@ impl Particles {
     }
 
     /// Appends one particle.
-    pub fn push(
-        &mut self,
-        id: ParticleId,
-        np: &NewParticle,
-        radius_m: f64,
-        mass_kg: f64,
-        material: u16,
-    ) {
+    pub fn push(&mut self, id: ParticleId, np: &NewParticle, radius_m: f64, mass_kg: f64, material: u16) {
         let v3 = |a: [f64; 3]| V3::new(a[0], a[1], a[2]);
         self.id.push(id);
         self.class.push(np.class);
@@ -69,11 +62,7 @@ impl Particles {
         self.w.push(v3(np.angular_velocity_rad_per_s));
         let q = np.orientation;
         let nq = (q.iter().map(|c| c * c).sum::<f64>()).sqrt();
-        self.q.push(if nq > 0.0 {
-            q.map(|c| c / nq)
-        } else {
-            [1.0, 0.0, 0.0, 0.0]
-        });
+        self.q.push(if nq > 0.0 { q.map(|c| c / nq) } else { [1.0, 0.0, 0.0, 0.0] });
         self.f.push(V3::zeros());
         self.t.push(V3::zeros());
         self.r.push(radius_m);
@@ -121,11 +110,30 @@ impl Particles {
         map
     }
 
+    /// Reorders the particles: `order[new] = old`.
+    pub fn permute(&mut self, order: &[u32]) {
+        fn apply<T: Copy>(v: &mut Vec<T>, order: &[u32]) {
+            *v = order.iter().map(|&o| v[o as usize]).collect();
+        }
+        apply(&mut self.id, order);
+        apply(&mut self.class, order);
+        apply(&mut self.material, order);
+        apply(&mut self.x, order);
+        apply(&mut self.v, order);
+        apply(&mut self.w, order);
+        apply(&mut self.q, order);
+        apply(&mut self.f, order);
+        apply(&mut self.t, order);
+        apply(&mut self.r, order);
+        apply(&mut self.m, order);
+        apply(&mut self.x_build, order);
+        apply(&mut self.wall_hist, order);
+    }
+
     /// Bytes held.
     pub fn bytes(&self) -> usize {
         let n = self.id.capacity();
-        n * (8 + 2 + 2 + 24 * 6 + 32 + 8 * 2)
-            + self.wall_hist.capacity() * std::mem::size_of::<WallHistory>()
+        n * (8 + 2 + 2 + 24 * 6 + 32 + 8 * 2) + self.wall_hist.capacity() * std::mem::size_of::<WallHistory>()
     }
 
     /// Copies the state into an engine-neutral frame.
@@ -143,7 +151,6 @@ impl Particles {
         out.radius_m.clone_from(&self.r);
         out.mass_kg.clone_from(&self.m);
         out.inertia_kg_m2.clear();
-        out.inertia_kg_m2
-            .extend(self.m.iter().zip(&self.r).map(|(m, r)| 0.4 * m * r * r));
+        out.inertia_kg_m2.extend(self.m.iter().zip(&self.r).map(|(m, r)| 0.4 * m * r * r));
     }
 }

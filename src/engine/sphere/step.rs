@@ -13,6 +13,9 @@ use rayon::prelude::*;
 /// Overlap over diameter above which a run is stopped as unstable.
 pub const MAX_OVERLAP_RATIO: f64 = 0.5;
 
+/// Particles are re-sorted in space every this many list rebuilds (and after insertions).
+pub const SORT_EVERY: u64 = 10;
+
 /// Splits `s` into consecutive pieces ending at `ends` (cumulative, last = len).
 fn split_at_ends<'a, T>(mut s: &'a mut [T], starts: &[usize]) -> Vec<&'a mut [T]> {
     let mut out = Vec::with_capacity(starts.len().saturating_sub(1));
@@ -52,12 +55,7 @@ impl BlockStats {
     }
 }
 
-const WALL: Other = Other {
-    v: V3::new(0.0, 0.0, 0.0),
-    w: V3::new(0.0, 0.0, 0.0),
-    lever: 0.0,
-    mass: f64::INFINITY,
-};
+const WALL: Other = Other { v: V3::new(0.0, 0.0, 0.0), w: V3::new(0.0, 0.0, 0.0), lever: 0.0 };
 
 impl SphereEngine {
     /// Advances the state by `dt` seconds.
@@ -70,7 +68,11 @@ impl SphereEngine {
         }
         self.kick_drift(dt);
         if self.rebuild_needed || self.max_displacement2() > 0.25 * self.skin_m * self.skin_m {
-            self.lists.rebuild(&self.p.x, &self.p.r, self.skin_m);
+            if self.rebuilds % SORT_EVERY == 0 || self.rebuild_needed {
+                self.sort_spatially();
+            }
+            let ids: Vec<u64> = self.p.id.iter().map(|i| i.0).collect();
+            self.lists.rebuild(&self.p.x, &self.p.r, &ids, self.skin_m);
             self.p.x_build.clone_from(&self.p.x);
             self.out_f.resize(self.lists.len(), V3::zeros());
             self.out_t.resize(self.lists.len(), V3::zeros());
@@ -85,10 +87,18 @@ impl SphereEngine {
         self.wall_force = stats.wall_force.clone();
         self.wall_force.resize(self.walls.len(), V3::zeros());
         self.check(&stats)?;
-        Ok(StepStats {
-            contacts: stats.contacts,
-            max_overlap_ratio: stats.max_ratio,
-        })
+        Ok(StepStats { contacts: stats.contacts, max_overlap_ratio: stats.max_ratio })
+    }
+
+    /// Renumbers particles in linked-cell order so that neighbours sit close in memory.
+    fn sort_spatially(&mut self) {
+        let order = super::neighbors::spatial_order(&self.p.x, &self.p.r, self.skin_m);
+        let mut inv = vec![0u32; order.len()];
+        for (new, &old) in order.iter().enumerate() {
+            inv[old as usize] = new as u32;
+        }
+        self.p.permute(&order);
+        self.lists.permute(&order, &inv);
     }
 
     fn check(&self, s: &BlockStats) -> Result<(), EngineError> {
@@ -114,12 +124,7 @@ impl SphereEngine {
     }
 
     fn max_displacement2(&self) -> f64 {
-        self.p
-            .x
-            .par_iter()
-            .zip(&self.p.x_build)
-            .map(|(a, b)| (a - b).norm_squared())
-            .reduce(|| 0.0, f64::max)
+        self.p.x.par_iter().zip(&self.p.x_build).map(|(a, b)| (a - b).norm_squared()).reduce(|| 0.0, f64::max)
     }
 
     fn kick_drift(&mut self, dt: f64) {
@@ -141,30 +146,19 @@ impl SphereEngine {
 
     fn pair_pass(&mut self, dt: f64) -> BlockStats {
         let n = self.p.len();
-        let owners: Vec<usize> = (0..=n.div_ceil(BLOCK))
-            .map(|b| (b * BLOCK).min(n))
-            .collect();
-        let pairs: Vec<usize> = owners
-            .iter()
-            .map(|&o| self.lists.start[o] as usize)
-            .collect();
+        let owners: Vec<usize> = (0..=n.div_ceil(BLOCK)).map(|b| (b * BLOCK).min(n)).collect();
+        let pairs: Vec<usize> = owners.iter().map(|&o| self.lists.start[o] as usize).collect();
         let with_theta = self.lists.with_theta;
-        let (x, v, w, r, m, mat) = (
-            &self.p.x,
-            &self.p.v,
-            &self.p.w,
-            &self.p.r,
-            &self.p.m,
-            &self.p.material,
-        );
+        let (x, v, w, r, cls) = (&self.p.x, &self.p.v, &self.p.w, &self.p.r, &self.p.class);
         let (start, lj) = (&self.lists.start, &self.lists.j);
-        let (laws, nm) = (&self.laws, self.n_mat);
+        let (consts, nc) = (&self.pair_consts, self.n_class);
         let xi_b = split_at_ends(&mut self.lists.xi, &pairs);
         let th_b = if with_theta {
             split_at_ends(&mut self.lists.theta, &pairs)
         } else {
             owners.windows(2).map(|_| &mut [][..]).collect()
         };
+        let act_b = split_at_ends(&mut self.lists.active, &pairs);
         let of_b = split_at_ends(&mut self.out_f, &pairs);
         let ot_b = split_at_ends(&mut self.out_t, &pairs);
         let f_b = split_at_ends(&mut self.p.f, &owners);
@@ -173,15 +167,16 @@ impl SphereEngine {
             .zip(th_b)
             .zip(of_b)
             .zip(ot_b)
-            .zip(f_b.into_par_iter().zip(t_b))
+            .zip(f_b.into_par_iter().zip(t_b).zip(act_b))
             .enumerate()
-            .map(|(b, ((((hxi, hth), of), ot), (fb, tb)))| {
+            .map(|(b, ((((hxi, hth), of), ot), ((fb, tb), act)))| {
                 let (lo, pa) = (owners[b], pairs[b]);
                 let mut st = BlockStats::default();
                 let mut scratch = [0.0; 3];
                 for k in 0..fb.len() {
                     let i = lo + k;
-                    let (xi, vi, wi, ri, mi) = (x[i], v[i], w[i], r[i], m[i]);
+                    let (xi, vi, wi, ri) = (x[i], v[i], w[i], r[i]);
+                    let row = &consts[cls[i] as usize * nc..(cls[i] as usize + 1) * nc];
                     let (mut fi, mut ti) = (V3::zeros(), V3::zeros());
                     let (p0, p1) = (start[i] as usize, start[i + 1] as usize);
                     for (lp, &jj) in (p0 - pa..p1 - pa).zip(&lj[p0..p1]) {
@@ -190,43 +185,23 @@ impl SphereEngine {
                         let rs = ri + r[j];
                         let dist2 = d.norm_squared();
                         if dist2 >= rs * rs {
-                            hxi[lp] = [0.0; 3];
-                            if with_theta {
-                                hth[lp] = [0.0; 3];
+                            // Out of contact: forget the history once; the partner skips it.
+                            if act[lp] {
+                                act[lp] = false;
+                                hxi[lp] = [0.0; 3];
+                                if with_theta {
+                                    hth[lp] = [0.0; 3];
+                                }
                             }
-                            of[lp] = V3::zeros();
-                            ot[lp] = V3::zeros();
                             continue;
                         }
+                        act[lp] = true;
                         let dist = dist2.sqrt();
                         let overlap = rs - dist;
-                        let law = &laws[mat[i] as usize * nm + mat[j] as usize];
-                        let other = Other {
-                            v: v[j],
-                            w: w[j],
-                            lever: r[j],
-                            mass: m[j],
-                        };
-                        let th = if with_theta {
-                            &mut hth[lp]
-                        } else {
-                            &mut scratch
-                        };
-                        let c = evaluate(
-                            law,
-                            d / dist,
-                            overlap,
-                            ri * r[j] / rs,
-                            mi * m[j] / (mi + m[j]),
-                            vi,
-                            wi,
-                            ri,
-                            mi,
-                            &other,
-                            &mut hxi[lp],
-                            th,
-                            dt,
-                        );
+                        let other = Other { v: v[j], w: w[j], lever: r[j] };
+                        let th = if with_theta { &mut hth[lp] } else { &mut scratch };
+                        let pc = &row[cls[j] as usize];
+                        let c = evaluate(pc, d * (1.0 / dist), overlap, vi, wi, ri, &other, &mut hxi[lp], th, dt);
                         fi += c.f;
                         ti += c.ti;
                         of[lp] = -c.f;
@@ -250,13 +225,11 @@ impl SphereEngine {
 
     fn particle_pass(&mut self, dt: f64) -> BlockStats {
         let n = self.p.len();
-        let owners: Vec<usize> = (0..=n.div_ceil(BLOCK))
-            .map(|b| (b * BLOCK).min(n))
-            .collect();
-        let (x, r, m, mat) = (&self.p.x, &self.p.r, &self.p.m, &self.p.material);
-        let (rev_start, rev_pair) = (&self.lists.rev_start, &self.lists.rev_pair);
+        let owners: Vec<usize> = (0..=n.div_ceil(BLOCK)).map(|b| (b * BLOCK).min(n)).collect();
+        let (x, r, m, cls) = (&self.p.x, &self.p.r, &self.p.m, &self.p.class);
+        let (rev_start, rev_pair, active) = (&self.lists.rev_start, &self.lists.rev_pair, &self.lists.active);
         let (out_f, out_t) = (&self.out_f, &self.out_t);
-        let (laws, nm, walls, g) = (&self.laws, self.n_mat, &self.walls, self.gravity);
+        let (consts, nm, walls, g) = (&self.wall_consts, self.n_mat, &self.walls, self.gravity);
         let nw = walls.len();
         let f_b = split_at_ends(&mut self.p.f, &owners);
         let t_b = split_at_ends(&mut self.p.t, &owners);
@@ -271,10 +244,7 @@ impl SphereEngine {
             .enumerate()
             .map(|(b, ((((fb, tb), vb), wb), hb))| {
                 let lo = owners[b];
-                let mut st = BlockStats {
-                    wall_force: vec![V3::zeros(); nw],
-                    ..Default::default()
-                };
+                let mut st = BlockStats { wall_force: vec![V3::zeros(); nw], ..Default::default() };
                 let mut hits: Vec<(u16, WallHit)> = Vec::with_capacity(8);
                 let mut tmp: Vec<WallHit> = Vec::with_capacity(4);
                 for k in 0..fb.len() {
@@ -282,8 +252,10 @@ impl SphereEngine {
                     let mut fi = fb[k] + g * m[i];
                     let mut ti = tb[k];
                     for &p in &rev_pair[rev_start[i] as usize..rev_start[i + 1] as usize] {
-                        fi += out_f[p as usize];
-                        ti += out_t[p as usize];
+                        if active[p as usize] {
+                            fi += out_f[p as usize];
+                            ti += out_t[p as usize];
+                        }
                     }
                     hits.clear();
                     for (wi, wall) in walls.iter().enumerate() {
@@ -301,15 +273,10 @@ impl SphereEngine {
                         for (wi, h) in &hits {
                             let key = *wi * 8 + h.feature as u16 + 1;
                             let found = old.key.iter().position(|&k| k == key);
-                            let (mut hx, mut ht) =
-                                found.map_or(([0.0; 3], [0.0; 3]), |s| (old.xi[s], old.theta[s]));
+                            let (mut hx, mut ht) = found.map_or(([0.0; 3], [0.0; 3]), |s| (old.xi[s], old.theta[s]));
                             let overlap = r[i] - h.distance_m;
-                            let law =
-                                &laws[mat[i] as usize * nm + walls[*wi as usize].material as usize];
-                            let c = evaluate(
-                                law, h.normal, overlap, r[i], m[i], vb[k], wb[k], r[i], m[i],
-                                &WALL, &mut hx, &mut ht, dt,
-                            );
+                            let pc = &consts[cls[i] as usize * nm + walls[*wi as usize].material as usize];
+                            let c = evaluate(pc, h.normal, overlap, vb[k], wb[k], r[i], &WALL, &mut hx, &mut ht, dt);
                             fi += c.f;
                             ti += c.ti;
                             st.wall_force[*wi as usize] -= c.f;
@@ -334,11 +301,8 @@ impl SphereEngine {
                     tb[k] = ti;
                     vb[k] += fi * (0.5 * dt / m[i]);
                     wb[k] += ti * (0.5 * dt / (0.4 * m[i] * r[i] * r[i]));
-                    let finite = vb[k]
-                        .iter()
-                        .chain(wb[k].iter())
-                        .chain(x[i].iter())
-                        .all(|c| c.is_finite());
+                    // A NaN or infinity anywhere makes the sum non-finite.
+                    let finite = (vb[k].sum() + wb[k].sum() + x[i].sum()).is_finite();
                     if !finite && st.bad.is_none() {
                         st.bad = Some(i);
                     }
@@ -363,9 +327,10 @@ fn integrate_orientation(q: &mut [f64; 4], w: &V3, dt: f64) {
         w.z * qw + w.x * qy - w.y * qx,
     ];
     let mut nq = [qw + h * d[0], qx + h * d[1], qy + h * d[2], qz + h * d[3]];
-    let norm = nq.iter().map(|c| c * c).sum::<f64>().sqrt();
-    if norm > 0.0 {
-        nq.iter_mut().for_each(|c| *c /= norm);
+    let norm2 = nq.iter().map(|c| c * c).sum::<f64>();
+    if norm2 > 0.0 {
+        let inv = 1.0 / norm2.sqrt();
+        nq.iter_mut().for_each(|c| *c *= inv);
     }
     *q = nq;
 }

@@ -1,0 +1,211 @@
+//! The benchmark of record (DESIGN.md, Performance): settled beds of 10,000 particles in a
+//! 0.1 m x 0.1 m box, E = 2.5e7 Pa, ν = 0.25, e = 0.45, μ = 0.5, μ_r = 0.2 (CDT), dt = 1e-5 s,
+//! skin 1.5 mm (the LIGGGHTS decks in `shared/peers/liggghts`). Each bed is packed, settled
+//! (untimed, at most 0.4 s as the peer deck does), then `steps` steps are timed inside the
+//! engine. Figures are printed, never asserted.
+
+use crate::engine::{Frame, NewParticle};
+use crate::run::{self, RunOptions};
+use crate::scene::schema::*;
+use crate::scene::{self, Scene};
+use serde::Serialize;
+use std::collections::BTreeMap;
+use std::path::Path;
+use std::time::Instant;
+
+/// One benchmark's figures.
+#[derive(Debug, Clone, Serialize, serde::Deserialize)]
+pub struct BenchResult {
+    /// Bed name.
+    pub name: String,
+    /// Engine.
+    pub engine: String,
+    /// "sphere" or the hull's name.
+    pub shape: String,
+    /// Particles in the bed.
+    pub particles: usize,
+    /// Worker threads.
+    pub threads: usize,
+    /// Steps timed.
+    pub steps: u64,
+    /// Wall time of the timed steps, s.
+    pub wall_time: f64,
+    /// Particle-steps per second over the timed steps.
+    pub particle_steps_per_second: f64,
+    /// Peak resident memory of the process, bytes.
+    pub peak_rss_bytes: u64,
+    /// Kinetic energy per mass at the start of timing, J/kg (how settled the bed was).
+    pub settled_ke_per_mass: f64,
+}
+
+/// Bed names `hopper-dem bench` knows, in order.
+pub const BEDS: [&str; 6] = [
+    "bed-mono-10k",
+    "bed-mono-10k-norolling",
+    "bed-mono-10k-epsd",
+    "bed-tri-10k",
+    "bed-hull-10k",
+    "bed-rapier-ball-10k",
+];
+
+/// The scene of a bed, or why it cannot be built.
+pub fn bed_scene(name: &str) -> Result<Scene, String> {
+    let (rolling, mu_r) = match name {
+        "bed-mono-10k" | "bed-tri-10k" => (RollingModel::Cdt, 0.2),
+        "bed-mono-10k-norolling" => (RollingModel::None, 0.0),
+        "bed-mono-10k-epsd" => (RollingModel::Epsd, 0.2),
+        "bed-hull-10k" | "bed-rapier-ball-10k" => return Err(format!("{name}: the rapier engine is not built yet")),
+        _ => return Err(format!("no bed named {name}; known: {}", BEDS.join(", "))),
+    };
+    let classes = if name == "bed-tri-10k" {
+        // Equal mass fractions of 3 / 9 / 14.16 mm, N = 10,000 (gen_init.py b1_poly).
+        vec![("small", 3.0e-3, 9555), ("medium", 9.0e-3, 354), ("large", 14.16e-3, 91)]
+    } else {
+        vec![("small", 3.0e-3, 10_000)]
+    };
+    let z_top = if name == "bed-tri-10k" { 0.16 } else { 0.06 };
+    let mut materials = BTreeMap::new();
+    materials.insert("grain".to_string(), MaterialSpec { density: 1000.0, shear_modulus: 2.5e7 / 2.5, poisson: 0.25 });
+    let file = SceneFile {
+        name: name.to_string(),
+        seed: 1,
+        engine: EngineChoice::Sphere,
+        gravity: [0.0, 0.0, -9.81],
+        dt: TimeStep::Fixed(1.0e-5),
+        materials,
+        interactions: vec![InteractionSpec {
+            a: "grain".into(),
+            b: "grain".into(),
+            restitution: 0.45,
+            friction: 0.5,
+            rolling_friction: mu_r,
+        }],
+        rolling_model: rolling,
+        classes: classes
+            .iter()
+            .map(|(n, d, c)| ClassSpec {
+                name: n.to_string(),
+                material: "grain".into(),
+                diameter: *d,
+                shape: ShapeSpec::Sphere,
+                count: Some(*c),
+                mass_fraction: None,
+            })
+            .collect(),
+        total_mass: None,
+        walls: vec![WallSpec::Box {
+            name: "box".into(),
+            material: "grain".into(),
+            min: [0.0; 3],
+            max: [0.1, 0.1, 0.4],
+            open_top: true,
+        }],
+        particles: vec![],
+        stages: vec![
+            StageSpec::Fill {
+                source: FillSource::Packed {
+                    region: Region::Box { min: [0.0002, 0.0002, 0.0002], max: [0.0998, 0.0998, z_top] },
+                },
+                max_time: None,
+            },
+            StageSpec::Settle { until: SettleUntil::KineticEnergyPerMassBelow(1.0e-6), max_time: 0.4 },
+        ],
+        measure: MeasureSpec::default(),
+        output: OutputSpec::default(),
+        neighbor_skin: Some(1.5e-3),
+    };
+    scene::from_file(Path::new(name), file).map_err(|e| e.to_string())
+}
+
+/// Peak resident set size of this process, bytes (Linux `VmHWM`; 0 elsewhere).
+pub fn peak_rss_bytes() -> u64 {
+    std::fs::read_to_string("/proc/self/status")
+        .ok()
+        .and_then(|s| {
+            s.lines()
+                .find(|l| l.starts_with("VmHWM:"))
+                .and_then(|l| l.split_whitespace().nth(1))
+                .and_then(|k| k.parse::<u64>().ok())
+        })
+        .map_or(0, |kb| kb * 1024)
+}
+
+/// The settled bed: packed and settled once, then kept in the system's temporary folder
+/// (`hopper-dem-bench/<name>.json`) so repeated benchmarks skip the untimed settling.
+fn settled_bed(s: &Scene) -> Result<Frame, String> {
+    let dir = std::env::temp_dir().join("hopper-dem-bench");
+    let path = dir.join(format!("{}-v{}.json", s.file.name, env!("CARGO_PKG_VERSION")));
+    if let Some(f) = std::fs::read(&path).ok().and_then(|b| serde_json::from_slice::<Frame>(&b).ok()) {
+        return Ok(f);
+    }
+    let (outcome, _) = run::run_keep(s, &RunOptions { quiet: true }).map_err(|e| e.to_string())?;
+    let _ = std::fs::create_dir_all(&dir);
+    if let Ok(bytes) = serde_json::to_vec(&outcome.frame) {
+        let _ = crate::output::write_atomic(&path, &bytes);
+    }
+    Ok(outcome.frame)
+}
+
+/// Packs and settles a bed, then times `steps` steps on `threads` threads.
+pub fn run_bed(name: &str, threads: usize, steps: u64) -> Result<BenchResult, String> {
+    let s = bed_scene(name)?;
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().map_err(|e| e.to_string())?;
+    pool.install(|| {
+        let f = settled_bed(&s)?;
+        let ke = f.kinetic_energy_j() / f.total_mass_kg().max(1e-300);
+        let mut engine = crate::engine::build(&s).map_err(|e| e.to_string())?;
+        let batch: Vec<NewParticle> = (0..f.len())
+            .map(|i| NewParticle {
+                class: f.class[i],
+                position_m: f.position_m[i],
+                velocity_m_per_s: f.velocity_m_per_s[i],
+                angular_velocity_rad_per_s: f.angular_velocity_rad_per_s[i],
+                orientation: f.orientation[i],
+            })
+            .collect();
+        engine.insert(&batch);
+        // Warm up: the first steps rebuild lists and rebuild contact history.
+        for _ in 0..50 {
+            engine.step(s.dt_s).map_err(|e| e.to_string())?;
+        }
+        let t = Instant::now();
+        for _ in 0..steps {
+            engine.step(s.dt_s).map_err(|e| e.to_string())?;
+        }
+        let wall = t.elapsed().as_secs_f64();
+        Ok(BenchResult {
+            name: name.to_string(),
+            engine: engine.name().to_string(),
+            shape: "sphere".into(),
+            particles: engine.len(),
+            threads,
+            steps,
+            wall_time: wall,
+            particle_steps_per_second: engine.len() as f64 * steps as f64 / wall,
+            peak_rss_bytes: peak_rss_bytes(),
+            settled_ke_per_mass: ke,
+        })
+    })
+}
+
+/// Prints results as a table.
+pub fn print_table(results: &[BenchResult]) {
+    println!(
+        "{:<24} {:<7} {:>9} {:>7} {:>6} {:>9} {:>14} {:>10} {:>10}",
+        "bed", "engine", "particles", "threads", "steps", "wall s", "particle-st/s", "peak MB", "KE/m J/kg"
+    );
+    for r in results {
+        println!(
+            "{:<24} {:<7} {:>9} {:>7} {:>6} {:>9.3} {:>14.3e} {:>10.1} {:>10.1e}",
+            r.name,
+            r.engine,
+            r.particles,
+            r.threads,
+            r.steps,
+            r.wall_time,
+            r.particle_steps_per_second,
+            r.peak_rss_bytes as f64 / 1e6,
+            r.settled_ke_per_mass
+        );
+    }
+}

@@ -1,0 +1,60 @@
+//! Every contact law against its analytic answer, one test per group of `hopper-dem verify`
+//! (tolerances are set and justified in `src/verify/cases.rs`).
+
+use hopper_dem::verify;
+
+fn assert_group(name: &str) {
+    let checks = verify::group(name);
+    assert!(!checks.is_empty(), "group {name} has no checks");
+    let failed: Vec<String> = checks
+        .iter()
+        .filter(|c| !c.pass)
+        .map(|c| {
+            format!(
+                "{}: expected {:.6e}, measured {:.6e}, error {:.3e} > {:.1e}",
+                c.name, c.expected, c.measured, c.error, c.tolerance
+            )
+        })
+        .collect();
+    assert!(failed.is_empty(), "{}", failed.join("\n"));
+}
+
+#[test]
+fn hertz_impact_duration_and_peak_overlap() {
+    assert_group("hertz");
+}
+
+#[test]
+fn restitution_particle_particle_and_wall() {
+    assert_group("restitution");
+}
+
+#[test]
+fn oblique_impact_coulomb_sliding() {
+    assert_group("oblique");
+}
+
+#[test]
+fn rolling_resistance_stopping_distance() {
+    assert_group("rolling");
+}
+
+#[test]
+fn coulomb_slip_sliding_to_rolling() {
+    assert_group("slip");
+}
+
+#[test]
+fn incline_rolls_slides_and_sticks() {
+    assert_group("incline");
+}
+
+#[test]
+fn elastic_gas_conserves_energy() {
+    assert_group("energy");
+}
+
+#[test]
+fn bed_at_rest_does_not_creep() {
+    assert_group("rest");
+}

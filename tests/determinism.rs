@@ -1,0 +1,38 @@
+//! Same scene, same seed: bit-identical final frames run to run on one thread, and on one
+//! against two threads (every parallel loop works on fixed blocks and sums in a fixed order).
+
+use hopper_dem::engine::Frame;
+use hopper_dem::run::{run, RunOptions};
+use hopper_dem::scene;
+use std::path::Path;
+
+fn final_frame(threads: usize) -> Frame {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/scenes/good/small-bed.ron");
+    let s = scene::load(&path).unwrap_or_else(|e| panic!("{e}"));
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+    pool.install(|| run(&s, &RunOptions { quiet: true }).unwrap_or_else(|e| panic!("{e}")).frame)
+}
+
+fn bits(f: &Frame) -> Vec<u64> {
+    f.position_m
+        .iter()
+        .chain(&f.velocity_m_per_s)
+        .chain(&f.angular_velocity_rad_per_s)
+        .flat_map(|v| v.map(f64::to_bits))
+        .collect()
+}
+
+#[test]
+fn same_seed_is_bit_identical_run_to_run() {
+    let (a, b) = (final_frame(1), final_frame(1));
+    assert!(a.len() > 300, "bed too small: {}", a.len());
+    assert_eq!(bits(&a), bits(&b));
+}
+
+#[test]
+fn one_and_two_threads_are_bit_identical() {
+    let (a, b) = (final_frame(1), final_frame(2));
+    assert_eq!(a.id, b.id);
+    assert_eq!(bits(&a), bits(&b));
+    assert_eq!(a.wall_force_n, b.wall_force_n);
+}
