@@ -84,7 +84,7 @@ fn step_near_the_limit_warns() {
 fn outlet_narrower_than_a_class_warns() {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/pw-hopper-reduced.ron");
     let text = std::fs::read_to_string(&path).unwrap();
-    let narrow = text.replace("r_bottom: 0.04", "r_bottom: 0.006");
+    let narrow = text.replace("outlet_diameter: 0.08", "outlet_diameter: 0.012");
     let s = scene::load_str(&path, &narrow).unwrap();
     assert!(
         s.warnings.iter().any(|w| w.path == "classes[2].diameter" && w.message.contains("cannot leave")),

@@ -114,6 +114,8 @@ fn run(cli: Cli) -> miette::Result<ExitCode> {
             let opts = crate::run::RunOptions { quiet };
             let outcome = with_threads(threads, || crate::run::run(&s, &opts))?.into_diagnostic()?;
             crate::output::write_run(&dir, &outcome.summary, &outcome.samples).into_diagnostic()?;
+            let feed = crate::measure::feed_fractions(&s);
+            crate::output::write_pictures(&dir, &outcome.summary, &outcome.samples, &feed).into_diagnostic()?;
             report::print_run(&outcome.summary, &dir);
             Ok(ExitCode::SUCCESS)
         }

@@ -99,7 +99,7 @@ impl Wall {
                 radius: *radius,
                 hole_radius: hole_radius.unwrap_or(0.0),
             },
-            WallSpec::Mesh { .. } => return None,
+            WallSpec::Mesh { .. } | WallSpec::PwHopper { .. } => return None,
         })
     }
 

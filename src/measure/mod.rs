@@ -71,13 +71,18 @@ pub fn feed_fractions(s: &Scene) -> Vec<f64> {
     m.iter().map(|x| if total > 0.0 { x / total } else { 0.0 }).collect()
 }
 
-/// Radial profile of a frame in `bins` equal-area annuli out to the outermost particle edge.
+/// Radial profile of a frame in `bins` equal-area annuli about the z axis, out to the
+/// outermost centre of the coarsest particles. Particles are binned by centre, and finer
+/// centres get closer to a wall than coarse ones; an annulus beyond the last coarse centre
+/// would hold fines only, so that rim layer is counted in the last annulus.
 pub fn radial(frame: &Frame, n_classes: usize, bins: usize, classes: &[String], feed: &[f64]) -> Option<Radial> {
     if frame.is_empty() || bins == 0 {
         return None;
     }
     let rho: Vec<f64> = frame.position_m.iter().map(|x| (x[0] * x[0] + x[1] * x[1]).sqrt()).collect();
-    let r_max = rho.iter().zip(&frame.radius_m).map(|(a, r)| a + r).fold(0.0, f64::max);
+    let r_big = frame.radius_m.iter().copied().fold(0.0, f64::max);
+    let coarse = (0..frame.len()).filter(|&i| frame.radius_m[i] >= 0.999 * r_big);
+    let r_max = coarse.map(|i| rho[i]).fold(0.0, f64::max).max(1e-12) * (1.0 + 1e-9);
     let r_outer: Vec<f64> = (1..=bins).map(|k| r_max * (k as f64 / bins as f64).sqrt()).collect();
     let mut mass = vec![vec![0.0; n_classes]; bins];
     let mut top = vec![f64::NEG_INFINITY; bins];

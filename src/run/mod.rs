@@ -27,7 +27,7 @@ pub enum RunError {
     #[error(transparent)]
     Engine(#[from] EngineError),
     /// Mechanical energy grew with no input: the integration is unstable.
-    #[error("unstable at t = {time_s:.6e} s (stage {stage}): kinetic + potential energy grew by {growth_j:.3e} J with no particle or wall change (reference {reference_j:.3e} J). Likely cause: dt too large or contacts too stiff for it; lower dt (see `hopper-dem check`)")]
+    #[error("unstable at t = {time_s:.6e} s (stage {stage}): kinetic + potential energy grew by {growth_j:.3e} J above its lowest value since the last particle or wall change ({reference_j:.3e} J), more than the kinetic energy that contacts could have stored. Likely cause: dt too large or contacts too stiff for it; lower dt (see `hopper-dem check`)")]
     EnergyGrowth {
         /// Simulated time, s.
         time_s: f64,
@@ -80,7 +80,8 @@ pub struct Runner<'a> {
     pub(crate) particle_steps: f64,
     pub(crate) next_sample_s: f64,
     pub(crate) sample_every_s: f64,
-    pub(crate) energy_ref: Option<f64>,
+    /// Lowest kinetic + potential energy and largest kinetic energy since the last input, J.
+    pub(crate) energy_ref: Option<(f64, f64)>,
     pub(crate) radial_after_fill: Option<measure::Radial>,
     pub(crate) radial_after_settle: Option<measure::Radial>,
     pub(crate) bulk_density: Option<f64>,
@@ -251,26 +252,29 @@ impl<'a> Runner<'a> {
     }
 
     /// Checks that energy has not grown since the last input; call with a fresh frame.
+    ///
+    /// Kinetic + potential energy may rise again when contacts give back elastic energy, but
+    /// never by more than the kinetic energy that was there to be stored: growth above the
+    /// lowest value since the last input beyond the largest kinetic energy seen since then
+    /// (plus the charge lifted by 1% of the smallest diameter) is energy from nowhere.
     pub(crate) fn check_energy(&mut self) -> Result<(), RunError> {
         let e = self.mechanical_energy_j();
-        let Some(e0) = self.energy_ref else {
-            self.energy_ref = Some(e);
+        let ke = self.frame.kinetic_energy_j();
+        let Some((e_min, ke_max)) = self.energy_ref else {
+            self.energy_ref = Some((e, ke));
             return Ok(());
         };
-        // Allowance: the charge lifted by 1% of the smallest diameter, plus 1% of e0's KE part.
         let g = self.scene.file.gravity.iter().map(|c| c * c).sum::<f64>().sqrt();
-        let allowance = self.frame.total_mass_kg() * g * 0.01 * self.scene.min_diameter_m()
-            + 0.01 * self.frame.kinetic_energy_j()
-            + 1e-12;
-        if e - e0 > allowance.max(1e-6 * e0.abs()) {
+        let allowance = ke_max + self.frame.total_mass_kg() * g * 0.01 * self.scene.min_diameter_m() + 1e-12;
+        if e - e_min > allowance.max(1e-6 * e_min.abs()) {
             return Err(RunError::EnergyGrowth {
                 time_s: self.engine.time_s(),
                 stage: self.stage,
-                growth_j: e - e0,
-                reference_j: e0,
+                growth_j: e - e_min,
+                reference_j: e_min,
             });
         }
-        self.energy_ref = Some(e0.min(e));
+        self.energy_ref = Some((e_min.min(e), ke_max.max(ke)));
         Ok(())
     }
 

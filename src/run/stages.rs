@@ -34,7 +34,7 @@ fn lowest_wall_z(walls: &[WallSpec]) -> Option<f64> {
             WallSpec::Cylinder { z_min, .. } => Some(*z_min),
             WallSpec::Cone { z_bottom, .. } => Some(*z_bottom),
             WallSpec::Disk { center, .. } => Some(center[2]),
-            WallSpec::Mesh { .. } => None,
+            WallSpec::Mesh { .. } | WallSpec::PwHopper { .. } => None,
         })
         .reduce(f64::min)
 }
@@ -167,6 +167,18 @@ impl Runner<'_> {
             }
             self.step()?;
             s += 1;
+            if s % every == 0 {
+                self.engine.frame(&mut self.frame);
+                self.capture(z_cap, false);
+            }
+        }
+        // The stream is in when it has landed: one free-fall time from the inlet to the lowest
+        // wall after the last insertion.
+        let height = (center[2] - self.capture_z(None)).max(0.0);
+        let fall = (-speed + (speed * speed + 2.0 * g * height).sqrt()) / g.max(1e-9);
+        let land_steps = (fall / self.dt_s).ceil() as u64;
+        for s in 1..=land_steps {
+            self.step()?;
             if s % every == 0 {
                 self.engine.frame(&mut self.frame);
                 self.capture(z_cap, false);

@@ -85,6 +85,7 @@ pub fn derive(path: &Path, file: SceneFile, mut c: Checker) -> Result<Scene, Sce
     };
     check_step(&mut c, &classes, &materials, &limit, dt_s);
     check_openings(&mut c, &file);
+    check_pours(&mut c, &file, &classes, &materials);
     if !c.errors.is_empty() {
         return Err(SceneError::Invalid { path: path.to_path_buf(), problems: c.errors });
     }
@@ -185,7 +186,7 @@ fn scene_height_m(f: &SceneFile) -> f64 {
             WallSpec::Cylinder { z_min, z_max, .. } => zs.extend([*z_min, *z_max]),
             WallSpec::Cone { z_bottom, z_top, .. } => zs.extend([*z_bottom, *z_top]),
             WallSpec::Disk { center, .. } => zs.push(center[2]),
-            WallSpec::Mesh { .. } => {}
+            WallSpec::Mesh { .. } | WallSpec::PwHopper { .. } => {}
         }
     }
     zs.extend(f.particles.iter().map(|p| p.position[2]));
@@ -294,6 +295,45 @@ fn check_openings(c: &mut Checker, f: &SceneFile) {
                 )
                 .help("widen the outlet (at least 5 to 6 largest diameters for steady flow) or reduce the diameter"),
             );
+        }
+    }
+}
+
+/// A pour stream must fit: its inlet wider than the largest particle, and its solid volume
+/// flux Q/ρ below the inlet area x speed x the densest random slab fill (0.3).
+fn check_pours(c: &mut Checker, f: &SceneFile, classes: &[Class], materials: &[(String, Material)]) {
+    use crate::insert::pour::MAX_SLAB_SOLID_FRACTION;
+    let mass: f64 = classes.iter().map(|c| c.fill_count as f64 * c.mass_kg).sum();
+    let volume: f64 =
+        classes.iter().map(|c| c.fill_count as f64 * c.mass_kg / materials[c.material].1.density_kg_per_m3).sum();
+    let d_max = classes.iter().map(|c| c.diameter_m).fold(0.0, f64::max);
+    for (i, st) in f.stages.iter().enumerate() {
+        let StageSpec::Fill { source: FillSource::Pour { radius, mass_rate, speed, .. }, .. } = st else { continue };
+        let p = format!("stages[{i}].source");
+        if *radius < d_max {
+            c.errors.push(
+                Problem::new(
+                    format!("{p}.radius"),
+                    format!("inlet radius {radius} m is smaller than the largest diameter {d_max} m"),
+                )
+                .help(format!("use an inlet radius of at least {:.4} m", 1.5 * d_max)),
+            );
+            continue;
+        }
+        if mass <= 0.0 || volume <= 0.0 {
+            continue;
+        }
+        let rho = mass / volume;
+        let area = std::f64::consts::PI * (radius - 0.5 * d_max).powi(2);
+        let g = f.gravity.iter().map(|x| x * x).sum::<f64>().sqrt();
+        // The slab the stream is inserted into moves at least at `speed` (plus free fall).
+        let slab_speed = speed.max((g * d_max).sqrt());
+        let needed = mass_rate / (rho * area * slab_speed);
+        if needed > MAX_SLAB_SOLID_FRACTION {
+            let max_rate = MAX_SLAB_SOLID_FRACTION * rho * area * slab_speed;
+            c.errors.push(Problem::new(format!("{p}.mass_rate"), format!(
+                "{mass_rate} kg/s through a {radius} m inlet at {speed} m/s needs a solid fraction of {needed:.2} in the inlet; random insertion reaches about {MAX_SLAB_SOLID_FRACTION}"
+            )).help(format!("lower mass_rate to at most {max_rate:.3} kg/s, or raise speed or radius")));
         }
     }
 }

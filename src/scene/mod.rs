@@ -141,9 +141,14 @@ pub fn ron_options() -> ron::Options {
     ron::Options::default().with_default_extension(ron::extensions::Extensions::IMPLICIT_SOME)
 }
 
-/// Checks an already parsed scene.
-pub fn from_file(path: &Path, file: SceneFile) -> Result<Scene, SceneError> {
+/// Checks an already parsed scene (wall groups are checked, then expanded to primitives).
+pub fn from_file(path: &Path, mut file: SceneFile) -> Result<Scene, SceneError> {
     let mut c = validate::Checker::default();
+    validate::check_wall_groups(&mut c, &file);
+    if !c.errors.is_empty() {
+        return Err(SceneError::Invalid { path: path.to_path_buf(), problems: c.errors });
+    }
+    file.walls = file.walls.iter().flat_map(|w| w.expand()).collect();
     let mats: BTreeSet<String> = file.materials.keys().cloned().collect();
     validate::check_globals(&mut c, &file);
     validate::check_materials(&mut c, &file);

@@ -228,6 +228,28 @@ pub enum WallSpec {
         #[serde(default)]
         hole_radius: Option<f64>,
     },
+    /// A Paul Wurth type top hopper: a cylinder over a cone frustum with a central outlet,
+    /// closed by a gate. Expands at load into `NAME.bin` (Cylinder), `NAME.cone` (Cone) and
+    /// `NAME.gate` (Disk); open `NAME.gate` to discharge.
+    PwHopper {
+        /// Group name (prefix of the three walls).
+        name: String,
+        /// Material of the cylinder and cone.
+        material: String,
+        /// Material of the gate.
+        gate_material: String,
+        /// Inner diameter of the cylinder, m.
+        diameter: f64,
+        /// Height of the cylinder above the cone, m.
+        cylinder_height: f64,
+        /// Cone half-angle from the vertical, degrees.
+        cone_half_angle_deg: f64,
+        /// Outlet diameter, m.
+        outlet_diameter: f64,
+        /// Height of the outlet (and gate), m.
+        #[serde(default)]
+        z_outlet: f64,
+    },
     /// A triangle mesh read from an STL file.
     Mesh {
         /// Wall name.
@@ -248,6 +270,7 @@ impl WallSpec {
             | WallSpec::Cylinder { name, .. }
             | WallSpec::Cone { name, .. }
             | WallSpec::Disk { name, .. }
+            | WallSpec::PwHopper { name, .. }
             | WallSpec::Mesh { name, .. } => name,
         }
     }
@@ -260,6 +283,7 @@ impl WallSpec {
             | WallSpec::Cylinder { material, .. }
             | WallSpec::Cone { material, .. }
             | WallSpec::Disk { material, .. }
+            | WallSpec::PwHopper { material, .. }
             | WallSpec::Mesh { material, .. } => material,
         }
     }
@@ -272,8 +296,53 @@ impl WallSpec {
             WallSpec::Cylinder { .. } => "Cylinder",
             WallSpec::Cone { .. } => "Cone",
             WallSpec::Disk { .. } => "Disk",
+            WallSpec::PwHopper { .. } => "PwHopper",
             WallSpec::Mesh { .. } => "Mesh",
         }
+    }
+
+    /// The primitives a wall group stands for (a primitive stands for itself).
+    pub fn expand(&self) -> Vec<WallSpec> {
+        let WallSpec::PwHopper {
+            name,
+            material,
+            gate_material,
+            diameter,
+            cylinder_height,
+            cone_half_angle_deg,
+            outlet_diameter,
+            z_outlet,
+        } = self
+        else {
+            return vec![self.clone()];
+        };
+        let (r_top, r_out) = (0.5 * diameter, 0.5 * outlet_diameter);
+        let z_top = z_outlet + (r_top - r_out) / cone_half_angle_deg.to_radians().tan();
+        vec![
+            WallSpec::Cylinder {
+                name: format!("{name}.bin"),
+                material: material.clone(),
+                radius: r_top,
+                z_min: z_top,
+                z_max: z_top + cylinder_height,
+            },
+            WallSpec::Cone {
+                name: format!("{name}.cone"),
+                material: material.clone(),
+                z_bottom: *z_outlet,
+                r_bottom: r_out,
+                z_top,
+                r_top,
+            },
+            WallSpec::Disk {
+                name: format!("{name}.gate"),
+                material: gate_material.clone(),
+                center: [0.0, 0.0, *z_outlet],
+                normal: [0.0, 0.0, 1.0],
+                radius: r_out + 0.25 * (r_top - r_out),
+                hole_radius: None,
+            },
+        ]
     }
 }
 

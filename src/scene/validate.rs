@@ -257,10 +257,53 @@ pub fn check_walls(c: &mut Checker, f: &SceneFile, mats: &BTreeSet<String>) {
                     }
                 }
             }
+            WallSpec::PwHopper { .. } => {}
             WallSpec::Mesh { file, .. } => c.err(
                 Problem::new(p.clone(), format!("Mesh walls (\"{file}\") are not supported by this build yet"))
                     .help("describe the wall with Plane, Box, Cylinder, Cone and Disk primitives"),
             ),
+        }
+    }
+}
+
+/// Checks wall groups (before they expand into primitives).
+pub fn check_wall_groups(c: &mut Checker, f: &SceneFile) {
+    let mats: BTreeSet<String> = f.materials.keys().cloned().collect();
+    for (i, w) in f.walls.iter().enumerate() {
+        let WallSpec::PwHopper {
+            gate_material,
+            diameter,
+            cylinder_height,
+            cone_half_angle_deg,
+            outlet_diameter,
+            z_outlet,
+            ..
+        } = w
+        else {
+            continue;
+        };
+        let p = format!("walls[{i}]");
+        c.known(format!("{p}.gate_material"), "material", gate_material, &mats);
+        c.positive(format!("{p}.diameter"), "diameter", *diameter, "m");
+        c.positive(format!("{p}.cylinder_height"), "cylinder height", *cylinder_height, "m");
+        c.positive(format!("{p}.outlet_diameter"), "outlet diameter", *outlet_diameter, "m");
+        if !(outlet_diameter < diameter) {
+            c.err(Problem::new(
+                format!("{p}.outlet_diameter"),
+                format!("outlet {outlet_diameter} m must be narrower than the cylinder, {diameter} m"),
+            ));
+        }
+        if !(*cone_half_angle_deg > 0.0 && *cone_half_angle_deg < 89.0) {
+            c.err(
+                Problem::new(
+                    format!("{p}.cone_half_angle_deg"),
+                    format!("half-angle {cone_half_angle_deg} deg is outside (0, 89)"),
+                )
+                .help("PW top hoppers are 30 to 60 deg from the vertical"),
+            );
+        }
+        if !z_outlet.is_finite() {
+            c.err(Problem::new(format!("{p}.z_outlet"), "must be finite"));
         }
     }
 }

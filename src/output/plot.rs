@@ -1,0 +1,197 @@
+//! Pictures: line charts written as SVG (axes, ticks, units, legend), and the same picture as
+//! PNG rendered by resvg with the bundled DejaVu Sans, so no system font is needed.
+
+use super::{write_atomic, OutputError};
+use std::fmt::Write as _;
+use std::path::Path;
+
+/// The font every picture uses, bundled (see `assets/fonts/LICENSE-DejaVu.txt`).
+static FONT: &[u8] = include_bytes!("../../assets/fonts/DejaVuSans.ttf");
+
+const W: f64 = 760.0;
+const H: f64 = 480.0;
+const LEFT: f64 = 80.0;
+const RIGHT: f64 = 190.0;
+const TOP: f64 = 46.0;
+const BOTTOM: f64 = 62.0;
+const COLORS: [&str; 8] = ["#1f77b4", "#d62728", "#2ca02c", "#ff7f0e", "#9467bd", "#8c564b", "#e377c2", "#17becf"];
+
+/// One curve.
+#[derive(Debug, Clone)]
+pub struct Series {
+    /// Legend text.
+    pub label: String,
+    /// Abscissae.
+    pub x: Vec<f64>,
+    /// Ordinates.
+    pub y: Vec<f64>,
+    /// Dashed line (e.g. a reference value).
+    pub dashed: bool,
+}
+
+/// A line chart.
+#[derive(Debug, Clone, Default)]
+pub struct Chart {
+    /// Title.
+    pub title: String,
+    /// x-axis label with unit.
+    pub x_label: String,
+    /// y-axis label with unit.
+    pub y_label: String,
+    /// Curves.
+    pub series: Vec<Series>,
+    /// Fixed y range, else from the data.
+    pub y_range: Option<(f64, f64)>,
+}
+
+fn nice_step(span: f64) -> f64 {
+    let raw = span / 5.0;
+    let mag = 10f64.powf(raw.log10().floor());
+    let f = raw / mag;
+    mag * if f < 1.5 {
+        1.0
+    } else if f < 3.5 {
+        2.0
+    } else if f < 7.5 {
+        5.0
+    } else {
+        10.0
+    }
+}
+
+fn range(vals: impl Iterator<Item = f64>) -> (f64, f64) {
+    let (lo, hi) =
+        vals.filter(|v| v.is_finite()).fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| (a.min(v), b.max(v)));
+    if !lo.is_finite() {
+        return (0.0, 1.0);
+    }
+    if hi - lo < 1e-300 {
+        return (lo - 0.5 * lo.abs().max(1.0), hi + 0.5 * hi.abs().max(1.0));
+    }
+    let pad = 0.05 * (hi - lo);
+    (lo - pad, hi + pad)
+}
+
+fn esc(s: &str) -> String {
+    s.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;")
+}
+
+fn fmt_tick(v: f64, step: f64) -> String {
+    if v.abs() < 1e-12 * step.max(1e-300) {
+        return "0".into();
+    }
+    if step >= 1.0 && v.abs() < 1e6 {
+        format!("{v:.0}")
+    } else if step >= 1e-3 && v.abs() < 1e6 {
+        let d = (-step.log10().floor()) as usize;
+        format!("{v:.d$}")
+    } else {
+        format!("{v:.1e}")
+    }
+}
+
+/// The chart as SVG text.
+pub fn svg(c: &Chart) -> String {
+    let (x0, x1) = range(c.series.iter().flat_map(|s| s.x.iter().copied()));
+    let (y0, y1) = c.y_range.unwrap_or_else(|| range(c.series.iter().flat_map(|s| s.y.iter().copied())));
+    let (pw, ph) = (W - LEFT - RIGHT, H - TOP - BOTTOM);
+    let px = |x: f64| LEFT + (x - x0) / (x1 - x0) * pw;
+    let py = |y: f64| TOP + (1.0 - (y - y0) / (y1 - y0)) * ph;
+    let mut o = String::new();
+    let _ = write!(
+        o,
+        r#"<svg xmlns="http://www.w3.org/2000/svg" width="{W}" height="{H}" viewBox="0 0 {W} {H}" font-family="DejaVu Sans" font-size="13">"#
+    );
+    let _ = write!(o, r#"<rect width="{W}" height="{H}" fill="white"/>"#);
+    let _ = write!(
+        o,
+        r#"<text x="{}" y="26" font-size="16" text-anchor="middle">{}</text>"#,
+        LEFT + pw / 2.0,
+        esc(&c.title)
+    );
+    for (axis, (a, b)) in [("x", (x0, x1)), ("y", (y0, y1))] {
+        let step = nice_step(b - a);
+        let mut t = (a / step).ceil() * step;
+        while t <= b + 1e-9 * step {
+            let label = fmt_tick(t, step);
+            if axis == "x" {
+                let x = px(t);
+                let _ = write!(
+                    o,
+                    r##"<line x1="{x:.1}" y1="{TOP}" x2="{x:.1}" y2="{:.1}" stroke="#e6e6e6"/><text x="{x:.1}" y="{:.1}" text-anchor="middle">{label}</text>"##,
+                    TOP + ph,
+                    TOP + ph + 18.0
+                );
+            } else {
+                let y = py(t);
+                let _ = write!(
+                    o,
+                    r##"<line x1="{LEFT}" y1="{y:.1}" x2="{:.1}" y2="{y:.1}" stroke="#e6e6e6"/><text x="{:.1}" y="{:.1}" text-anchor="end">{label}</text>"##,
+                    LEFT + pw,
+                    LEFT - 6.0,
+                    y + 4.0
+                );
+            }
+            t += step;
+        }
+    }
+    let _ = write!(o, r#"<rect x="{LEFT}" y="{TOP}" width="{pw}" height="{ph}" fill="none" stroke="black"/>"#);
+    let _ =
+        write!(o, r#"<text x="{}" y="{}" text-anchor="middle">{}</text>"#, LEFT + pw / 2.0, H - 16.0, esc(&c.x_label));
+    let _ = write!(
+        o,
+        r#"<text transform="translate(22 {}) rotate(-90)" text-anchor="middle">{}</text>"#,
+        TOP + ph / 2.0,
+        esc(&c.y_label)
+    );
+    for (k, s) in c.series.iter().enumerate() {
+        let color = COLORS[k % COLORS.len()];
+        let pts: Vec<String> =
+            s.x.iter()
+                .zip(&s.y)
+                .filter(|(x, y)| x.is_finite() && y.is_finite())
+                .map(|(x, y)| format!("{:.2},{:.2}", px(*x), py(*y)))
+                .collect();
+        let dash = if s.dashed { r#" stroke-dasharray="6 4""# } else { "" };
+        let _ =
+            write!(o, r#"<polyline points="{}" fill="none" stroke="{color}" stroke-width="2"{dash}/>"#, pts.join(" "));
+        if !s.dashed && s.x.len() <= 40 {
+            for p in &pts {
+                let (cx, cy) = p.split_once(',').unwrap_or(("0", "0"));
+                let _ = write!(o, r#"<circle cx="{cx}" cy="{cy}" r="3" fill="{color}"/>"#);
+            }
+        }
+        let ly = TOP + 16.0 + 22.0 * k as f64;
+        let lx = LEFT + pw + 14.0;
+        let _ = write!(
+            o,
+            r#"<line x1="{lx}" y1="{ly}" x2="{}" y2="{ly}" stroke="{color}" stroke-width="2"{dash}/><text x="{}" y="{}">{}</text>"#,
+            lx + 26.0,
+            lx + 32.0,
+            ly + 4.0,
+            esc(&s.label)
+        );
+    }
+    o.push_str("</svg>");
+    o
+}
+
+/// Renders SVG text to PNG bytes with the bundled font.
+pub fn png(svg_text: &str) -> Result<Vec<u8>, String> {
+    use resvg::{tiny_skia, usvg};
+    let mut opt = usvg::Options::default();
+    std::sync::Arc::make_mut(&mut opt.fontdb).load_font_data(FONT.to_vec());
+    let tree = usvg::Tree::from_str(svg_text, &opt).map_err(|e| e.to_string())?;
+    let size = tree.size().to_int_size();
+    let mut pixmap = tiny_skia::Pixmap::new(size.width(), size.height()).ok_or("empty picture")?;
+    resvg::render(&tree, tiny_skia::Transform::default(), &mut pixmap.as_mut());
+    pixmap.encode_png().map_err(|e| e.to_string())
+}
+
+/// Writes `stem.svg` and `stem.png` into `dir`.
+pub fn write(c: &Chart, dir: &Path, stem: &str) -> Result<(), OutputError> {
+    let text = svg(c);
+    write_atomic(&dir.join(format!("{stem}.svg")), text.as_bytes())?;
+    let bytes = png(&text).map_err(|reason| OutputError::Write { path: dir.join(format!("{stem}.png")), reason })?;
+    write_atomic(&dir.join(format!("{stem}.png")), &bytes)
+}

@@ -1,0 +1,37 @@
+//! A run that goes unstable stops with an error that names the step, the particle and the
+//! likely cause; it never runs on into nonsense.
+
+use hopper_dem::run::{run, RunOptions};
+use hopper_dem::scene;
+use std::path::Path;
+
+fn minimal_with(particles: &str) -> scene::Scene {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/scenes/good/minimal.ron");
+    let text = std::fs::read_to_string(&path).unwrap();
+    let start = text.find("    particles:").unwrap();
+    let end = start + text[start..].find('\n').unwrap();
+    let text = format!("{}    particles: [ {particles} ],{}", &text[..start], &text[end..]);
+    scene::load_str(&path, &text).unwrap_or_else(|e| panic!("{e}"))
+}
+
+#[test]
+fn particles_inserted_deep_into_each_other_stop_the_run_with_the_cause() {
+    // Two 10 mm spheres 3 mm apart: 70% overlap.
+    let s =
+        minimal_with(r#"(class: "ball", position: (0.0, 0.0, 0.02)), (class: "ball", position: (0.003, 0.0, 0.02))"#);
+    let err = run(&s, &RunOptions { quiet: true }).err().expect("must fail").to_string();
+    for part in ["unstable at step", "overlap of 0.7", "particle", "Likely cause", "inserted overlapping"] {
+        assert!(err.contains(part), "message lacks {part:?}: {err}");
+    }
+}
+
+#[test]
+fn a_slightly_overlapping_start_is_resolved_not_refused() {
+    // 2% overlap: pushed apart by the contact law within a few steps, then a normal run.
+    let s =
+        minimal_with(r#"(class: "ball", position: (0.0, 0.0, 0.02)), (class: "ball", position: (0.0098, 0.0, 0.02))"#);
+    let out = run(&s, &RunOptions { quiet: true }).unwrap_or_else(|e| panic!("{e}"));
+    let p = out.summary.particles.unwrap();
+    let gap = p[1].position[0] - p[0].position[0];
+    assert!(gap > 0.01, "still overlapping: {gap}");
+}
