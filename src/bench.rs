@@ -36,6 +36,8 @@ pub struct BenchResult {
     pub peak_rss_bytes: u64,
     /// Kinetic energy per mass at the start of timing, J/kg (how settled the bed was).
     pub settled_ke_per_mass: f64,
+    /// Simulation state (particles and contact lists) per particle, bytes.
+    pub engine_bytes_per_particle: f64,
 }
 
 /// Bed names `hopper-dem bench` knows, in order.
@@ -184,6 +186,7 @@ pub fn run_bed(name: &str, threads: usize, steps: u64) -> Result<BenchResult, St
             particle_steps_per_second: engine.len() as f64 * steps as f64 / wall,
             peak_rss_bytes: peak_rss_bytes(),
             settled_ke_per_mass: ke,
+            engine_bytes_per_particle: engine.memory_bytes() as f64 / engine.len().max(1) as f64,
         })
     })
 }
@@ -191,12 +194,12 @@ pub fn run_bed(name: &str, threads: usize, steps: u64) -> Result<BenchResult, St
 /// Prints results as a table.
 pub fn print_table(results: &[BenchResult]) {
     println!(
-        "{:<24} {:<7} {:>9} {:>7} {:>6} {:>9} {:>14} {:>10} {:>10}",
-        "bed", "engine", "particles", "threads", "steps", "wall s", "particle-st/s", "peak MB", "KE/m J/kg"
+        "{:<24} {:<7} {:>9} {:>7} {:>6} {:>9} {:>14} {:>10} {:>10} {:>8}",
+        "bed", "engine", "particles", "threads", "steps", "wall s", "particle-st/s", "peak MB", "KE/m J/kg", "B/part"
     );
     for r in results {
         println!(
-            "{:<24} {:<7} {:>9} {:>7} {:>6} {:>9.3} {:>14.3e} {:>10.1} {:>10.1e}",
+            "{:<24} {:<7} {:>9} {:>7} {:>6} {:>9.3} {:>14.3e} {:>10.1} {:>10.1e} {:>8.0}",
             r.name,
             r.engine,
             r.particles,
@@ -205,7 +208,8 @@ pub fn print_table(results: &[BenchResult]) {
             r.wall_time,
             r.particle_steps_per_second,
             r.peak_rss_bytes as f64 / 1e6,
-            r.settled_ke_per_mass
+            r.settled_ke_per_mass,
+            r.engine_bytes_per_particle
         );
     }
 }

@@ -166,6 +166,8 @@ pub trait Engine: Send {
     }
     /// Fills `out` with the current state.
     fn frame(&self, out: &mut Frame);
+    /// Bytes of simulation state the engine holds (particles and contacts).
+    fn memory_bytes(&self) -> usize;
 }
 
 /// Builds the engine a scene asks for.

@@ -235,6 +235,10 @@ impl Engine for SphereEngine {
         self.p.len()
     }
 
+    fn memory_bytes(&self) -> usize {
+        self.bytes()
+    }
+
     fn frame(&self, out: &mut Frame) {
         self.p.frame(out);
         out.time_s = self.time_s;

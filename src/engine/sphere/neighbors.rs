@@ -101,9 +101,7 @@ impl PairLists {
     /// Renumbers particles: `order[new] = old`, `inv[old] = new`. Each owner keeps its pairs
     /// (ownership is by id), re-sorted by the partners' new indices.
     pub fn permute(&mut self, order: &[u32], inv: &[u32]) {
-        let mut start = Vec::with_capacity(self.start.len());
-        start.push(0u32);
-        let (mut j, mut xi, mut theta, mut active) = (vec![], vec![], vec![], vec![]);
+        let mut out = Rebuilt::default();
         let mut tmp: Vec<(u32, usize)> = vec![];
         for &old in order {
             let (a, b) = (self.start[old as usize] as usize, self.start[old as usize + 1] as usize);
@@ -111,22 +109,11 @@ impl PairLists {
             tmp.extend((a..b).map(|p| (inv[self.j[p] as usize], p)));
             tmp.sort_unstable();
             for &(nj, p) in &tmp {
-                j.push(nj);
-                xi.push(self.xi[p]);
-                active.push(self.active[p]);
-                if self.with_theta {
-                    theta.push(self.theta[p]);
-                }
+                out.copy_pair(self, p, nj);
             }
-            start.push(j.len() as u32);
+            out.end_owner();
         }
-        self.start = start;
-        self.j = j;
-        self.xi = xi;
-        self.theta = theta;
-        self.active = active;
-        let n = self.start.len() - 1;
-        self.build_reverse(n);
+        out.install(self);
     }
 
     /// History for new lists, copied from the current lists where a pair persists.
@@ -188,31 +175,63 @@ impl PairLists {
     /// Applies a compaction: `map[old] = Some(new)` or `None` for removed particles. New
     /// indices must keep the old order, so each list stays sorted.
     pub fn compact(&mut self, map: &[Option<u32>]) {
-        let mut start = vec![0u32];
-        let (mut j, mut xi, mut theta, mut active) = (vec![], vec![], vec![], vec![]);
+        let mut out = Rebuilt::default();
         for (old, m) in map.iter().enumerate() {
             if m.is_none() {
                 continue;
             }
             for p in self.start[old] as usize..self.start[old + 1] as usize {
                 if let Some(nj) = map[self.j[p] as usize] {
-                    j.push(nj);
-                    xi.push(self.xi[p]);
-                    active.push(self.active[p]);
-                    if self.with_theta {
-                        theta.push(self.theta[p]);
-                    }
+                    out.copy_pair(self, p, nj);
                 }
             }
-            start.push(j.len() as u32);
+            out.end_owner();
         }
-        self.start = start;
-        self.j = j;
-        self.xi = xi;
-        self.theta = theta;
-        self.active = active;
+        out.install(self);
+    }
+}
+
+/// New lists assembled owner by owner from pairs of existing lists (renumbering, compaction).
+#[derive(Default)]
+struct Rebuilt {
+    start: Vec<u32>,
+    j: Vec<u32>,
+    xi: Vec<[f64; 3]>,
+    theta: Vec<[f64; 3]>,
+    active: Vec<bool>,
+}
+
+impl Rebuilt {
+    /// Appends pair `p` of `src` to the current owner, with partner index `nj`.
+    fn copy_pair(&mut self, src: &PairLists, p: usize, nj: u32) {
+        self.j.push(nj);
+        self.xi.push(src.xi[p]);
+        self.active.push(src.active[p]);
+        if src.with_theta {
+            self.theta.push(src.theta[p]);
+        }
+    }
+
+    /// Closes the current owner's run.
+    fn end_owner(&mut self) {
+        if self.start.is_empty() {
+            self.start.push(0);
+        }
+        self.start.push(self.j.len() as u32);
+    }
+
+    /// Replaces the lists of `dst` and rebuilds its reverse index.
+    fn install(mut self, dst: &mut PairLists) {
+        if self.start.is_empty() {
+            self.start.push(0);
+        }
         let n = self.start.len() - 1;
-        self.build_reverse(n);
+        dst.start = self.start;
+        dst.j = self.j;
+        dst.xi = self.xi;
+        dst.theta = self.theta;
+        dst.active = self.active;
+        dst.build_reverse(n);
     }
 }
 
