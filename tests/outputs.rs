@@ -11,8 +11,8 @@ fn charts_render_to_svg_and_png() {
         x_label: "discharged mass fraction (-)".into(),
         y_label: "class mass fraction (-)".into(),
         series: vec![
-            Series { label: "fine".into(), x: vec![0.0, 0.5, 1.0], y: vec![0.6, 0.5, 0.3], dashed: false },
-            Series { label: "fine feed".into(), x: vec![0.0, 1.0], y: vec![0.5, 0.5], dashed: true },
+            Series { label: "fine".into(), x: vec![0.0, 0.5, 1.0], y: vec![0.6, 0.5, 0.3], dashed: false, color: None },
+            Series { label: "fine feed".into(), x: vec![0.0, 1.0], y: vec![0.5, 0.5], dashed: true, color: None },
         ],
         y_range: Some((0.0, 1.0)),
     };

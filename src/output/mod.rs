@@ -96,11 +96,13 @@ pub fn write_pictures(dir: &Path, s: &Summary, samples: &[Sample], feed: &[f64])
     use plot::{Chart, Series};
     let dir = dir.join("plots");
     std::fs::create_dir_all(&dir).map_err(|e| OutputError::Write { path: dir.clone(), reason: e.to_string() })?;
-    let feed_line = |name: &str, f: f64, x0: f64, x1: f64| Series {
+    // The feed of class c, dashed, in class c's colour.
+    let feed_line = |(c, (name, f)): (usize, (&String, &f64)), x0: f64, x1: f64| Series {
         label: format!("{name} feed"),
         x: vec![x0, x1],
-        y: vec![f, f],
+        y: vec![*f, *f],
         dashed: true,
+        color: Some(c),
     };
     if let Some(d) = &s.discharge {
         let mut series: Vec<Series> = d
@@ -112,9 +114,10 @@ pub fn write_pictures(dir: &Path, s: &Summary, samples: &[Sample], feed: &[f64])
                 x: d.discharged_fraction.clone(),
                 y: d.mass_fraction.iter().map(|row| row[c]).collect(),
                 dashed: false,
+                color: None,
             })
             .collect();
-        series.extend(d.classes.iter().zip(feed).map(|(n, f)| feed_line(n, *f, 0.0, 1.0)));
+        series.extend(d.classes.iter().zip(feed).enumerate().map(|cf| feed_line(cf, 0.0, 1.0)));
         let chart = Chart {
             title: format!("{}: size mix of the outflow", s.scene),
             x_label: "discharged mass fraction (-)".into(),
@@ -140,10 +143,11 @@ pub fn write_pictures(dir: &Path, s: &Summary, samples: &[Sample], feed: &[f64])
                 x: mid.clone(),
                 y: r.mass_fraction.iter().map(|row| row[c]).collect(),
                 dashed: false,
+                color: None,
             })
             .collect();
         let x1 = r.r_outer.last().copied().unwrap_or(1.0);
-        series.extend(r.classes.iter().zip(feed).map(|(n, f)| feed_line(n, *f, 0.0, x1)));
+        series.extend(r.classes.iter().zip(feed).enumerate().map(|cf| feed_line(cf, 0.0, x1)));
         let chart = Chart {
             title: format!("{}: radial size distribution after filling", s.scene),
             x_label: "radius, annulus centre (m)".into(),
@@ -152,7 +156,8 @@ pub fn write_pictures(dir: &Path, s: &Summary, samples: &[Sample], feed: &[f64])
             y_range: Some((0.0, 1.0)),
         };
         plot::write(&chart, &dir, "radial")?;
-        let surf = Series { label: "top surface".into(), x: mid, y: r.surface_height_m.clone(), dashed: false };
+        let surf =
+            Series { label: "top surface".into(), x: mid, y: r.surface_height_m.clone(), dashed: false, color: None };
         let chart = Chart {
             title: format!("{}: top surface after filling", s.scene),
             x_label: "radius (m)".into(),
@@ -171,9 +176,15 @@ pub fn write_pictures(dir: &Path, s: &Summary, samples: &[Sample], feed: &[f64])
                 w.push((p[1].discharged_mass_kg - p[0].discharged_mass_kg) / dt);
             }
         }
-        let mut series = vec![Series { label: "outflow".into(), x: t.clone(), y: w, dashed: false }];
+        let mut series = vec![Series { label: "outflow".into(), x: t.clone(), y: w, dashed: false, color: None }];
         if let (Some(f), Some(&a), Some(&b)) = (&s.discharge_rate, t.first(), t.last()) {
-            series.push(Series { label: "mean 20-80%".into(), x: vec![a, b], y: vec![f.mean, f.mean], dashed: true });
+            series.push(Series {
+                label: "mean 20-80%".into(),
+                x: vec![a, b],
+                y: vec![f.mean, f.mean],
+                dashed: true,
+                color: None,
+            });
         }
         let chart = Chart {
             title: format!("{}: discharge rate", s.scene),

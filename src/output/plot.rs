@@ -27,6 +27,8 @@ pub struct Series {
     pub y: Vec<f64>,
     /// Dashed line (e.g. a reference value).
     pub dashed: bool,
+    /// Colour index (default: the series' position).
+    pub color: Option<usize>,
 }
 
 /// A line chart.
@@ -145,7 +147,7 @@ pub fn svg(c: &Chart) -> String {
         esc(&c.y_label)
     );
     for (k, s) in c.series.iter().enumerate() {
-        let color = COLORS[k % COLORS.len()];
+        let color = COLORS[s.color.unwrap_or(k) % COLORS.len()];
         let pts: Vec<String> =
             s.x.iter()
                 .zip(&s.y)
