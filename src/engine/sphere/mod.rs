@@ -170,6 +170,7 @@ impl Engine for SphereEngine {
 
     fn insert(&mut self, batch: &[NewParticle]) -> InsertReport {
         let mut rep = InsertReport::default();
+        self.p.reserve(batch.len());
         for np in batch {
             let ok = (np.class as usize) < self.classes.len()
                 && np

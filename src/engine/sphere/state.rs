@@ -3,8 +3,9 @@
 use super::V3;
 use crate::engine::{Frame, NewParticle, ParticleId};
 
-/// Up to this many wall contacts of one particle keep tangential history.
-pub const WALL_SLOTS: usize = 4;
+/// Up to this many wall contacts of one particle keep tangential history (a box corner has 3;
+/// a further simultaneous contact still gets its force, with a fresh spring each step).
+pub const WALL_SLOTS: usize = 3;
 
 /// Tangential and rolling history of a particle's wall contacts, keyed by wall feature.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
@@ -49,6 +50,23 @@ impl Particles {
     /// Number of particles.
     pub fn len(&self) -> usize {
         self.id.len()
+    }
+
+    /// Reserves room for exactly `k` more particles (no doubling slack: memory is per particle).
+    pub fn reserve(&mut self, k: usize) {
+        self.id.reserve_exact(k);
+        self.class.reserve_exact(k);
+        self.material.reserve_exact(k);
+        self.x.reserve_exact(k);
+        self.v.reserve_exact(k);
+        self.w.reserve_exact(k);
+        self.q.reserve_exact(k);
+        self.f.reserve_exact(k);
+        self.t.reserve_exact(k);
+        self.r.reserve_exact(k);
+        self.m.reserve_exact(k);
+        self.x_build.reserve_exact(k);
+        self.wall_hist.reserve_exact(k);
     }
 
     /// Appends one particle.

@@ -76,6 +76,8 @@ impl SphereEngine {
             self.p.x_build.clone_from(&self.p.x);
             self.out_f.resize(self.lists.len(), V3::zeros());
             self.out_t.resize(self.lists.len(), V3::zeros());
+            self.out_f.shrink_to(self.lists.len() + self.lists.len() / 8);
+            self.out_t.shrink_to(self.lists.len() + self.lists.len() / 8);
             self.rebuild_needed = false;
             self.rebuilds += 1;
         }
