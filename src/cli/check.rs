@@ -5,12 +5,14 @@ use crate::scene::schema::{FillSource, RollingModel, StageSpec};
 use crate::scene::{ClassShape, EngineKind, Problem, Scene, StepLimit};
 use serde::Serialize;
 
-/// Particle-steps per second per thread assumed for run-time estimates (benchmark of record).
-pub const SPHERE_STEPS_PER_S_PER_THREAD: f64 = 4.0e6;
+/// Particle-steps per second per thread assumed for run-time estimates: the settled bed of
+/// record measured 1.9e6 to 2.6e6 on one thread here; flowing scenes run slower.
+pub const SPHERE_STEPS_PER_S_PER_THREAD: f64 = 2.0e6;
 /// Body-steps per second per thread assumed for the rapier engine (RAPIER-NOTES, hulls).
 pub const RAPIER_STEPS_PER_S_PER_THREAD: f64 = 7.5e4;
-/// Bytes per particle assumed for memory estimates, sphere engine.
-pub const SPHERE_BYTES_PER_PARTICLE: f64 = 700.0;
+/// Bytes per particle assumed for memory estimates, sphere engine (measured 890 to 1,050 on
+/// the benchmark beds; frames and records add some).
+pub const SPHERE_BYTES_PER_PARTICLE: f64 = 1200.0;
 /// Bytes per body assumed for memory estimates, rapier engine (RAPIER-NOTES: 240-300 MB / 10k).
 pub const RAPIER_BYTES_PER_PARTICLE: f64 = 30_000.0;
 
