@@ -348,8 +348,9 @@ impl<'a> Runner<'a> {
                 escaped: self.escaped.len(),
                 final_kinetic_energy_j: self.frame.kinetic_energy_j(),
             },
+            // Listed by id, which is placement order (the engine may renumber internally).
             particles: placed.then(|| {
-                (0..self.frame.len())
+                let mut v: Vec<ParticleState> = (0..self.frame.len())
                     .map(|i| ParticleState {
                         id: self.frame.id[i].0,
                         class: classes[self.frame.class[i] as usize].clone(),
@@ -357,7 +358,9 @@ impl<'a> Runner<'a> {
                         velocity: self.frame.velocity_m_per_s[i],
                         angular_velocity: self.frame.angular_velocity_rad_per_s[i],
                     })
-                    .collect()
+                    .collect();
+                v.sort_by_key(|p| p.id);
+                v
             }),
         }
     }
