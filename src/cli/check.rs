@@ -190,7 +190,7 @@ pub fn report(s: &Scene) -> CheckReport {
 }
 
 fn estimate(s: &Scene, n: f64, fill_mass: f64) -> Estimate {
-    let g = s.file.gravity.iter().map(|c| c * c).sum::<f64>().sqrt().max(1e-9);
+    let g = s.file.gravity_m_per_s2().max(1e-9);
     let fall = 2.0 * s.limit.max_speed_m_per_s / g;
     let simulated: f64 = s
         .file

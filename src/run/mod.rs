@@ -264,7 +264,7 @@ impl<'a> Runner<'a> {
             self.energy_ref = Some((e, ke));
             return Ok(());
         };
-        let g = self.scene.file.gravity.iter().map(|c| c * c).sum::<f64>().sqrt();
+        let g = self.scene.file.gravity_m_per_s2();
         let allowance = ke_max + self.frame.total_mass_kg() * g * 0.01 * self.scene.min_diameter_m() + 1e-12;
         if e - e_min > allowance.max(1e-6 * e_min.abs()) {
             return Err(RunError::EnergyGrowth {

@@ -124,12 +124,16 @@ impl Runner<'_> {
         Ok(())
     }
 
-    fn after_fill(&mut self) {
-        self.engine.frame(&mut self.frame);
+    /// Radial profile of the current frame (refresh the frame first).
+    fn radial_now(&self) -> Option<measure::Radial> {
         let names: Vec<String> = self.scene.classes.iter().map(|c| c.name.clone()).collect();
         let feed = measure::feed_fractions(self.scene);
-        self.radial_after_fill =
-            measure::radial(&self.frame, names.len(), self.scene.file.measure.radial_bins, &names, &feed);
+        measure::radial(&self.frame, names.len(), self.scene.file.measure.radial_bins, &names, &feed)
+    }
+
+    fn after_fill(&mut self) {
+        self.engine.frame(&mut self.frame);
+        self.radial_after_fill = self.radial_now();
     }
 
     #[allow(clippy::too_many_arguments)]
@@ -142,7 +146,7 @@ impl Runner<'_> {
         speed: f64,
         max_time: Option<f64>,
     ) -> Result<(bool, String), RunError> {
-        let g = self.scene.file.gravity.iter().map(|c| c * c).sum::<f64>().sqrt();
+        let g = self.scene.file.gravity_m_per_s2();
         let classes = self
             .scene
             .classes
@@ -218,10 +222,7 @@ impl Runner<'_> {
         }
         self.engine.frame(&mut self.frame);
         self.bulk_density = measure::bulk_density(&self.frame).or(self.bulk_density);
-        let names: Vec<String> = self.scene.classes.iter().map(|c| c.name.clone()).collect();
-        let feed = measure::feed_fractions(self.scene);
-        self.radial_after_settle =
-            measure::radial(&self.frame, names.len(), self.scene.file.measure.radial_bins, &names, &feed);
+        self.radial_after_settle = self.radial_now();
         let t = self.engine.time_s() - t0;
         Ok(if ke_m < limit {
             (true, format!("kinetic energy {ke_m:.3e} J/kg below {limit:.3e} after {t:.4} s"))

@@ -217,7 +217,7 @@ fn step_limit(f: &SceneFile, classes: &[Class], materials: &[(String, Material)]
         .map(|c| (rayleigh_step_s(c.radius_m(), &materials[c.material].1), c.name.clone()))
         .min_by(|a, b| a.0.total_cmp(&b.0))
         .unwrap_or((f64::INFINITY, String::new()));
-    let g = (f.gravity[0].powi(2) + f.gravity[1].powi(2) + f.gravity[2].powi(2)).sqrt();
+    let g = f.gravity_m_per_s2();
     let inlet = f.stages.iter().filter_map(|s| match s {
         StageSpec::Fill { source: FillSource::Pour { speed, .. }, .. } => Some(*speed),
         _ => None,
@@ -325,7 +325,7 @@ fn check_pours(c: &mut Checker, f: &SceneFile, classes: &[Class], materials: &[(
         }
         let rho = mass / volume;
         let area = std::f64::consts::PI * (radius - 0.5 * d_max).powi(2);
-        let g = f.gravity.iter().map(|x| x * x).sum::<f64>().sqrt();
+        let g = f.gravity_m_per_s2();
         // The slab the stream is inserted into moves at least at `speed` (plus free fall).
         let slab_speed = speed.max((g * d_max).sqrt());
         let needed = mass_rate / (rho * area * slab_speed);

@@ -58,6 +58,13 @@ pub struct SceneFile {
     pub neighbor_skin: Option<f64>,
 }
 
+impl SceneFile {
+    /// Magnitude of gravity, m/s².
+    pub fn gravity_m_per_s2(&self) -> f64 {
+        self.gravity.iter().map(|c| c * c).sum::<f64>().sqrt()
+    }
+}
+
 fn default_gravity() -> Vec3 {
     [0.0, 0.0, -crate::units::GRAVITY_M_PER_S2]
 }
