@@ -62,9 +62,52 @@ pub enum Command {
         #[arg(long)]
         in_process: bool,
     },
+    /// Make a coke-like shape, or print a shape's figures.
+    Shapes {
+        /// `gen` or `info`.
+        #[command(subcommand)]
+        what: ShapesCmd,
+    },
     /// Run the built-in verification suite against analytic answers; exit 1 if any fails.
     Verify {
         /// Print JSON instead of the table.
+        #[arg(long)]
+        json: bool,
+        /// Groups to run (default: all), e.g. `--only hertz,rapier-rest`.
+        #[arg(long, value_delimiter = ',')]
+        only: Vec<String>,
+    },
+}
+
+/// `hopper-dem shapes` subcommands.
+#[derive(Debug, Subcommand)]
+pub enum ShapesCmd {
+    /// Generate a coke-like convex polyhedron (unit equivalent-volume diameter) as RON.
+    Gen {
+        /// Shape name.
+        #[arg(long)]
+        name: String,
+        /// Seed of the random stream.
+        #[arg(long)]
+        seed: u64,
+        /// Hull vertices (4 to 200; coke-like shapes use 12 to 40).
+        #[arg(long)]
+        vertices: usize,
+        /// Axis ratios 1:I/L:S/L of the point cloud, e.g. 1:0.7:0.5.
+        #[arg(long, default_value = "1:0.8:0.6")]
+        aspect: String,
+        /// Largest inward pull of a point (0 to 0.6).
+        #[arg(long, default_value_t = 0.3)]
+        roughness: f64,
+        /// Write here instead of standard output.
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
+    /// Print volume, equivalent diameter, sphericity, aspect ratios and principal moments.
+    Info {
+        /// Shape file (RON).
+        file: PathBuf,
+        /// Print JSON.
         #[arg(long)]
         json: bool,
     },
@@ -120,14 +163,59 @@ fn run(cli: Cli) -> miette::Result<ExitCode> {
             Ok(ExitCode::SUCCESS)
         }
         Command::Bench { threads, steps, json, only, in_process } => bench_cmd(threads, steps, json, only, in_process),
-        Command::Verify { json } => {
-            let checks = crate::verify::suite();
+        Command::Shapes { what } => shapes_cmd(what),
+        Command::Verify { json, only } => {
+            if let Some(bad) = only.iter().find(|g| !crate::verify::GROUPS.contains(&g.as_str())) {
+                return Err(miette::miette!(
+                    "verify --only: no group {bad:?}; groups: {}",
+                    crate::verify::GROUPS.join(", ")
+                ));
+            }
+            let checks = if only.is_empty() {
+                crate::verify::suite()
+            } else {
+                only.iter().flat_map(|g| crate::verify::group(g)).collect()
+            };
             if json {
                 println!("{}", serde_json::to_string_pretty(&checks).into_diagnostic()?);
             } else {
                 crate::verify::print_table(&checks);
             }
             Ok(if checks.iter().all(|c| c.pass) { ExitCode::SUCCESS } else { ExitCode::FAILURE })
+        }
+    }
+}
+
+fn shapes_cmd(what: ShapesCmd) -> miette::Result<ExitCode> {
+    use crate::shape::gen;
+    match what {
+        ShapesCmd::Gen { name, seed, vertices, aspect, roughness, out } => {
+            let parts: Vec<f64> = aspect
+                .split(':')
+                .map(|x| x.trim().parse::<f64>())
+                .collect::<Result<_, _>>()
+                .map_err(|e| miette::miette!("--aspect {aspect:?}: {e}; write three ratios such as 1:0.7:0.5"))?;
+            let [a, b, c] = parts[..] else {
+                return Err(miette::miette!("--aspect {aspect:?}: give three ratios such as 1:0.7:0.5"));
+            };
+            let f = gen::generate(&gen::GenParams { name, seed, vertices, aspect: [a, b, c], roughness })
+                .map_err(|e| miette::miette!("shapes gen: {e}"))?;
+            let text = gen::to_ron(&f);
+            match out {
+                Some(p) => crate::output::write_atomic(&p, text.as_bytes()).into_diagnostic()?,
+                None => print!("{text}"),
+            }
+            Ok(ExitCode::SUCCESS)
+        }
+        ShapesCmd::Info { file, json } => {
+            let h = crate::shape::load_hull(&file).map_err(|e| miette::miette!("{e}"))?;
+            let i = gen::info(&h);
+            if json {
+                println!("{}", serde_json::to_string_pretty(&i).into_diagnostic()?);
+            } else {
+                report::print_shape(&i);
+            }
+            Ok(ExitCode::SUCCESS)
         }
     }
 }

@@ -49,3 +49,18 @@ pub fn print_run(s: &Summary, dir: &Path) {
     }
     println!("  max overlap {:.4} d; outputs in {}", s.stability.max_overlap_ratio, dir.display());
 }
+
+/// Prints a shape's figures.
+pub fn print_shape(i: &crate::shape::gen::ShapeInfo) {
+    println!("shape {}: {} vertices, {} triangles", i.name, i.vertices, i.triangles);
+    println!("  volume                 {:.6} (file units^3; pi/6 = 0.523599 when normalised)", i.volume);
+    println!("  equivalent diameter    {:.6}", i.equivalent_diameter);
+    println!("  surface area           {:.6}", i.surface_area);
+    println!("  sphericity             {:.4}", i.sphericity);
+    println!("  extents L, I, S        {:.4}, {:.4}, {:.4}", i.extents[0], i.extents[1], i.extents[2]);
+    println!("  elongation I/L         {:.4}", i.elongation);
+    println!("  flatness S/I           {:.4}", i.flatness);
+    let m = i.inertia_over_m_d2;
+    println!("  principal I / (m d^2)  {:.5}, {:.5}, {:.5} (sphere: 0.1)", m[0], m[1], m[2]);
+    println!("  circumradius / d       {:.4}", i.circumradius_over_d);
+}

@@ -4,6 +4,7 @@
 //! Stages, insertion, measurements and outputs see only this module; each engine keeps its
 //! own state layout behind it.
 
+pub mod rapier;
 pub mod sphere;
 
 use crate::scene::{EngineKind, Scene};
@@ -74,7 +75,8 @@ pub struct Frame {
     pub radius_m: Vec<f64>,
     /// Masses, kg.
     pub mass_kg: Vec<f64>,
-    /// Moments of inertia about the centre (isotropic for spheres), kg m².
+    /// Moment of inertia about the current rotation axis through the centre (isotropic for
+    /// spheres), kg m², so that ½ I ω² is the rotational kinetic energy.
     pub inertia_kg_m2: Vec<f64>,
     /// Force on each wall of the scene (in scene order; zero for removed walls), N.
     pub wall_force_n: Vec<[f64; 3]>,
@@ -140,7 +142,7 @@ pub enum EngineError {
     NoSuchWall(String),
 }
 
-/// A running simulation. Implemented by [`sphere::SphereEngine`].
+/// A running simulation. Implemented by [`sphere::SphereEngine`] and [`rapier::RapierEngine`].
 pub trait Engine: Send {
     /// "sphere" or "rapier", used in outputs.
     fn name(&self) -> &'static str;
@@ -174,9 +176,6 @@ pub trait Engine: Send {
 pub fn build(scene: &Scene) -> Result<Box<dyn Engine>, EngineError> {
     match scene.engine {
         EngineKind::Sphere => Ok(Box::new(sphere::SphereEngine::new(scene)?)),
-        EngineKind::Rapier => Err(EngineError::Unsupported {
-            engine: "rapier",
-            what: "the polyhedral (rapier) engine is not built yet; make every class `shape: Sphere` to run on the sphere engine".into(),
-        }),
+        EngineKind::Rapier => Ok(Box::new(rapier::RapierEngine::new(scene)?)),
     }
 }

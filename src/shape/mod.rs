@@ -5,6 +5,8 @@
 //! diameter (a sphere of diameter 1 has the same volume), so that a class's `diameter` scales
 //! it and its mass is ρ π d³/6 whatever the shape. The hull is recomputed with parry.
 
+pub mod gen;
+
 use parry3d_f64::math::Vector;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
@@ -39,6 +41,32 @@ impl Hull {
     /// Equivalent-volume diameter of the hull as stored (1 when normalised), dimensionless.
     pub fn equivalent_diameter(&self) -> f64 {
         (6.0 * self.volume / std::f64::consts::PI).cbrt()
+    }
+
+    /// Centre of volume (the centre of mass at uniform density), in the file's units.
+    pub fn centroid(&self) -> [f64; 3] {
+        let v = &self.vertices;
+        let mut c = [0.0; 3];
+        let mut vol = 0.0;
+        for t in &self.triangles {
+            let (a, b, d) = (v[t[0] as usize], v[t[1] as usize], v[t[2] as usize]);
+            let cross = [b[1] * d[2] - b[2] * d[1], b[2] * d[0] - b[0] * d[2], b[0] * d[1] - b[1] * d[0]];
+            let w = (a[0] * cross[0] + a[1] * cross[1] + a[2] * cross[2]) / 6.0;
+            vol += w;
+            for k in 0..3 {
+                c[k] += w * (a[k] + b[k] + d[k]) / 4.0;
+            }
+        }
+        c.map(|x| x / vol)
+    }
+
+    /// Largest distance from the centroid to a vertex, in the file's units (the bounding radius).
+    pub fn circumradius(&self) -> f64 {
+        let c = self.centroid();
+        self.vertices
+            .iter()
+            .map(|p| ((p[0] - c[0]).powi(2) + (p[1] - c[1]).powi(2) + (p[2] - c[2]).powi(2)).sqrt())
+            .fold(0.0, f64::max)
     }
 }
 

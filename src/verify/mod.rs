@@ -1,9 +1,10 @@
 //! `hopper-dem verify`: the sphere engine against analytic answers (Hertz impact, restitution,
 //! oblique impact, rolling resistance, Coulomb slip, incline, energy conservation, a bed at
-//! rest), printed as a table of expected, measured, error and tolerance.
+//! rest) and the rapier engine's hulls and balls (`hulls`), printed as a table of expected, measured, error and tolerance.
 
 pub mod cases;
 pub mod harness;
+pub mod hulls;
 
 use rayon::prelude::*;
 use serde::Serialize;
@@ -44,7 +45,20 @@ impl Check {
 }
 
 /// Names of the case groups, in table order.
-pub const GROUPS: [&str; 8] = ["hertz", "restitution", "oblique", "rolling", "slip", "incline", "energy", "rest"];
+pub const GROUPS: [&str; 12] = [
+    "hertz",
+    "restitution",
+    "oblique",
+    "rolling",
+    "slip",
+    "incline",
+    "energy",
+    "rest",
+    "rapier-restitution",
+    "rapier-incline",
+    "rapier-rest",
+    "rapier-walls",
+];
 
 /// Runs one group of cases.
 pub fn group(name: &str) -> Vec<Check> {
@@ -65,6 +79,20 @@ pub fn group(name: &str) -> Vec<Check> {
         ],
         "energy" => vec![cases::energy_gas()],
         "rest" => cases::bed_at_rest(),
+        "rapier-restitution" => {
+            let shapes = [None, Some(hulls::builtin_shape("cube"))];
+            let mut out = vec![];
+            for sh in &shapes {
+                for e in [0.2, 0.45, 0.7, 0.9] {
+                    out.push(hulls::plate_drop(sh.clone(), e));
+                    out.extend(hulls::pair_impact(sh.clone(), e));
+                }
+            }
+            out
+        }
+        "rapier-incline" => vec![hulls::incline(20.0, 0.5), hulls::incline(35.0, 0.5), hulls::incline(10.0, 0.1)],
+        "rapier-rest" => hulls::hull_bed_at_rest(),
+        "rapier-walls" => vec![hulls::no_tunnelling(3.0)],
         _ => vec![],
     }
 }

@@ -1,0 +1,470 @@
+//! The polyhedral engine on Rapier (rapier3d-f64): one rigid body per particle, convex hulls
+//! from `shapes/` or Rapier balls, the scene's walls as fixed solid colliders, a
+//! contact-modification hook for the material pair, and rolling resistance.
+//!
+//! # Contact model: Rapier's solver, with the pair's coefficients (the design chosen, and why)
+//! Rapier solves contacts as velocity constraints with a soft position correction, not as a
+//! force law. What each knob does, measured (tests in `tests/rapier_contacts.rs`, figures in
+//! `hopper-dem verify`):
+//! - **Restitution** is a velocity rule on newly touching points, applied after the substeps:
+//!   the hook sets the pair's `e` on every manifold and a ball, or a hull landing face-down,
+//!   rebounds at the input `e` independently of the softness and dt. It is not viscoelastic:
+//!   there is no contact duration and no velocity dependence, and resting contacts get none.
+//! - **Friction** is an exact Coulomb cone per manifold (set per pair by the hook): a hull on an
+//!   incline sticks below atan μ and slides above it, at the analytic acceleration.
+//! - **Stiffness and damping** are one global spring on the penetration: the
+//!   `contact_softness` natural frequency f and damping ratio ζ (the solver's CFM/ERP), for every
+//!   pair alike; Rapier has no per-pair stiffness. We map the scene's materials onto it by the
+//!   Hertz contact time: f = 1 / (2 t_c) of the softest, smallest class pair at the scene's
+//!   largest speed (a linear spring with the same half period), limited to [`F_MIN_HZ`,
+//!   `1 / (8 dt)`]. ζ = [`DAMPING_RATIO`] (critical): it only damps the position correction, since
+//!   the rebound is set by the restitution rule, and ζ < 1 made settled beds ring.
+//!
+//! So the solver reproduces the input restitution and friction, which is what segregation and
+//! flow depend on; what it cannot reproduce is a Hertzian contact duration and stiffness per
+//! pair. The alternative, computing spring-dashpot forces in the hook's place and turning the
+//! solver off, would bring back the explicit engine's Rayleigh step (about 1e-6 s at coke
+//! stiffness) and lose the reason to use Rapier: its 10-100 times larger steps.
+//!
+//! Rolling resistance (CDT or EPSD, as on the sphere engine) is computed after each step from
+//! the manifolds' normal impulses and applied as torques during the next step (one step
+//! stale). CDT is limited so it cannot reverse the rolling velocity within a step; EPSD's
+//! rolling stiffness uses Rapier's contact spring k_n = m* (2π f)².
+//!
+//! Settings that matter at the millimetre scale (see `shared/RAPIER-NOTES.md`): `length_unit`
+//! is the smallest diameter, the velocity cap is lifted, sleeping is off, and the corrective
+//! velocity is [`CORRECTIVE_SPEED_M_PER_S`].
+
+mod contacts;
+mod walls;
+
+pub use contacts::{MaterialHooks, PairCoeffs, Side};
+
+use super::{Engine, EngineError, Frame, InsertReport, NewParticle, ParticleId, StepStats, WallCommand};
+use crate::geometry::Wall;
+use crate::scene::{ClassShape, Scene};
+use contacts::{contact_pass, particle_tag, wall_tag, RollingState, SlotInfo};
+use rapier3d_f64::glamx::{DQuat, DVec3};
+use rapier3d_f64::prelude::*;
+use std::collections::HashMap;
+
+/// Lowest contact-spring frequency, Hz (below this, beds sink by more than a few % of d).
+pub const F_MIN_HZ: f64 = 200.0;
+/// Damping ratio of the contact spring.
+pub const DAMPING_RATIO: f64 = 1.0;
+/// Largest speed at which the solver pushes overlapping bodies apart, m/s.
+pub const CORRECTIVE_SPEED_M_PER_S: f64 = 0.3;
+/// Overlap above which a step is refused, as a fraction of the smaller equivalent diameter.
+pub const MAX_OVERLAP_RATIO: f64 = 0.5;
+
+/// Per-class data: the collider shape, its mass properties, the material.
+struct RClass {
+    shape: SharedShape,
+    material: u16,
+    radius_m: f64,
+    mass_kg: f64,
+    inertia_mean_kg_m2: f64,
+    density: f64,
+}
+
+/// One particle: its id, class and body.
+#[derive(Debug, Clone, Copy)]
+struct Body {
+    id: ParticleId,
+    class: u16,
+    body: RigidBodyHandle,
+}
+
+/// A wall: its name, the fixed body that carries its pieces, whether it is present.
+struct RWall {
+    name: String,
+    body: Option<RigidBodyHandle>,
+}
+
+/// The rapier engine.
+pub struct RapierEngine {
+    world: PhysicsWorld,
+    hooks: MaterialHooks,
+    classes: Vec<RClass>,
+    parts: Vec<Body>,
+    walls: Vec<RWall>,
+    roll: RollingState,
+    torque: Vec<DVec3>,
+    wall_force: Vec<DVec3>,
+    time_s: f64,
+    steps: u64,
+    next_id: u64,
+    max_dt_s: f64,
+    any_rolling: bool,
+    /// Contact spring natural frequency used, Hz.
+    pub contact_frequency_hz: f64,
+}
+
+impl RapierEngine {
+    /// Builds the engine for a scene (walls, no particles yet).
+    pub fn new(scene: &Scene) -> Result<RapierEngine, EngineError> {
+        let n_mat = scene.materials.len();
+        let mut pairs = Vec::with_capacity(n_mat * n_mat);
+        for a in 0..n_mat {
+            for b in 0..n_mat {
+                pairs.push(match scene.pair(a, b) {
+                    Some(p) => PairCoeffs {
+                        friction: p.friction,
+                        restitution: p.restitution,
+                        rolling_friction: p.rolling_friction,
+                        rolling: p.rolling,
+                    },
+                    None => PairCoeffs {
+                        friction: 0.0,
+                        restitution: 0.0,
+                        rolling_friction: 0.0,
+                        rolling: crate::scene::schema::RollingModel::None,
+                    },
+                });
+            }
+        }
+        let any_rolling = pairs.iter().any(|p| p.rolling != crate::scene::schema::RollingModel::None);
+        let classes = scene.classes.iter().map(build_class).collect::<Result<Vec<_>, _>>()?;
+        let f_hz = contact_frequency_hz(scene);
+        let d_min = scene.min_diameter_m();
+        let mut world = PhysicsWorld::new();
+        let g = scene.file.gravity;
+        world.gravity = DVec3::new(g[0], g[1], g[2]);
+        let ip = &mut world.integration_parameters;
+        ip.dt = scene.dt_s;
+        ip.length_unit = d_min;
+        ip.normalized_max_linear_velocity = f64::MAX;
+        ip.normalized_max_corrective_velocity = CORRECTIVE_SPEED_M_PER_S / d_min;
+        ip.contact_softness = SpringCoefficients::new(f_hz, DAMPING_RATIO);
+        ip.static_contact_softness = SpringCoefficients::new(f_hz, DAMPING_RATIO);
+        let mut engine = RapierEngine {
+            world,
+            hooks: MaterialHooks { pairs, n_mat },
+            classes,
+            parts: vec![],
+            walls: vec![],
+            roll: RollingState { omega_contact: std::f64::consts::TAU * f_hz, ..Default::default() },
+            torque: vec![],
+            wall_force: vec![DVec3::ZERO; scene.file.walls.len()],
+            time_s: 0.0,
+            steps: 0,
+            next_id: 0,
+            max_dt_s: scene.limit.max_dt_s,
+            any_rolling,
+            contact_frequency_hz: f_hz,
+        };
+        engine.add_walls(scene)?;
+        Ok(engine)
+    }
+
+    fn add_walls(&mut self, scene: &Scene) -> Result<(), EngineError> {
+        let d_max = scene.classes.iter().map(|c| c.diameter_m).fold(0.0, f64::max);
+        let thickness = 2.0 * d_max;
+        let span = scene_span_m(scene);
+        for (i, w) in scene.file.walls.iter().enumerate() {
+            let unsupported = |what: String| EngineError::Unsupported { engine: "rapier", what };
+            let wall = Wall::from_spec(w)
+                .ok_or_else(|| unsupported(format!("wall \"{}\" of kind {} is not analytic", w.name(), w.kind())))?;
+            let pieces = walls::colliders(&wall, thickness, span, scene.min_diameter_m())
+                .ok_or_else(|| unsupported(format!("wall \"{}\": a facet hull failed", w.name())))?;
+            let material = scene.material_id(w.material()).unwrap_or(0) as u16;
+            let body = self.world.insert_body(RigidBodyBuilder::fixed());
+            for p in pieces {
+                let c = p
+                    .user_data(wall_tag(material, i as u32))
+                    .active_hooks(ActiveHooks::MODIFY_SOLVER_CONTACTS)
+                    .friction(0.0)
+                    .restitution(0.0);
+                self.world.insert_collider(c, Some(body));
+            }
+            self.walls.push(RWall { name: w.name().to_string(), body: Some(body) });
+        }
+        Ok(())
+    }
+
+    fn slots(&self) -> Vec<SlotInfo> {
+        self.parts
+            .iter()
+            .map(|b| {
+                let c = &self.classes[b.class as usize];
+                SlotInfo { body: b.body, radius_m: c.radius_m, mass_kg: c.mass_kg, inertia_kg_m2: c.inertia_mean_kg_m2 }
+            })
+            .collect()
+    }
+
+    fn check(&self, max_overlap: f64, worst: Option<u32>) -> Result<(), EngineError> {
+        let q = self.world.quarantine();
+        let bad = self.parts.iter().find(|b| {
+            let rb = &self.world.bodies[b.body];
+            !rb.translation().is_finite() || !rb.linvel().is_finite() || !rb.angvel().is_finite()
+        });
+        if let Some(b) = bad.or_else(|| if q.is_empty() { None } else { self.parts.first() }) {
+            return Err(self.unstable(b, "non-finite position or velocity".into()));
+        }
+        if max_overlap > MAX_OVERLAP_RATIO {
+            let b = worst.and_then(|s| self.parts.get(s as usize)).or(self.parts.first());
+            if let Some(b) = b {
+                return Err(self.unstable(
+                    b,
+                    format!("overlap {max_overlap:.3} of the smaller diameter (limit {MAX_OVERLAP_RATIO})"),
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    fn unstable(&self, b: &Body, what: String) -> EngineError {
+        let x = self.world.bodies[b.body].translation();
+        EngineError::Unstable {
+            step: self.steps,
+            time_s: self.time_s,
+            what,
+            particle: b.id.0,
+            position_m: [x.x, x.y, x.z],
+            cause: format!(
+                "a particle travels too far in one step or the contact spring ({:.0} Hz) is too soft for the load; lower dt",
+                self.contact_frequency_hz
+            ),
+        }
+    }
+}
+
+/// The contact-spring frequency for a scene, Hz: 1 / (2 t_c) of the Hertz contact time of the
+/// smallest class against itself at the scene's largest speed, within [F_MIN_HZ, 1 / (8 dt)].
+pub fn contact_frequency_hz(scene: &Scene) -> f64 {
+    use crate::material::normal::hertz_contact_duration_s;
+    let v = scene.limit.max_speed_m_per_s;
+    let tc = scene
+        .classes
+        .iter()
+        .filter_map(|c| {
+            let law = scene.pair(c.material, c.material)?;
+            Some(hertz_contact_duration_s(law.e_star_pa, 0.5 * c.radius_m(), 0.5 * c.mass_kg, v))
+        })
+        .fold(f64::INFINITY, f64::min);
+    let f = if tc.is_finite() { 0.5 / tc } else { F_MIN_HZ };
+    f.min(0.125 / scene.dt_s).max(F_MIN_HZ)
+}
+
+/// Size of the scene (for plane extents), m.
+fn scene_span_m(scene: &Scene) -> f64 {
+    2.0 * (scene.limit.max_speed_m_per_s.powi(2) / scene.file.gravity_m_per_s2().max(1e-9)).max(0.5)
+}
+
+fn build_class(c: &crate::scene::Class) -> Result<RClass, EngineError> {
+    let density = c.mass_kg / (std::f64::consts::PI * c.diameter_m.powi(3) / 6.0);
+    let shape = match &c.shape {
+        ClassShape::Sphere => SharedShape::ball(c.radius_m()),
+        ClassShape::Hull(h) => {
+            let s = c.diameter_m / h.equivalent_diameter();
+            let com = h.centroid();
+            let pts: Vec<DVec3> =
+                h.vertices.iter().map(|v| DVec3::new(v[0] - com[0], v[1] - com[1], v[2] - com[2]) * s).collect();
+            SharedShape::convex_hull(&pts).ok_or_else(|| EngineError::Unsupported {
+                engine: "rapier",
+                what: format!("class \"{}\": the hull of \"{}\" failed to build", c.name, h.name),
+            })?
+        }
+    };
+    let mp = shape.mass_properties(density);
+    let pi = mp.principal_inertia();
+    Ok(RClass {
+        shape,
+        material: c.material as u16,
+        radius_m: c.radius_m(),
+        mass_kg: mp.mass(),
+        inertia_mean_kg_m2: (pi.x + pi.y + pi.z) / 3.0,
+        density,
+    })
+}
+
+fn quat(q: &[f64; 4]) -> DQuat {
+    let n = (q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3]).sqrt();
+    if n > 0.0 && n.is_finite() {
+        DQuat::from_xyzw(q[1] / n, q[2] / n, q[3] / n, q[0] / n)
+    } else {
+        DQuat::IDENTITY
+    }
+}
+
+impl Engine for RapierEngine {
+    fn name(&self) -> &'static str {
+        "rapier"
+    }
+
+    fn max_stable_dt_s(&self) -> f64 {
+        self.max_dt_s
+    }
+
+    fn insert(&mut self, batch: &[NewParticle]) -> InsertReport {
+        let mut rep = InsertReport::default();
+        for np in batch {
+            let finite = np
+                .position_m
+                .iter()
+                .chain(&np.velocity_m_per_s)
+                .chain(&np.angular_velocity_rad_per_s)
+                .chain(&np.orientation)
+                .all(|c| c.is_finite());
+            let Some(c) = self.classes.get(np.class as usize).filter(|_| finite) else {
+                rep.rejected += 1;
+                continue;
+            };
+            let v = |a: &[f64; 3]| DVec3::new(a[0], a[1], a[2]);
+            let rb = RigidBodyBuilder::dynamic()
+                .pose(Pose::from_parts(v(&np.position_m), quat(&np.orientation)))
+                .linvel(v(&np.velocity_m_per_s))
+                .angvel(v(&np.angular_velocity_rad_per_s))
+                .can_sleep(false);
+            let body = self.world.insert_body(rb);
+            let slot = self.parts.len() as u32;
+            let col = ColliderBuilder::new(c.shape.clone())
+                .density(c.density)
+                .user_data(particle_tag(c.material, slot))
+                .active_hooks(ActiveHooks::MODIFY_SOLVER_CONTACTS);
+            self.world.insert_collider(col, Some(body));
+            self.parts.push(Body { id: ParticleId(self.next_id), class: np.class, body });
+            self.next_id += 1;
+            rep.placed += 1;
+        }
+        self.torque.resize(self.parts.len(), DVec3::ZERO);
+        rep
+    }
+
+    fn remove(&mut self, ids: &[ParticleId]) {
+        if ids.is_empty() {
+            return;
+        }
+        let gone: std::collections::HashSet<ParticleId> = ids.iter().copied().collect();
+        let mut kept = Vec::with_capacity(self.parts.len());
+        let mut kept_torque = Vec::with_capacity(self.parts.len());
+        for (b, t) in self.parts.iter().zip(&self.torque) {
+            if gone.contains(&b.id) {
+                self.world.remove_body(b.body);
+            } else {
+                kept.push(*b);
+                kept_torque.push(*t);
+            }
+        }
+        self.parts = kept;
+        self.torque = kept_torque;
+        // Slots moved: retag the colliders so contacts find their particles.
+        let mut moved: HashMap<RigidBodyHandle, u32> = HashMap::with_capacity(self.parts.len());
+        for (s, b) in self.parts.iter().enumerate() {
+            moved.insert(b.body, s as u32);
+        }
+        for (_, col) in self.world.colliders.iter_mut() {
+            if let (Some(p), Side::Particle { material, .. }) = (col.parent(), Side::of(col.user_data)) {
+                if let Some(&s) = moved.get(&p) {
+                    col.user_data = particle_tag(material, s);
+                }
+            }
+        }
+    }
+
+    fn command(&mut self, cmd: &WallCommand) -> Result<(), EngineError> {
+        match cmd {
+            WallCommand::Remove(name) => {
+                let w = self
+                    .walls
+                    .iter_mut()
+                    .find(|w| &w.name == name)
+                    .ok_or_else(|| EngineError::NoSuchWall(name.clone()))?;
+                if let Some(b) = w.body.take() {
+                    self.world.remove_body(b);
+                }
+                Ok(())
+            }
+        }
+    }
+
+    fn step(&mut self, dt_s: f64) -> Result<StepStats, EngineError> {
+        self.world.integration_parameters.dt = dt_s;
+        if self.any_rolling {
+            for (b, t) in self.parts.iter().zip(&self.torque) {
+                let rb = &mut self.world.bodies[b.body];
+                rb.reset_torques(false);
+                rb.add_torque(*t, false);
+            }
+        }
+        self.world.step_with_events(&self.hooks, &());
+        self.time_s += dt_s;
+        self.steps += 1;
+        let slots = self.slots();
+        self.torque.iter_mut().for_each(|t| *t = DVec3::ZERO);
+        self.wall_force.iter_mut().for_each(|f| *f = DVec3::ZERO);
+        let st = contact_pass(
+            &self.world.narrow_phase,
+            &self.world.colliders,
+            &self.world.bodies,
+            &slots,
+            &self.hooks,
+            &mut self.roll,
+            dt_s,
+            &mut self.torque,
+            &mut self.wall_force,
+        );
+        self.check(st.max_overlap_ratio, st.worst_slot)?;
+        Ok(StepStats { contacts: st.contacts, max_overlap_ratio: st.max_overlap_ratio })
+    }
+
+    fn time_s(&self) -> f64 {
+        self.time_s
+    }
+
+    fn steps(&self) -> u64 {
+        self.steps
+    }
+
+    fn len(&self) -> usize {
+        self.parts.len()
+    }
+
+    fn frame(&self, out: &mut Frame) {
+        out.time_s = self.time_s;
+        out.id.clear();
+        out.class.clear();
+        out.position_m.clear();
+        out.velocity_m_per_s.clear();
+        out.angular_velocity_rad_per_s.clear();
+        out.orientation.clear();
+        out.radius_m.clear();
+        out.mass_kg.clear();
+        out.inertia_kg_m2.clear();
+        for b in &self.parts {
+            let rb = &self.world.bodies[b.body];
+            let c = &self.classes[b.class as usize];
+            let (x, v, w, q) = (rb.translation(), rb.linvel(), rb.angvel(), *rb.rotation());
+            out.id.push(b.id);
+            out.class.push(b.class);
+            out.position_m.push([x.x, x.y, x.z]);
+            out.velocity_m_per_s.push([v.x, v.y, v.z]);
+            out.angular_velocity_rad_per_s.push([w.x, w.y, w.z]);
+            out.orientation.push([q.w, q.x, q.y, q.z]);
+            out.radius_m.push(c.radius_m);
+            out.mass_kg.push(rb.mass());
+            out.inertia_kg_m2.push(axis_inertia(rb, w, c.inertia_mean_kg_m2));
+        }
+        out.wall_force_n = self.wall_force.iter().map(|f| [f.x, f.y, f.z]).collect();
+    }
+
+    fn memory_bytes(&self) -> usize {
+        let per_body = std::mem::size_of::<RigidBody>() + std::mem::size_of::<Collider>() + std::mem::size_of::<Body>();
+        let pairs = self.world.narrow_phase.contact_pairs().count();
+        self.parts.len() * per_body + pairs * (std::mem::size_of::<ContactPair>() + 4 * 128)
+    }
+}
+
+/// Moment of inertia about the current rotation axis, kg m² (so that ½ I ω² is the rotational
+/// energy of a body whose inertia is not isotropic); the mean principal moment when at rest.
+fn axis_inertia(rb: &RigidBody, w: DVec3, mean: f64) -> f64 {
+    let wn = w.length();
+    if wn <= 0.0 {
+        return mean;
+    }
+    let mp = &rb.mass_properties().local_mprops;
+    let frame = *rb.rotation() * mp.principal_inertia_local_frame;
+    let local = frame.inverse() * (w / wn);
+    let pi = mp.principal_inertia();
+    local.x * local.x * pi.x + local.y * local.y * pi.y + local.z * local.z * pi.z
+}

@@ -1,0 +1,236 @@
+//! Shape figures (`hopper-dem shapes info`) and the coke-like shape generator
+//! (`hopper-dem shapes gen`).
+//!
+//! Figures of a hull normalised to unit equivalent-volume diameter d_v:
+//! - sphericity Ψ = π^(1/3) (6V)^(2/3) / A (Wadell: the surface of the equal-volume sphere over the
+//!   surface of the particle; 1 for a sphere, 0.806 for a cube);
+//! - extents L ≥ I ≥ S along the principal axes of inertia, elongation I/L and flatness S/I
+//!   (Zingg's ratios);
+//! - principal moments of inertia over m d_v² (0.1 for a sphere), from parry's mass properties.
+//!
+//! The generator draws directions uniformly on the unit sphere from a PCG64 stream seeded by
+//! `seed`, pulls each point inward by a uniform fraction of `roughness` (which makes the facets
+//! irregular, as on crushed coke), stretches the cloud to the aspect ratios, and adds points one at
+//! a time until the convex hull has exactly `vertices` vertices; the hull is then centred on its
+//! centroid and scaled to unit equivalent-volume diameter.
+
+use super::{hull_from_points, Hull, ShapeFile};
+use parry3d_f64::math::Vector;
+use parry3d_f64::shape::SharedShape;
+use rand::{Rng, SeedableRng};
+use rand_pcg::Pcg64;
+use serde::Serialize;
+
+/// Figures of a hull.
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct ShapeInfo {
+    /// Shape name.
+    pub name: String,
+    /// Hull vertices.
+    pub vertices: usize,
+    /// Hull faces (triangles).
+    pub triangles: usize,
+    /// Volume, in file units cubed.
+    pub volume: f64,
+    /// Equivalent-volume diameter, file units.
+    pub equivalent_diameter: f64,
+    /// Surface area, file units squared.
+    pub surface_area: f64,
+    /// Wadell sphericity.
+    pub sphericity: f64,
+    /// Extents along the principal axes, longest first (L, I, S), file units.
+    pub extents: [f64; 3],
+    /// Elongation I/L.
+    pub elongation: f64,
+    /// Flatness S/I.
+    pub flatness: f64,
+    /// Principal moments of inertia over m d_v², ascending.
+    pub inertia_over_m_d2: [f64; 3],
+    /// Largest centroid-to-vertex distance over d_v (bounding-sphere radius).
+    pub circumradius_over_d: f64,
+}
+
+/// Computes the figures of a hull.
+pub fn info(h: &Hull) -> ShapeInfo {
+    let v = &h.vertices;
+    let area: f64 = h
+        .triangles
+        .iter()
+        .map(|t| {
+            let (a, b, c) = (v[t[0] as usize], v[t[1] as usize], v[t[2] as usize]);
+            let (u, w) = ([b[0] - a[0], b[1] - a[1], b[2] - a[2]], [c[0] - a[0], c[1] - a[1], c[2] - a[2]]);
+            let x = [u[1] * w[2] - u[2] * w[1], u[2] * w[0] - u[0] * w[2], u[0] * w[1] - u[1] * w[0]];
+            0.5 * (x[0] * x[0] + x[1] * x[1] + x[2] * x[2]).sqrt()
+        })
+        .sum();
+    let pi = std::f64::consts::PI;
+    let sphericity = pi.cbrt() * (6.0 * h.volume).powf(2.0 / 3.0) / area;
+    let d = h.equivalent_diameter();
+    let pts: Vec<Vector> = v.iter().map(|p| Vector::new(p[0], p[1], p[2])).collect();
+    let (mut inertia, mut extents) = ([0.0; 3], [0.0; 3]);
+    if let Some(shape) = SharedShape::convex_hull(&pts) {
+        let mp = shape.mass_properties(1.0);
+        let pr = mp.principal_inertia();
+        let m = mp.mass();
+        inertia = [pr.x, pr.y, pr.z].map(|x| x / (m * d * d));
+        let frame = mp.principal_inertia_local_frame;
+        for k in 0..3 {
+            let axis = frame * [Vector::X, Vector::Y, Vector::Z][k];
+            let proj = pts.iter().map(|p| p.dot(axis));
+            let (lo, hi) = proj.fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), x| (lo.min(x), hi.max(x)));
+            extents[k] = hi - lo;
+        }
+    }
+    inertia.sort_by(f64::total_cmp);
+    extents.sort_by(|a, b| b.total_cmp(a));
+    ShapeInfo {
+        name: h.name.clone(),
+        vertices: v.len(),
+        triangles: h.triangles.len(),
+        volume: h.volume,
+        equivalent_diameter: d,
+        surface_area: area,
+        sphericity,
+        extents,
+        elongation: extents[1] / extents[0],
+        flatness: extents[2] / extents[1],
+        inertia_over_m_d2: inertia,
+        circumradius_over_d: h.circumradius() / d,
+    }
+}
+
+/// Parameters of a generated coke-like shape.
+#[derive(Debug, Clone, PartialEq)]
+pub struct GenParams {
+    /// Shape name.
+    pub name: String,
+    /// Seed of the PCG64 stream.
+    pub seed: u64,
+    /// Hull vertices wanted (4 to 200).
+    pub vertices: usize,
+    /// Axis ratios of the point cloud before roughening: (1, I/L, S/L), each in (0, 1].
+    pub aspect: [f64; 3],
+    /// Largest inward pull of a point, as a fraction of its radius, in [0, 0.6].
+    pub roughness: f64,
+}
+
+/// Generates a coke-like shape; the error says which parameter is out of range.
+pub fn generate(p: &GenParams) -> Result<ShapeFile, String> {
+    if !(4..=200).contains(&p.vertices) {
+        return Err(format!("vertices: {} is outside 4..=200", p.vertices));
+    }
+    if p.aspect.iter().any(|a| !(a.is_finite() && *a > 0.05 && *a <= 1.0)) {
+        return Err(format!("aspect: {:?}: each ratio must be in (0.05, 1]", p.aspect));
+    }
+    if !(0.0..=0.6).contains(&p.roughness) {
+        return Err(format!("roughness: {} is outside [0, 0.6]", p.roughness));
+    }
+    let mut rng = Pcg64::seed_from_u64(p.seed);
+    let mut pts: Vec<[f64; 3]> = vec![];
+    let mut best: Option<Hull> = None;
+    for _ in 0..20 * p.vertices + 1000 {
+        let z: f64 = rng.random_range(-1.0..1.0);
+        let phi: f64 = rng.random_range(0.0..std::f64::consts::TAU);
+        let s = (1.0 - z * z).sqrt();
+        let r = 1.0 - p.roughness * rng.random::<f64>();
+        pts.push([r * s * phi.cos() * p.aspect[0], r * s * phi.sin() * p.aspect[1], r * z * p.aspect[2]]);
+        if pts.len() < 4 {
+            continue;
+        }
+        let Ok(h) = hull_from_points(&p.name, &pts) else { continue };
+        let n = h.vertices.len();
+        best = Some(h);
+        if n >= p.vertices {
+            break;
+        }
+    }
+    let h = best.ok_or("no solid hull from the points drawn")?;
+    if h.vertices.len() != p.vertices {
+        return Err(format!(
+            "reached {} hull vertices, not {}; change the seed or the roughness",
+            h.vertices.len(),
+            p.vertices
+        ));
+    }
+    let c = h.centroid();
+    let k = 1.0 / h.equivalent_diameter();
+    let vertices = h.vertices.iter().map(|v| [0, 1, 2].map(|i| round12((v[i] - c[i]) * k))).collect();
+    Ok(ShapeFile {
+        name: p.name.clone(),
+        vertices,
+        provenance: format!(
+            "hopper-dem shapes gen --name {} --seed {} --vertices {} --aspect {}:{}:{} --roughness {}",
+            p.name, p.seed, p.vertices, p.aspect[0], p.aspect[1], p.aspect[2], p.roughness
+        ),
+    })
+}
+
+fn round12(x: f64) -> f64 {
+    (x * 1e12).round() / 1e12
+}
+
+/// Writes a shape file as RON.
+pub fn to_ron(f: &ShapeFile) -> String {
+    let mut s = format!("// {}: convex polyhedron, unit equivalent-volume diameter.\nShape(\n", f.name);
+    s += &format!("    name: {:?},\n    provenance: {:?},\n    vertices: [\n", f.name, f.provenance);
+    for v in &f.vertices {
+        s += &format!("        ({:.12}, {:.12}, {:.12}),\n", v[0], v[1], v[2]);
+    }
+    s + "    ],\n)\n"
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn gen(seed: u64, n: usize, aspect: [f64; 3]) -> Hull {
+        let p = GenParams { name: "t".into(), seed, vertices: n, aspect, roughness: 0.3 };
+        let f = generate(&p).unwrap();
+        hull_from_points("t", &f.vertices).unwrap()
+    }
+
+    #[test]
+    fn generated_shape_has_the_vertex_count_and_unit_diameter() {
+        for n in [12, 20, 40] {
+            let h = gen(3, n, [1.0, 0.7, 0.5]);
+            assert_eq!(h.vertices.len(), n);
+            assert!((h.equivalent_diameter() - 1.0).abs() < 1e-9);
+            let c = h.centroid();
+            assert!(c.iter().all(|x| x.abs() < 1e-9), "centroid {c:?}");
+        }
+    }
+
+    #[test]
+    fn same_seed_same_shape_and_aspect_is_followed() {
+        assert_eq!(gen(5, 20, [1.0, 0.8, 0.4]).vertices, gen(5, 20, [1.0, 0.8, 0.4]).vertices);
+        let flat = info(&gen(5, 30, [1.0, 0.9, 0.4]));
+        // Roughness 0.3 perturbs each ratio by at most a factor 1/0.7 either way.
+        assert!(flat.flatness < 0.6 && flat.flatness > 0.3, "flatness {}", flat.flatness);
+    }
+
+    #[test]
+    fn cube_figures_are_analytic() {
+        let mut pts = vec![];
+        for x in [0.0, 1.0] {
+            for y in [0.0, 1.0] {
+                for z in [0.0, 1.0] {
+                    pts.push([x, y, z]);
+                }
+            }
+        }
+        let i = info(&hull_from_points("cube", &pts).unwrap());
+        // Cube: Ψ = (π/6)^(1/3) · 6^(2/3)·... = 0.805996; I/(m a²) = 1/6, d_v = a (6/π)^(1/3).
+        assert!((i.sphericity - 0.805_996).abs() < 1e-5, "{}", i.sphericity);
+        let dv2 = (6.0 / std::f64::consts::PI).powf(2.0 / 3.0);
+        assert!(i.inertia_over_m_d2.iter().all(|x| (x - 1.0 / 6.0 / dv2).abs() < 1e-9), "{:?}", i.inertia_over_m_d2);
+        assert!((i.elongation - 1.0).abs() < 1e-9 && (i.flatness - 1.0).abs() < 1e-9);
+    }
+
+    #[test]
+    fn bad_parameters_are_named() {
+        let p = GenParams { name: "t".into(), seed: 1, vertices: 3, aspect: [1.0; 3], roughness: 0.2 };
+        assert!(generate(&p).unwrap_err().starts_with("vertices"));
+        let p = GenParams { vertices: 10, aspect: [1.0, 0.0, 1.0], ..p };
+        assert!(generate(&p).unwrap_err().starts_with("aspect"));
+    }
+}
