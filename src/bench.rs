@@ -2,7 +2,9 @@
 //! 0.1 m x 0.1 m box, E = 2.5e7 Pa, ν = 0.25, e = 0.45, μ = 0.5, μ_r = 0.2 (CDT), dt = 1e-5 s,
 //! skin 1.5 mm (the LIGGGHTS decks in `shared/peers/liggghts`). Each bed is packed, settled
 //! (untimed, at most 0.4 s as the peer deck does), then `steps` steps are timed inside the
-//! engine. Figures are printed, never asserted.
+//! engine. Figures are printed, never asserted. The rapier beds (coke-a hulls, and Rapier
+//! balls) run at dt = 1e-4 s, the step that engine is used at; its cost per step hardly depends
+//! on dt in a settled bed.
 
 use crate::engine::{Frame, NewParticle};
 use crate::run::{self, RunOptions};
@@ -56,7 +58,7 @@ pub fn bed_scene(name: &str) -> Result<Scene, String> {
         "bed-mono-10k" | "bed-tri-10k" => (RollingModel::Cdt, 0.2),
         "bed-mono-10k-norolling" => (RollingModel::None, 0.0),
         "bed-mono-10k-epsd" => (RollingModel::Epsd, 0.2),
-        "bed-hull-10k" | "bed-rapier-ball-10k" => return Err(format!("{name}: the rapier engine is not built yet")),
+        "bed-hull-10k" | "bed-rapier-ball-10k" => (RollingModel::Cdt, 0.2),
         _ => return Err(format!("no bed named {name}; known: {}", BEDS.join(", "))),
     };
     let classes = if name == "bed-tri-10k" {
@@ -65,15 +67,24 @@ pub fn bed_scene(name: &str) -> Result<Scene, String> {
     } else {
         vec![("small", 3.0e-3, 10_000)]
     };
-    let z_top = if name == "bed-tri-10k" { 0.16 } else { 0.06 };
+    let rapier = name.starts_with("bed-hull") || name.starts_with("bed-rapier");
+    // Hulls are packed by their bounding spheres (coke-a: 0.77 d), so they need a taller region.
+    let z_top = match name {
+        "bed-tri-10k" => 0.16,
+        "bed-hull-10k" => 0.11,
+        _ => 0.06,
+    };
+    // Rapier's constraint solver holds this bed at 1e-4 s (its geometric limit here is 1.07e-4 s);
+    // at the explicit engine's 1e-5 s the untimed settling alone would take an hour.
+    let dt = if rapier { 1.0e-4 } else { 1.0e-5 };
     let mut materials = BTreeMap::new();
     materials.insert("grain".to_string(), MaterialSpec { density: 1000.0, shear_modulus: 2.5e7 / 2.5, poisson: 0.25 });
     let file = SceneFile {
         name: name.to_string(),
         seed: 1,
-        engine: EngineChoice::Sphere,
+        engine: if rapier { EngineChoice::Rapier } else { EngineChoice::Sphere },
         gravity: [0.0, 0.0, -9.81],
-        dt: TimeStep::Fixed(1.0e-5),
+        dt: TimeStep::Fixed(dt),
         materials,
         interactions: vec![InteractionSpec {
             a: "grain".into(),
@@ -116,7 +127,11 @@ pub fn bed_scene(name: &str) -> Result<Scene, String> {
         output: OutputSpec::default(),
         neighbor_skin: Some(1.5e-3),
     };
-    scene::from_file(Path::new(name), file).map_err(|e| e.to_string())
+    let mut scene = scene::from_file(Path::new(name), file).map_err(|e| e.to_string())?;
+    if name == "bed-hull-10k" {
+        scene.classes[0].shape = crate::scene::ClassShape::Hull(crate::verify::hulls::builtin_shape("coke-a"));
+    }
+    Ok(scene)
 }
 
 /// Peak resident set size of this process, bytes (Linux `VmHWM`; 0 elsewhere).
@@ -178,7 +193,10 @@ pub fn run_bed(name: &str, threads: usize, steps: u64) -> Result<BenchResult, St
         Ok(BenchResult {
             name: name.to_string(),
             engine: engine.name().to_string(),
-            shape: "sphere".into(),
+            shape: match &s.classes[0].shape {
+                crate::scene::ClassShape::Sphere => "sphere".into(),
+                crate::scene::ClassShape::Hull(h) => h.name.clone(),
+            },
             particles: engine.len(),
             threads,
             steps,

@@ -160,7 +160,11 @@ pub fn report(s: &Scene) -> CheckReport {
     };
     let contact_model = match s.engine {
         EngineKind::Sphere => "Hertz normal with restitution-calibrated damping (no tension), Mindlin tangential spring with history and Coulomb cap".to_string(),
-        EngineKind::Rapier => "Rapier constraint solver with per-pair friction/restitution hook and spring-dashpot damping".to_string(),
+        EngineKind::Rapier => format!(
+            "Rapier constraint solver; hook sets each pair's friction and restitution; contact spring {:.0} Hz, damping ratio {} (from the Hertz contact time of the smallest class)",
+            crate::engine::rapier::contact_frequency_hz(s),
+            crate::engine::rapier::DAMPING_RATIO
+        ),
     };
     let estimate = estimate(s, total_particles as f64, fill_mass);
     CheckReport {

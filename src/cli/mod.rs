@@ -110,6 +110,9 @@ pub enum ShapesCmd {
         /// Print JSON.
         #[arg(long)]
         json: bool,
+        /// Also write a picture of the shape (SVG) here.
+        #[arg(long)]
+        svg: Option<PathBuf>,
     },
 }
 
@@ -207,8 +210,11 @@ fn shapes_cmd(what: ShapesCmd) -> miette::Result<ExitCode> {
             }
             Ok(ExitCode::SUCCESS)
         }
-        ShapesCmd::Info { file, json } => {
+        ShapesCmd::Info { file, json, svg } => {
             let h = crate::shape::load_hull(&file).map_err(|e| miette::miette!("{e}"))?;
+            if let Some(p) = svg {
+                crate::output::write_atomic(&p, gen::svg(&h, 240).as_bytes()).into_diagnostic()?;
+            }
             let i = gen::info(&h);
             if json {
                 println!("{}", serde_json::to_string_pretty(&i).into_diagnostic()?);

@@ -27,8 +27,10 @@ pub struct Pour {
     /// Interval between insertion events, s.
     pub interval_s: f64,
     slab_m: f64,
-    /// Particles still to insert per class: (class, radius m, mass kg, count).
+    /// Particles still to insert per class: (class, bounding radius m, mass kg, count).
     remaining: Vec<(u16, f64, f64, u64)>,
+    /// Bounding over equivalent radius per class id (1 for spheres), for the particles already in.
+    pub bound_factor: Vec<f64>,
     inserted_mass_kg: f64,
     /// Insertion events held so far.
     pub events: u64,
@@ -60,6 +62,7 @@ impl Pour {
             interval_s: interval,
             slab_m: slab,
             remaining: classes,
+            bound_factor: vec![],
             inserted_mass_kg: 0.0,
             events: 0,
             deferred: 0,
@@ -102,9 +105,9 @@ impl Pour {
         let d_max = self.slab_m / 1.5;
         let (z_top, z_bot) = (self.center.z, self.center.z - self.slab_m);
         let mut occ = Occupancy::new(d_max);
-        for (x, r) in frame.position_m.iter().zip(&frame.radius_m) {
+        for ((x, r), c) in frame.position_m.iter().zip(&frame.radius_m).zip(&frame.class) {
             if x[2] > z_bot - d_max && x[2] < z_top + d_max {
-                occ.add(V3::new(x[0], x[1], x[2]), *r);
+                occ.add(V3::new(x[0], x[1], x[2]), r * self.bound_factor.get(*c as usize).copied().unwrap_or(1.0));
             }
         }
         let target = self.mass_rate_kg_per_s * (elapsed_s + self.interval_s);

@@ -44,6 +44,12 @@ impl Runner<'_> {
         ((CHECK_INTERVAL_S / self.dt_s).round() as u64).max(1)
     }
 
+    /// Bounding over equivalent radius per class (1 for spheres): insertion keeps hulls apart
+    /// by their bounding spheres.
+    fn bound_factors(&self) -> Vec<f64> {
+        self.scene.classes.iter().map(|c| c.bounding_radius_m() / c.radius_m()).collect()
+    }
+
     fn d_max(&self) -> f64 {
         self.scene.classes.iter().map(|c| c.diameter_m).fold(0.0, f64::max)
     }
@@ -67,15 +73,16 @@ impl Runner<'_> {
             StageSpec::Fill { source: FillSource::Packed { region }, .. } => {
                 self.engine.frame(&mut self.frame);
                 let mut occ = Occupancy::new(self.d_max());
-                for (x, r) in self.frame.position_m.iter().zip(&self.frame.radius_m) {
-                    occ.add(crate::geometry::V3::new(x[0], x[1], x[2]), *r);
+                let factor = self.bound_factors();
+                for ((x, r), c) in self.frame.position_m.iter().zip(&self.frame.radius_m).zip(&self.frame.class) {
+                    occ.add(crate::geometry::V3::new(x[0], x[1], x[2]), r * factor[*c as usize]);
                 }
                 let todo: Vec<(u16, f64, u64)> = self
                     .scene
                     .classes
                     .iter()
                     .enumerate()
-                    .map(|(i, c)| (i as u16, c.radius_m(), c.fill_count))
+                    .map(|(i, c)| (i as u16, c.bounding_radius_m(), c.fill_count))
                     .collect();
                 let walls = self.active_walls();
                 let (batch, rejected) = insert::packed(region, &todo, &mut occ, &walls, &mut self.rng);
@@ -152,9 +159,10 @@ impl Runner<'_> {
             .classes
             .iter()
             .enumerate()
-            .map(|(i, c)| (i as u16, c.radius_m(), c.mass_kg, c.fill_count))
+            .map(|(i, c)| (i as u16, c.bounding_radius_m(), c.mass_kg, c.fill_count))
             .collect();
         let mut pour = Pour::new(center, radius, mass_rate, speed, g, classes);
+        pour.bound_factor = self.bound_factors();
         let total: f64 = self.scene.classes.iter().map(|c| c.fill_count as f64 * c.mass_kg).sum();
         let limit = max_time.unwrap_or(2.0 * total / mass_rate + 1.0);
         let event_steps = ((pour.interval_s / self.dt_s).floor() as u64).max(1);

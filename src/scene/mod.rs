@@ -48,6 +48,14 @@ impl Class {
     pub fn radius_m(&self) -> f64 {
         0.5 * self.diameter_m
     }
+
+    /// Radius of the bounding sphere about the centre of mass, m (the radius for spheres).
+    pub fn bounding_radius_m(&self) -> f64 {
+        match &self.shape {
+            ClassShape::Sphere => self.radius_m(),
+            ClassShape::Hull(h) => self.diameter_m * h.circumradius() / h.equivalent_diameter(),
+        }
+    }
 }
 
 /// A checked scene with everything derived from it.

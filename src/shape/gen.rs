@@ -165,6 +165,62 @@ pub fn generate(p: &GenParams) -> Result<ShapeFile, String> {
     })
 }
 
+/// An SVG picture of a hull: an oblique orthographic view (30° azimuth, 25° elevation), faces
+/// shaded by their angle to a light from the upper left, back faces culled.
+pub fn svg(h: &Hull, size_px: u32) -> String {
+    let (az, el) = (30f64.to_radians(), 25f64.to_radians());
+    // View basis: right, up, towards the viewer.
+    let right = [az.cos(), -az.sin(), 0.0];
+    let towards = [az.sin() * el.cos(), az.cos() * el.cos(), el.sin()];
+    let up = cross(right, towards);
+    let dot = |a: [f64; 3], b: [f64; 3]| a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
+    let c = h.centroid();
+    let k = 1.0 / h.equivalent_diameter();
+    let p: Vec<[f64; 3]> = h.vertices.iter().map(|v| [0, 1, 2].map(|i| (v[i] - c[i]) * k)).collect();
+    let scale = 0.45 * size_px as f64 / p.iter().map(|v| dot(*v, *v).sqrt()).fold(1e-9, f64::max);
+    let light = {
+        let l = [-0.5, 0.3, 0.8];
+        let n = dot(l, l).sqrt();
+        l.map(|x| x / n)
+    };
+    let mid = 0.5 * size_px as f64;
+    let mut faces: Vec<(f64, String)> = vec![];
+    for t in &h.triangles {
+        let (a, b, d) = (p[t[0] as usize], p[t[1] as usize], p[t[2] as usize]);
+        let n = cross(sub(b, a), sub(d, a));
+        let nl = dot(n, n).sqrt().max(1e-300);
+        let n = n.map(|x| x / nl);
+        if dot(n, towards) <= 0.0 {
+            continue;
+        }
+        let shade = (0.35 + 0.65 * dot(n, light).max(0.0)).min(1.0);
+        let g = (60.0 + 150.0 * shade) as u8;
+        let pts: Vec<String> = [a, b, d]
+            .iter()
+            .map(|v| format!("{:.1},{:.1}", mid + scale * dot(*v, right), mid - scale * dot(*v, up)))
+            .collect();
+        let depth = dot([0, 1, 2].map(|i| (a[i] + b[i] + d[i]) / 3.0), towards);
+        let fill = format!("rgb({},{},{})", g, (g as f64 * 0.92) as u8, (g as f64 * 0.85) as u8);
+        faces.push((
+            depth,
+            format!("<polygon points=\"{}\" fill=\"{fill}\" stroke=\"{fill}\" stroke-width=\"0.6\"/>", pts.join(" ")),
+        ));
+    }
+    faces.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let body: String = faces.into_iter().map(|f| f.1 + "\n").collect();
+    format!(
+        "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{size_px}\" height=\"{size_px}\" viewBox=\"0 0 {size_px} {size_px}\">\n<rect width=\"100%\" height=\"100%\" fill=\"white\"/>\n{body}</svg>\n"
+    )
+}
+
+fn sub(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
+    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
+}
+
+fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
+    [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+}
+
 fn round12(x: f64) -> f64 {
     (x * 1e12).round() / 1e12
 }
