@@ -1,5 +1,6 @@
 //! Same scene, same seed: bit-identical final frames run to run on one thread, and on one
 //! against two threads (every parallel loop works on fixed blocks and sums in a fixed order).
+//! The rapier engine too (Rapier's `parallel` solver is deterministic across thread counts).
 
 use hopper_dem::engine::Frame;
 use hopper_dem::run::{run, RunOptions};
@@ -7,7 +8,11 @@ use hopper_dem::scene;
 use std::path::Path;
 
 fn final_frame(threads: usize) -> Frame {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/scenes/good/small-bed.ron");
+    final_frame_of("small-bed.ron", threads)
+}
+
+fn final_frame_of(scene_file: &str, threads: usize) -> Frame {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/scenes/good").join(scene_file);
     let s = scene::load(&path).unwrap_or_else(|e| panic!("{e}"));
     let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
     pool.install(|| run(&s, &RunOptions { quiet: true }).unwrap_or_else(|e| panic!("{e}")).frame)
@@ -35,4 +40,15 @@ fn one_and_two_threads_are_bit_identical() {
     assert_eq!(a.id, b.id);
     assert_eq!(bits(&a), bits(&b));
     assert_eq!(a.wall_force_n, b.wall_force_n);
+}
+
+#[test]
+fn rapier_engine_is_bit_identical_run_to_run_and_across_threads() {
+    let a = final_frame_of("small-bed-hulls.ron", 1);
+    let b = final_frame_of("small-bed-hulls.ron", 1);
+    let c = final_frame_of("small-bed-hulls.ron", 2);
+    // Hulls are packed by their bounding spheres: about 250 of the 450 find room.
+    assert!(a.len() > 200, "bed too small: {}", a.len());
+    assert_eq!(bits(&a), bits(&b), "rapier: run to run");
+    assert_eq!(bits(&a), bits(&c), "rapier: one against two threads");
 }
