@@ -71,7 +71,7 @@ pub fn bed_scene(name: &str) -> Result<Scene, String> {
     // Hulls are packed by their bounding spheres (coke-a: 0.77 d), so they need a taller region.
     let z_top = match name {
         "bed-tri-10k" => 0.16,
-        "bed-hull-10k" => 0.11,
+        "bed-hull-10k" => 0.15,
         _ => 0.06,
     };
     // Rapier's constraint solver holds this bed at 1e-4 s (its geometric limit here is 1.07e-4 s);
@@ -155,7 +155,8 @@ fn settled_bed(s: &Scene) -> Result<Frame, String> {
     if let Some(f) = std::fs::read(&path).ok().and_then(|b| serde_json::from_slice::<Frame>(&b).ok()) {
         return Ok(f);
     }
-    let (outcome, _) = run::run_keep(s, &RunOptions { quiet: true }).map_err(|e| e.to_string())?;
+    let (outcome, _) =
+        run::run_keep(s, &RunOptions { quiet: true, ..Default::default() }).map_err(|e| e.to_string())?;
     let _ = std::fs::create_dir_all(&dir);
     if let Ok(bytes) = serde_json::to_vec(&outcome.frame) {
         let _ = crate::output::write_atomic(&path, &bytes);

@@ -15,7 +15,7 @@ fn final_frame_of(scene_file: &str, threads: usize) -> Frame {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/scenes/good").join(scene_file);
     let s = scene::load(&path).unwrap_or_else(|e| panic!("{e}"));
     let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
-    pool.install(|| run(&s, &RunOptions { quiet: true }).unwrap_or_else(|e| panic!("{e}")).frame)
+    pool.install(|| run(&s, &RunOptions { quiet: true, ..Default::default() }).unwrap_or_else(|e| panic!("{e}")).frame)
 }
 
 fn bits(f: &Frame) -> Vec<u64> {

@@ -13,7 +13,7 @@ fn summary() -> &'static Summary {
     S.get_or_init(|| {
         let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/scenes/good/hopper-small.ron");
         let scene = hopper_dem::scene::load(&path).unwrap_or_else(|e| panic!("{e}"));
-        run(&scene, &RunOptions { quiet: true }).unwrap_or_else(|e| panic!("{e}")).summary
+        run(&scene, &RunOptions { quiet: true, ..Default::default() }).unwrap_or_else(|e| panic!("{e}")).summary
     })
 }
 

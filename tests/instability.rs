@@ -19,7 +19,7 @@ fn particles_inserted_deep_into_each_other_stop_the_run_with_the_cause() {
     // Two 10 mm spheres 3 mm apart: 70% overlap.
     let s =
         minimal_with(r#"(class: "ball", position: (0.0, 0.0, 0.02)), (class: "ball", position: (0.003, 0.0, 0.02))"#);
-    let err = run(&s, &RunOptions { quiet: true }).err().expect("must fail").to_string();
+    let err = run(&s, &RunOptions { quiet: true, ..Default::default() }).err().expect("must fail").to_string();
     for part in ["unstable at step", "overlap of 0.7", "particle", "Likely cause", "inserted overlapping"] {
         assert!(err.contains(part), "message lacks {part:?}: {err}");
     }
@@ -30,7 +30,7 @@ fn a_slightly_overlapping_start_is_resolved_not_refused() {
     // 2% overlap: pushed apart by the contact law within a few steps, then a normal run.
     let s =
         minimal_with(r#"(class: "ball", position: (0.0, 0.0, 0.02)), (class: "ball", position: (0.0098, 0.0, 0.02))"#);
-    let out = run(&s, &RunOptions { quiet: true }).unwrap_or_else(|e| panic!("{e}"));
+    let out = run(&s, &RunOptions { quiet: true, ..Default::default() }).unwrap_or_else(|e| panic!("{e}"));
     let p = out.summary.particles.unwrap();
     let gap = p[1].position[0] - p[0].position[0];
     assert!(gap > 0.01, "still overlapping: {gap}");

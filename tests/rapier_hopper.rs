@@ -15,7 +15,7 @@ fn summary() -> &'static Summary {
         let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/scenes/good/hopper-small-hulls.ron");
         let scene = hopper_dem::scene::load(&path).unwrap_or_else(|e| panic!("{e}"));
         assert_eq!(scene.engine, hopper_dem::scene::EngineKind::Rapier);
-        run(&scene, &RunOptions { quiet: true }).unwrap_or_else(|e| panic!("{e}")).summary
+        run(&scene, &RunOptions { quiet: true, ..Default::default() }).unwrap_or_else(|e| panic!("{e}")).summary
     })
 }
 

@@ -7,7 +7,7 @@ use std::path::Path;
 fn final_velocities(name: &str) -> Vec<[f64; 3]> {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes").join(name);
     let s = hopper_dem::scene::load(&path).unwrap_or_else(|e| panic!("{e}"));
-    let out = run(&s, &RunOptions { quiet: true }).unwrap_or_else(|e| panic!("{e}"));
+    let out = run(&s, &RunOptions { quiet: true, ..Default::default() }).unwrap_or_else(|e| panic!("{e}"));
     out.summary.particles.expect("placed scenes report final states").iter().map(|p| p.velocity).collect()
 }
 

@@ -42,6 +42,9 @@ pub enum Command {
         /// No progress lines.
         #[arg(long)]
         quiet: bool,
+        /// Write ParaView frames to DIR/vtk (also `output: (vtk: true)` in the scene).
+        #[arg(long)]
+        vtk: bool,
     },
     /// Time the benchmark beds (settled 10,000-particle beds) and print particle-steps/s.
     Bench {
@@ -150,14 +153,15 @@ fn run(cli: Cli) -> miette::Result<ExitCode> {
             }
             Ok(ExitCode::SUCCESS)
         }
-        Command::Run { scene, out, threads, quiet } => {
+        Command::Run { scene, out, threads, quiet, vtk } => {
             let s = crate::scene::load(&scene)?;
             for w in &s.warnings {
                 eprintln!("warning: {}: {w}", scene.display());
             }
             let dir = out.unwrap_or_else(|| PathBuf::from("out").join(&s.file.name));
             crate::output::prepare_dir(&dir).into_diagnostic()?;
-            let opts = crate::run::RunOptions { quiet };
+            let vtk_dir = (vtk || s.file.output.vtk).then(|| dir.join("vtk"));
+            let opts = crate::run::RunOptions { quiet, vtk_dir };
             let outcome = with_threads(threads, || crate::run::run(&s, &opts))?.into_diagnostic()?;
             crate::output::write_run(&dir, &outcome.summary, &outcome.samples).into_diagnostic()?;
             let feed = crate::measure::feed_fractions(&s);

@@ -3,6 +3,7 @@
 
 pub mod plot;
 pub mod summary;
+pub mod vtk;
 
 use crate::run::Sample;
 use std::io::Write;

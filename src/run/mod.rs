@@ -13,11 +13,18 @@ use rand::SeedableRng;
 use rand_pcg::Pcg64;
 use std::time::Instant;
 
+/// Interval between ParaView frames when the scene does not set `output.frame_every`, s.
+pub const DEFAULT_FRAME_EVERY_S: f64 = 0.05;
+/// Half side of a plane wall as drawn in the frames, m.
+pub const VTK_PLANE_SPAN_M: f64 = 0.25;
+
 /// How to run.
 #[derive(Debug, Clone, Default)]
 pub struct RunOptions {
     /// Print no progress lines.
     pub quiet: bool,
+    /// Write ParaView frames into this folder (`DIR/vtk`), every `output.frame_every`.
+    pub vtk_dir: Option<std::path::PathBuf>,
 }
 
 /// Why a run stopped early.
@@ -26,6 +33,9 @@ pub enum RunError {
     /// The engine failed (unstable, unsupported).
     #[error(transparent)]
     Engine(#[from] EngineError),
+    /// A frame could not be written. Fix: as the message says (path, permissions, space).
+    #[error(transparent)]
+    Output(#[from] crate::output::OutputError),
     /// Mechanical energy grew with no input: the integration is unstable.
     #[error("unstable at t = {time_s:.6e} s (stage {stage}): kinetic + potential energy grew by {growth_j:.3e} J above its lowest value since the last particle or wall change ({reference_j:.3e} J), more than the kinetic energy that contacts could have stored. Likely cause: dt too large or contacts too stiff for it; lower dt (see `hopper-dem check`)")]
     EnergyGrowth {
@@ -89,6 +99,7 @@ pub struct Runner<'a> {
     pub(crate) opts: RunOptions,
     pub(crate) started: Instant,
     pub(crate) last_report: Instant,
+    pub(crate) vtk: Option<crate::output::vtk::VtkWriter>,
 }
 
 /// What a finished run leaves: its summary, time series and final frame.
@@ -110,11 +121,19 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Outcome, RunError> {
 pub fn run_keep(scene: &Scene, opts: &RunOptions) -> Result<(Outcome, Box<dyn Engine>), RunError> {
     let engine = engine::build(scene)?;
     let mut r = Runner::new(scene, engine, opts.clone());
+    if let Some(dir) = &opts.vtk_dir {
+        let every = scene.file.output.frame_every.unwrap_or(DEFAULT_FRAME_EVERY_S);
+        r.vtk = Some(crate::output::vtk::VtkWriter::new(dir, scene, every)?);
+    }
     r.place_particles();
     for (k, st) in scene.file.stages.iter().enumerate() {
         r.stage = k;
         let rec = r.run_stage(k, st)?;
         r.records.push(rec);
+    }
+    // The end state, unless a frame was just written at this time.
+    if r.vtk.as_ref().is_some_and(|w| w.last_time_s() != Some(r.engine.time_s())) {
+        r.write_frame()?;
     }
     let summary = r.summary();
     Ok((Outcome { summary, samples: r.samples, frame: r.frame }, r.engine))
@@ -150,7 +169,17 @@ impl<'a> Runner<'a> {
             opts,
             started: Instant::now(),
             last_report: Instant::now(),
+            vtk: None,
         }
+    }
+
+    /// Writes a ParaView frame of the current state.
+    pub(crate) fn write_frame(&mut self) -> Result<(), RunError> {
+        self.engine.frame(&mut self.frame);
+        if let Some(w) = &mut self.vtk {
+            w.write(&self.frame, &self.walls, VTK_PLANE_SPAN_M)?;
+        }
+        Ok(())
     }
 
     /// Active analytic walls (for insertion checks).
@@ -198,6 +227,9 @@ impl<'a> Runner<'a> {
         if self.engine.time_s() + 1e-12 >= self.next_sample_s {
             self.sample();
             self.next_sample_s += self.sample_every_s;
+        }
+        if self.vtk.as_ref().is_some_and(|w| w.due(self.engine.time_s())) {
+            self.write_frame()?;
         }
         Ok(())
     }

@@ -501,9 +501,12 @@ pub struct OutputSpec {
     /// Interval between time-series rows and frames, s.
     #[serde(default)]
     pub every: Option<f64>,
-    /// Write ParaView frames.
+    /// Write ParaView frames (also `hopper-dem run --vtk`).
     #[serde(default)]
     pub vtk: bool,
+    /// Interval between ParaView frames, s (default 0.05).
+    #[serde(default)]
+    pub frame_every: Option<f64>,
     /// Interval between checkpoints, s.
     #[serde(default)]
     pub checkpoint_every: Option<f64>,

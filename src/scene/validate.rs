@@ -411,6 +411,9 @@ pub fn check_globals(c: &mut Checker, f: &SceneFile) {
     if let Some(e) = f.output.every {
         c.positive("output.every".into(), "output interval", e, "s");
     }
+    if let Some(e) = f.output.frame_every {
+        c.positive("output.frame_every".into(), "frame interval", e, "s");
+    }
     if let Some(e) = f.output.checkpoint_every {
         c.positive("output.checkpoint_every".into(), "checkpoint interval", e, "s");
     }
