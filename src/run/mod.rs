@@ -2,12 +2,14 @@
 //! scene's particles, runs the stages in order, samples the time series, guards against
 //! instability and energy growth, and assembles the [`Summary`].
 
+mod progress;
 mod stages;
 
 use crate::engine::{self, Engine, EngineError, Frame, ParticleId};
 use crate::geometry::Wall;
 use crate::measure::{self, DischargeRecord};
 use crate::output::summary::{MassBalance, ParticleState, Stability, StageRecord, Summary};
+use crate::scene::schema::StageSpec;
 use crate::scene::Scene;
 use rand::SeedableRng;
 use rand_pcg::Pcg64;
@@ -96,9 +98,9 @@ pub struct Runner<'a> {
     pub(crate) radial_after_settle: Option<measure::Radial>,
     pub(crate) bulk_density: Option<f64>,
     pub(crate) last_stats: crate::engine::StepStats,
-    pub(crate) opts: RunOptions,
     pub(crate) started: Instant,
-    pub(crate) last_report: Instant,
+    pub(crate) progress: progress::Progress,
+    pub(crate) stage_t0_s: f64,
     pub(crate) vtk: Option<crate::output::vtk::VtkWriter>,
 }
 
@@ -128,6 +130,7 @@ pub fn run_keep(scene: &Scene, opts: &RunOptions) -> Result<(Outcome, Box<dyn En
     r.place_particles();
     for (k, st) in scene.file.stages.iter().enumerate() {
         r.stage = k;
+        r.stage_t0_s = r.engine.time_s();
         let rec = r.run_stage(k, st)?;
         r.records.push(rec);
     }
@@ -135,6 +138,7 @@ pub fn run_keep(scene: &Scene, opts: &RunOptions) -> Result<(Outcome, Box<dyn En
     if r.vtk.as_ref().is_some_and(|w| w.last_time_s() != Some(r.engine.time_s())) {
         r.write_frame()?;
     }
+    r.progress.finish();
     let summary = r.summary();
     Ok((Outcome { summary, samples: r.samples, frame: r.frame }, r.engine))
 }
@@ -166,9 +170,9 @@ impl<'a> Runner<'a> {
             radial_after_settle: None,
             bulk_density: None,
             last_stats: Default::default(),
-            opts,
+            progress: progress::Progress::new(opts.quiet),
             started: Instant::now(),
-            last_report: Instant::now(),
+            stage_t0_s: 0.0,
             vtk: None,
         }
     }
@@ -252,22 +256,37 @@ impl<'a> Runner<'a> {
     }
 
     fn progress(&mut self) {
-        if self.opts.quiet || self.last_report.elapsed().as_secs_f64() < 2.0 {
-            return;
-        }
-        self.last_report = Instant::now();
-        if let Some(s) = self.samples.last() {
-            eprintln!(
-                "[{:>7.1} s] t = {:.4} s  stage {} ({})  particles {}  discharged {:.4} kg  KE {:.3e} J",
-                self.started.elapsed().as_secs_f64(),
-                s.time_s,
-                s.stage,
-                stages::stage_name(&self.scene.file.stages[s.stage]),
-                s.particles,
-                s.discharged_mass_kg,
-                s.kinetic_energy_j
-            );
-        }
+        let Some(row) = self.samples.last() else { return };
+        let st = &self.scene.file.stages[row.stage];
+        let elapsed = row.time_s - self.stage_t0_s;
+        let fraction = match st {
+            StageSpec::Fill { .. } => {
+                let total: f64 = self.scene.classes.iter().map(|c| c.fill_count as f64 * c.mass_kg).sum();
+                if total > 0.0 {
+                    self.inserted.1 / total
+                } else {
+                    1.0
+                }
+            }
+            StageSpec::Settle { max_time, .. } => elapsed / max_time,
+            StageSpec::Discharge { .. } => {
+                if self.inserted.1 > 0.0 {
+                    row.discharged_mass_kg / self.inserted.1
+                } else {
+                    1.0
+                }
+            }
+            StageSpec::Run { time } => elapsed / time,
+        };
+        self.progress.update(&progress::Status {
+            stage: row.stage,
+            kind: stages::stage_name(st),
+            fraction,
+            time_s: row.time_s,
+            particles: row.particles,
+            discharged_kg: row.discharged_mass_kg,
+            kinetic_energy_j: row.kinetic_energy_j,
+        });
     }
 
     /// Kinetic plus gravitational potential energy of the current frame, J.

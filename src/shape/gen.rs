@@ -73,7 +73,10 @@ pub fn info(h: &Hull) -> ShapeInfo {
         let pr = mp.principal_inertia();
         let m = mp.mass();
         inertia = [pr.x, pr.y, pr.z].map(|x| x / (m * d * d));
-        let frame = mp.principal_inertia_local_frame;
+        // An isotropic body (cube, octahedron) has every frame principal: use the file's axes.
+        let spread = (pr.max_element() - pr.min_element()) / pr.max_element();
+        let frame =
+            if spread < 1e-9 { parry3d_f64::math::Rotation::IDENTITY } else { mp.principal_inertia_local_frame };
         for k in 0..3 {
             let axis = frame * [Vector::X, Vector::Y, Vector::Z][k];
             let proj = pts.iter().map(|p| p.dot(axis));
