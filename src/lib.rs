@@ -6,8 +6,9 @@
 //! - [`material`]: contact laws (Hertz-Mindlin, rolling resistance) and time-step limits;
 //! - [`shape`]: convex hulls for non-spherical particles;
 //! - [`geometry`]: analytic walls; [`insert`]: packed fills and pour streams;
-//! - [`engine`]: the engine trait and the sphere engine;
+//! - [`engine`]: the engine trait, the sphere engine and the rapier (polyhedral) engine;
 //! - [`run`]: stages and the run driver; [`measure`]: segregation and flow; [`output`]: files;
+//! - [`compare`]: one scene over shapes and engines, side by side;
 //! - [`cli`]: the `hopper-dem` command line.
 #![warn(missing_docs)]
 #![deny(bare_trait_objects)]
@@ -16,6 +17,7 @@
 
 pub mod bench;
 pub mod cli;
+pub mod compare;
 pub mod engine;
 pub mod geometry;
 pub mod insert;

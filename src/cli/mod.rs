@@ -65,6 +65,27 @@ pub enum Command {
         #[arg(long)]
         in_process: bool,
     },
+    /// Run one scene per shape and engine variant and print the figures side by side.
+    Compare {
+        /// Scene file (RON).
+        scene: PathBuf,
+        /// Shapes: `sphere`, a shipped shape (coke-a, coke-b, coke-c, cube, octahedron) or a
+        /// shape file, for every class, or per class as `large=coke-a+medium=cube`.
+        #[arg(long, value_delimiter = ',', required = true)]
+        shapes: Vec<String>,
+        /// Engines (default: sphere for spheres, rapier for hulls), e.g. `sphere,rapier`.
+        #[arg(long, value_delimiter = ',')]
+        engines: Vec<String>,
+        /// Output folder (default: out/compare-<scene name>).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Variants run at once (default: 1; each gets cores / jobs threads).
+        #[arg(long, default_value_t = 1)]
+        jobs: usize,
+        /// Scale the charge (total_mass or counts) by this factor, e.g. 0.1 for a quick look.
+        #[arg(long, default_value_t = 1.0)]
+        mass_scale: f64,
+    },
     /// Make a coke-like shape, or print a shape's figures.
     Shapes {
         /// `gen` or `info`.
@@ -171,6 +192,28 @@ fn run(cli: Cli) -> miette::Result<ExitCode> {
         }
         Command::Bench { threads, steps, json, only, in_process } => bench_cmd(threads, steps, json, only, in_process),
         Command::Shapes { what } => shapes_cmd(what),
+        Command::Compare { scene, shapes, engines, out, jobs, mass_scale } => {
+            if !(mass_scale.is_finite() && mass_scale > 0.0) {
+                return Err(miette::miette!("--mass-scale {mass_scale}: must be a positive number"));
+            }
+            let s = crate::scene::load(&scene)?;
+            let vs = crate::compare::variants(&shapes, &engines).map_err(|e| miette::miette!("{e}"))?;
+            let dir = out.unwrap_or_else(|| PathBuf::from("out").join(format!("compare-{}", s.file.name)));
+            crate::output::prepare_dir(&dir).into_diagnostic()?;
+            let (rows, sums) =
+                crate::compare::compare(&s, &vs, &dir, mass_scale, jobs).map_err(|e| miette::miette!("{e}"))?;
+            let json = serde_json::to_vec_pretty(&rows).into_diagnostic()?;
+            crate::output::write_atomic(&dir.join("compare.json"), &json).into_diagnostic()?;
+            crate::output::write_atomic(&dir.join("compare.csv"), crate::compare::csv(&rows).as_bytes())
+                .into_diagnostic()?;
+            crate::compare::write_overlays(&dir, &rows, &sums).map_err(|e| miette::miette!("{e}"))?;
+            print!("{}", crate::compare::table(&rows));
+            println!(
+                "outputs in {} (compare.json, compare.csv, compare_discharge.png, compare_radial.png)",
+                dir.display()
+            );
+            Ok(ExitCode::SUCCESS)
+        }
         Command::Verify { json, only } => {
             if let Some(bad) = only.iter().find(|g| !crate::verify::GROUPS.contains(&g.as_str())) {
                 return Err(miette::miette!(

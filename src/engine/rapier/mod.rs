@@ -137,6 +137,7 @@ impl RapierEngine {
         ip.normalized_max_corrective_velocity = CORRECTIVE_SPEED_M_PER_S / d_min;
         ip.contact_softness = SpringCoefficients::new(f_hz, DAMPING_RATIO);
         ip.static_contact_softness = SpringCoefficients::new(f_hz, DAMPING_RATIO);
+        ip.num_solver_iterations = solver_iterations(scene);
         let mut engine = RapierEngine {
             world,
             hooks: MaterialHooks { pairs, n_mat },
@@ -244,6 +245,17 @@ pub fn contact_frequency_hz(scene: &Scene) -> f64 {
         .fold(f64::INFINITY, f64::min);
     let f = if tc.is_finite() { 0.5 / tc } else { F_MIN_HZ };
     f.min(0.125 / scene.dt_s).max(F_MIN_HZ)
+}
+
+/// Solver iterations: Rapier's 4, plus 2 per decade of the largest to smallest particle mass
+/// ratio, at most 16. Projected Gauss-Seidel converges slowly when a light grain is pinned under
+/// a heavy one: with 4 iterations a 14 mm hull landing on a 3 mm one on the gate (mass ratio 105)
+/// drove it 0.5 d deep.
+pub fn solver_iterations(scene: &Scene) -> usize {
+    let m = |f: fn(f64, f64) -> f64, x: f64| scene.classes.iter().map(|c| c.mass_kg).fold(x, f);
+    let ratio = m(f64::max, 0.0) / m(f64::min, f64::INFINITY);
+    let extra = if ratio.is_finite() && ratio > 1.0 { (2.0 * ratio.log10()).ceil() as usize } else { 0 };
+    (4 + extra).min(16)
 }
 
 /// Size of the scene (for plane extents), m.
