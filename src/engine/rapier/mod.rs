@@ -199,7 +199,9 @@ impl RapierEngine {
             let rb = &self.world.bodies[b.body];
             !rb.translation().is_finite() || !rb.linvel().is_finite() || !rb.angvel().is_finite()
         });
-        if let Some(b) = bad.or_else(|| if q.is_empty() { None } else { self.parts.first() }) {
+        // Rapier disables bodies whose state became non-finite (its quarantine): name the first.
+        let quarantined = q.bodies().first().and_then(|h| self.parts.iter().find(|b| b.body == *h));
+        if let Some(b) = bad.or(quarantined).or_else(|| if q.is_empty() { None } else { self.parts.first() }) {
             return Err(self.unstable(b, "non-finite position or velocity".into()));
         }
         if max_overlap > MAX_OVERLAP_RATIO {
