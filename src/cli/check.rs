@@ -161,9 +161,11 @@ pub fn report(s: &Scene) -> CheckReport {
     let contact_model = match s.engine {
         EngineKind::Sphere => "Hertz normal with restitution-calibrated damping (no tension), Mindlin tangential spring with history and Coulomb cap".to_string(),
         EngineKind::Rapier => format!(
-            "Rapier constraint solver; hook sets each pair's friction and restitution; contact spring {:.0} Hz, damping ratio {} (from the Hertz contact time of the smallest class)",
+            "Rapier constraint solver; hook sets each pair's friction and restitution; contact spring {:.0} Hz (walls x{}), damping ratio {} (from the Hertz contact time of the smallest class); {} solver iterations",
             crate::engine::rapier::contact_frequency_hz(s),
-            crate::engine::rapier::DAMPING_RATIO
+            crate::engine::rapier::STATIC_STIFFNESS_FACTOR,
+            crate::engine::rapier::DAMPING_RATIO,
+            crate::engine::rapier::solver_iterations(s)
         ),
     };
     let estimate = estimate(s, total_particles as f64, fill_mass);

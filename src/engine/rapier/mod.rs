@@ -18,7 +18,8 @@
 //!   Hertz contact time: f = 1 / (2 t_c) of the softest, smallest class pair at the scene's
 //!   largest speed (a linear spring with the same half period), limited to [`F_MIN_HZ`,
 //!   `1 / (8 dt)`]. ζ = [`DAMPING_RATIO`] (critical): it only damps the position correction, since
-//!   the rebound is set by the restitution rule, and ζ < 1 made settled beds ring.
+//!   the rebound is set by the restitution rule, and ζ < 1 made settled beds ring. Contacts with
+//!   walls use [`STATIC_STIFFNESS_FACTOR`] times f (at most 1 / (2 dt)).
 //!
 //! So the solver reproduces the input restitution and friction, which is what segregation and
 //! flow depend on; what it cannot reproduce is a Hertzian contact duration and stiffness per
@@ -50,6 +51,13 @@ use std::collections::HashMap;
 
 /// Lowest contact-spring frequency, Hz (below this, beds sink by more than a few % of d).
 pub const F_MIN_HZ: f64 = 200.0;
+/// Contact-spring frequency against walls over that between particles (capped at 1/(2 dt)).
+/// Walls are steel or plexiglass, far stiffer than the grains, and Rapier's contact softness is
+/// scaled by each constraint's effective mass, so a light grain pinned on the fixed gate under a
+/// heavy one sinks: the cube variant of the reduced hopper (mass ratio 105) reached 0.5 d of
+/// overlap at 1x and ran at 4x (largest overlap then below the 0.5 d stop). Rapier's own defaults
+/// make static contacts 2x stiffer.
+pub const STATIC_STIFFNESS_FACTOR: f64 = 4.0;
 /// Damping ratio of the contact spring.
 pub const DAMPING_RATIO: f64 = 1.0;
 /// Largest speed at which the solver pushes overlapping bodies apart, m/s.
@@ -136,7 +144,8 @@ impl RapierEngine {
         ip.normalized_max_linear_velocity = f64::MAX;
         ip.normalized_max_corrective_velocity = CORRECTIVE_SPEED_M_PER_S / d_min;
         ip.contact_softness = SpringCoefficients::new(f_hz, DAMPING_RATIO);
-        ip.static_contact_softness = SpringCoefficients::new(f_hz, DAMPING_RATIO);
+        let f_static = (STATIC_STIFFNESS_FACTOR * f_hz).min(0.5 / scene.dt_s);
+        ip.static_contact_softness = SpringCoefficients::new(f_static, DAMPING_RATIO);
         ip.num_solver_iterations = solver_iterations(scene);
         let mut engine = RapierEngine {
             world,
