@@ -7,8 +7,14 @@ use hopper_dem::run::{run, RunOptions};
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-/// A `PYTHONPATH` under which `import meshio` works, installing it if needed.
+/// A `PYTHONPATH` under which `import meshio` works, installing it if needed (once per test
+/// process: the tests run in parallel and must not run two pip installs into one folder).
 fn meshio_path() -> String {
+    static PATH: std::sync::OnceLock<String> = std::sync::OnceLock::new();
+    PATH.get_or_init(install_meshio).clone()
+}
+
+fn install_meshio() -> String {
     let lib = Path::new(env!("CARGO_MANIFEST_DIR")).join("target/pylib");
     let lib = lib.to_string_lossy().to_string();
     let ok = |pp: &str| {
