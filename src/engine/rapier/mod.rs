@@ -7,9 +7,10 @@
 //! force law. What each knob does, measured (tests in `tests/rapier_contacts.rs`, figures in
 //! `hopper-dem verify`):
 //! - **Restitution** is a velocity rule on newly touching points, applied after the substeps:
-//!   the hook sets the pair's `e` on every manifold and a ball, or a hull landing face-down,
-//!   rebounds at the input `e` independently of the softness and dt. It is not viscoelastic:
-//!   there is no contact duration and no velocity dependence, and resting contacts get none.
+//!   the hook sets the pair's `e` on every manifold. A ball rebounds at exactly the input `e`,
+//!   whatever the softness and dt; a cube landing face-down 1.3-2.2% below it (the four points
+//!   of a face are solved in sequence and the cube picks up a little spin). It is not
+//!   viscoelastic: no contact duration, no velocity dependence, and resting contacts get none.
 //! - **Friction** is an exact Coulomb cone per manifold (set per pair by the hook): a hull on an
 //!   incline sticks below atan μ and slides above it, at the analytic acceleration.
 //! - **Stiffness and damping** are one global spring on the penetration: the
@@ -31,6 +32,8 @@
 //! the manifolds' normal impulses and applied as torques during the next step (one step
 //! stale). CDT is limited so it cannot reverse the rolling velocity within a step; EPSD's
 //! rolling stiffness uses Rapier's contact spring k_n = m* (2π f)².
+//!
+//! Solver iterations grow with the particle mass ratio ([`solver_iterations`]).
 //!
 //! Settings that matter at the millimetre scale (see `shared/RAPIER-NOTES.md`): `length_unit`
 //! is the smallest diameter, the velocity cap is lifted, sleeping is off, and the corrective
