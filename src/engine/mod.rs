@@ -29,6 +29,17 @@ pub struct NewParticle {
     pub orientation: [f64; 4],
 }
 
+impl NewParticle {
+    /// Whether position, velocity and angular velocity are all finite.
+    pub fn motion_is_finite(&self) -> bool {
+        self.position_m
+            .iter()
+            .chain(&self.velocity_m_per_s)
+            .chain(&self.angular_velocity_rad_per_s)
+            .all(|c| c.is_finite())
+    }
+}
+
 /// What an insertion did.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize)]
 pub struct InsertReport {

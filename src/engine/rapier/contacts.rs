@@ -144,7 +144,7 @@ pub fn contact_pass(
     narrow: &NarrowPhase,
     colliders: &ColliderSet,
     bodies: &RigidBodySet,
-    slots: &[SlotInfo],
+    slots: &dyn Fn(u32) -> SlotInfo,
     hooks: &MaterialHooks,
     roll: &mut RollingState,
     dt_s: f64,
@@ -162,7 +162,7 @@ pub fn contact_pass(
         // Penetration depth of the deepest contact point (narrow phase, start of the step).
         let depth = pair.manifolds().iter().flat_map(|m| m.points.iter()).fold(0.0f64, |a, c| a.max(-c.dist));
         let diam = |s: Side| match s {
-            Side::Particle { slot, .. } => 2.0 * slots[slot as usize].radius_m,
+            Side::Particle { slot, .. } => 2.0 * slots(slot).radius_m,
             Side::Wall { .. } => f64::INFINITY,
         };
         let ratio = depth / diam(s1).min(diam(s2));
@@ -212,7 +212,7 @@ fn rolling_torque(
     n: DVec3,
     fn_n: f64,
     c: &PairCoeffs,
-    slots: &[SlotInfo],
+    slots: &dyn Fn(u32) -> SlotInfo,
     bodies: &RigidBodySet,
     roll: &mut RollingState,
     key: (ColliderHandle, ColliderHandle),
@@ -221,7 +221,7 @@ fn rolling_torque(
 ) -> (DVec3, DVec3) {
     let info = |s: Side| match s {
         Side::Particle { slot, .. } => {
-            let sl = slots[slot as usize];
+            let sl = slots(slot);
             (bodies[sl.body].angvel(), sl.radius_m, sl.mass_kg, sl.inertia_kg_m2)
         }
         Side::Wall { .. } => (DVec3::ZERO, f64::INFINITY, f64::INFINITY, f64::INFINITY),

@@ -4,7 +4,7 @@
 //!
 //! # Contact model: Rapier's solver, with the pair's coefficients (the design chosen, and why)
 //! Rapier solves contacts as velocity constraints with a soft position correction, not as a
-//! force law. What each knob does, measured (tests in `tests/rapier_contacts.rs`, figures in
+//! force law. What each knob does, measured (tests in `tests/analytic_contacts.rs`, figures in
 //! `hopper-dem verify`):
 //! - **Restitution** is a velocity rule on newly touching points, applied after the substeps:
 //!   the hook sets the pair's `e` on every manifold. A ball rebounds at exactly the input `e`,
@@ -195,16 +195,6 @@ impl RapierEngine {
         Ok(())
     }
 
-    fn slots(&self) -> Vec<SlotInfo> {
-        self.parts
-            .iter()
-            .map(|b| {
-                let c = &self.classes[b.class as usize];
-                SlotInfo { body: b.body, radius_m: c.radius_m, mass_kg: c.mass_kg, inertia_kg_m2: c.inertia_mean_kg_m2 }
-            })
-            .collect()
-    }
-
     fn check(&self, max_overlap: f64, worst: Option<u32>) -> Result<(), EngineError> {
         let q = self.world.quarantine();
         let bad = self.parts.iter().find(|b| {
@@ -325,13 +315,7 @@ impl Engine for RapierEngine {
     fn insert(&mut self, batch: &[NewParticle]) -> InsertReport {
         let mut rep = InsertReport::default();
         for np in batch {
-            let finite = np
-                .position_m
-                .iter()
-                .chain(&np.velocity_m_per_s)
-                .chain(&np.angular_velocity_rad_per_s)
-                .chain(&np.orientation)
-                .all(|c| c.is_finite());
+            let finite = np.motion_is_finite() && np.orientation.iter().all(|c| c.is_finite());
             let Some(c) = self.classes.get(np.class as usize).filter(|_| finite) else {
                 rep.rejected += 1;
                 continue;
@@ -416,14 +400,20 @@ impl Engine for RapierEngine {
         self.world.step_with_events(&self.hooks, &());
         self.time_s += dt_s;
         self.steps += 1;
-        let slots = self.slots();
+        // Per-slot data, looked up on demand (no per-step copy of every particle).
+        let (parts, classes) = (&self.parts, &self.classes);
+        let slot = |i: u32| {
+            let b = &parts[i as usize];
+            let c = &classes[b.class as usize];
+            SlotInfo { body: b.body, radius_m: c.radius_m, mass_kg: c.mass_kg, inertia_kg_m2: c.inertia_mean_kg_m2 }
+        };
         self.torque.iter_mut().for_each(|t| *t = DVec3::ZERO);
         self.wall_force.iter_mut().for_each(|f| *f = DVec3::ZERO);
         let st = contact_pass(
             &self.world.narrow_phase,
             &self.world.colliders,
             &self.world.bodies,
-            &slots,
+            &slot,
             &self.hooks,
             &mut self.roll,
             dt_s,

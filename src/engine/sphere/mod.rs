@@ -172,13 +172,7 @@ impl Engine for SphereEngine {
         let mut rep = InsertReport::default();
         self.p.reserve(batch.len());
         for np in batch {
-            let ok = (np.class as usize) < self.classes.len()
-                && np
-                    .position_m
-                    .iter()
-                    .chain(&np.velocity_m_per_s)
-                    .chain(&np.angular_velocity_rad_per_s)
-                    .all(|c| c.is_finite());
+            let ok = (np.class as usize) < self.classes.len() && np.motion_is_finite();
             if !ok {
                 rep.rejected += 1;
                 continue;
