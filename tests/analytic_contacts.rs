@@ -1,5 +1,7 @@
-//! Every contact law against its analytic answer, one test per group of `hopper-dem verify`
-//! (tolerances are set and justified in `src/verify/cases.rs`).
+//! Every contact law against its analytic answer, one test per group of `hopper-dem verify`:
+//! the sphere engine (tolerances set and justified in `src/verify/cases.rs`) and the rapier
+//! engine's balls and hulls (issue #5: restitution and momentum, incline, a settled hull bed,
+//! no tunnelling at pour speed; tolerances in `src/verify/hulls.rs`).
 
 use hopper_dem::verify;
 
@@ -57,4 +59,24 @@ fn elastic_gas_conserves_energy() {
 #[test]
 fn bed_at_rest_does_not_creep() {
     assert_group("rest");
+}
+
+#[test]
+fn rapier_restitution_and_momentum_of_balls_and_hulls() {
+    assert_group("rapier-restitution");
+}
+
+#[test]
+fn rapier_hull_sticks_below_and_slides_above_the_friction_angle() {
+    assert_group("rapier-incline");
+}
+
+#[test]
+fn rapier_settled_hull_bed_stays_at_rest() {
+    assert_group("rapier-rest");
+}
+
+#[test]
+fn rapier_hulls_at_pour_speed_do_not_pass_through_walls() {
+    assert_group("rapier-walls");
 }

@@ -14,7 +14,7 @@
 //! a time until the convex hull has exactly `vertices` vertices; the hull is then centred on its
 //! centroid and scaled to unit equivalent-volume diameter.
 
-use super::{hull_from_points, Hull, ShapeFile};
+use super::{cross, hull_from_points, Hull, ShapeFile};
 use parry3d_f64::math::Vector;
 use parry3d_f64::shape::SharedShape;
 use rand::{Rng, SeedableRng};
@@ -58,8 +58,7 @@ pub fn info(h: &Hull) -> ShapeInfo {
         .iter()
         .map(|t| {
             let (a, b, c) = (v[t[0] as usize], v[t[1] as usize], v[t[2] as usize]);
-            let (u, w) = ([b[0] - a[0], b[1] - a[1], b[2] - a[2]], [c[0] - a[0], c[1] - a[1], c[2] - a[2]]);
-            let x = [u[1] * w[2] - u[2] * w[1], u[2] * w[0] - u[0] * w[2], u[0] * w[1] - u[1] * w[0]];
+            let x = cross(sub(b, a), sub(c, a));
             0.5 * (x[0] * x[0] + x[1] * x[1] + x[2] * x[2]).sqrt()
         })
         .sum();
@@ -218,10 +217,6 @@ pub fn svg(h: &Hull, size_px: u32) -> String {
 
 fn sub(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
     [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
-}
-
-fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
-    [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
 }
 
 fn round12(x: f64) -> f64 {

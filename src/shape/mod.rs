@@ -45,13 +45,10 @@ impl Hull {
 
     /// Centre of volume (the centre of mass at uniform density), in the file's units.
     pub fn centroid(&self) -> [f64; 3] {
-        let v = &self.vertices;
+        // Each tetrahedron's centroid is (0 + a + b + c) / 4, weighted by its signed volume.
         let mut c = [0.0; 3];
         let mut vol = 0.0;
-        for t in &self.triangles {
-            let (a, b, d) = (v[t[0] as usize], v[t[1] as usize], v[t[2] as usize]);
-            let cross = [b[1] * d[2] - b[2] * d[1], b[2] * d[0] - b[0] * d[2], b[0] * d[1] - b[1] * d[0]];
-            let w = (a[0] * cross[0] + a[1] * cross[1] + a[2] * cross[2]) / 6.0;
+        for (w, [a, b, d]) in tetrahedra(&self.vertices, &self.triangles) {
             vol += w;
             for k in 0..3 {
                 c[k] += w * (a[k] + b[k] + d[k]) / 4.0;
@@ -146,14 +143,22 @@ pub fn hull_from_points(name: &str, points: &[[f64; 3]]) -> Result<Hull, String>
     Ok(Hull { name: name.to_string(), vertices, triangles: tris, volume })
 }
 
+/// Cross product a x b.
+pub(crate) fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
+    [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+}
+
+/// Signed volume of the tetrahedron (origin, a, b, c) of each triangle, with its three corners.
+fn tetrahedra<'a>(v: &'a [[f64; 3]], tris: &'a [[u32; 3]]) -> impl Iterator<Item = (f64, [[f64; 3]; 3])> + 'a {
+    tris.iter().map(move |t| {
+        let (a, b, c) = (v[t[0] as usize], v[t[1] as usize], v[t[2] as usize]);
+        let x = cross(b, c);
+        ((a[0] * x[0] + a[1] * x[1] + a[2] * x[2]) / 6.0, [a, b, c])
+    })
+}
+
 fn signed_volume(v: &[[f64; 3]], tris: &[[u32; 3]]) -> f64 {
-    tris.iter()
-        .map(|t| {
-            let (a, b, c) = (v[t[0] as usize], v[t[1] as usize], v[t[2] as usize]);
-            let cross = [b[1] * c[2] - b[2] * c[1], b[2] * c[0] - b[0] * c[2], b[0] * c[1] - b[1] * c[0]];
-            (a[0] * cross[0] + a[1] * cross[1] + a[2] * cross[2]) / 6.0
-        })
-        .sum()
+    tetrahedra(v, tris).map(|(w, _)| w).sum()
 }
 
 fn bounding_extent(points: &[[f64; 3]]) -> f64 {
