@@ -184,8 +184,8 @@ fn run_variant(
     let s = variant_scene(base, v, root, mass_scale)?;
     eprintln!("{}: started ({} engine, dt {:.3e} s, {} threads)", v.label, s.engine.name(), s.dt_s, threads);
     let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().map_err(|e| e.to_string())?;
-    let opts = crate::run::RunOptions { quiet: true, vtk_dir: None };
-    let out = pool.install(|| crate::run::run(&s, &opts)).map_err(|e| format!("{}: {e}", v.label))?;
+    let opts = crate::run::RunOptions { quiet: true, run_dir: Some(dir.clone()), ..Default::default() };
+    let out = pool.install(|| crate::run::run_or_resume(&s, &opts)).map_err(|e| format!("{}: {e}", v.label))?;
     crate::output::write_run(&dir, &out.summary, &out.samples).map_err(|e| e.to_string())?;
     let feed = crate::measure::feed_fractions(&s);
     crate::output::write_pictures(&dir, &out.summary, &out.samples, &feed).map_err(|e| e.to_string())?;

@@ -36,7 +36,7 @@ fn run_with_frames(scene_file: &str) -> (Frame, PathBuf, serde_json::Value) {
     let s = hopper_dem::scene::load(&path).unwrap_or_else(|e| panic!("{e}"));
     let dir = std::env::temp_dir().join(format!("hopper-dem-vtk-{}-{}", std::process::id(), scene_file));
     let _ = std::fs::remove_dir_all(&dir);
-    let opts = RunOptions { quiet: true, vtk_dir: Some(dir.clone()) };
+    let opts = RunOptions { quiet: true, vtk_dir: Some(dir.clone()), ..Default::default() };
     let frame = run(&s, &opts).unwrap_or_else(|e| panic!("{e}")).frame;
     let out = Command::new("python3")
         .arg(Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/py/read_vtk.py"))

@@ -45,6 +45,33 @@ pub enum Command {
         /// Write ParaView frames to DIR/vtk (also `output: (vtk: true)` in the scene).
         #[arg(long)]
         vtk: bool,
+        /// Write a checkpoint every S seconds of simulated time into DIR/checkpoints
+        /// (overrides `output.checkpoint_every`).
+        #[arg(long, value_name = "S")]
+        checkpoint_every: Option<f64>,
+        /// Stop at simulated time T as if interrupted (a checkpoint is written; `resume` goes on).
+        #[arg(long, value_name = "T")]
+        stop_at: Option<f64>,
+        /// Start again even if DIR holds checkpoints of an earlier run (they are deleted).
+        #[arg(long)]
+        fresh: bool,
+    },
+    /// Continue an interrupted run from the newest checkpoint in DIR/checkpoints.
+    Resume {
+        /// The run's output folder.
+        dir: PathBuf,
+        /// Resume from this checkpoint file instead of the newest.
+        #[arg(long)]
+        checkpoint: Option<PathBuf>,
+        /// Worker threads (default: all cores).
+        #[arg(long)]
+        threads: Option<usize>,
+        /// No progress lines.
+        #[arg(long)]
+        quiet: bool,
+        /// Stop at simulated time T as if interrupted.
+        #[arg(long, value_name = "T")]
+        stop_at: Option<f64>,
     },
     /// Time the benchmark beds (settled 10,000-particle beds) and print particle-steps/s.
     Bench {
@@ -174,21 +201,61 @@ fn run(cli: Cli) -> miette::Result<ExitCode> {
             }
             Ok(ExitCode::SUCCESS)
         }
-        Command::Run { scene, out, threads, quiet, vtk } => {
+        Command::Run { scene, out, threads, quiet, vtk, checkpoint_every, stop_at, fresh } => {
             let s = crate::scene::load(&scene)?;
             for w in &s.warnings {
                 eprintln!("warning: {}: {w}", scene.display());
             }
+            if let Some(e) = checkpoint_every.filter(|e| !(e.is_finite() && *e > 0.0)) {
+                return Err(miette::miette!("--checkpoint-every {e}: must be a positive number of seconds"));
+            }
             let dir = out.unwrap_or_else(|| PathBuf::from("out").join(&s.file.name));
             crate::output::prepare_dir(&dir).into_diagnostic()?;
-            let vtk_dir = (vtk || s.file.output.vtk).then(|| dir.join("vtk"));
-            let opts = crate::run::RunOptions { quiet, vtk_dir };
-            let outcome = with_threads(threads, || crate::run::run(&s, &opts))?.into_diagnostic()?;
-            crate::output::write_run(&dir, &outcome.summary, &outcome.samples).into_diagnostic()?;
-            let feed = crate::measure::feed_fractions(&s);
-            crate::output::write_pictures(&dir, &outcome.summary, &outcome.samples, &feed).into_diagnostic()?;
-            report::print_run(&outcome.summary, &dir);
-            Ok(ExitCode::SUCCESS)
+            let old = crate::run::checkpoint::list(&dir);
+            if !old.is_empty() && !fresh {
+                return Err(miette::miette!(
+                    "{} holds {} checkpoint(s) of an earlier run (newest {}): continue it with `hopper-dem resume {}`, or pass --fresh to start again and delete them",
+                    dir.display(),
+                    old.len(),
+                    old[0].display(),
+                    dir.display()
+                ));
+            }
+            for f in old {
+                std::fs::remove_file(&f).into_diagnostic()?;
+            }
+            let opts = crate::run::RunOptions {
+                quiet,
+                vtk_dir: (vtk || s.file.output.vtk).then(|| dir.join("vtk")),
+                run_dir: Some(dir.clone()),
+                checkpoint_every_s: checkpoint_every,
+                stop_at_s: stop_at,
+            };
+            install_interrupt_handler();
+            let result = with_threads(threads, || crate::run::run(&s, &opts))?;
+            finish_run(&s, &dir, result)
+        }
+        Command::Resume { dir, checkpoint, threads, quiet, stop_at } => {
+            use crate::run::checkpoint as ck;
+            let (c, from) = match checkpoint {
+                Some(p) => (ck::load(&p).map_err(|why| miette::miette!("{}: {why}", p.display()))?, p),
+                None => ck::load_latest(&dir).map_err(|e| miette::miette!("{e}"))?,
+            };
+            let file: crate::scene::schema::SceneFile = crate::scene::ron_options()
+                .from_str(&c.scene_ron)
+                .map_err(|e| miette::miette!("{}: the scene it holds does not parse: {e}", from.display()))?;
+            let s = crate::scene::from_file(&c.scene_path, file)?;
+            eprintln!("resuming {} from {} (t = {:.4} s, step {})", s.file.name, from.display(), c.time_s, c.steps);
+            let opts = crate::run::RunOptions {
+                quiet,
+                vtk_dir: c.runner.vtk.is_some().then(|| dir.join("vtk")),
+                run_dir: Some(dir.clone()),
+                checkpoint_every_s: None,
+                stop_at_s: stop_at,
+            };
+            install_interrupt_handler();
+            let result = with_threads(threads, || crate::run::resume(&s, c, from, &opts).map(|(o, _)| o))?;
+            finish_run(&s, &dir, result)
         }
         Command::Bench { threads, steps, json, only, in_process } => bench_cmd(threads, steps, json, only, in_process),
         Command::Shapes { what } => shapes_cmd(what),
@@ -234,6 +301,50 @@ fn run(cli: Cli) -> miette::Result<ExitCode> {
             Ok(if checks.iter().all(|c| c.pass) { ExitCode::SUCCESS } else { ExitCode::FAILURE })
         }
     }
+}
+
+/// Ctrl-C and SIGTERM: the first asks the run for a checkpoint at the next step boundary,
+/// the second exits at once (the last checkpoint is whole: it was renamed into place).
+fn install_interrupt_handler() {
+    use std::sync::atomic::Ordering;
+    let _ = ctrlc::set_handler(|| {
+        if crate::run::INTERRUPT.swap(true, Ordering::SeqCst) {
+            eprintln!("\ninterrupted again: exiting now; the last checkpoint is intact");
+            std::process::exit(130);
+        }
+        eprintln!("\ninterrupt: writing a checkpoint at the next step (press Ctrl-C again to exit at once)");
+    });
+}
+
+/// Writes the outputs of a finished run, or explains a stopped one.
+fn finish_run(
+    s: &crate::scene::Scene,
+    dir: &std::path::Path,
+    result: Result<crate::run::Outcome, crate::run::RunError>,
+) -> miette::Result<ExitCode> {
+    let outcome = match result {
+        Ok(o) => o,
+        Err(e @ crate::run::RunError::Interrupted { .. }) => {
+            eprintln!("{e}");
+            return Ok(ExitCode::from(130));
+        }
+        Err(e) => {
+            let last = crate::run::checkpoint::list(dir).into_iter().next();
+            let hint = match last {
+                Some(p) => format!(
+                    "\nThe last good checkpoint is {} and the frames written so far are kept; fix the cause first (a resumed run repeats the same steps).",
+                    p.display()
+                ),
+                None => String::new(),
+            };
+            return Err(miette::miette!("{}: {e}{hint}", s.path.display()));
+        }
+    };
+    crate::output::write_run(dir, &outcome.summary, &outcome.samples).into_diagnostic()?;
+    let feed = crate::measure::feed_fractions(s);
+    crate::output::write_pictures(dir, &outcome.summary, &outcome.samples, &feed).into_diagnostic()?;
+    report::print_run(&outcome.summary, dir);
+    Ok(ExitCode::SUCCESS)
 }
 
 fn shapes_cmd(what: ShapesCmd) -> miette::Result<ExitCode> {

@@ -57,7 +57,7 @@ pub enum WallCommand {
 }
 
 /// Figures of one step.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub struct StepStats {
     /// Particle-particle and particle-wall contacts.
     pub contacts: usize,
@@ -151,6 +151,14 @@ pub enum EngineError {
     /// A wall command named no wall. Fix: use a wall name from the scene.
     #[error("no wall named \"{0}\"")]
     NoSuchWall(String),
+    /// A state snapshot could not be made or does not fit this engine and scene.
+    #[error("engine {engine} state snapshot: {what}")]
+    Snapshot {
+        /// Engine name.
+        engine: &'static str,
+        /// What went wrong.
+        what: String,
+    },
 }
 
 /// A running simulation. Implemented by [`sphere::SphereEngine`] and [`rapier::RapierEngine`].
@@ -181,6 +189,12 @@ pub trait Engine: Send {
     fn frame(&self, out: &mut Frame);
     /// Bytes of simulation state the engine holds (particles and contacts).
     fn memory_bytes(&self) -> usize;
+    /// The whole dynamic state (particles, contact history, walls present, clocks) as bytes,
+    /// for a checkpoint. Stepping on from [`Engine::restore`] of it is bit-identical.
+    fn snapshot(&self) -> Result<Vec<u8>, EngineError>;
+    /// Replaces the dynamic state by a [`Engine::snapshot`] of an engine built from the same
+    /// scene.
+    fn restore(&mut self, bytes: &[u8]) -> Result<(), EngineError>;
 }
 
 /// Builds the engine a scene asks for.

@@ -17,8 +17,8 @@ use rand_pcg::Pcg64;
 /// Highest solid fraction a random insertion slab can take; validation keeps the stream below.
 pub const MAX_SLAB_SOLID_FRACTION: f64 = 0.3;
 
-/// State of one pour stream.
-#[derive(Debug, Clone)]
+/// State of one pour stream (saved in checkpoints).
+#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
 pub struct Pour {
     center: V3,
     radius_m: f64,

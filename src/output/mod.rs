@@ -27,11 +27,27 @@ pub enum OutputError {
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), OutputError> {
     let err = |e: std::io::Error| OutputError::Write { path: path.to_path_buf(), reason: e.to_string() };
     let tmp = path.with_extension(format!("{}.tmp", path.extension().and_then(|e| e.to_str()).unwrap_or("")));
-    let mut f = std::fs::File::create(&tmp).map_err(err)?;
-    f.write_all(bytes).map_err(err)?;
-    f.sync_all().map_err(err)?;
-    drop(f);
-    std::fs::rename(&tmp, path).map_err(err)
+    write_via(&tmp, path, |f| f.write_all(bytes)).map_err(err)
+}
+
+/// Writes through `fill` into `tmp`, syncs and renames it to `path`; on any failure (a full
+/// disk, say) removes `tmp`, so no partial file is left under either name.
+pub fn write_via(
+    tmp: &Path,
+    path: &Path,
+    fill: impl FnOnce(&mut dyn Write) -> std::io::Result<()>,
+) -> std::io::Result<()> {
+    let result = (|| {
+        let mut f = std::fs::File::create(tmp)?;
+        fill(&mut f)?;
+        f.sync_all()?;
+        drop(f);
+        std::fs::rename(tmp, path)
+    })();
+    if result.is_err() {
+        let _ = std::fs::remove_file(tmp);
+    }
+    result
 }
 
 /// Creates the output folder, or says why it cannot.

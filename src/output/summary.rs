@@ -92,6 +92,9 @@ pub struct Summary {
     pub wall_time: f64,
     /// Particle-steps per wall-clock second.
     pub particle_steps_per_second: f64,
+    /// The checkpoint this run was last resumed from, if it was.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub resumed_from: Option<String>,
     /// Stage records.
     pub stages: Vec<StageRecord>,
     /// Radial profile after the (last) fill.

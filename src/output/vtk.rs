@@ -38,7 +38,41 @@ pub struct VtkWriter {
     count: usize,
 }
 
+/// What a [`VtkWriter`] has written so far (saved in checkpoints, so a resumed run goes on
+/// numbering frames and keeps the whole series in its `.pvd` files).
+#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
+pub struct VtkState {
+    next_s: f64,
+    particles: Vec<(f64, String)>,
+    hull_frames: Vec<(f64, String)>,
+    wall_frames: Vec<(f64, String)>,
+    last_walls: Option<Vec<bool>>,
+    count: usize,
+}
+
 impl VtkWriter {
+    /// The frames written so far.
+    pub fn state(&self) -> VtkState {
+        VtkState {
+            next_s: self.next_s,
+            particles: self.particles.clone(),
+            hull_frames: self.hull_frames.clone(),
+            wall_frames: self.wall_frames.clone(),
+            last_walls: self.last_walls.clone(),
+            count: self.count,
+        }
+    }
+
+    /// Goes on from a saved [`VtkState`].
+    pub fn restore(&mut self, s: VtkState) {
+        self.next_s = s.next_s;
+        self.particles = s.particles;
+        self.hull_frames = s.hull_frames;
+        self.wall_frames = s.wall_frames;
+        self.last_walls = s.last_walls;
+        self.count = s.count;
+    }
+
     /// A writer into `dir` (created), one frame every `every_s` of simulated time.
     pub fn new(dir: &Path, scene: &Scene, every_s: f64) -> Result<VtkWriter, OutputError> {
         super::prepare_dir(dir)?;

@@ -2,6 +2,7 @@
 //! scene's particles, runs the stages in order, samples the time series, guards against
 //! instability and energy growth, and assembles the [`Summary`].
 
+pub mod checkpoint;
 mod progress;
 mod stages;
 
@@ -13,7 +14,13 @@ use crate::scene::schema::StageSpec;
 use crate::scene::Scene;
 use rand::SeedableRng;
 use rand_pcg::Pcg64;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
+
+/// Set by the Ctrl-C / SIGTERM handler (see `cli`): the run writes a checkpoint at the next
+/// step boundary and stops with [`RunError::Interrupted`].
+pub static INTERRUPT: AtomicBool = AtomicBool::new(false);
 
 /// Interval between ParaView frames when the scene does not set `output.frame_every`, s.
 pub const DEFAULT_FRAME_EVERY_S: f64 = 0.05;
@@ -26,7 +33,14 @@ pub struct RunOptions {
     /// Print no progress lines.
     pub quiet: bool,
     /// Write ParaView frames into this folder (`DIR/vtk`), every `output.frame_every`.
-    pub vtk_dir: Option<std::path::PathBuf>,
+    pub vtk_dir: Option<PathBuf>,
+    /// The run's output folder: checkpoints go to `DIR/checkpoints` (every
+    /// `checkpoint_every_s`, and when the run is interrupted). `None`: no checkpoints.
+    pub run_dir: Option<PathBuf>,
+    /// Interval between checkpoints, s of simulated time (overrides `output.checkpoint_every`).
+    pub checkpoint_every_s: Option<f64>,
+    /// Stop as if interrupted at the first step boundary at or after this simulated time, s.
+    pub stop_at_s: Option<f64>,
 }
 
 /// Why a run stopped early.
@@ -38,6 +52,31 @@ pub enum RunError {
     /// A frame could not be written. Fix: as the message says (path, permissions, space).
     #[error(transparent)]
     Output(#[from] crate::output::OutputError),
+    /// Stopped by Ctrl-C, SIGTERM or `stop_at_s`, with a checkpoint to resume from.
+    #[error("interrupted at t = {time_s:.6e} s (step {step}); {}", match checkpoint {
+        Some(p) => format!("checkpoint {} written; continue with `hopper-dem resume {}`", p.display(), p.parent().and_then(Path::parent).unwrap_or(Path::new(".")).display()),
+        None => "no checkpoint (the run has no output folder)".to_string(),
+    })]
+    Interrupted {
+        /// Simulated time, s.
+        time_s: f64,
+        /// Step.
+        step: u64,
+        /// The checkpoint written.
+        checkpoint: Option<PathBuf>,
+    },
+    /// A particle left every wall that should hold it in a scene where that fails the run.
+    #[error("particle {particle} escaped at t = {time_s:.6e} s (stage {stage}) at ({:.4e}, {:.4e}, {:.4e}) m: it went through a wall or out of the walls' reach. Likely cause: dt too large for the wall contacts, or a wall thinner than a step's travel; lower dt (see `hopper-dem check`)", position_m[0], position_m[1], position_m[2])]
+    Escaped {
+        /// Simulated time, s.
+        time_s: f64,
+        /// Stage index.
+        stage: usize,
+        /// The particle.
+        particle: u64,
+        /// Where it was found, m.
+        position_m: [f64; 3],
+    },
     /// Mechanical energy grew with no input: the integration is unstable.
     #[error("unstable at t = {time_s:.6e} s (stage {stage}): kinetic + potential energy grew by {growth_j:.3e} J above its lowest value since the last particle or wall change ({reference_j:.3e} J), more than the kinetic energy that contacts could have stored. Likely cause: dt too large or contacts too stiff for it; lower dt (see `hopper-dem check`)")]
     EnergyGrowth {
@@ -53,7 +92,7 @@ pub enum RunError {
 }
 
 /// One row of the time series.
-#[derive(Debug, Clone, serde::Serialize)]
+#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
 pub struct Sample {
     /// Simulated time, s.
     pub time_s: f64,
@@ -101,7 +140,44 @@ pub struct Runner<'a> {
     pub(crate) started: Instant,
     pub(crate) progress: progress::Progress,
     pub(crate) stage_t0_s: f64,
+    pub(crate) cursor: Option<stages::Cursor>,
     pub(crate) vtk: Option<crate::output::vtk::VtkWriter>,
+    pub(crate) opts: RunOptions,
+    pub(crate) next_checkpoint_s: f64,
+    /// Wall time of the run's earlier legs (before a resume), s.
+    pub(crate) wall_time_before_s: f64,
+    /// The last checkpoint written or resumed from.
+    pub(crate) last_checkpoint: Option<PathBuf>,
+    /// The checkpoint this leg of the run started from.
+    pub(crate) resumed_from: Option<PathBuf>,
+    /// Lateral extent of the walls (x_min, x_max, y_min, y_max) widened by two largest
+    /// diameters, m; a particle outside it has escaped. `None` when a wall is unbounded.
+    pub(crate) reach_m: Option<[f64; 4]>,
+}
+
+/// Lateral extent of the scene's walls, widened by two largest diameters, m; `None` when a
+/// wall (a plane) has no lateral bound.
+fn wall_reach(scene: &Scene) -> Option<[f64; 4]> {
+    let mut b = [f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY];
+    let mut grow = |x0: f64, x1: f64, y0: f64, y1: f64| {
+        b = [b[0].min(x0), b[1].max(x1), b[2].min(y0), b[3].max(y1)];
+    };
+    for w in scene.file.walls.iter().filter_map(Wall::from_spec) {
+        match w {
+            Wall::Plane { .. } => return None,
+            Wall::Box { min, max, .. } => grow(min.x, max.x, min.y, max.y),
+            Wall::Cylinder { radius, .. } => grow(-radius, radius, -radius, radius),
+            Wall::Cone { r_bottom, r_top, .. } => {
+                let r = r_bottom.max(r_top);
+                grow(-r, r, -r, r)
+            }
+            Wall::Disk { center, radius, .. } => {
+                grow(center.x - radius, center.x + radius, center.y - radius, center.y + radius)
+            }
+        }
+    }
+    let margin = 2.0 * scene.classes.iter().map(|c| c.diameter_m).fold(0.0, f64::max);
+    (b[0] <= b[1]).then(|| [b[0] - margin, b[1] + margin, b[2] - margin, b[3] + margin])
 }
 
 /// What a finished run leaves: its summary, time series and final frame.
@@ -123,30 +199,212 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<Outcome, RunError> {
 pub fn run_keep(scene: &Scene, opts: &RunOptions) -> Result<(Outcome, Box<dyn Engine>), RunError> {
     let engine = engine::build(scene)?;
     let mut r = Runner::new(scene, engine, opts.clone());
-    if let Some(dir) = &opts.vtk_dir {
-        let every = scene.file.output.frame_every.unwrap_or(DEFAULT_FRAME_EVERY_S);
-        r.vtk = Some(crate::output::vtk::VtkWriter::new(dir, scene, every)?);
-    }
+    r.open_vtk()?;
     r.place_particles();
-    for (k, st) in scene.file.stages.iter().enumerate() {
-        r.stage = k;
-        r.stage_t0_s = r.engine.time_s();
-        let rec = r.run_stage(k, st)?;
-        r.records.push(rec);
+    r.drive()
+}
+
+/// Resumes from the newest checkpoint in `opts.run_dir` if it holds this very scene, else
+/// starts afresh (deleting checkpoints of another scene). For sweeps: an interrupted variant
+/// goes on where it stopped.
+pub fn run_or_resume(scene: &Scene, opts: &RunOptions) -> Result<Outcome, RunError> {
+    if let Some(dir) = &opts.run_dir {
+        let same = ron::ser::to_string_pretty(&scene.file, ron::ser::PrettyConfig::default()).ok();
+        let files = checkpoint::list(dir);
+        for f in &files {
+            match checkpoint::load(f) {
+                Ok(c) if same.as_deref() == Some(c.scene_ron.as_str()) => {
+                    return resume(scene, c, f.clone(), opts).map(|(o, _)| o);
+                }
+                _ => {}
+            }
+        }
+        for f in files {
+            let _ = std::fs::remove_file(f);
+        }
     }
-    // The end state, unless a frame was just written at this time.
-    if r.vtk.as_ref().is_some_and(|w| w.last_time_s() != Some(r.engine.time_s())) {
-        r.write_frame()?;
+    run(scene, opts)
+}
+
+/// Goes on with a run from a checkpoint (`scene` is the one it holds, see
+/// [`checkpoint::Checkpoint::scene_ron`]).
+pub fn resume(
+    scene: &Scene,
+    ckpt: checkpoint::Checkpoint,
+    from: PathBuf,
+    opts: &RunOptions,
+) -> Result<(Outcome, Box<dyn Engine>), RunError> {
+    let mut engine = engine::build(scene)?;
+    if engine.name() != ckpt.engine {
+        return Err(RunError::Engine(EngineError::Snapshot {
+            engine: engine.name(),
+            what: format!("the checkpoint was written by the {} engine", ckpt.engine),
+        }));
     }
-    r.progress.finish();
-    let summary = r.summary();
-    Ok((Outcome { summary, samples: r.samples, frame: r.frame }, r.engine))
+    engine.restore(&ckpt.engine_state)?;
+    let mut r = Runner::new(scene, engine, opts.clone());
+    r.open_vtk()?;
+    r.restore_state(ckpt.runner);
+    r.resumed_from = Some(from.clone());
+    r.last_checkpoint = Some(from);
+    r.drive()
+}
+
+impl Runner<'_> {
+    fn open_vtk(&mut self) -> Result<(), RunError> {
+        if let Some(dir) = &self.opts.vtk_dir {
+            let every = self.scene.file.output.frame_every.unwrap_or(DEFAULT_FRAME_EVERY_S);
+            self.vtk = Some(crate::output::vtk::VtkWriter::new(dir, self.scene, every)?);
+        }
+        Ok(())
+    }
+
+    /// Runs the stages from where the runner stands to the end.
+    fn drive(mut self) -> Result<(Outcome, Box<dyn Engine>), RunError> {
+        let n_stages = self.scene.file.stages.len();
+        while self.stage < n_stages {
+            let mut c = match self.cursor.take() {
+                Some(c) => c,
+                None => {
+                    self.stage_t0_s = self.engine.time_s();
+                    self.begin_stage(self.stage)?
+                }
+            };
+            loop {
+                if let Some(rec) = self.tick(&mut c)? {
+                    self.records.push(rec);
+                    break;
+                }
+                self.between_steps(&c)?;
+            }
+            self.stage += 1;
+        }
+        // The end state, unless a frame was just written at this time.
+        if self.vtk.as_ref().is_some_and(|w| w.last_time_s() != Some(self.engine.time_s())) {
+            self.write_frame()?;
+        }
+        self.progress.finish();
+        let summary = self.summary();
+        Ok((Outcome { summary, samples: self.samples, frame: self.frame }, self.engine))
+    }
+
+    /// At a step boundary: a checkpoint when one is due or the run is asked to stop.
+    fn between_steps(&mut self, c: &stages::Cursor) -> Result<(), RunError> {
+        let t = self.engine.time_s();
+        let stop = INTERRUPT.load(Ordering::Relaxed) || self.opts.stop_at_s.is_some_and(|s| t >= s);
+        let every = self.opts.checkpoint_every_s.or(self.scene.file.output.checkpoint_every);
+        let due = every.is_some_and(|_| t + 1e-12 >= self.next_checkpoint_s);
+        if !(due || stop) {
+            return Ok(());
+        }
+        if let Some(e) = every.filter(|e| *e > 0.0) {
+            while self.next_checkpoint_s <= t + 1e-12 {
+                self.next_checkpoint_s += e;
+            }
+        }
+        if self.opts.run_dir.is_some() {
+            self.write_checkpoint(c)?;
+        }
+        if stop {
+            self.progress.finish();
+            return Err(RunError::Interrupted {
+                time_s: t,
+                step: self.engine.steps(),
+                checkpoint: self.last_checkpoint.clone(),
+            });
+        }
+        Ok(())
+    }
+
+    /// The runner's side of a checkpoint.
+    fn state(&self, c: &stages::Cursor) -> checkpoint::RunnerState {
+        checkpoint::RunnerState {
+            rng: self.rng.clone(),
+            removed_walls: self.walls.iter().map(Option::is_none).collect(),
+            stage: self.stage,
+            cursor: Some(c.clone()),
+            records: self.records.clone(),
+            samples: self.samples.clone(),
+            discharged: self.discharged.clone(),
+            escaped: self.escaped.clone(),
+            inserted: self.inserted,
+            rejected: self.rejected,
+            max_overlap_ratio: self.max_overlap_ratio,
+            particle_steps: self.particle_steps,
+            next_sample_s: self.next_sample_s,
+            next_checkpoint_s: self.next_checkpoint_s,
+            energy_ref: self.energy_ref,
+            radial_after_fill: self.radial_after_fill.clone(),
+            radial_after_settle: self.radial_after_settle.clone(),
+            bulk_density: self.bulk_density,
+            last_stats: self.last_stats,
+            stage_t0_s: self.stage_t0_s,
+            wall_time_s: self.wall_time_s(),
+            vtk: self.vtk.as_ref().map(|w| w.state()),
+        }
+    }
+
+    fn restore_state(&mut self, s: checkpoint::RunnerState) {
+        self.rng = s.rng;
+        for (w, gone) in self.walls.iter_mut().zip(&s.removed_walls) {
+            if *gone {
+                *w = None;
+            }
+        }
+        self.stage = s.stage;
+        self.cursor = s.cursor;
+        self.records = s.records;
+        self.samples = s.samples;
+        self.discharged = s.discharged;
+        self.escaped = s.escaped;
+        self.inserted = s.inserted;
+        self.rejected = s.rejected;
+        self.max_overlap_ratio = s.max_overlap_ratio;
+        self.particle_steps = s.particle_steps;
+        self.next_sample_s = s.next_sample_s;
+        self.next_checkpoint_s = s.next_checkpoint_s;
+        self.energy_ref = s.energy_ref;
+        self.radial_after_fill = s.radial_after_fill;
+        self.radial_after_settle = s.radial_after_settle;
+        self.bulk_density = s.bulk_density;
+        self.last_stats = s.last_stats;
+        self.stage_t0_s = s.stage_t0_s;
+        self.wall_time_before_s = s.wall_time_s;
+        if let (Some(w), Some(v)) = (self.vtk.as_mut(), s.vtk) {
+            w.restore(v);
+        }
+    }
+
+    fn write_checkpoint(&mut self, c: &stages::Cursor) -> Result<(), RunError> {
+        let Some(dir) = self.opts.run_dir.clone() else { return Ok(()) };
+        let scene_ron =
+            ron::ser::to_string_pretty(&self.scene.file, ron::ser::PrettyConfig::default()).map_err(|e| {
+                crate::output::OutputError::Write { path: dir.join(checkpoint::SUBDIR), reason: format!("scene: {e}") }
+            })?;
+        let ckpt = checkpoint::Checkpoint {
+            scene_path: self.scene.path.clone(),
+            scene_ron,
+            engine: self.engine.name().to_string(),
+            time_s: self.engine.time_s(),
+            steps: self.engine.steps(),
+            runner: self.state(c),
+            engine_state: self.engine.snapshot()?,
+        };
+        self.last_checkpoint = Some(checkpoint::write(&dir, &ckpt)?);
+        Ok(())
+    }
+
+    /// Wall time of the whole run so far, all legs, s.
+    fn wall_time_s(&self) -> f64 {
+        self.wall_time_before_s + self.started.elapsed().as_secs_f64()
+    }
 }
 
 impl<'a> Runner<'a> {
     /// A runner over an engine built for the scene.
     pub fn new(scene: &'a Scene, engine: Box<dyn Engine>, opts: RunOptions) -> Runner<'a> {
         let sample_every_s = scene.file.output.every.unwrap_or(0.01);
+        let quiet = opts.quiet;
         Runner {
             scene,
             engine,
@@ -170,10 +428,17 @@ impl<'a> Runner<'a> {
             radial_after_settle: None,
             bulk_density: None,
             last_stats: Default::default(),
-            progress: progress::Progress::new(opts.quiet),
+            progress: progress::Progress::new(quiet),
             started: Instant::now(),
             stage_t0_s: 0.0,
             vtk: None,
+            cursor: None,
+            opts,
+            next_checkpoint_s: 0.0,
+            wall_time_before_s: 0.0,
+            last_checkpoint: None,
+            resumed_from: None,
+            reach_m: wall_reach(scene),
         }
     }
 
@@ -329,35 +594,44 @@ impl<'a> Runner<'a> {
         Ok(())
     }
 
-    /// Removes particles below the capture plane; books them as discharged or escaped.
-    pub(crate) fn capture(&mut self, z_capture_m: f64, discharging: bool) {
+    /// Removes particles below the capture plane, and those outside the walls' reach; books
+    /// them as discharged or escaped. An escape fails the run when the scene says so.
+    pub(crate) fn capture(&mut self, z_capture_m: f64, discharging: bool) -> Result<(), RunError> {
         let mut ids: Vec<ParticleId> = vec![];
+        let mut first_escape = None;
         for i in 0..self.frame.len() {
             let x = self.frame.position_m[i];
-            if x[2] < z_capture_m {
-                ids.push(self.frame.id[i]);
-                let rec = DischargeRecord {
-                    time_s: self.frame.time_s,
-                    class: self.frame.class[i],
-                    mass_kg: self.frame.mass_kg[i],
-                };
-                if discharging {
-                    self.discharged.push(rec);
-                } else {
-                    self.escaped.push(rec);
-                }
+            let outside = self.reach_m.is_some_and(|b| x[0] < b[0] || x[0] > b[1] || x[1] < b[2] || x[1] > b[3]);
+            if !(outside || x[2] < z_capture_m) {
+                continue;
             }
+            ids.push(self.frame.id[i]);
+            let rec = DischargeRecord {
+                time_s: self.frame.time_s,
+                class: self.frame.class[i],
+                mass_kg: self.frame.mass_kg[i],
+            };
+            if discharging && !outside {
+                self.discharged.push(rec);
+            } else {
+                self.escaped.push(rec);
+                first_escape.get_or_insert((self.frame.id[i].0, x));
+            }
+        }
+        if let Some((particle, position_m)) = first_escape.filter(|_| self.scene.fail_on_escape()) {
+            return Err(RunError::Escaped { time_s: self.frame.time_s, stage: self.stage, particle, position_m });
         }
         if !ids.is_empty() {
             self.engine.remove(&ids);
             self.engine.frame(&mut self.frame);
             self.energy_ref = None;
         }
+        Ok(())
     }
 
     fn summary(&mut self) -> Summary {
         self.engine.frame(&mut self.frame);
-        let wall_time = self.started.elapsed().as_secs_f64();
+        let wall_time = self.wall_time_s();
         let s = self.scene;
         let placed = !s.file.particles.is_empty();
         let classes: Vec<String> = s.classes.iter().map(|c| c.name.clone()).collect();
@@ -376,6 +650,7 @@ impl<'a> Runner<'a> {
             simulated_time: self.engine.time_s(),
             wall_time,
             particle_steps_per_second: self.particle_steps / wall_time.max(1e-9),
+            resumed_from: self.resumed_from.as_ref().map(|p| p.display().to_string()),
             stages: self.records.clone(),
             radial: self.radial_after_fill.clone(),
             radial_after_settle: self.radial_after_settle.clone(),

@@ -1,5 +1,7 @@
-//! The stages: Fill (packed or pour), Settle, Discharge, Run. Each returns a record of what it
-//! did; a stage that hits its time limit says so in the record instead of failing silently.
+//! The stages: Fill (packed or pour), Settle, Discharge, Run. Each stage is a [`Cursor`] that
+//! the driver advances one step at a time, so that everything a stage has done so far lives in
+//! data a checkpoint can hold. A stage returns a record of what it did; one that hits its time
+//! limit says so in the record instead of failing silently.
 
 use super::{RunError, Runner};
 use crate::engine::WallCommand;
@@ -7,6 +9,7 @@ use crate::insert::{self, pour::Pour, Occupancy};
 use crate::measure;
 use crate::output::summary::StageRecord;
 use crate::scene::schema::{DischargeUntil, FillSource, SettleUntil, StageSpec, WallSpec};
+use serde::{Deserialize, Serialize};
 
 /// Simulated time between checks of stage criteria, energy and the capture plane, s.
 pub const CHECK_INTERVAL_S: f64 = 1.0e-3;
@@ -22,6 +25,40 @@ pub fn stage_name(s: &StageSpec) -> &'static str {
         StageSpec::Discharge { .. } => "Discharge",
         StageSpec::Run { .. } => "Run",
     }
+}
+
+/// Where a stage stands: its start, the steps it has taken in its current phase, and the
+/// phase's own state.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct Cursor {
+    /// Stage index.
+    pub k: usize,
+    /// Simulated time at the stage's start, s.
+    t0_s: f64,
+    /// Engine steps at the stage's start.
+    s0: u64,
+    /// Inserted and rejected counts at the stage's start.
+    n0: (usize, usize),
+    /// Steps taken in the current phase.
+    s: u64,
+    phase: Phase,
+}
+
+/// The phase of a stage and what it carries between steps.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+enum Phase {
+    /// `Run`: `n` steps in all.
+    Run { n: u64 },
+    /// A pour stream inserting.
+    Pour { pour: Box<Pour>, limit_s: f64, event_steps: u64 },
+    /// The stream is in; `n` steps for the last of it to land.
+    Land { pour: Box<Pour>, n: u64 },
+    /// `Settle`: the last kinetic energy per unit mass, J/kg.
+    Settle { ke_per_kg: f64 },
+    /// `Discharge`: the charge at the gate's opening, kg, and the last outflow time, s.
+    Discharge { charge_kg: f64, last_out_s: f64 },
+    /// Finished (a packed fill finishes at once).
+    Done { completed: bool, ended_by: String },
 }
 
 /// Lowest point of the scene's walls, m (for the default capture plane).
@@ -59,76 +96,213 @@ impl Runner<'_> {
         given.unwrap_or_else(|| lowest_wall_z(&self.scene.file.walls).unwrap_or(f64::NEG_INFINITY) - 2.0 * self.d_max())
     }
 
-    /// Runs stage `k`.
-    pub(crate) fn run_stage(&mut self, k: usize, st: &StageSpec) -> Result<StageRecord, RunError> {
-        let t0 = self.engine.time_s();
-        let s0 = self.engine.steps();
-        let n0 = (self.inserted.0, self.rejected);
-        let (completed, ended_by) = match st {
-            StageSpec::Run { time } => {
-                let n = (time / self.dt_s).round() as u64;
-                self.steps_checked(n)?;
-                (true, format!("ran {time} s"))
-            }
+    /// Starts stage `k`: what happens before its first step (a packed fill happens whole).
+    pub(crate) fn begin_stage(&mut self, k: usize) -> Result<Cursor, RunError> {
+        let scene = self.scene;
+        let st = &scene.file.stages[k];
+        let mut c = Cursor {
+            k,
+            t0_s: self.engine.time_s(),
+            s0: self.engine.steps(),
+            n0: (self.inserted.0, self.rejected),
+            s: 0,
+            phase: Phase::Run { n: 0 },
+        };
+        c.phase = match st {
+            StageSpec::Run { time } => Phase::Run { n: (time / self.dt_s).round() as u64 },
             StageSpec::Fill { source: FillSource::Packed { region }, .. } => {
-                self.engine.frame(&mut self.frame);
-                let mut occ = Occupancy::new(self.d_max());
-                let factor = self.bound_factors();
-                for ((x, r), c) in self.frame.position_m.iter().zip(&self.frame.radius_m).zip(&self.frame.class) {
-                    occ.add(crate::geometry::V3::new(x[0], x[1], x[2]), r * factor[*c as usize]);
+                let rejected = self.packed_fill(region.clone());
+                let placed = self.inserted.0 - c.n0.0;
+                Phase::Done {
+                    completed: rejected == 0,
+                    ended_by: format!("packed {placed} particles, {rejected} found no room"),
                 }
-                let todo: Vec<(u16, f64, u64)> = self
+            }
+            StageSpec::Fill { source: FillSource::Pour { center, radius, mass_rate, speed }, max_time } => {
+                let classes = self
                     .scene
                     .classes
                     .iter()
                     .enumerate()
-                    .map(|(i, c)| (i as u16, c.bounding_radius_m(), c.fill_count))
+                    .map(|(i, c)| (i as u16, c.bounding_radius_m(), c.mass_kg, c.fill_count))
                     .collect();
-                let walls = self.active_walls();
-                let (batch, rejected) = insert::packed(region, &todo, &mut occ, &walls, &mut self.rng);
-                self.insert(&batch);
-                self.rejected += rejected;
-                self.after_fill();
-                (rejected == 0, format!("packed {} particles, {rejected} found no room", batch.len()))
+                let g = self.scene.file.gravity_m_per_s2();
+                let mut pour = Pour::new(*center, *radius, *mass_rate, *speed, g, classes);
+                pour.bound_factor = self.bound_factors();
+                let total: f64 = self.scene.classes.iter().map(|c| c.fill_count as f64 * c.mass_kg).sum();
+                let limit_s = max_time.unwrap_or(2.0 * total / mass_rate + 1.0);
+                let event_steps = ((pour.interval_s / self.dt_s).floor() as u64).max(1);
+                Phase::Pour { pour: Box::new(pour), limit_s, event_steps }
             }
-            StageSpec::Fill { source: FillSource::Pour { center, radius, mass_rate, speed }, max_time } => {
-                let r = self.pour(k, *center, *radius, *mass_rate, *speed, *max_time)?;
-                self.after_fill();
-                r
-            }
-            StageSpec::Settle { until: SettleUntil::KineticEnergyPerMassBelow(limit), max_time } => {
-                self.settle(*limit, *max_time)?
-            }
-            StageSpec::Discharge { open, until, max_time, capture_below } => {
-                self.discharge(open, *until, *max_time, *capture_below)?
+            StageSpec::Settle { .. } => Phase::Settle { ke_per_kg: f64::INFINITY },
+            StageSpec::Discharge { open, .. } => {
+                for name in open {
+                    self.engine.command(&WallCommand::Remove(name.clone()))?;
+                    if let Some(i) = self.scene.file.walls.iter().position(|w| w.name() == name) {
+                        self.walls[i] = None;
+                    }
+                }
+                self.energy_ref = None;
+                self.engine.frame(&mut self.frame);
+                let charge_kg = self.frame.total_mass_kg() + self.discharged.iter().map(|d| d.mass_kg).sum::<f64>();
+                Phase::Discharge { charge_kg, last_out_s: c.t0_s }
             }
         };
-        self.sample();
-        Ok(StageRecord {
-            kind: stage_name(st).to_string(),
-            start_time: t0,
-            end_time: self.engine.time_s(),
-            steps: self.engine.steps() - s0,
-            completed,
-            ended_by,
-            inserted: self.inserted.0 - n0.0,
-            rejected: self.rejected - n0.1,
-        })
+        Ok(c)
     }
 
-    /// Takes `n` steps, checking energy and escapes at every check interval.
-    fn steps_checked(&mut self, n: u64) -> Result<(), RunError> {
+    /// Packs the region; returns the count that found no room.
+    fn packed_fill(&mut self, region: crate::scene::schema::Region) -> usize {
+        self.engine.frame(&mut self.frame);
+        let mut occ = Occupancy::new(self.d_max());
+        let factor = self.bound_factors();
+        for ((x, r), c) in self.frame.position_m.iter().zip(&self.frame.radius_m).zip(&self.frame.class) {
+            occ.add(crate::geometry::V3::new(x[0], x[1], x[2]), r * factor[*c as usize]);
+        }
+        let todo: Vec<(u16, f64, u64)> = self
+            .scene
+            .classes
+            .iter()
+            .enumerate()
+            .map(|(i, c)| (i as u16, c.bounding_radius_m(), c.fill_count))
+            .collect();
+        let walls = self.active_walls();
+        let (batch, rejected) = insert::packed(&region, &todo, &mut occ, &walls, &mut self.rng);
+        self.insert(&batch);
+        self.rejected += rejected;
+        self.after_fill();
+        rejected
+    }
+
+    /// Advances the stage by at most one step. Returns the stage's record once it is over.
+    pub(crate) fn tick(&mut self, c: &mut Cursor) -> Result<Option<StageRecord>, RunError> {
         let every = self.check_steps();
         let z_cap = self.capture_z(None);
-        for s in 1..=n {
-            self.step()?;
-            if s % every == 0 || s == n {
-                self.engine.frame(&mut self.frame);
-                self.capture(z_cap, false);
-                self.check_energy()?;
+        let t = self.engine.time_s() - c.t0_s;
+        let scene = self.scene;
+        let st = &scene.file.stages[c.k];
+        match &mut c.phase {
+            Phase::Done { completed, ended_by } => {
+                let (completed, ended_by) = (*completed, std::mem::take(ended_by));
+                return Ok(Some(self.end_stage(c, completed, ended_by)));
+            }
+            Phase::Run { n } => {
+                let n = *n;
+                if c.s >= n {
+                    let StageSpec::Run { time } = st else { unreachable!("a Run cursor on a {}", stage_name(st)) };
+                    c.phase = Phase::Done { completed: true, ended_by: format!("ran {time} s") };
+                    return Ok(None);
+                }
+                self.step()?;
+                c.s += 1;
+                if c.s % every == 0 || c.s == n {
+                    self.engine.frame(&mut self.frame);
+                    self.capture(z_cap, false)?;
+                    self.check_energy()?;
+                }
+            }
+            Phase::Pour { pour, limit_s, event_steps } => {
+                if pour.remaining() == 0 || t >= *limit_s {
+                    let n = self.landing_steps(st);
+                    let pour = std::mem::replace(pour, Box::new(Pour::new([0.0; 3], 0.0, 0.0, 0.0, 1.0, vec![])));
+                    c.phase = Phase::Land { pour, n };
+                    c.s = 0;
+                    return Ok(None);
+                }
+                if c.s % *event_steps == 0 {
+                    self.engine.frame(&mut self.frame);
+                    let walls = self.active_walls();
+                    let batch = pour.event(t, &self.frame, &walls, &mut self.rng);
+                    self.insert(&batch);
+                }
+                self.step()?;
+                c.s += 1;
+                if c.s % every == 0 {
+                    self.engine.frame(&mut self.frame);
+                    self.capture(z_cap, false)?;
+                }
+            }
+            Phase::Land { pour, n } => {
+                if c.s >= *n {
+                    let left = pour.remaining() as usize;
+                    self.rejected += left;
+                    let msg = format!(
+                        "poured {:.4} kg in {} events ({} placements deferred for room){}",
+                        pour.inserted_mass_kg(),
+                        pour.events,
+                        pour.deferred,
+                        if left > 0 {
+                            format!("; time limit reached with {left} particles not inserted")
+                        } else {
+                            String::new()
+                        }
+                    );
+                    self.after_fill();
+                    c.phase = Phase::Done { completed: left == 0, ended_by: msg };
+                    return Ok(None);
+                }
+                self.step()?;
+                c.s += 1;
+                if c.s % every == 0 {
+                    self.engine.frame(&mut self.frame);
+                    self.capture(z_cap, false)?;
+                }
+            }
+            Phase::Settle { ke_per_kg } => {
+                let StageSpec::Settle { until: SettleUntil::KineticEnergyPerMassBelow(limit), max_time } = st else {
+                    unreachable!("a Settle cursor on a {}", stage_name(st))
+                };
+                if t >= *max_time || *ke_per_kg < *limit {
+                    let (done, msg) = self.end_settle(*ke_per_kg, *limit, *max_time, t);
+                    c.phase = Phase::Done { completed: done, ended_by: msg };
+                    return Ok(None);
+                }
+                self.step()?;
+                c.s += 1;
+                if c.s % every == 0 {
+                    self.engine.frame(&mut self.frame);
+                    self.capture(z_cap, false)?;
+                    self.check_energy()?;
+                    let m = self.frame.total_mass_kg();
+                    *ke_per_kg = if m > 0.0 { self.frame.kinetic_energy_j() / m } else { 0.0 };
+                }
+            }
+            Phase::Discharge { charge_kg, last_out_s } => {
+                let StageSpec::Discharge { until, max_time, capture_below, .. } = st else {
+                    unreachable!("a Discharge cursor on a {}", stage_name(st))
+                };
+                if let Some((done, msg)) =
+                    self.discharge_tick(&mut c.s, *charge_kg, last_out_s, *until, *max_time, *capture_below, c.t0_s)?
+                {
+                    c.phase = Phase::Done { completed: done, ended_by: msg };
+                }
             }
         }
-        Ok(())
+        Ok(None)
+    }
+
+    /// The stage's record; samples the end state.
+    fn end_stage(&mut self, c: &Cursor, completed: bool, ended_by: String) -> StageRecord {
+        self.sample();
+        StageRecord {
+            kind: stage_name(&self.scene.file.stages[c.k]).to_string(),
+            start_time: c.t0_s,
+            end_time: self.engine.time_s(),
+            steps: self.engine.steps() - c.s0,
+            completed,
+            ended_by,
+            inserted: self.inserted.0 - c.n0.0,
+            rejected: self.rejected - c.n0.1,
+        }
+    }
+
+    /// Steps for the stream to land: one free-fall time from the inlet to the lowest wall.
+    fn landing_steps(&self, st: &StageSpec) -> u64 {
+        let StageSpec::Fill { source: FillSource::Pour { center, speed, .. }, .. } = st else { return 0 };
+        let g = self.scene.file.gravity_m_per_s2();
+        let height = (center[2] - self.capture_z(None)).max(0.0);
+        let fall = (-speed + (speed * speed + 2.0 * g * height).sqrt()) / g.max(1e-9);
+        (fall / self.dt_s).ceil() as u64
     }
 
     /// Radial profile of the current frame (refresh the frame first).
@@ -143,96 +317,11 @@ impl Runner<'_> {
         self.radial_after_fill = self.radial_now();
     }
 
-    #[allow(clippy::too_many_arguments)]
-    fn pour(
-        &mut self,
-        _k: usize,
-        center: [f64; 3],
-        radius: f64,
-        mass_rate: f64,
-        speed: f64,
-        max_time: Option<f64>,
-    ) -> Result<(bool, String), RunError> {
-        let g = self.scene.file.gravity_m_per_s2();
-        let classes = self
-            .scene
-            .classes
-            .iter()
-            .enumerate()
-            .map(|(i, c)| (i as u16, c.bounding_radius_m(), c.mass_kg, c.fill_count))
-            .collect();
-        let mut pour = Pour::new(center, radius, mass_rate, speed, g, classes);
-        pour.bound_factor = self.bound_factors();
-        let total: f64 = self.scene.classes.iter().map(|c| c.fill_count as f64 * c.mass_kg).sum();
-        let limit = max_time.unwrap_or(2.0 * total / mass_rate + 1.0);
-        let event_steps = ((pour.interval_s / self.dt_s).floor() as u64).max(1);
-        let every = self.check_steps();
-        let z_cap = self.capture_z(None);
-        let t0 = self.engine.time_s();
-        let mut s = 0u64;
-        while pour.remaining() > 0 && self.engine.time_s() - t0 < limit {
-            if s % event_steps == 0 {
-                self.engine.frame(&mut self.frame);
-                let walls = self.active_walls();
-                let batch = pour.event(self.engine.time_s() - t0, &self.frame, &walls, &mut self.rng);
-                self.insert(&batch);
-            }
-            self.step()?;
-            s += 1;
-            if s % every == 0 {
-                self.engine.frame(&mut self.frame);
-                self.capture(z_cap, false);
-            }
-        }
-        // The stream is in when it has landed: one free-fall time from the inlet to the lowest
-        // wall after the last insertion.
-        let height = (center[2] - self.capture_z(None)).max(0.0);
-        let fall = (-speed + (speed * speed + 2.0 * g * height).sqrt()) / g.max(1e-9);
-        let land_steps = (fall / self.dt_s).ceil() as u64;
-        for s in 1..=land_steps {
-            self.step()?;
-            if s % every == 0 {
-                self.engine.frame(&mut self.frame);
-                self.capture(z_cap, false);
-            }
-        }
-        let left = pour.remaining() as usize;
-        self.rejected += left;
-        let msg = format!(
-            "poured {:.4} kg in {} events ({} placements deferred for room){}",
-            pour.inserted_mass_kg(),
-            pour.events,
-            pour.deferred,
-            if left > 0 { format!("; time limit reached with {left} particles not inserted") } else { String::new() }
-        );
-        Ok((left == 0, msg))
-    }
-
-    fn settle(&mut self, limit: f64, max_time: f64) -> Result<(bool, String), RunError> {
-        let every = self.check_steps();
-        let z_cap = self.capture_z(None);
-        let t0 = self.engine.time_s();
-        let mut ke_m = f64::INFINITY;
-        let mut s = 0u64;
-        while self.engine.time_s() - t0 < max_time {
-            self.step()?;
-            s += 1;
-            if s % every == 0 {
-                self.engine.frame(&mut self.frame);
-                self.capture(z_cap, false);
-                self.check_energy()?;
-                let m = self.frame.total_mass_kg();
-                ke_m = if m > 0.0 { self.frame.kinetic_energy_j() / m } else { 0.0 };
-                if ke_m < limit {
-                    break;
-                }
-            }
-        }
+    fn end_settle(&mut self, ke_m: f64, limit: f64, max_time: f64, t: f64) -> (bool, String) {
         self.engine.frame(&mut self.frame);
         self.bulk_density = measure::bulk_density(&self.frame).or(self.bulk_density);
         self.radial_after_settle = self.radial_now();
-        let t = self.engine.time_s() - t0;
-        Ok(if ke_m < limit {
+        if ke_m < limit {
             (true, format!("kinetic energy {ke_m:.3e} J/kg below {limit:.3e} after {t:.4} s"))
         } else {
             (
@@ -241,64 +330,60 @@ impl Runner<'_> {
                     "NOT SETTLED: kinetic energy still {ke_m:.3e} J/kg (limit {limit:.3e}) at max_time {max_time} s"
                 ),
             )
-        })
+        }
     }
 
-    fn discharge(
+    /// One step of a discharge; `Some` when it is over.
+    #[allow(clippy::too_many_arguments)]
+    fn discharge_tick(
         &mut self,
-        open: &[String],
+        s: &mut u64,
+        charge: f64,
+        last_out: &mut f64,
         until: DischargeUntil,
         max_time: f64,
         capture_below: Option<f64>,
-    ) -> Result<(bool, String), RunError> {
-        for name in open {
-            self.engine.command(&WallCommand::Remove(name.clone()))?;
-            if let Some(i) = self.scene.file.walls.iter().position(|w| w.name() == name) {
-                self.walls[i] = None;
-            }
+        t0: f64,
+    ) -> Result<Option<(bool, String)>, RunError> {
+        if self.engine.time_s() - t0 >= max_time {
+            return Ok(Some((
+                false,
+                format!("time limit {max_time} s reached with {} particles left", self.engine.len()),
+            )));
         }
-        self.energy_ref = None;
-        let every = self.check_steps();
-        let z_cap = self.capture_z(capture_below);
-        let t0 = self.engine.time_s();
+        self.step()?;
+        *s += 1;
+        if *s % self.check_steps() != 0 {
+            return Ok(None);
+        }
         self.engine.frame(&mut self.frame);
-        let charge = self.frame.total_mass_kg() + self.discharged.iter().map(|d| d.mass_kg).sum::<f64>();
-        let mut last_out = t0;
-        let mut s = 0u64;
-        let outcome = loop {
-            if self.engine.time_s() - t0 >= max_time {
-                break (false, format!("time limit {max_time} s reached with {} particles left", self.engine.len()));
+        let before = self.discharged.len();
+        self.capture(self.capture_z(capture_below), true)?;
+        if self.discharged.len() > before {
+            *last_out = self.engine.time_s();
+        }
+        let out: f64 = self.discharged.iter().map(|d| d.mass_kg).sum();
+        let elapsed = self.engine.time_s() - t0;
+        match until {
+            DischargeUntil::Empty if self.engine.is_empty() => {
+                return Ok(Some((true, format!("empty after {elapsed:.4} s"))));
             }
-            self.step()?;
-            s += 1;
-            if s % every != 0 {
-                continue;
+            DischargeUntil::DischargedFraction(x) if out >= x * charge => {
+                return Ok(Some((true, format!("{:.3} of the charge out after {elapsed:.4} s", out / charge))));
             }
-            self.engine.frame(&mut self.frame);
-            let before = self.discharged.len();
-            self.capture(z_cap, true);
-            if self.discharged.len() > before {
-                last_out = self.engine.time_s();
-            }
-            let out: f64 = self.discharged.iter().map(|d| d.mass_kg).sum();
-            match until {
-                DischargeUntil::Empty if self.engine.is_empty() => {
-                    break (true, format!("empty after {:.4} s", self.engine.time_s() - t0))
-                }
-                DischargeUntil::DischargedFraction(x) if out >= x * charge => {
-                    break (
-                        true,
-                        format!("{:.3} of the charge out after {:.4} s", out / charge, self.engine.time_s() - t0),
-                    )
-                }
-                _ => {}
-            }
-            let m = self.frame.total_mass_kg();
-            let ke_m = if m > 0.0 { self.frame.kinetic_energy_j() / m } else { 0.0 };
-            if self.engine.time_s() - last_out > STALL_TIMEOUT_S && ke_m < 1e-6 {
-                break (false, format!("flow stopped: nothing discharged for {STALL_TIMEOUT_S} s, {} particles ({m:.4} kg) remain at rest", self.engine.len()));
-            }
-        };
-        Ok(outcome)
+            _ => {}
+        }
+        let m = self.frame.total_mass_kg();
+        let ke_m = if m > 0.0 { self.frame.kinetic_energy_j() / m } else { 0.0 };
+        if self.engine.time_s() - *last_out > STALL_TIMEOUT_S && ke_m < 1e-6 {
+            return Ok(Some((
+                false,
+                format!(
+                    "flow stopped: nothing discharged for {STALL_TIMEOUT_S} s, {} particles ({m:.4} kg) remain at rest",
+                    self.engine.len()
+                ),
+            )));
+        }
+        Ok(None)
     }
 }

@@ -99,6 +99,13 @@ impl Scene {
         self.classes.iter().position(|c| c.name == name)
     }
 
+    /// Whether an escaped particle fails the run (`measure.fail_on_escape`; by default only in
+    /// scenes of placed particles with no fill, the verification scenes).
+    pub fn fail_on_escape(&self) -> bool {
+        let fills = self.file.stages.iter().any(|s| matches!(s, schema::StageSpec::Fill { .. }));
+        self.file.measure.fail_on_escape.unwrap_or(!self.file.particles.is_empty() && !fills)
+    }
+
     /// Smallest class diameter, m.
     pub fn min_diameter_m(&self) -> f64 {
         self.classes.iter().map(|c| c.diameter_m).fold(f64::INFINITY, f64::min)

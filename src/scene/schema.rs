@@ -478,6 +478,10 @@ pub struct MeasureSpec {
     /// Number of equal-mass samples of the outflow.
     #[serde(default = "default_discharge_samples")]
     pub discharge_samples: usize,
+    /// Whether a particle that escapes the walls (tunnelling) fails the run; default: yes for
+    /// scenes of placed particles only (verification scenes), else escapes are counted.
+    #[serde(default)]
+    pub fail_on_escape: Option<bool>,
 }
 
 fn default_radial_bins() -> usize {
@@ -490,7 +494,11 @@ fn default_discharge_samples() -> usize {
 
 impl Default for MeasureSpec {
     fn default() -> Self {
-        MeasureSpec { radial_bins: default_radial_bins(), discharge_samples: default_discharge_samples() }
+        MeasureSpec {
+            radial_bins: default_radial_bins(),
+            discharge_samples: default_discharge_samples(),
+            fail_on_escape: None,
+        }
     }
 }
 

@@ -40,6 +40,7 @@
 //! velocity is [`CORRECTIVE_SPEED_M_PER_S`].
 
 mod contacts;
+mod snapshot;
 mod walls;
 
 pub use contacts::{MaterialHooks, PairCoeffs, Side};
@@ -306,6 +307,14 @@ fn quat(q: &[f64; 4]) -> DQuat {
 impl Engine for RapierEngine {
     fn name(&self) -> &'static str {
         "rapier"
+    }
+
+    fn snapshot(&self) -> Result<Vec<u8>, EngineError> {
+        self.snapshot_bytes()
+    }
+
+    fn restore(&mut self, bytes: &[u8]) -> Result<(), EngineError> {
+        self.restore_bytes(bytes)
     }
 
     fn max_stable_dt_s(&self) -> f64 {

@@ -40,6 +40,21 @@ struct EngineWall {
     active: bool,
 }
 
+/// The dynamic state of a [`SphereEngine`] (what a checkpoint holds; the rest comes from the
+/// scene).
+#[derive(serde::Serialize, serde::Deserialize)]
+struct Snapshot {
+    p: Particles,
+    lists: PairLists,
+    walls_active: Vec<bool>,
+    rebuild_needed: bool,
+    time_s: f64,
+    steps: u64,
+    next_id: u64,
+    wall_force: Vec<V3>,
+    rebuilds: u64,
+}
+
 /// The sphere engine.
 pub struct SphereEngine {
     p: Particles,
@@ -232,6 +247,46 @@ impl Engine for SphereEngine {
 
     fn memory_bytes(&self) -> usize {
         self.bytes()
+    }
+
+    fn snapshot(&self) -> Result<Vec<u8>, EngineError> {
+        let snap = Snapshot {
+            p: self.p.clone(),
+            lists: self.lists.clone(),
+            walls_active: self.walls.iter().map(|w| w.active).collect(),
+            rebuild_needed: self.rebuild_needed,
+            time_s: self.time_s,
+            steps: self.steps,
+            next_id: self.next_id,
+            wall_force: self.wall_force.clone(),
+            rebuilds: self.rebuilds,
+        };
+        postcard::to_stdvec(&snap).map_err(|e| EngineError::Snapshot { engine: "sphere", what: e.to_string() })
+    }
+
+    fn restore(&mut self, bytes: &[u8]) -> Result<(), EngineError> {
+        let bad = |what: String| EngineError::Snapshot { engine: "sphere", what };
+        let s: Snapshot = postcard::from_bytes(bytes).map_err(|e| bad(e.to_string()))?;
+        if s.walls_active.len() != self.walls.len() || s.wall_force.len() != self.walls.len() {
+            return Err(bad(format!("{} walls saved, the scene has {}", s.walls_active.len(), self.walls.len())));
+        }
+        if s.p.class.iter().any(|&c| c as usize >= self.n_class) || s.lists.start.len() != s.p.len() + 1 {
+            return Err(bad("particle classes or contact lists do not fit the scene".into()));
+        }
+        for (w, a) in self.walls.iter_mut().zip(&s.walls_active) {
+            w.active = *a;
+        }
+        self.out_f = vec![V3::zeros(); s.lists.len()];
+        self.out_t = vec![V3::zeros(); s.lists.len()];
+        self.p = s.p;
+        self.lists = s.lists;
+        self.rebuild_needed = s.rebuild_needed;
+        self.time_s = s.time_s;
+        self.steps = s.steps;
+        self.next_id = s.next_id;
+        self.wall_force = s.wall_force;
+        self.rebuilds = s.rebuilds;
+        Ok(())
     }
 
     fn frame(&self, out: &mut Frame) {

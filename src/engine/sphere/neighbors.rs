@@ -14,7 +14,7 @@ use rayon::prelude::*;
 pub const BLOCK: usize = 256;
 
 /// Half Verlet lists with history.
-#[derive(Debug, Clone, Default)]
+#[derive(Debug, Clone, Default, serde::Serialize, serde::Deserialize)]
 pub struct PairLists {
     /// `start[i]..start[i + 1]` are the pairs owned by particle i.
     pub start: Vec<u32>,

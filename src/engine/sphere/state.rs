@@ -2,13 +2,14 @@
 
 use super::V3;
 use crate::engine::{Frame, NewParticle, ParticleId};
+use serde::{Deserialize, Serialize};
 
 /// Up to this many wall contacts of one particle keep tangential history (a box corner has 3;
 /// a further simultaneous contact still gets its force, with a fresh spring each step).
 pub const WALL_SLOTS: usize = 3;
 
 /// Tangential and rolling history of a particle's wall contacts, keyed by wall feature.
-#[derive(Debug, Clone, Copy, Default, PartialEq)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
 pub struct WallHistory {
     /// Keys: `wall * 8 + feature + 1`; 0 marks a free slot.
     pub key: [u16; WALL_SLOTS],
@@ -19,7 +20,7 @@ pub struct WallHistory {
 }
 
 /// All particles.
-#[derive(Debug, Clone, Default)]
+#[derive(Debug, Clone, Default, Serialize, Deserialize)]
 pub struct Particles {
     pub id: Vec<ParticleId>,
     pub class: Vec<u16>,

@@ -1,0 +1,188 @@
+//! Checkpoints: the whole state of a run (engine, stage cursor, measurements so far, random
+//! stream) in a versioned, checksummed file, written atomically, the last two kept.
+//!
+//! File layout: the 8 bytes `HDEMCKPT`, the format version (u32, little-endian), the payload
+//! length (u64) and its CRC-32 (u32), then the payload (postcard). A file whose magic,
+//! version, length or checksum does not match is refused, never loaded in part.
+
+use super::stages::Cursor;
+use super::Sample;
+use crate::engine::StepStats;
+use crate::measure::{DischargeRecord, Radial};
+use crate::output::summary::StageRecord;
+use crate::output::vtk::VtkState;
+use crate::output::OutputError;
+use rand_pcg::Pcg64;
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+
+/// Version of the checkpoint format; bump it whenever a saved type changes.
+pub const FORMAT_VERSION: u32 = 1;
+/// First bytes of every checkpoint file.
+pub const MAGIC: &[u8; 8] = b"HDEMCKPT";
+/// Checkpoints kept in a run's folder (older ones are deleted after a new one is in place).
+pub const KEEP: usize = 2;
+/// Folder of a run's checkpoints, under the run's output folder.
+pub const SUBDIR: &str = "checkpoints";
+const HEADER: usize = 8 + 4 + 8 + 4;
+
+/// Everything of the runner that is not rebuilt from the scene.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct RunnerState {
+    pub(crate) rng: Pcg64,
+    pub(crate) removed_walls: Vec<bool>,
+    pub(crate) stage: usize,
+    pub(crate) cursor: Option<Cursor>,
+    pub(crate) records: Vec<StageRecord>,
+    pub(crate) samples: Vec<Sample>,
+    pub(crate) discharged: Vec<DischargeRecord>,
+    pub(crate) escaped: Vec<DischargeRecord>,
+    pub(crate) inserted: (usize, f64),
+    pub(crate) rejected: usize,
+    pub(crate) max_overlap_ratio: f64,
+    pub(crate) particle_steps: f64,
+    pub(crate) next_sample_s: f64,
+    pub(crate) next_checkpoint_s: f64,
+    pub(crate) energy_ref: Option<(f64, f64)>,
+    pub(crate) radial_after_fill: Option<Radial>,
+    pub(crate) radial_after_settle: Option<Radial>,
+    pub(crate) bulk_density: Option<f64>,
+    pub(crate) last_stats: StepStats,
+    pub(crate) stage_t0_s: f64,
+    pub(crate) wall_time_s: f64,
+    pub(crate) vtk: Option<VtkState>,
+}
+
+/// One checkpoint: the scene as run, the runner and the engine.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct Checkpoint {
+    /// Where the scene was read from (anchors its relative paths, such as shape files).
+    pub scene_path: PathBuf,
+    /// The scene as run, RON (a compare variant is a changed copy of a file).
+    pub scene_ron: String,
+    /// Engine name ("sphere" or "rapier").
+    pub engine: String,
+    /// Simulated time, s.
+    pub time_s: f64,
+    /// Engine steps taken.
+    pub steps: u64,
+    /// The runner.
+    pub runner: RunnerState,
+    /// The engine's [`crate::engine::Engine::snapshot`].
+    pub engine_state: Vec<u8>,
+}
+
+/// Why a checkpoint cannot be used.
+#[derive(Debug, thiserror::Error)]
+pub enum CheckpointError {
+    /// The folder holds no checkpoint. Fix: run with `output.checkpoint_every` or `--checkpoint-every`.
+    #[error("{0}: no checkpoint here (a run writes them into <out>/checkpoints when `output: (checkpoint_every: S)` or `run --checkpoint-every S` is set, and when it is interrupted)")]
+    None(PathBuf),
+    /// The file is unusable; `older` is the next checkpoint that reads fine, if any.
+    #[error("{path}: {why}{}", older_hint(.older))]
+    Refused {
+        /// The file.
+        path: PathBuf,
+        /// What is wrong with it.
+        why: String,
+        /// The older good checkpoint, and its simulated time.
+        older: Option<(PathBuf, f64)>,
+    },
+}
+
+fn older_hint(older: &Option<(PathBuf, f64)>) -> String {
+    match older {
+        Some((p, t)) => format!(
+            ". The older checkpoint {} (t = {t:.4} s) is good: resume from it with `hopper-dem resume <DIR> --checkpoint {}`",
+            p.display(),
+            p.display()
+        ),
+        None => ". No older good checkpoint is left; the run must start again".to_string(),
+    }
+}
+
+/// Serialises a checkpoint with its header.
+pub fn encode(c: &Checkpoint) -> Result<Vec<u8>, String> {
+    let payload = postcard::to_stdvec(c).map_err(|e| e.to_string())?;
+    let mut out = Vec::with_capacity(HEADER + payload.len());
+    out.extend_from_slice(MAGIC);
+    out.extend_from_slice(&FORMAT_VERSION.to_le_bytes());
+    out.extend_from_slice(&(payload.len() as u64).to_le_bytes());
+    out.extend_from_slice(&crc32fast::hash(&payload).to_le_bytes());
+    out.extend_from_slice(&payload);
+    Ok(out)
+}
+
+/// Reads a checkpoint back; says what is wrong with a file that is not one whole checkpoint of
+/// this format version.
+pub fn decode(bytes: &[u8]) -> Result<Checkpoint, String> {
+    if bytes.len() < HEADER || &bytes[..8] != MAGIC {
+        return Err("not a hopper-dem checkpoint (no HDEMCKPT header)".into());
+    }
+    let version = u32::from_le_bytes(bytes[8..12].try_into().expect("4 bytes"));
+    if version != FORMAT_VERSION {
+        return Err(format!(
+            "checkpoint format version {version}, this hopper-dem reads version {FORMAT_VERSION} (resume it with the hopper-dem that wrote it)"
+        ));
+    }
+    let len = u64::from_le_bytes(bytes[12..20].try_into().expect("8 bytes"));
+    let crc = u32::from_le_bytes(bytes[20..24].try_into().expect("4 bytes"));
+    let payload = &bytes[HEADER..];
+    if (payload.len() as u64) != len {
+        return Err(format!("truncated: {} payload bytes of {len}", payload.len()));
+    }
+    if crc32fast::hash(payload) != crc {
+        return Err("corrupt: checksum mismatch".into());
+    }
+    postcard::from_bytes(payload).map_err(|e| format!("corrupt: {e}"))
+}
+
+/// The checkpoint files of a run folder, newest first.
+pub fn list(run_dir: &Path) -> Vec<PathBuf> {
+    let Ok(rd) = std::fs::read_dir(run_dir.join(SUBDIR)) else { return vec![] };
+    let mut v: Vec<PathBuf> =
+        rd.flatten().map(|e| e.path()).filter(|p| p.extension().is_some_and(|e| e == "ckpt")).collect();
+    // Names carry the zero-padded step, so name order is step order.
+    v.sort();
+    v.reverse();
+    v
+}
+
+/// Reads one checkpoint file.
+pub fn load(path: &Path) -> Result<Checkpoint, String> {
+    let bytes = std::fs::read(path).map_err(|e| format!("cannot read: {e}"))?;
+    decode(&bytes)
+}
+
+/// Reads the newest checkpoint of a run folder; if it is unusable, says so and names the
+/// newest older one that reads fine.
+pub fn load_latest(run_dir: &Path) -> Result<(Checkpoint, PathBuf), CheckpointError> {
+    let files = list(run_dir);
+    let Some(newest) = files.first() else { return Err(CheckpointError::None(run_dir.to_path_buf())) };
+    match load(newest) {
+        Ok(c) => Ok((c, newest.clone())),
+        Err(why) => {
+            let older = files[1..].iter().find_map(|p| load(p).ok().map(|c| (p.clone(), c.time_s)));
+            Err(CheckpointError::Refused { path: newest.clone(), why, older })
+        }
+    }
+}
+
+/// Writes a checkpoint into `run_dir/checkpoints` atomically and deletes all but the newest
+/// [`KEEP`]. Returns its path.
+pub fn write(run_dir: &Path, c: &Checkpoint) -> Result<PathBuf, OutputError> {
+    let dir = run_dir.join(SUBDIR);
+    let fail = |p: &Path, e: String| OutputError::Write { path: p.to_path_buf(), reason: e };
+    std::fs::create_dir_all(&dir).map_err(|e| fail(&dir, e.to_string()))?;
+    let path = dir.join(format!("step-{:014}.ckpt", c.steps));
+    let bytes = encode(c).map_err(|e| fail(&path, e))?;
+    crate::output::write_atomic(&path, &bytes)?;
+    // The rename is durable only once the folder is synced.
+    if let Ok(d) = std::fs::File::open(&dir) {
+        let _ = d.sync_all();
+    }
+    for old in list(run_dir).into_iter().skip(KEEP) {
+        let _ = std::fs::remove_file(old);
+    }
+    Ok(path)
+}
