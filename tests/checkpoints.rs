@@ -109,7 +109,7 @@ fn bad_checkpoints_are_refused_with_the_reason_and_the_older_one_offered() {
     let whole = std::fs::read(newest).unwrap();
     let refused = |bytes: &[u8], why: &str| {
         std::fs::write(newest, bytes).unwrap();
-        let msg = checkpoint::load_latest(&dir).err().expect("refused").to_string();
+        let msg = checkpoint::load_latest(&dir).map(|_| ()).expect_err("refused").to_string();
         assert!(msg.contains(why), "{msg}");
         assert!(msg.contains(&newest.display().to_string()), "names the file: {msg}");
         assert!(msg.contains(&format!("--checkpoint {}", older.display())), "offers the older one: {msg}");
