@@ -5,8 +5,8 @@
 //! length (u64) and its CRC-32 (u32), then the payload (postcard). A file whose magic,
 //! version, length or checksum does not match is refused, never loaded in part.
 
-use super::stages::Cursor;
-use super::Sample;
+use super::stages::{self, Cursor};
+use super::{RunError, Runner, Sample};
 use crate::engine::StepStats;
 use crate::measure::{DischargeRecord, Radial};
 use crate::output::summary::StageRecord;
@@ -185,4 +185,82 @@ pub fn write(run_dir: &Path, c: &Checkpoint) -> Result<PathBuf, OutputError> {
         let _ = std::fs::remove_file(old);
     }
     Ok(path)
+}
+
+impl Runner<'_> {
+    /// The runner's side of a checkpoint.
+    pub(crate) fn state(&self, c: &stages::Cursor) -> RunnerState {
+        RunnerState {
+            rng: self.rng.clone(),
+            removed_walls: self.walls.iter().map(Option::is_none).collect(),
+            stage: self.stage,
+            cursor: Some(c.clone()),
+            records: self.records.clone(),
+            samples: self.samples.clone(),
+            discharged: self.discharged.clone(),
+            escaped: self.escaped.clone(),
+            inserted: self.inserted,
+            rejected: self.rejected,
+            max_overlap_ratio: self.max_overlap_ratio,
+            particle_steps: self.particle_steps,
+            next_sample_s: self.next_sample_s,
+            next_checkpoint_s: self.next_checkpoint_s,
+            energy_ref: self.energy_ref,
+            radial_after_fill: self.radial_after_fill.clone(),
+            radial_after_settle: self.radial_after_settle.clone(),
+            bulk_density: self.bulk_density,
+            last_stats: self.last_stats,
+            stage_t0_s: self.stage_t0_s,
+            wall_time_s: self.wall_time_s(),
+            vtk: self.vtk.as_ref().map(|w| w.state()),
+        }
+    }
+
+    pub(crate) fn restore_state(&mut self, s: RunnerState) {
+        self.rng = s.rng;
+        for (w, gone) in self.walls.iter_mut().zip(&s.removed_walls) {
+            if *gone {
+                *w = None;
+            }
+        }
+        self.stage = s.stage;
+        self.cursor = s.cursor;
+        self.records = s.records;
+        self.samples = s.samples;
+        self.discharged = s.discharged;
+        self.escaped = s.escaped;
+        self.inserted = s.inserted;
+        self.rejected = s.rejected;
+        self.max_overlap_ratio = s.max_overlap_ratio;
+        self.particle_steps = s.particle_steps;
+        self.next_sample_s = s.next_sample_s;
+        self.next_checkpoint_s = s.next_checkpoint_s;
+        self.energy_ref = s.energy_ref;
+        self.radial_after_fill = s.radial_after_fill;
+        self.radial_after_settle = s.radial_after_settle;
+        self.bulk_density = s.bulk_density;
+        self.last_stats = s.last_stats;
+        self.stage_t0_s = s.stage_t0_s;
+        self.wall_time_before_s = s.wall_time_s;
+        if let (Some(w), Some(v)) = (self.vtk.as_mut(), s.vtk) {
+            w.restore(v);
+        }
+    }
+
+    pub(crate) fn write_checkpoint(&mut self, c: &stages::Cursor) -> Result<(), RunError> {
+        let Some(dir) = self.opts.run_dir.clone() else { return Ok(()) };
+        let scene_ron = ron::ser::to_string_pretty(&self.scene.file, ron::ser::PrettyConfig::default())
+            .map_err(|e| crate::output::OutputError::Write { path: dir.join(SUBDIR), reason: format!("scene: {e}") })?;
+        let ckpt = Checkpoint {
+            scene_path: self.scene.path.clone(),
+            scene_ron,
+            engine: self.engine.name().to_string(),
+            time_s: self.engine.time_s(),
+            steps: self.engine.steps(),
+            runner: self.state(c),
+            engine_state: self.engine.snapshot()?,
+        };
+        self.last_checkpoint = Some(write(&dir, &ckpt)?);
+        Ok(())
+    }
 }

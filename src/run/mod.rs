@@ -3,10 +3,11 @@
 //! instability and energy growth, and assembles the [`Summary`].
 
 pub mod checkpoint;
+mod guard;
 mod progress;
 mod stages;
 
-use crate::engine::{self, Engine, EngineError, Frame, ParticleId};
+use crate::engine::{self, Engine, EngineError, Frame};
 use crate::geometry::Wall;
 use crate::measure::{self, DischargeRecord};
 use crate::output::summary::{MassBalance, ParticleState, Stability, StageRecord, Summary};
@@ -64,6 +65,22 @@ pub enum RunError {
         step: u64,
         /// The checkpoint written.
         checkpoint: Option<PathBuf>,
+    },
+    /// A particle moves faster than the scene's energy allows: the integration is unstable.
+    #[error("unstable at step {step} (t = {time_s:.6e} s): particle {particle} at ({:.4e}, {:.4e}, {:.4e}) m moves at {speed_m_per_s:.3e} m/s, above the {bound_m_per_s:.3e} m/s that a fall through the whole scene could give it. Likely cause: dt too large for the contact stiffness (lower dt or shear_modulus; see `hopper-dem check`)", position_m[0], position_m[1], position_m[2])]
+    TooFast {
+        /// Simulated time, s.
+        time_s: f64,
+        /// Step.
+        step: u64,
+        /// The particle.
+        particle: u64,
+        /// Its position, m.
+        position_m: [f64; 3],
+        /// Its speed, m/s.
+        speed_m_per_s: f64,
+        /// The bound, m/s.
+        bound_m_per_s: f64,
     },
     /// A particle left every wall that should hold it in a scene where that fails the run.
     #[error("particle {particle} escaped at t = {time_s:.6e} s (stage {stage}) at ({:.4e}, {:.4e}, {:.4e}) m: it went through a wall or out of the walls' reach. Likely cause: dt too large for the wall contacts, or a wall thinner than a step's travel; lower dt (see `hopper-dem check`)", position_m[0], position_m[1], position_m[2])]
@@ -153,31 +170,8 @@ pub struct Runner<'a> {
     /// Lateral extent of the walls (x_min, x_max, y_min, y_max) widened by two largest
     /// diameters, m; a particle outside it has escaped. `None` when a wall is unbounded.
     pub(crate) reach_m: Option<[f64; 4]>,
-}
-
-/// Lateral extent of the scene's walls, widened by two largest diameters, m; `None` when a
-/// wall (a plane) has no lateral bound.
-fn wall_reach(scene: &Scene) -> Option<[f64; 4]> {
-    let mut b = [f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY];
-    let mut grow = |x0: f64, x1: f64, y0: f64, y1: f64| {
-        b = [b[0].min(x0), b[1].max(x1), b[2].min(y0), b[3].max(y1)];
-    };
-    for w in scene.file.walls.iter().filter_map(Wall::from_spec) {
-        match w {
-            Wall::Plane { .. } => return None,
-            Wall::Box { min, max, .. } => grow(min.x, max.x, min.y, max.y),
-            Wall::Cylinder { radius, .. } => grow(-radius, radius, -radius, radius),
-            Wall::Cone { r_bottom, r_top, .. } => {
-                let r = r_bottom.max(r_top);
-                grow(-r, r, -r, r)
-            }
-            Wall::Disk { center, radius, .. } => {
-                grow(center.x - radius, center.x + radius, center.y - radius, center.y + radius)
-            }
-        }
-    }
-    let margin = 2.0 * scene.classes.iter().map(|c| c.diameter_m).fold(0.0, f64::max);
-    (b[0] <= b[1]).then(|| [b[0] - margin, b[1] + margin, b[2] - margin, b[3] + margin])
+    /// Speed above which a particle means an unstable run, m/s.
+    pub(crate) speed_bound_m_per_s: f64,
 }
 
 /// What a finished run leaves: its summary, time series and final frame.
@@ -316,84 +310,6 @@ impl Runner<'_> {
         Ok(())
     }
 
-    /// The runner's side of a checkpoint.
-    fn state(&self, c: &stages::Cursor) -> checkpoint::RunnerState {
-        checkpoint::RunnerState {
-            rng: self.rng.clone(),
-            removed_walls: self.walls.iter().map(Option::is_none).collect(),
-            stage: self.stage,
-            cursor: Some(c.clone()),
-            records: self.records.clone(),
-            samples: self.samples.clone(),
-            discharged: self.discharged.clone(),
-            escaped: self.escaped.clone(),
-            inserted: self.inserted,
-            rejected: self.rejected,
-            max_overlap_ratio: self.max_overlap_ratio,
-            particle_steps: self.particle_steps,
-            next_sample_s: self.next_sample_s,
-            next_checkpoint_s: self.next_checkpoint_s,
-            energy_ref: self.energy_ref,
-            radial_after_fill: self.radial_after_fill.clone(),
-            radial_after_settle: self.radial_after_settle.clone(),
-            bulk_density: self.bulk_density,
-            last_stats: self.last_stats,
-            stage_t0_s: self.stage_t0_s,
-            wall_time_s: self.wall_time_s(),
-            vtk: self.vtk.as_ref().map(|w| w.state()),
-        }
-    }
-
-    fn restore_state(&mut self, s: checkpoint::RunnerState) {
-        self.rng = s.rng;
-        for (w, gone) in self.walls.iter_mut().zip(&s.removed_walls) {
-            if *gone {
-                *w = None;
-            }
-        }
-        self.stage = s.stage;
-        self.cursor = s.cursor;
-        self.records = s.records;
-        self.samples = s.samples;
-        self.discharged = s.discharged;
-        self.escaped = s.escaped;
-        self.inserted = s.inserted;
-        self.rejected = s.rejected;
-        self.max_overlap_ratio = s.max_overlap_ratio;
-        self.particle_steps = s.particle_steps;
-        self.next_sample_s = s.next_sample_s;
-        self.next_checkpoint_s = s.next_checkpoint_s;
-        self.energy_ref = s.energy_ref;
-        self.radial_after_fill = s.radial_after_fill;
-        self.radial_after_settle = s.radial_after_settle;
-        self.bulk_density = s.bulk_density;
-        self.last_stats = s.last_stats;
-        self.stage_t0_s = s.stage_t0_s;
-        self.wall_time_before_s = s.wall_time_s;
-        if let (Some(w), Some(v)) = (self.vtk.as_mut(), s.vtk) {
-            w.restore(v);
-        }
-    }
-
-    fn write_checkpoint(&mut self, c: &stages::Cursor) -> Result<(), RunError> {
-        let Some(dir) = self.opts.run_dir.clone() else { return Ok(()) };
-        let scene_ron =
-            ron::ser::to_string_pretty(&self.scene.file, ron::ser::PrettyConfig::default()).map_err(|e| {
-                crate::output::OutputError::Write { path: dir.join(checkpoint::SUBDIR), reason: format!("scene: {e}") }
-            })?;
-        let ckpt = checkpoint::Checkpoint {
-            scene_path: self.scene.path.clone(),
-            scene_ron,
-            engine: self.engine.name().to_string(),
-            time_s: self.engine.time_s(),
-            steps: self.engine.steps(),
-            runner: self.state(c),
-            engine_state: self.engine.snapshot()?,
-        };
-        self.last_checkpoint = Some(checkpoint::write(&dir, &ckpt)?);
-        Ok(())
-    }
-
     /// Wall time of the whole run so far, all legs, s.
     fn wall_time_s(&self) -> f64 {
         self.wall_time_before_s + self.started.elapsed().as_secs_f64()
@@ -405,7 +321,7 @@ impl<'a> Runner<'a> {
     pub fn new(scene: &'a Scene, engine: Box<dyn Engine>, opts: RunOptions) -> Runner<'a> {
         let sample_every_s = scene.file.output.every.unwrap_or(0.01);
         let quiet = opts.quiet;
-        Runner {
+        let mut r = Runner {
             scene,
             engine,
             frame: Frame::default(),
@@ -438,8 +354,11 @@ impl<'a> Runner<'a> {
             wall_time_before_s: 0.0,
             last_checkpoint: None,
             resumed_from: None,
-            reach_m: wall_reach(scene),
-        }
+            reach_m: guard::wall_reach(scene),
+            speed_bound_m_per_s: f64::INFINITY,
+        };
+        r.speed_bound_m_per_s = guard::speed_bound_m_per_s(scene, r.capture_z(None));
+        r
     }
 
     /// Writes a ParaView frame of the current state.
@@ -552,81 +471,6 @@ impl<'a> Runner<'a> {
             discharged_kg: row.discharged_mass_kg,
             kinetic_energy_j: row.kinetic_energy_j,
         });
-    }
-
-    /// Kinetic plus gravitational potential energy of the current frame, J.
-    pub(crate) fn mechanical_energy_j(&self) -> f64 {
-        let g = self.scene.file.gravity;
-        let pe: f64 = self
-            .frame
-            .position_m
-            .iter()
-            .zip(&self.frame.mass_kg)
-            .map(|(x, m)| -m * (g[0] * x[0] + g[1] * x[1] + g[2] * x[2]))
-            .sum();
-        self.frame.kinetic_energy_j() + pe
-    }
-
-    /// Checks that energy has not grown since the last input; call with a fresh frame.
-    ///
-    /// Kinetic + potential energy may rise again when contacts give back elastic energy, but
-    /// never by more than the kinetic energy that was there to be stored: growth above the
-    /// lowest value since the last input beyond the largest kinetic energy seen since then
-    /// (plus the charge lifted by 1% of the smallest diameter) is energy from nowhere.
-    pub(crate) fn check_energy(&mut self) -> Result<(), RunError> {
-        let e = self.mechanical_energy_j();
-        let ke = self.frame.kinetic_energy_j();
-        let Some((e_min, ke_max)) = self.energy_ref else {
-            self.energy_ref = Some((e, ke));
-            return Ok(());
-        };
-        let g = self.scene.file.gravity_m_per_s2();
-        let allowance = ke_max + self.frame.total_mass_kg() * g * 0.01 * self.scene.min_diameter_m() + 1e-12;
-        if e - e_min > allowance.max(1e-6 * e_min.abs()) {
-            return Err(RunError::EnergyGrowth {
-                time_s: self.engine.time_s(),
-                stage: self.stage,
-                growth_j: e - e_min,
-                reference_j: e_min,
-            });
-        }
-        self.energy_ref = Some((e_min.min(e), ke_max.max(ke)));
-        Ok(())
-    }
-
-    /// Removes particles below the capture plane, and those outside the walls' reach; books
-    /// them as discharged or escaped. An escape fails the run when the scene says so.
-    pub(crate) fn capture(&mut self, z_capture_m: f64, discharging: bool) -> Result<(), RunError> {
-        let mut ids: Vec<ParticleId> = vec![];
-        let mut first_escape = None;
-        for i in 0..self.frame.len() {
-            let x = self.frame.position_m[i];
-            let outside = self.reach_m.is_some_and(|b| x[0] < b[0] || x[0] > b[1] || x[1] < b[2] || x[1] > b[3]);
-            if !(outside || x[2] < z_capture_m) {
-                continue;
-            }
-            ids.push(self.frame.id[i]);
-            let rec = DischargeRecord {
-                time_s: self.frame.time_s,
-                class: self.frame.class[i],
-                mass_kg: self.frame.mass_kg[i],
-            };
-            if discharging && !outside {
-                self.discharged.push(rec);
-            } else {
-                self.escaped.push(rec);
-                first_escape.get_or_insert((self.frame.id[i].0, x));
-            }
-        }
-        if let Some((particle, position_m)) = first_escape.filter(|_| self.scene.fail_on_escape()) {
-            return Err(RunError::Escaped { time_s: self.frame.time_s, stage: self.stage, particle, position_m });
-        }
-        if !ids.is_empty() {
-            self.engine.remove(&ids);
-            self.engine.frame(&mut self.frame);
-            self.energy_ref = None;
-        }
-        Ok(())
     }
 
     fn summary(&mut self) -> Summary {

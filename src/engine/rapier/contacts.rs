@@ -124,6 +124,8 @@ pub struct PassStats {
     pub max_overlap_ratio: f64,
     /// Slot of the particle with the largest overlap.
     pub worst_slot: Option<u32>,
+    /// The other side of that contact.
+    pub worst_other: Option<Side>,
 }
 
 /// Rolling-resistance state: EPSD springs by collider pair, and the contact stiffness that
@@ -168,9 +170,11 @@ pub fn contact_pass(
         let ratio = depth / diam(s1).min(diam(s2));
         if ratio > st.max_overlap_ratio {
             st.max_overlap_ratio = ratio;
-            st.worst_slot = match (s1, s2) {
-                (Side::Particle { slot, .. }, _) | (_, Side::Particle { slot, .. }) => Some(slot),
-                _ => None,
+            (st.worst_slot, st.worst_other) = match (s1, s2) {
+                (Side::Particle { slot, .. }, other) | (other, Side::Particle { slot, .. }) => {
+                    (Some(slot), Some(other))
+                }
+                _ => (None, None),
             };
         }
         // Impulse on collider 2 along the manifold normal (from 1 towards 2); force = impulse / dt.

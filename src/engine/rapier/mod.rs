@@ -196,7 +196,7 @@ impl RapierEngine {
         Ok(())
     }
 
-    fn check(&self, max_overlap: f64, worst: Option<u32>) -> Result<(), EngineError> {
+    fn check(&self, max_overlap: f64, worst: Option<u32>, other: Option<Side>) -> Result<(), EngineError> {
         let q = self.world.quarantine();
         let bad = self.parts.iter().find(|b| {
             let rb = &self.world.bodies[b.body];
@@ -212,11 +212,29 @@ impl RapierEngine {
             if let Some(b) = b {
                 return Err(self.unstable(
                     b,
-                    format!("overlap {max_overlap:.3} of the smaller diameter (limit {MAX_OVERLAP_RATIO})"),
+                    format!(
+                        "overlap {max_overlap:.3} of the smaller diameter (limit {MAX_OVERLAP_RATIO}) {}",
+                        self.partner(other)
+                    ),
                 ));
             }
         }
         Ok(())
+    }
+
+    /// Names the other side of a contact.
+    fn partner(&self, other: Option<Side>) -> String {
+        match other {
+            Some(Side::Wall { wall, .. }) => format!(
+                "in its contact with wall \"{}\"",
+                self.walls.get(wall as usize).map_or("?", |w| w.name.as_str())
+            ),
+            Some(Side::Particle { slot, .. }) => match self.parts.get(slot as usize) {
+                Some(b) => format!("in its contact with particle {} (class {})", b.id.0, b.class),
+                None => String::new(),
+            },
+            None => String::new(),
+        }
     }
 
     fn unstable(&self, b: &Body, what: String) -> EngineError {
@@ -429,7 +447,7 @@ impl Engine for RapierEngine {
             &mut self.torque,
             &mut self.wall_force,
         );
-        self.check(st.max_overlap_ratio, st.worst_slot)?;
+        self.check(st.max_overlap_ratio, st.worst_slot, st.worst_other)?;
         Ok(StepStats { contacts: st.contacts, max_overlap_ratio: st.max_overlap_ratio })
     }
 

@@ -33,6 +33,8 @@ struct BlockStats {
     contacts: usize,
     max_ratio: f64,
     max_at: usize,
+    /// The other side of the deepest contact: a particle index, or `-(wall + 1)`.
+    max_with: i64,
     bad: Option<usize>,
     wall_force: Vec<V3>,
 }
@@ -43,6 +45,7 @@ impl BlockStats {
         if o.max_ratio > self.max_ratio {
             self.max_ratio = o.max_ratio;
             self.max_at = o.max_at;
+            self.max_with = o.max_with;
         }
         self.bad = self.bad.or(o.bad);
         if self.wall_force.len() < o.wall_force.len() {
@@ -118,11 +121,25 @@ impl SphereEngine {
         if s.max_ratio > MAX_OVERLAP_RATIO {
             return Err(unstable(
                 s.max_at,
-                format!("overlap of {:.2} diameters (limit {MAX_OVERLAP_RATIO})", s.max_ratio),
+                format!("overlap of {:.2} diameters (limit {MAX_OVERLAP_RATIO}) {}", s.max_ratio, self.partner(s.max_with)),
                 "contacts too soft for the impact speeds (raise shear_modulus) or dt too large (lower dt), or particles inserted overlapping",
             ));
         }
         Ok(())
+    }
+
+    /// Names the other side of a contact (`BlockStats::max_with`).
+    fn partner(&self, with: i64) -> String {
+        if with < 0 {
+            let w = (-with - 1) as usize;
+            format!("in its contact with wall \"{}\"", self.walls.get(w).map_or("?", |w| w.name.as_str()))
+        } else {
+            let j = with as usize;
+            match (self.p.id.get(j), self.p.r.get(j)) {
+                (Some(id), Some(r)) => format!("in its contact with particle {} (diameter {:.3e} m)", id.0, 2.0 * r),
+                _ => String::new(),
+            }
+        }
     }
 
     fn max_displacement2(&self) -> f64 {
@@ -213,6 +230,7 @@ impl SphereEngine {
                         if ratio > st.max_ratio {
                             st.max_ratio = ratio;
                             st.max_at = i;
+                            st.max_with = j as i64;
                         }
                     }
                     fb[k] = fi;
@@ -293,6 +311,7 @@ impl SphereEngine {
                             if ratio > st.max_ratio {
                                 st.max_ratio = ratio;
                                 st.max_at = i;
+                                st.max_with = -(*wi as i64) - 1;
                             }
                         }
                         hb[k] = new;
