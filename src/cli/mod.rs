@@ -179,6 +179,8 @@ pub fn with_threads<T: Send>(threads: Option<usize>, f: impl FnOnce() -> T + Sen
 
 /// Entry point of the binary.
 pub fn main() -> ExitCode {
+    // Unwrapped lines: a path or a command in a message stays whole for copy and paste.
+    let _ = miette::set_hook(Box::new(|_| Box::new(miette::MietteHandlerOpts::new().wrap_lines(false).build())));
     let cli = Cli::parse();
     match run(cli) {
         Ok(code) => code,

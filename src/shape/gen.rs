@@ -14,7 +14,7 @@
 //! a time until the convex hull has exactly `vertices` vertices; the hull is then centred on its
 //! centroid and scaled to unit equivalent-volume diameter.
 
-use super::{cross, hull_from_points, Hull, ShapeFile};
+use super::{cross, hull_of_cloud, Hull, ShapeFile};
 use parry3d_f64::math::Vector;
 use parry3d_f64::shape::SharedShape;
 use rand::{Rng, SeedableRng};
@@ -139,7 +139,7 @@ pub fn generate(p: &GenParams) -> Result<ShapeFile, String> {
         if pts.len() < 4 {
             continue;
         }
-        let Ok(h) = hull_from_points(&p.name, &pts) else { continue };
+        let Ok(h) = hull_of_cloud(&p.name, &pts) else { continue };
         let n = h.vertices.len();
         best = Some(h);
         if n >= p.vertices {
@@ -240,7 +240,7 @@ mod tests {
     fn gen(seed: u64, n: usize, aspect: [f64; 3]) -> Hull {
         let p = GenParams { name: "t".into(), seed, vertices: n, aspect, roughness: 0.3 };
         let f = generate(&p).unwrap();
-        hull_from_points("t", &f.vertices).unwrap()
+        crate::shape::hull_from_points("t", &f.vertices).unwrap()
     }
 
     #[test]
@@ -272,7 +272,7 @@ mod tests {
                 }
             }
         }
-        let i = info(&hull_from_points("cube", &pts).unwrap());
+        let i = info(&crate::shape::hull_from_points("cube", &pts).unwrap());
         // Cube: Ψ = (π/6)^(1/3) · 6^(2/3)·... = 0.805996; I/(m a²) = 1/6, d_v = a (6/π)^(1/3).
         assert!((i.sphericity - 0.805_996).abs() < 1e-5, "{}", i.sphericity);
         let dv2 = (6.0 / std::f64::consts::PI).powf(2.0 / 3.0);

@@ -114,8 +114,25 @@ pub fn load_hull(path: &Path) -> Result<Hull, ShapeError> {
         .map_err(|reason| ShapeError::Degenerate { path: path.to_path_buf(), reason })
 }
 
-/// Builds a checked hull from points; the error says what is degenerate.
+/// Builds a checked hull from the vertices of a convex polyhedron; the error says what is
+/// degenerate or which points are not on the hull (a concave shape).
 pub fn hull_from_points(name: &str, points: &[[f64; 3]]) -> Result<Hull, String> {
+    let h = hull_of_cloud(name, points)?;
+    let inside = interior_points(points, &h.vertices, &h.triangles, 1e-6 * bounding_extent(points));
+    if !inside.is_empty() {
+        let list: Vec<String> = inside.iter().take(8).map(|i| i.to_string()).collect();
+        return Err(format!(
+            "not convex: point(s) {}{} lie inside the hull of the others (particles are convex hulls, so the shape would silently lose its concavities); remove them, or make a coke-like shape with `hopper-dem shapes gen`",
+            list.join(", "),
+            if inside.len() > 8 { format!(" and {} more", inside.len() - 8) } else { String::new() }
+        ));
+    }
+    Ok(h)
+}
+
+/// The convex hull of a point cloud (interior points are dropped); the error says what is
+/// degenerate.
+pub fn hull_of_cloud(name: &str, points: &[[f64; 3]]) -> Result<Hull, String> {
     if points.len() < 4 {
         return Err(format!("{} points given; a polyhedron needs at least 4", points.len()));
     }
@@ -141,6 +158,32 @@ pub fn hull_from_points(name: &str, points: &[[f64; 3]]) -> Result<Hull, String>
         ));
     }
     Ok(Hull { name: name.to_string(), vertices, triangles: tris, volume })
+}
+
+/// Indices of the points deeper than `tol` inside the hull (outside no face's plane).
+fn interior_points(points: &[[f64; 3]], v: &[[f64; 3]], tris: &[[u32; 3]], tol: f64) -> Vec<usize> {
+    let sub = |a: [f64; 3], b: [f64; 3]| [a[0] - b[0], a[1] - b[1], a[2] - b[2]];
+    let dot = |a: [f64; 3], b: [f64; 3]| a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
+    let planes: Vec<([f64; 3], [f64; 3])> = tris
+        .iter()
+        .filter_map(|t| {
+            let (a, b, c) = (v[t[0] as usize], v[t[1] as usize], v[t[2] as usize]);
+            let n = cross(sub(b, a), sub(c, a));
+            let len = dot(n, n).sqrt();
+            (len > 0.0).then(|| (a, n.map(|x| x / len)))
+        })
+        .collect();
+    // Parry orients faces outwards, but the sign is taken from the centroid to be safe.
+    let m = v.len() as f64;
+    let centre = v.iter().fold([0.0; 3], |acc, p| [acc[0] + p[0] / m, acc[1] + p[1] / m, acc[2] + p[2] / m]);
+    (0..points.len())
+        .filter(|&i| {
+            planes.iter().all(|(a, n)| {
+                let out = if dot(sub(centre, *a), *n) > 0.0 { -1.0 } else { 1.0 };
+                out * dot(sub(points[i], *a), *n) < -tol
+            })
+        })
+        .collect()
 }
 
 /// Cross product a x b.
@@ -197,5 +240,12 @@ mod tests {
         assert!(hull_from_points("three", &three).unwrap_err().contains("at least 4"));
         let dup = [[0.0; 3], [0.0; 3], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
         assert!(hull_from_points("dup", &dup).unwrap_err().contains("same"));
+        // A tetrahedron with a fifth point inside it: the hull would drop it.
+        let dent = [[0.0; 3], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [0.1, 0.1, 0.1]];
+        let e = hull_from_points("dent", &dent).unwrap_err();
+        assert!(e.contains("not convex") && e.contains("point(s) 4"), "{e}");
+        // A point on a face is on the surface, not inside: accepted.
+        let on_face = [[0.0; 3], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [0.2, 0.2, 0.0]];
+        assert!(hull_from_points("on-face", &on_face).is_ok());
     }
 }
