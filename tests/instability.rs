@@ -35,3 +35,37 @@ fn a_slightly_overlapping_start_is_resolved_not_refused() {
     let gap = p[1].position[0] - p[0].position[0];
     assert!(gap > 0.01, "still overlapping: {gap}");
 }
+
+#[test]
+fn a_run_that_blows_up_keeps_its_last_checkpoint_and_time_series() {
+    // A 10 mm ball at 10 m/s onto a floor 100x softer than the minimal scene's glass: the
+    // contact cannot stop it within half a diameter.
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/scenes/good/minimal.ron");
+    let text = std::fs::read_to_string(&path)
+        .unwrap()
+        .replace("shear_modulus: 1.0e8", "shear_modulus: 1.0e5")
+        .replace(
+            "position: (0.0, 0.0, 0.02), velocity: (0.0, 0.0, -1.0)",
+            "position: (0.0, 0.0, 0.03), velocity: (0.0, 0.0, -10.0)",
+        )
+        .replace("dt: Fixed(1.0e-5)", "dt: RayleighFraction(0.2)");
+    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join("blows-up");
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let scene = dir.join("soft.ron");
+    std::fs::write(&scene, text).unwrap();
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_hopper-dem"))
+        .args(["run", scene.to_str().unwrap(), "--quiet", "--checkpoint-every", "0.0005", "--out"])
+        .arg(dir.join("out"))
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    for part in ["unstable at step", "in its contact with wall \"floor\"", "Likely cause", "last good checkpoint"] {
+        assert!(err.contains(part), "message lacks {part:?}: {err}");
+    }
+    assert!(!hopper_dem::run::checkpoint::list(&dir.join("out")).is_empty(), "no checkpoint kept");
+    let ts = std::fs::read_to_string(dir.join("out/timeseries-until-failure.csv")).expect("time series kept");
+    assert!(ts.lines().count() >= 2, "{ts}");
+    assert!(!dir.join("out/summary.json").exists());
+}

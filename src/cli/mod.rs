@@ -334,7 +334,7 @@ fn finish_run(
             let last = crate::run::checkpoint::list(dir).into_iter().next();
             let hint = match last {
                 Some(p) => format!(
-                    "\nThe last good checkpoint is {} and the frames written so far are kept; fix the cause first (a resumed run repeats the same steps).",
+                    "\nThe last good checkpoint is {} and the frames and the time series so far (timeseries-until-failure.csv) are kept; fix the cause first (a resumed run repeats the same steps).",
                     p.display()
                 ),
                 None => String::new(),

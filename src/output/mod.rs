@@ -59,11 +59,8 @@ pub fn prepare_dir(dir: &Path) -> Result<(), OutputError> {
     Ok(())
 }
 
-/// Writes summary.json, timeseries.csv, and radial/discharge CSVs when measured.
-pub fn write_run(dir: &Path, s: &Summary, samples: &[Sample]) -> Result<(), OutputError> {
-    let json = serde_json::to_vec_pretty(s)
-        .map_err(|e| OutputError::Write { path: dir.join("summary.json"), reason: e.to_string() })?;
-    write_atomic(&dir.join("summary.json"), &json)?;
+/// Writes the time series as CSV.
+pub fn write_timeseries(path: &Path, samples: &[Sample]) -> Result<(), OutputError> {
     let mut ts =
         String::from("time,stage,particles,in_bin_mass,discharged_mass,kinetic_energy,max_overlap_ratio,contacts\n");
     for r in samples {
@@ -79,7 +76,15 @@ pub fn write_run(dir: &Path, s: &Summary, samples: &[Sample]) -> Result<(), Outp
             r.contacts
         ));
     }
-    write_atomic(&dir.join("timeseries.csv"), ts.as_bytes())?;
+    write_atomic(path, ts.as_bytes())
+}
+
+/// Writes summary.json, timeseries.csv, and radial/discharge CSVs when measured.
+pub fn write_run(dir: &Path, s: &Summary, samples: &[Sample]) -> Result<(), OutputError> {
+    let json = serde_json::to_vec_pretty(s)
+        .map_err(|e| OutputError::Write { path: dir.join("summary.json"), reason: e.to_string() })?;
+    write_atomic(&dir.join("summary.json"), &json)?;
+    write_timeseries(&dir.join("timeseries.csv"), samples)?;
     for (name, radial) in [("radial.csv", &s.radial), ("radial_after_settle.csv", &s.radial_after_settle)] {
         if let Some(r) = radial {
             let mut t = format!("r_outer_m,mass_kg,surface_height_m,{}\n", r.classes.join(","));

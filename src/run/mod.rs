@@ -255,6 +255,24 @@ impl Runner<'_> {
 
     /// Runs the stages from where the runner stands to the end.
     fn drive(mut self) -> Result<(Outcome, Box<dyn Engine>), RunError> {
+        if let Err(e) = self.stages_to_end() {
+            self.progress.finish();
+            // What was measured up to the failure stays (an interruption has its checkpoint).
+            if let (Some(dir), false) = (&self.opts.run_dir, matches!(e, RunError::Interrupted { .. })) {
+                let _ = crate::output::write_timeseries(&dir.join("timeseries-until-failure.csv"), &self.samples);
+            }
+            return Err(e);
+        }
+        // The end state, unless a frame was just written at this time.
+        if self.vtk.as_ref().is_some_and(|w| w.last_time_s() != Some(self.engine.time_s())) {
+            self.write_frame()?;
+        }
+        self.progress.finish();
+        let summary = self.summary();
+        Ok((Outcome { summary, samples: self.samples, frame: self.frame }, self.engine))
+    }
+
+    fn stages_to_end(&mut self) -> Result<(), RunError> {
         let n_stages = self.scene.file.stages.len();
         while self.stage < n_stages {
             let mut c = match self.cursor.take() {
@@ -273,13 +291,7 @@ impl Runner<'_> {
             }
             self.stage += 1;
         }
-        // The end state, unless a frame was just written at this time.
-        if self.vtk.as_ref().is_some_and(|w| w.last_time_s() != Some(self.engine.time_s())) {
-            self.write_frame()?;
-        }
-        self.progress.finish();
-        let summary = self.summary();
-        Ok((Outcome { summary, samples: self.samples, frame: self.frame }, self.engine))
+        Ok(())
     }
 
     /// At a step boundary: a checkpoint when one is due or the run is asked to stop.
