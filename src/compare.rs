@@ -113,7 +113,7 @@ pub fn variants(shapes: &[String], engines: &[String]) -> Result<Vec<Variant>, S
 }
 
 /// Where a shape name points: a shipped shape (written into `dir/shapes/`), or a file.
-fn shape_file(name: &str, dir: &Path) -> Result<PathBuf, String> {
+pub fn shape_file(name: &str, dir: &Path) -> Result<PathBuf, String> {
     if BUILTIN_SHAPES.contains(&name) {
         let h = crate::verify::hulls::builtin_shape(name);
         let f = crate::shape::ShapeFile {
@@ -174,29 +174,72 @@ fn run_variant(
     mass_scale: f64,
     threads: usize,
 ) -> Result<(Summary, PathBuf), String> {
-    let dir = root.join(v.label.replace(['/', '='], "_"));
-    let done = dir.join("summary.json");
-    if let Some(s) = std::fs::read(&done).ok().and_then(|b| serde_json::from_slice::<Summary>(&b).ok()) {
-        eprintln!("{}: finished before, not rerun ({})", v.label, dir.display());
-        return Ok((s, dir));
+    let dir = root.join(folder(&v.label));
+    if let Some(done) = finished(&v.label, &dir) {
+        return Ok((done, dir));
     }
     crate::output::prepare_dir(&dir).map_err(|e| e.to_string())?;
     let s = variant_scene(base, v, root, mass_scale)?;
-    eprintln!("{}: started ({} engine, dt {:.3e} s, {} threads)", v.label, s.engine.name(), s.dt_s, threads);
+    run_in(&v.label, &s, &dir, threads)
+}
+
+/// The folder name of a variant label.
+pub fn folder(label: &str) -> String {
+    label.replace(['/', '=', ' '], "_")
+}
+
+/// The summary of a variant that finished before, if any (then it is not rerun).
+pub fn finished(label: &str, dir: &Path) -> Option<Summary> {
+    let s = std::fs::read(dir.join("summary.json")).ok().and_then(|b| serde_json::from_slice::<Summary>(&b).ok())?;
+    eprintln!("{label}: finished before, not rerun ({})", dir.display());
+    Some(s)
+}
+
+/// Runs (or resumes, from its own checkpoints) one scene into `dir` on `threads` workers and
+/// writes its outputs there.
+pub fn run_in(label: &str, s: &Scene, dir: &Path, threads: usize) -> Result<(Summary, PathBuf), String> {
+    crate::output::prepare_dir(dir).map_err(|e| e.to_string())?;
+    eprintln!("{label}: started ({} engine, dt {:.3e} s, {threads} threads)", s.engine.name(), s.dt_s);
     let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().map_err(|e| e.to_string())?;
-    let opts = crate::run::RunOptions { quiet: true, run_dir: Some(dir.clone()), ..Default::default() };
-    let out = pool.install(|| crate::run::run_or_resume(&s, &opts)).map_err(|e| format!("{}: {e}", v.label))?;
-    crate::output::write_run(&dir, &out.summary, &out.samples).map_err(|e| e.to_string())?;
-    let feed = crate::measure::feed_fractions(&s);
-    crate::output::write_pictures(&dir, &out.summary, &out.samples, &feed).map_err(|e| e.to_string())?;
+    let opts = crate::run::RunOptions { quiet: true, run_dir: Some(dir.to_path_buf()), ..Default::default() };
+    let out = pool.install(|| crate::run::run_or_resume(s, &opts)).map_err(|e| format!("{label}: {e}"))?;
+    crate::output::write_run(dir, &out.summary, &out.samples).map_err(|e| e.to_string())?;
+    let feed = crate::measure::feed_fractions(s);
+    crate::output::write_pictures(dir, &out.summary, &out.samples, &feed).map_err(|e| e.to_string())?;
     eprintln!(
-        "{}: done in {:.1} s, {} particles, segregation index {}",
-        v.label,
+        "{label}: done in {:.1} s, {} particles, segregation index {}",
         out.summary.wall_time,
         out.summary.n_particles,
         out.summary.segregation_index.map_or("-".into(), |x| format!("{x:.4}"))
     );
-    Ok((out.summary, dir))
+    Ok((out.summary, dir.to_path_buf()))
+}
+
+/// Runs `n` jobs, `jobs` at a time, each on cores / jobs threads; `f(i, threads)` runs job i.
+pub fn run_parallel<T: Send>(n: usize, jobs: usize, f: impl Fn(usize, usize) -> T + Sync) -> Vec<Option<T>> {
+    let jobs = jobs.clamp(1, n.max(1));
+    let cores = std::thread::available_parallelism().map_or(2, |n| n.get());
+    let threads = (cores / jobs).max(1);
+    let results: Mutex<Vec<Option<T>>> = Mutex::new((0..n).map(|_| None).collect());
+    let next = Mutex::new(0usize);
+    std::thread::scope(|sc| {
+        for _ in 0..jobs {
+            sc.spawn(|| loop {
+                let i = {
+                    let mut k = next.lock().unwrap_or_else(|e| e.into_inner());
+                    let i = *k;
+                    *k += 1;
+                    i
+                };
+                if i >= n {
+                    break;
+                }
+                let r = f(i, threads);
+                results.lock().unwrap_or_else(|e| e.into_inner())[i] = Some(r);
+            });
+        }
+    });
+    results.into_inner().unwrap_or_else(|e| e.into_inner())
 }
 
 /// Runs every variant, `jobs` at a time, and returns the rows (first variant = reference) and
@@ -208,29 +251,7 @@ pub fn compare(
     mass_scale: f64,
     jobs: usize,
 ) -> Result<(Vec<Row>, Vec<Summary>), String> {
-    let jobs = jobs.clamp(1, vs.len().max(1));
-    let cores = std::thread::available_parallelism().map_or(2, |n| n.get());
-    let threads = (cores / jobs).max(1);
-    let results: Mutex<Vec<Option<Outcome>>> = Mutex::new(vec![None; vs.len()]);
-    let next = Mutex::new(0usize);
-    std::thread::scope(|sc| {
-        for _ in 0..jobs {
-            sc.spawn(|| loop {
-                let i = {
-                    let mut n = next.lock().unwrap_or_else(|e| e.into_inner());
-                    let i = *n;
-                    *n += 1;
-                    i
-                };
-                if i >= vs.len() {
-                    break;
-                }
-                let r = run_variant(base, &vs[i], root, mass_scale, threads);
-                results.lock().unwrap_or_else(|e| e.into_inner())[i] = Some(r);
-            });
-        }
-    });
-    let results = results.into_inner().unwrap_or_else(|e| e.into_inner());
+    let results = run_parallel(vs.len(), jobs, |i, threads| run_variant(base, &vs[i], root, mass_scale, threads));
     let done: Vec<Outcome> =
         vs.iter().zip(results).map(|(v, r)| r.unwrap_or_else(|| Err(format!("{}: not run", v.label)))).collect();
     if done.iter().all(|d| d.is_err()) {
@@ -302,7 +323,7 @@ fn rows(vs: &[Variant], done: &[Outcome], root: &Path) -> Vec<Row> {
                         fines_centre: None,
                         fines_wall: None,
                         discharge_rms_vs_reference: vec![],
-                        dir: root.join(v.label.replace(['/', '='], "_")),
+                        dir: root.join(folder(&v.label)),
                         error: Some(e.clone()),
                     }
                 }

@@ -9,6 +9,7 @@
 //! - [`engine`]: the engine trait, the sphere engine and the rapier (polyhedral) engine;
 //! - [`run`]: stages and the run driver; [`measure`]: segregation and flow; [`output`]: files;
 //! - [`compare`]: one scene over shapes and engines, side by side;
+//! - [`tradeoff`]: the speed knobs (dt, stiffness, engine, hull resolution) against their error;
 //! - [`cli`]: the `hopper-dem` command line.
 #![warn(missing_docs)]
 #![deny(bare_trait_objects)]
@@ -27,5 +28,6 @@ pub mod output;
 pub mod run;
 pub mod scene;
 pub mod shape;
+pub mod tradeoff;
 pub mod units;
 pub mod verify;

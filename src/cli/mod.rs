@@ -113,6 +113,24 @@ pub enum Command {
         #[arg(long, default_value_t = 1.0)]
         mass_scale: f64,
     },
+    /// Sweep the speed knobs (dt, stiffness, engine, hull resolution) each alone from the most
+    /// accurate setting and print each variant's cost and error.
+    Tradeoff {
+        /// Scene file (RON).
+        scene: PathBuf,
+        /// Output folder (default: out/tradeoff-<scene name>).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Variants run at once (default: as many as there are cores; each gets cores / jobs threads).
+        #[arg(long)]
+        jobs: Option<usize>,
+        /// Scale the charge (total_mass or counts) by this factor, e.g. 0.05 for a quick sweep.
+        #[arg(long, default_value_t = 1.0)]
+        mass_scale: f64,
+        /// Knobs to sweep (default: all): dt, stiffness, engine, hull.
+        #[arg(long, value_delimiter = ',')]
+        only: Vec<String>,
+    },
     /// Make a coke-like shape, or print a shape's figures.
     Shapes {
         /// `gen` or `info`.
@@ -269,6 +287,7 @@ fn run(cli: Cli) -> miette::Result<ExitCode> {
             let vs = crate::compare::variants(&shapes, &engines).map_err(|e| miette::miette!("{e}"))?;
             let dir = out.unwrap_or_else(|| PathBuf::from("out").join(format!("compare-{}", s.file.name)));
             crate::output::prepare_dir(&dir).into_diagnostic()?;
+            install_interrupt_handler();
             let (rows, sums) =
                 crate::compare::compare(&s, &vs, &dir, mass_scale, jobs).map_err(|e| miette::miette!("{e}"))?;
             let json = serde_json::to_vec_pretty(&rows).into_diagnostic()?;
@@ -282,6 +301,27 @@ fn run(cli: Cli) -> miette::Result<ExitCode> {
                 dir.display()
             );
             Ok(ExitCode::SUCCESS)
+        }
+        Command::Tradeoff { scene, out, jobs, mass_scale, only } => {
+            if !(mass_scale.is_finite() && mass_scale > 0.0) {
+                return Err(miette::miette!("--mass-scale {mass_scale}: must be a positive number"));
+            }
+            let s = crate::scene::load(&scene)?;
+            let dir = out.unwrap_or_else(|| PathBuf::from("out").join(format!("tradeoff-{}", s.file.name)));
+            crate::output::prepare_dir(&dir).into_diagnostic()?;
+            let vs = crate::tradeoff::variants(&s, &dir, mass_scale, &only).map_err(|e| miette::miette!("{e}"))?;
+            let cores = std::thread::available_parallelism().map_or(2, |n| n.get());
+            install_interrupt_handler();
+            let rows =
+                crate::tradeoff::tradeoff(&vs, &dir, jobs.unwrap_or(cores)).map_err(|e| miette::miette!("{e}"))?;
+            let json = serde_json::to_vec_pretty(&rows).into_diagnostic()?;
+            crate::output::write_atomic(&dir.join("tradeoff.json"), &json).into_diagnostic()?;
+            crate::output::write_atomic(&dir.join("tradeoff.csv"), crate::tradeoff::csv(&rows).as_bytes())
+                .into_diagnostic()?;
+            crate::tradeoff::write_picture(&dir, &rows).map_err(|e| miette::miette!("{e}"))?;
+            print!("{}", crate::tradeoff::table(&rows));
+            println!("outputs in {} (tradeoff.json, tradeoff.csv, tradeoff.png)", dir.display());
+            Ok(if rows.iter().any(|r| r.error.is_some()) { ExitCode::FAILURE } else { ExitCode::SUCCESS })
         }
         Command::Verify { json, only } => {
             if let Some(bad) = only.iter().find(|g| !crate::verify::GROUPS.contains(&g.as_str())) {
