@@ -40,6 +40,9 @@ pub struct Knobbed {
     pub label: String,
     /// Family: `sphere` or `hull`.
     pub family: &'static str,
+    /// Knob: `reference`, `noise` (the reference with another seed), `dt`, `stiffness`,
+    /// `engine` or `hull`.
+    pub knob: &'static str,
     /// The scene to run.
     pub scene: Scene,
 }
@@ -51,6 +54,8 @@ pub struct TradeRow {
     pub variant: String,
     /// Family (`sphere`: vs the sphere reference; `hull`: vs the 64-vertex hull).
     pub family: String,
+    /// Knob swept (`noise`: the reference with another seed, the scatter of the measures).
+    pub knob: String,
     /// Engine that ran.
     pub engine: String,
     /// Time step, s.
@@ -98,16 +103,19 @@ pub fn variants(base: &Scene, root: &Path, mass_scale: f64, only: &[String]) -> 
     let s0 = compare::variant_scene(base, &spheres, root, mass_scale)?;
     let load = |f: SceneFile| scene::from_file(&base.path, f).map_err(|e| e.to_string());
     let mut out = vec![];
-    let mut push = |label: String, family: &'static str, scene: Scene| out.push(Knobbed { label, family, scene });
-    push(format!("reference: dt {} T_R", DT_FRACTIONS[0]), "sphere", load(with_dt(s0.file.clone(), DT_FRACTIONS[0]))?);
+    let mut push = |label: String, family: &'static str, knob: &'static str, scene: Scene| {
+        out.push(Knobbed { label, family, knob, scene })
+    };
+    let reference = load(with_dt(s0.file.clone(), DT_FRACTIONS[0]))?;
+    push(format!("reference: dt {} T_R", DT_FRACTIONS[0]), "sphere", "reference", reference);
     // The reference again with another seed: the run-to-run scatter of the error measures.
     // Errors below it are differences a user cannot tell from chance.
     let mut reseeded = with_dt(s0.file.clone(), DT_FRACTIONS[0]);
     reseeded.seed = reseeded.seed.wrapping_add(1);
-    push("noise floor: seed + 1".into(), "sphere", load(reseeded)?);
+    push("noise floor: seed + 1".into(), "sphere", "noise", load(reseeded)?);
     if on("dt") {
         for &x in &DT_FRACTIONS[1..] {
-            push(format!("dt {x} T_R"), "sphere", load(with_dt(s0.file.clone(), x))?);
+            push(format!("dt {x} T_R"), "sphere", "dt", load(with_dt(s0.file.clone(), x))?);
         }
     }
     if on("stiffness") {
@@ -119,12 +127,12 @@ pub fn variants(base: &Scene, root: &Path, mass_scale: f64, only: &[String]) -> 
                     m.shear_modulus *= k;
                 }
             }
-            push(format!("G x{k}"), "sphere", load(f)?);
+            push(format!("G x{k}"), "sphere", "stiffness", load(f)?);
         }
     }
     if on("engine") {
         let balls = compare::Variant { engine: EngineChoice::Rapier, ..spheres.clone() };
-        push("spheres on rapier".into(), "sphere", compare::variant_scene(base, &balls, root, mass_scale)?);
+        push("spheres on rapier".into(), "sphere", "engine", compare::variant_scene(base, &balls, root, mass_scale)?);
     }
     if on("hull") {
         for (n, file) in HULL_VERTICES.iter().zip(hull_family(root)?) {
@@ -133,7 +141,8 @@ pub fn variants(base: &Scene, root: &Path, mass_scale: f64, only: &[String]) -> 
                 shapes: vec![("*".into(), file.display().to_string())],
                 engine: EngineChoice::Rapier,
             };
-            push(format!("hull {n} vertices"), "hull", compare::variant_scene(base, &hulls, root, mass_scale)?);
+            let knob = if *n == HULL_VERTICES[0] { "reference" } else { "hull" };
+            push(format!("hull {n} vertices"), "hull", knob, compare::variant_scene(base, &hulls, root, mass_scale)?);
         }
     }
     Ok(out)
@@ -219,6 +228,7 @@ fn rows(vs: &[Knobbed], done: &[Result<(Summary, PathBuf), String>], root: &Path
             let mut row = TradeRow {
                 variant: v.label.clone(),
                 family: v.family.to_string(),
+                knob: v.knob.to_string(),
                 engine: v.scene.engine.name().to_string(),
                 dt_s: v.scene.dt_s,
                 particles: 0,
@@ -268,11 +278,16 @@ fn rows(vs: &[Knobbed], done: &[Result<(Summary, PathBuf), String>], root: &Path
     rows
 }
 
-/// Marks the rows that no row of the same family beats on both wall time and discharge RMS.
+/// Marks the rows that no row of the same family beats on both wall time and discharge RMS
+/// (the noise-floor row is a measure of scatter, not a setting: never marked, never counted).
 pub fn mark_pareto(rows: &mut [TradeRow]) {
     let pts: Vec<Option<(f64, f64, String)>> = rows
         .iter()
-        .map(|r| r.discharge_rms.filter(|_| r.error.is_none()).map(|e| (r.wall_time_s, e, r.family.clone())))
+        .map(|r| {
+            r.discharge_rms
+                .filter(|_| r.error.is_none() && r.knob != "noise")
+                .map(|e| (r.wall_time_s, e, r.family.clone()))
+        })
         .collect();
     for (i, r) in rows.iter_mut().enumerate() {
         let Some((t, e, fam)) = &pts[i] else { continue };
@@ -405,6 +420,7 @@ mod tests {
         TradeRow {
             variant: label.into(),
             family: family.into(),
+            knob: if label == "noise" { "noise".into() } else { "dt".into() },
             engine: "sphere".into(),
             dt_s: 1e-5,
             particles: 1,
@@ -429,6 +445,7 @@ mod tests {
             row("slow-bad", "sphere", 50.0, 0.05),
             row("fastest-worst", "sphere", 5.0, 0.2),
             row("hull", "hull", 500.0, 0.3),
+            row("noise", "sphere", 1.0, 0.001),
         ];
         mark_pareto(&mut r);
         let marked: Vec<&str> = r.iter().filter(|r| r.pareto).map(|r| r.variant.as_str()).collect();

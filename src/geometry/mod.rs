@@ -9,6 +9,8 @@
 //! contact of the same particle is the same touch seen twice at a seam and is dropped by the
 //! engine (see [`drop_seam_duplicates`]).
 
+pub mod mesh;
+
 use crate::scene::schema::WallSpec;
 use nalgebra::Vector3;
 
@@ -65,6 +67,8 @@ pub enum Wall {
         /// Hole radius, m.
         hole_radius: f64,
     },
+    /// A triangle mesh (two-sided; faces, edges and vertices each touched once).
+    Mesh(std::sync::Arc<mesh::MeshData>),
 }
 
 /// One sphere-wall contact candidate.
@@ -99,7 +103,8 @@ impl Wall {
                 radius: *radius,
                 hole_radius: hole_radius.unwrap_or(0.0),
             },
-            WallSpec::Mesh { .. } | WallSpec::PwHopper { .. } => return None,
+            WallSpec::Mesh { data: Some(m), .. } => Wall::Mesh(m.clone()),
+            WallSpec::Mesh { data: None, .. } | WallSpec::PwHopper { .. } => return None,
         })
     }
 
@@ -159,6 +164,7 @@ impl Wall {
                 };
                 out.extend(point_hit(x, r, &cp, feature, edge));
             }
+            Wall::Mesh(m) => m.contacts(x, r, out),
         }
     }
 

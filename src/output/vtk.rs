@@ -287,6 +287,11 @@ pub fn wall_mesh(w: &Wall, span_m: f64) -> (Vec<V3>, Vec<[u32; 3]>) {
             let inner = if *hole_radius > 0.0 { ring(*hole_radius, 0.0) } else { vec![V3::zeros(); N] };
             band(place(inner), place(ring(*radius, 0.0)))
         }
+        Wall::Mesh(m) => {
+            let pts: Vec<V3> = m.tris.iter().flatten().copied().collect();
+            let tris = (0..m.tris.len() as u32).map(|k| [3 * k, 3 * k + 1, 3 * k + 2]).collect();
+            (pts, tris)
+        }
     }
 }
 

@@ -26,6 +26,10 @@ pub(crate) fn wall_reach(scene: &Scene) -> Option<[f64; 4]> {
             Wall::Disk { center, radius, .. } => {
                 grow(center.x - radius, center.x + radius, center.y - radius, center.y + radius)
             }
+            Wall::Mesh(m) => {
+                let (lo, hi) = m.bounds();
+                grow(lo.x, hi.x, lo.y, hi.y)
+            }
         }
     }
     let margin = 2.0 * scene.classes.iter().map(|c| c.diameter_m).fold(0.0, f64::max);
@@ -48,6 +52,7 @@ pub(crate) fn speed_bound_m_per_s(scene: &Scene, z_low_m: f64) -> f64 {
             WallSpec::Cylinder { z_max, .. } => *z_max,
             WallSpec::Cone { z_top, .. } => *z_top,
             WallSpec::Disk { center, .. } => center[2],
+            WallSpec::Mesh { data: Some(m), .. } => m.bounds().1.z,
             WallSpec::Mesh { .. } | WallSpec::PwHopper { .. } => f64::NEG_INFINITY,
         });
     }

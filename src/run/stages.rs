@@ -71,6 +71,7 @@ fn lowest_wall_z(walls: &[WallSpec]) -> Option<f64> {
             WallSpec::Cylinder { z_min, .. } => Some(*z_min),
             WallSpec::Cone { z_bottom, .. } => Some(*z_bottom),
             WallSpec::Disk { center, .. } => Some(center[2]),
+            WallSpec::Mesh { data: Some(m), .. } => Some(m.bounds().0.z),
             WallSpec::Mesh { .. } | WallSpec::PwHopper { .. } => None,
         })
         .reduce(f64::min)

@@ -186,6 +186,10 @@ fn scene_height_m(f: &SceneFile) -> f64 {
             WallSpec::Cylinder { z_min, z_max, .. } => zs.extend([*z_min, *z_max]),
             WallSpec::Cone { z_bottom, z_top, .. } => zs.extend([*z_bottom, *z_top]),
             WallSpec::Disk { center, .. } => zs.push(center[2]),
+            WallSpec::Mesh { data: Some(m), .. } => {
+                let (lo, hi) = m.bounds();
+                zs.extend([lo.z, hi.z])
+            }
             WallSpec::Mesh { .. } | WallSpec::PwHopper { .. } => {}
         }
     }

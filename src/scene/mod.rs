@@ -156,6 +156,26 @@ pub fn ron_options() -> ron::Options {
     ron::Options::default().with_default_extension(ron::extensions::Extensions::IMPLICIT_SOME)
 }
 
+/// Reads the STL file of every `Mesh` wall (relative to the scene file), scaled and offset.
+fn load_meshes(c: &mut validate::Checker, path: &Path, file: &mut SceneFile) {
+    let reach_m = file.classes.iter().map(|k| k.diameter).fold(0.0, f64::max).max(1e-6);
+    for (i, w) in file.walls.iter_mut().enumerate() {
+        if let schema::WallSpec::Mesh { file: f, scale, offset, data, .. } = w {
+            if !(scale.is_finite() && *scale > 0.0) || data.is_some() {
+                continue;
+            }
+            let p = resolve_relative(path, f);
+            match crate::geometry::mesh::load_stl(&p, *scale, *offset, reach_m) {
+                Ok(m) => *data = Some(std::sync::Arc::new(m)),
+                Err(why) => c.err(
+                    diagnostics::Problem::new(format!("walls[{i}].file"), format!("{}: {why}", p.display()))
+                        .help("check the path (relative to the scene file) and that the file is an STL mesh"),
+                ),
+            }
+        }
+    }
+}
+
 /// Checks an already parsed scene (wall groups are checked, then expanded to primitives).
 pub fn from_file(path: &Path, mut file: SceneFile) -> Result<Scene, SceneError> {
     let mut c = validate::Checker::default();
@@ -164,6 +184,7 @@ pub fn from_file(path: &Path, mut file: SceneFile) -> Result<Scene, SceneError> 
         return Err(SceneError::Invalid { path: path.to_path_buf(), problems: c.errors });
     }
     file.walls = file.walls.iter().flat_map(|w| w.expand()).collect();
+    load_meshes(&mut c, path, &mut file);
     let mats: BTreeSet<String> = file.materials.keys().cloned().collect();
     validate::check_globals(&mut c, &file);
     validate::check_materials(&mut c, &file);

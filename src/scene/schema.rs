@@ -65,6 +65,10 @@ impl SceneFile {
     }
 }
 
+fn one() -> f64 {
+    1.0
+}
+
 fn default_gravity() -> Vec3 {
     [0.0, 0.0, -crate::units::GRAVITY_M_PER_S2]
 }
@@ -257,14 +261,23 @@ pub enum WallSpec {
         #[serde(default)]
         z_outlet: f64,
     },
-    /// A triangle mesh read from an STL file.
+    /// A triangle mesh read from an STL file (binary or ASCII), scaled then offset.
     Mesh {
         /// Wall name.
         name: String,
         /// Material name.
         material: String,
-        /// STL file path.
+        /// STL file path, relative to the scene file.
         file: String,
+        /// Factor from the file's units to m (e.g. 0.001 for a CAD file in mm).
+        #[serde(default = "one")]
+        scale: f64,
+        /// Added to every vertex after scaling, m.
+        #[serde(default)]
+        offset: Vec3,
+        /// The triangles, read when the scene is loaded (not part of the file).
+        #[serde(skip)]
+        data: Option<std::sync::Arc<crate::geometry::mesh::MeshData>>,
     },
 }
 

@@ -18,7 +18,7 @@ pub struct Checker {
 }
 
 impl Checker {
-    fn err(&mut self, p: Problem) {
+    pub(crate) fn err(&mut self, p: Problem) {
         self.errors.push(p);
     }
 
@@ -258,10 +258,12 @@ pub fn check_walls(c: &mut Checker, f: &SceneFile, mats: &BTreeSet<String>) {
                 }
             }
             WallSpec::PwHopper { .. } => {}
-            WallSpec::Mesh { file, .. } => c.err(
-                Problem::new(p.clone(), format!("Mesh walls (\"{file}\") are not supported by this build yet"))
-                    .help("describe the wall with Plane, Box, Cylinder, Cone and Disk primitives"),
-            ),
+            WallSpec::Mesh { scale, offset, .. } => {
+                c.positive(format!("{p}.scale"), "scale", *scale, "m per file unit");
+                if offset.iter().any(|x| !x.is_finite()) {
+                    c.err(Problem::new(format!("{p}.offset"), format!("offset {offset:?} is not finite")));
+                }
+            }
         }
     }
 }

@@ -64,6 +64,19 @@ pub fn colliders(wall: &Wall, thickness_m: f64, span_m: f64, d_min_m: f64) -> Op
             let n = facet_count(*radius, d_min_m);
             disk_pieces(dv(center), dv(normal), *radius, *hole_radius, n, t)?
         }
+        // A mesh has no inside to thicken: a triangle shell (parry's TriMesh, internal edges
+        // fixed so grains slide across them). It holds at the engine's step, where a grain moves
+        // at most a tenth of the smallest radius per step.
+        Wall::Mesh(m) => {
+            let v: Vec<DVec3> = m.tris.iter().flatten().map(dv).collect();
+            let idx: Vec<[u32; 3]> = (0..m.tris.len() as u32).map(|k| [3 * k, 3 * k + 1, 3 * k + 2]).collect();
+            vec![ColliderBuilder::trimesh_with_flags(
+                v,
+                idx,
+                TriMeshFlags::FIX_INTERNAL_EDGES | TriMeshFlags::MERGE_DUPLICATE_VERTICES,
+            )
+            .ok()?]
+        }
     })
 }
 
