@@ -374,6 +374,10 @@ pub fn write_picture(dir: &Path, rows: &[TradeRow]) -> Result<(), String> {
     use crate::output::plot::{write, Chart, Series};
     let ok: Vec<&TradeRow> =
         rows.iter().filter(|r| r.error.is_none() && r.discharge_rms.is_some() && r.wall_time_s > 0.0).collect();
+    let (noise, ok): (Vec<&TradeRow>, Vec<&TradeRow>) = ok.into_iter().partition(|r| r.knob == "noise");
+    let xs: Vec<f64> = ok.iter().map(|r| r.wall_time_s.log10()).collect();
+    let (x0, x1) =
+        (xs.iter().copied().fold(f64::INFINITY, f64::min), xs.iter().copied().fold(f64::NEG_INFINITY, f64::max));
     let mut series: Vec<Series> = ok
         .iter()
         .enumerate()
@@ -401,6 +405,17 @@ pub fn write_picture(dir: &Path, rows: &[TradeRow]) -> Result<(), String> {
                 color: Some(if fam == "sphere" { 0 } else { 1 }),
             });
         }
+    }
+    // The noise floor as a level: errors near it are chance.
+    for r in noise.iter().filter(|_| x1 > x0) {
+        let e = r.discharge_rms.unwrap_or(f64::NAN);
+        series.push(Series {
+            label: "noise floor (seed + 1)".into(),
+            x: vec![x0, x1],
+            y: vec![e, e],
+            dashed: true,
+            color: Some(7),
+        });
     }
     let chart = Chart {
         title: "what accuracy costs: error against the family's reference".into(),
