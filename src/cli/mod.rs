@@ -222,107 +222,17 @@ fn run(cli: Cli) -> miette::Result<ExitCode> {
             Ok(ExitCode::SUCCESS)
         }
         Command::Run { scene, out, threads, quiet, vtk, checkpoint_every, stop_at, fresh } => {
-            let s = crate::scene::load(&scene)?;
-            for w in &s.warnings {
-                eprintln!("warning: {}: {w}", scene.display());
-            }
-            if let Some(e) = checkpoint_every.filter(|e| !(e.is_finite() && *e > 0.0)) {
-                return Err(miette::miette!("--checkpoint-every {e}: must be a positive number of seconds"));
-            }
-            let dir = out.unwrap_or_else(|| PathBuf::from("out").join(&s.file.name));
-            crate::output::prepare_dir(&dir).into_diagnostic()?;
-            let old = crate::run::checkpoint::list(&dir);
-            if !old.is_empty() && !fresh {
-                return Err(miette::miette!(
-                    "{} holds {} checkpoint(s) of an earlier run (newest {}): continue it with `hopper-dem resume {}`, or pass --fresh to start again and delete them",
-                    dir.display(),
-                    old.len(),
-                    old[0].display(),
-                    dir.display()
-                ));
-            }
-            for f in old {
-                std::fs::remove_file(&f).into_diagnostic()?;
-            }
-            let opts = crate::run::RunOptions {
-                quiet,
-                vtk_dir: (vtk || s.file.output.vtk).then(|| dir.join("vtk")),
-                run_dir: Some(dir.clone()),
-                checkpoint_every_s: checkpoint_every,
-                stop_at_s: stop_at,
-            };
-            install_interrupt_handler();
-            let result = with_threads(threads, || crate::run::run(&s, &opts))?;
-            finish_run(&s, &dir, result)
+            run_cmd(scene, out, threads, quiet, vtk, checkpoint_every, stop_at, fresh)
         }
         Command::Resume { dir, checkpoint, threads, quiet, stop_at } => {
-            use crate::run::checkpoint as ck;
-            let (c, from) = match checkpoint {
-                Some(p) => (ck::load(&p).map_err(|why| miette::miette!("{}: {why}", p.display()))?, p),
-                None => ck::load_latest(&dir).map_err(|e| miette::miette!("{e}"))?,
-            };
-            let file: crate::scene::schema::SceneFile = crate::scene::ron_options()
-                .from_str(&c.scene_ron)
-                .map_err(|e| miette::miette!("{}: the scene it holds does not parse: {e}", from.display()))?;
-            let s = crate::scene::from_file(&c.scene_path, file)?;
-            eprintln!("resuming {} from {} (t = {:.4} s, step {})", s.file.name, from.display(), c.time_s, c.steps);
-            let opts = crate::run::RunOptions {
-                quiet,
-                vtk_dir: c.runner.vtk.is_some().then(|| dir.join("vtk")),
-                run_dir: Some(dir.clone()),
-                checkpoint_every_s: None,
-                stop_at_s: stop_at,
-            };
-            install_interrupt_handler();
-            let result = with_threads(threads, || crate::run::resume(&s, c, from, &opts).map(|(o, _)| o))?;
-            finish_run(&s, &dir, result)
+            resume_cmd(dir, checkpoint, threads, quiet, stop_at)
         }
         Command::Bench { threads, steps, json, only, in_process } => bench_cmd(threads, steps, json, only, in_process),
         Command::Shapes { what } => shapes_cmd(what),
         Command::Compare { scene, shapes, engines, out, jobs, mass_scale } => {
-            if !(mass_scale.is_finite() && mass_scale > 0.0) {
-                return Err(miette::miette!("--mass-scale {mass_scale}: must be a positive number"));
-            }
-            let s = crate::scene::load(&scene)?;
-            let vs = crate::compare::variants(&shapes, &engines).map_err(|e| miette::miette!("{e}"))?;
-            let dir = out.unwrap_or_else(|| PathBuf::from("out").join(format!("compare-{}", s.file.name)));
-            crate::output::prepare_dir(&dir).into_diagnostic()?;
-            install_interrupt_handler();
-            let (rows, sums) =
-                crate::compare::compare(&s, &vs, &dir, mass_scale, jobs).map_err(|e| miette::miette!("{e}"))?;
-            let json = serde_json::to_vec_pretty(&rows).into_diagnostic()?;
-            crate::output::write_atomic(&dir.join("compare.json"), &json).into_diagnostic()?;
-            crate::output::write_atomic(&dir.join("compare.csv"), crate::compare::csv(&rows).as_bytes())
-                .into_diagnostic()?;
-            crate::compare::write_overlays(&dir, &rows, &sums).map_err(|e| miette::miette!("{e}"))?;
-            print!("{}", crate::compare::table(&rows));
-            println!(
-                "outputs in {} (compare.json, compare.csv, compare_discharge.png, compare_radial.png)",
-                dir.display()
-            );
-            Ok(ExitCode::SUCCESS)
+            compare_cmd(scene, shapes, engines, out, jobs, mass_scale)
         }
-        Command::Tradeoff { scene, out, jobs, mass_scale, only } => {
-            if !(mass_scale.is_finite() && mass_scale > 0.0) {
-                return Err(miette::miette!("--mass-scale {mass_scale}: must be a positive number"));
-            }
-            let s = crate::scene::load(&scene)?;
-            let dir = out.unwrap_or_else(|| PathBuf::from("out").join(format!("tradeoff-{}", s.file.name)));
-            crate::output::prepare_dir(&dir).into_diagnostic()?;
-            let vs = crate::tradeoff::variants(&s, &dir, mass_scale, &only).map_err(|e| miette::miette!("{e}"))?;
-            let cores = std::thread::available_parallelism().map_or(2, |n| n.get());
-            install_interrupt_handler();
-            let rows =
-                crate::tradeoff::tradeoff(&vs, &dir, jobs.unwrap_or(cores)).map_err(|e| miette::miette!("{e}"))?;
-            let json = serde_json::to_vec_pretty(&rows).into_diagnostic()?;
-            crate::output::write_atomic(&dir.join("tradeoff.json"), &json).into_diagnostic()?;
-            crate::output::write_atomic(&dir.join("tradeoff.csv"), crate::tradeoff::csv(&rows).as_bytes())
-                .into_diagnostic()?;
-            crate::tradeoff::write_picture(&dir, &rows).map_err(|e| miette::miette!("{e}"))?;
-            print!("{}", crate::tradeoff::table(&rows));
-            println!("outputs in {} (tradeoff.json, tradeoff.csv, tradeoff.png)", dir.display());
-            Ok(if rows.iter().any(|r| r.error.is_some()) { ExitCode::FAILURE } else { ExitCode::SUCCESS })
-        }
+        Command::Tradeoff { scene, out, jobs, mass_scale, only } => tradeoff_cmd(scene, out, jobs, mass_scale, only),
         Command::Verify { json, only } => {
             if let Some(bad) = only.iter().find(|g| !crate::verify::GROUPS.contains(&g.as_str())) {
                 return Err(miette::miette!(
@@ -387,6 +297,136 @@ fn finish_run(
     crate::output::write_pictures(dir, &outcome.summary, &outcome.samples, &feed).into_diagnostic()?;
     report::print_run(&outcome.summary, dir);
     Ok(ExitCode::SUCCESS)
+}
+
+/// Runs a scene into its output folder (`run`).
+#[allow(clippy::too_many_arguments)]
+fn run_cmd(
+    scene: PathBuf,
+    out: Option<PathBuf>,
+    threads: Option<usize>,
+    quiet: bool,
+    vtk: bool,
+    checkpoint_every: Option<f64>,
+    stop_at: Option<f64>,
+    fresh: bool,
+) -> miette::Result<ExitCode> {
+    let s = crate::scene::load(&scene)?;
+    for w in &s.warnings {
+        eprintln!("warning: {}: {w}", scene.display());
+    }
+    if let Some(e) = checkpoint_every.filter(|e| !(e.is_finite() && *e > 0.0)) {
+        return Err(miette::miette!("--checkpoint-every {e}: must be a positive number of seconds"));
+    }
+    let dir = out.unwrap_or_else(|| PathBuf::from("out").join(&s.file.name));
+    crate::output::prepare_dir(&dir).into_diagnostic()?;
+    let old = crate::run::checkpoint::list(&dir);
+    if !old.is_empty() && !fresh {
+        return Err(miette::miette!(
+            "{} holds {} checkpoint(s) of an earlier run (newest {}): continue it with `hopper-dem resume {}`, or pass --fresh to start again and delete them",
+            dir.display(),
+            old.len(),
+            old[0].display(),
+            dir.display()
+        ));
+    }
+    for f in old {
+        std::fs::remove_file(&f).into_diagnostic()?;
+    }
+    let opts = crate::run::RunOptions {
+        quiet,
+        vtk_dir: (vtk || s.file.output.vtk).then(|| dir.join("vtk")),
+        run_dir: Some(dir.clone()),
+        checkpoint_every_s: checkpoint_every,
+        stop_at_s: stop_at,
+    };
+    install_interrupt_handler();
+    let result = with_threads(threads, || crate::run::run(&s, &opts))?;
+    finish_run(&s, &dir, result)
+}
+
+/// Continues a run from a checkpoint (`resume`).
+fn resume_cmd(
+    dir: PathBuf,
+    checkpoint: Option<PathBuf>,
+    threads: Option<usize>,
+    quiet: bool,
+    stop_at: Option<f64>,
+) -> miette::Result<ExitCode> {
+    use crate::run::checkpoint as ck;
+    let (c, from) = match checkpoint {
+        Some(p) => (ck::load(&p).map_err(|why| miette::miette!("{}: {why}", p.display()))?, p),
+        None => ck::load_latest(&dir).map_err(|e| miette::miette!("{e}"))?,
+    };
+    let file: crate::scene::schema::SceneFile = crate::scene::ron_options()
+        .from_str(&c.scene_ron)
+        .map_err(|e| miette::miette!("{}: the scene it holds does not parse: {e}", from.display()))?;
+    let s = crate::scene::from_file(&c.scene_path, file)?;
+    eprintln!("resuming {} from {} (t = {:.4} s, step {})", s.file.name, from.display(), c.time_s, c.steps);
+    let opts = crate::run::RunOptions {
+        quiet,
+        vtk_dir: c.runner.vtk.is_some().then(|| dir.join("vtk")),
+        run_dir: Some(dir.clone()),
+        checkpoint_every_s: None,
+        stop_at_s: stop_at,
+    };
+    install_interrupt_handler();
+    let result = with_threads(threads, || crate::run::resume(&s, c, from, &opts).map(|(o, _)| o))?;
+    finish_run(&s, &dir, result)
+}
+
+/// Runs the shape and engine variants side by side (`compare`).
+fn compare_cmd(
+    scene: PathBuf,
+    shapes: Vec<String>,
+    engines: Vec<String>,
+    out: Option<PathBuf>,
+    jobs: usize,
+    mass_scale: f64,
+) -> miette::Result<ExitCode> {
+    if !(mass_scale.is_finite() && mass_scale > 0.0) {
+        return Err(miette::miette!("--mass-scale {mass_scale}: must be a positive number"));
+    }
+    let s = crate::scene::load(&scene)?;
+    let vs = crate::compare::variants(&shapes, &engines).map_err(|e| miette::miette!("{e}"))?;
+    let dir = out.unwrap_or_else(|| PathBuf::from("out").join(format!("compare-{}", s.file.name)));
+    crate::output::prepare_dir(&dir).into_diagnostic()?;
+    install_interrupt_handler();
+    let (rows, sums) = crate::compare::compare(&s, &vs, &dir, mass_scale, jobs).map_err(|e| miette::miette!("{e}"))?;
+    let json = serde_json::to_vec_pretty(&rows).into_diagnostic()?;
+    crate::output::write_atomic(&dir.join("compare.json"), &json).into_diagnostic()?;
+    crate::output::write_atomic(&dir.join("compare.csv"), crate::compare::csv(&rows).as_bytes()).into_diagnostic()?;
+    crate::compare::write_overlays(&dir, &rows, &sums).map_err(|e| miette::miette!("{e}"))?;
+    print!("{}", crate::compare::table(&rows));
+    println!("outputs in {} (compare.json, compare.csv, compare_discharge.png, compare_radial.png)", dir.display());
+    Ok(ExitCode::SUCCESS)
+}
+
+/// Sweeps the speed knobs (`tradeoff`).
+fn tradeoff_cmd(
+    scene: PathBuf,
+    out: Option<PathBuf>,
+    jobs: Option<usize>,
+    mass_scale: f64,
+    only: Vec<String>,
+) -> miette::Result<ExitCode> {
+    if !(mass_scale.is_finite() && mass_scale > 0.0) {
+        return Err(miette::miette!("--mass-scale {mass_scale}: must be a positive number"));
+    }
+    let s = crate::scene::load(&scene)?;
+    let dir = out.unwrap_or_else(|| PathBuf::from("out").join(format!("tradeoff-{}", s.file.name)));
+    crate::output::prepare_dir(&dir).into_diagnostic()?;
+    let vs = crate::tradeoff::variants(&s, &dir, mass_scale, &only).map_err(|e| miette::miette!("{e}"))?;
+    let cores = std::thread::available_parallelism().map_or(2, |n| n.get());
+    install_interrupt_handler();
+    let rows = crate::tradeoff::tradeoff(&vs, &dir, jobs.unwrap_or(cores)).map_err(|e| miette::miette!("{e}"))?;
+    let json = serde_json::to_vec_pretty(&rows).into_diagnostic()?;
+    crate::output::write_atomic(&dir.join("tradeoff.json"), &json).into_diagnostic()?;
+    crate::output::write_atomic(&dir.join("tradeoff.csv"), crate::tradeoff::csv(&rows).as_bytes()).into_diagnostic()?;
+    crate::tradeoff::write_picture(&dir, &rows).map_err(|e| miette::miette!("{e}"))?;
+    print!("{}", crate::tradeoff::table(&rows));
+    println!("outputs in {} (tradeoff.json, tradeoff.csv, tradeoff.png)", dir.display());
+    Ok(if rows.iter().any(|r| r.error.is_some()) { ExitCode::FAILURE } else { ExitCode::SUCCESS })
 }
 
 fn shapes_cmd(what: ShapesCmd) -> miette::Result<ExitCode> {

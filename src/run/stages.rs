@@ -225,21 +225,8 @@ impl Runner<'_> {
             }
             Phase::Land { pour, n } => {
                 if c.s >= *n {
-                    let left = pour.remaining() as usize;
-                    self.rejected += left;
-                    let msg = format!(
-                        "poured {:.4} kg in {} events ({} placements deferred for room){}",
-                        pour.inserted_mass_kg(),
-                        pour.events,
-                        pour.deferred,
-                        if left > 0 {
-                            format!("; time limit reached with {left} particles not inserted")
-                        } else {
-                            String::new()
-                        }
-                    );
-                    self.after_fill();
-                    c.phase = Phase::Done { completed: left == 0, ended_by: msg };
+                    let (completed, ended_by) = self.end_pour(pour);
+                    c.phase = Phase::Done { completed, ended_by };
                     return Ok(None);
                 }
                 self.step()?;
@@ -261,11 +248,7 @@ impl Runner<'_> {
                 self.step()?;
                 c.s += 1;
                 if c.s % every == 0 {
-                    self.engine.frame(&mut self.frame);
-                    self.capture(z_cap, false)?;
-                    self.check_energy()?;
-                    let m = self.frame.total_mass_kg();
-                    *ke_per_kg = if m > 0.0 { self.frame.kinetic_energy_j() / m } else { 0.0 };
+                    *ke_per_kg = self.settle_check(z_cap)?;
                 }
             }
             Phase::Discharge { charge_kg, last_out_s } => {
@@ -316,6 +299,31 @@ impl Runner<'_> {
     fn after_fill(&mut self) {
         self.engine.frame(&mut self.frame);
         self.radial_after_fill = self.radial_now();
+    }
+
+    /// The settle stage's check: captures, the energy guard, and the kinetic energy per unit
+    /// mass, J/kg.
+    fn settle_check(&mut self, z_cap: f64) -> Result<f64, RunError> {
+        self.engine.frame(&mut self.frame);
+        self.capture(z_cap, false)?;
+        self.check_energy()?;
+        let m = self.frame.total_mass_kg();
+        Ok(if m > 0.0 { self.frame.kinetic_energy_j() / m } else { 0.0 })
+    }
+
+    /// The pour's record once its stream has landed; particles never inserted count as rejected.
+    fn end_pour(&mut self, pour: &Pour) -> (bool, String) {
+        let left = pour.remaining() as usize;
+        self.rejected += left;
+        let msg = format!(
+            "poured {:.4} kg in {} events ({} placements deferred for room){}",
+            pour.inserted_mass_kg(),
+            pour.events,
+            pour.deferred,
+            if left > 0 { format!("; time limit reached with {left} particles not inserted") } else { String::new() }
+        );
+        self.after_fill();
+        (left == 0, msg)
     }
 
     fn end_settle(&mut self, ke_m: f64, limit: f64, max_time: f64, t: f64) -> (bool, String) {
