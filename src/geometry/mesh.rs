@@ -16,6 +16,8 @@ use std::path::Path;
 pub struct MeshData {
     /// Triangles, m.
     pub tris: Vec<[V3; 3]>,
+    /// Unit normal and offset (n . x) of each triangle's plane, for a cheap rejection.
+    planes: Vec<(V3, f64)>,
     /// Lower corner of the grid, m.
     lo: V3,
     /// Cell side, m.
@@ -41,7 +43,7 @@ impl PartialEq for MeshData {
 }
 
 /// Reads an STL file, scales it, then offsets it (m); `reach_m` is the largest particle
-/// radius the lookup must serve.
+/// radius the lookup must serve (a larger one would miss triangles).
 pub fn load_stl(path: &Path, scale: f64, offset: [f64; 3], reach_m: f64) -> Result<MeshData, String> {
     let mut f = std::fs::File::open(path).map_err(|e| format!("cannot read: {e}"))?;
     let m = stl_io::read_stl(&mut f).map_err(|e| format!("not a readable STL file (binary or ASCII): {e}"))?;
@@ -104,7 +106,14 @@ impl MeshData {
             items.extend(l);
             start.push(items.len() as u32);
         }
-        MeshData { tris, lo, cell_m, dims, start, items, source }
+        let planes = tris
+            .iter()
+            .map(|t| {
+                let n = (t[1] - t[0]).cross(&(t[2] - t[0])).normalize();
+                (n, n.dot(&t[0]))
+            })
+            .collect();
+        MeshData { tris, planes, lo, cell_m, dims, start, items, source }
     }
 
     /// Lower and upper corners of the triangles, m.
@@ -127,6 +136,10 @@ impl MeshData {
         let cell = (c[2] as usize * self.dims[1] + c[1] as usize) * self.dims[0] + c[0] as usize;
         let mut cand: Vec<(f64, u32, V3, bool)> = vec![];
         for &ti in &self.items[self.start[cell] as usize..self.start[cell + 1] as usize] {
+            let (n, off) = self.planes[ti as usize];
+            if (n.dot(x) - off).abs() >= r {
+                continue;
+            }
             let t = &self.tris[ti as usize];
             let (cp, on_face) = closest_on_triangle(x, t);
             let d2 = (x - cp).norm_squared();

@@ -158,7 +158,8 @@ pub fn ron_options() -> ron::Options {
 
 /// Reads the STL file of every `Mesh` wall (relative to the scene file), scaled and offset.
 fn load_meshes(c: &mut validate::Checker, path: &Path, file: &mut SceneFile) {
-    let reach_m = file.classes.iter().map(|k| k.diameter).fold(0.0, f64::max).max(1e-6);
+    // The largest sphere radius; hulls meet meshes on the rapier engine, which has its own lookup.
+    let reach_m = 0.5 * file.classes.iter().map(|k| k.diameter).fold(0.0, f64::max).max(1e-6);
     for (i, w) in file.walls.iter_mut().enumerate() {
         if let schema::WallSpec::Mesh { file: f, scale, offset, data, .. } = w {
             if !(scale.is_finite() && *scale > 0.0) || data.is_some() {
