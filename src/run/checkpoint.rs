@@ -252,7 +252,8 @@ impl Runner<'_> {
         let scene_ron = ron::ser::to_string_pretty(&self.scene.file, ron::ser::PrettyConfig::default())
             .map_err(|e| crate::output::OutputError::Write { path: dir.join(SUBDIR), reason: format!("scene: {e}") })?;
         let ckpt = Checkpoint {
-            scene_path: self.scene.path.clone(),
+            // Absolute, so that `resume` from another folder still finds shape and mesh files.
+            scene_path: std::fs::canonicalize(&self.scene.path).unwrap_or_else(|_| self.scene.path.clone()),
             scene_ron,
             engine: self.engine.name().to_string(),
             time_s: self.engine.time_s(),
