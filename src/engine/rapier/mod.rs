@@ -4,7 +4,7 @@
 //!
 //! # Contact model: Rapier's solver, with the pair's coefficients (the design chosen, and why)
 //! Rapier solves contacts as velocity constraints with a soft position correction, not as a
-//! force law. What each knob does, measured (tests in `tests/analytic_contacts.rs`, figures in
+//! force law. What each knob does, measured (tests in `tests/it/analytic_contacts.rs`, figures in
 //! `hopper-dem verify`):
 //! - **Restitution** is a velocity rule on newly touching points, applied after the substeps:
 //!   the hook sets the pair's `e` on every manifold. A ball rebounds at exactly the input `e`,

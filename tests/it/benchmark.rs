@@ -2,7 +2,7 @@
 //! hopper runs on each engine at a small scale (spheres on the sphere engine, spheres and
 //! coke-a hulls on the rapier engine), asserting only physics and behaviour: mass conserved to
 //! the particle, nothing escaped, the hopper emptied, and the direction of segregation.
-//! `cargo test --release --test benchmark -- --ignored --nocapture` runs the benchmark of
+//! `cargo test --release --test it benchmark:: -- --ignored --nocapture` runs the benchmark of
 //! record (DESIGN.md, Performance: the 10,000-particle beds on 1 and 2 threads, particle-steps
 //! per second and peak memory) and the compare table of the reduced hopper. No test asserts a
 //! time.

@@ -1,6 +1,6 @@
 //! Bulk discharge through a flat orifice against Beverloo et al. (1961):
 //! W = C ρ_b √g (D0 - k d)^{5/2}, C = 0.58, k = 1.5, ρ_b measured by the run after settling.
-//! Full scale only (minutes per orifice): `cargo test --release --test beverloo -- --ignored
+//! Full scale only (minutes per orifice): `cargo test --release --test it beverloo:: -- --ignored
 //! --nocapture` runs `scenes/beverloo-d{24,30,36}.ron` and prints the comparison.
 
 use hopper_dem::run::{run, RunOptions};
