@@ -42,39 +42,8 @@ pub(crate) fn wall_reach(scene: &Scene) -> Option<[f64; 4]> {
 /// m/s. (Contacts only take energy out; five times leaves room for an elastic gas, where one
 /// particle can gather its neighbours' energy.) Infinite when the scene has no floor.
 pub(crate) fn speed_bound_m_per_s(scene: &Scene, z_low_m: f64) -> f64 {
-    use crate::scene::schema::{FillSource, Region, StageSpec, WallSpec};
-    let mut z_top = f64::NEG_INFINITY;
-    let mut v0: f64 = 0.0;
-    for w in &scene.file.walls {
-        z_top = z_top.max(match w {
-            WallSpec::Plane { point, .. } => point[2],
-            WallSpec::Box { max, .. } => max[2],
-            WallSpec::Cylinder { z_max, .. } => *z_max,
-            WallSpec::Cone { z_top, .. } => *z_top,
-            WallSpec::Disk { center, .. } => center[2],
-            WallSpec::Mesh { data: Some(m), .. } => m.bounds().1.z,
-            WallSpec::Mesh { .. } | WallSpec::PwHopper { .. } => f64::NEG_INFINITY,
-        });
-    }
-    for st in &scene.file.stages {
-        match st {
-            StageSpec::Fill { source: FillSource::Pour { center, speed, .. }, .. } => {
-                z_top = z_top.max(center[2]);
-                v0 = v0.max(*speed);
-            }
-            StageSpec::Fill { source: FillSource::Packed { region: Region::Box { max, .. } }, .. } => {
-                z_top = z_top.max(max[2])
-            }
-            StageSpec::Fill { source: FillSource::Packed { region: Region::Cylinder { z_max, .. } }, .. } => {
-                z_top = z_top.max(*z_max)
-            }
-            _ => {}
-        }
-    }
-    for p in &scene.file.particles {
-        z_top = z_top.max(p.position[2]);
-        v0 = v0.max(p.velocity.iter().map(|c| c * c).sum::<f64>().sqrt());
-    }
+    let (_, z_top) = crate::scene::derive::z_extent_m(&scene.file);
+    let v0 = crate::scene::derive::entry_speed_m_per_s(&scene.file);
     let g = scene.file.gravity_m_per_s2();
     let h = (z_top - z_low_m).max(0.0);
     5.0 * (v0 * v0 + 2.0 * g * h).sqrt() + 0.1

@@ -176,8 +176,9 @@ fn choose_engine(f: &SceneFile, classes: &[Class], c: &mut Checker) -> (EngineKi
     }
 }
 
-/// Height span of everything in the scene, m: walls, placed particles, insertion sources.
-fn scene_height_m(f: &SceneFile) -> f64 {
+/// Lowest and highest z of everything in the scene, m: walls, placed particles, insertion
+/// sources (both infinite, lowest above highest, when there is nothing).
+pub fn z_extent_m(f: &SceneFile) -> (f64, f64) {
     let mut zs: Vec<f64> = vec![];
     for w in &f.walls {
         match w {
@@ -208,11 +209,28 @@ fn scene_height_m(f: &SceneFile) -> f64 {
     }
     let lo = zs.iter().copied().fold(f64::INFINITY, f64::min);
     let hi = zs.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    (lo, hi)
+}
+
+/// Height span of everything in the scene, m.
+fn scene_height_m(f: &SceneFile) -> f64 {
+    let (lo, hi) = z_extent_m(f);
     if hi > lo {
         hi - lo
     } else {
         0.0
     }
+}
+
+/// Fastest speed a particle enters with (pour inlets, placed particles), m/s.
+pub fn entry_speed_m_per_s(f: &SceneFile) -> f64 {
+    let inlet = f.stages.iter().filter_map(|s| match s {
+        StageSpec::Fill { source: FillSource::Pour { speed, .. }, .. } => Some(*speed),
+        _ => None,
+    });
+    let placed =
+        f.particles.iter().map(|p| (p.velocity[0].powi(2) + p.velocity[1].powi(2) + p.velocity[2].powi(2)).sqrt());
+    inlet.chain(placed).fold(0.0, f64::max)
 }
 
 fn step_limit(f: &SceneFile, classes: &[Class], materials: &[(String, Material)], engine: EngineKind) -> StepLimit {
@@ -222,13 +240,7 @@ fn step_limit(f: &SceneFile, classes: &[Class], materials: &[(String, Material)]
         .min_by(|a, b| a.0.total_cmp(&b.0))
         .unwrap_or((f64::INFINITY, String::new()));
     let g = f.gravity_m_per_s2();
-    let inlet = f.stages.iter().filter_map(|s| match s {
-        StageSpec::Fill { source: FillSource::Pour { speed, .. }, .. } => Some(*speed),
-        _ => None,
-    });
-    let placed =
-        f.particles.iter().map(|p| (p.velocity[0].powi(2) + p.velocity[1].powi(2) + p.velocity[2].powi(2)).sqrt());
-    let v0 = inlet.chain(placed).fold(0.0, f64::max);
+    let v0 = entry_speed_m_per_s(f);
     let max_speed = ((2.0 * g * scene_height_m(f)).sqrt() + v0).max(1.0e-3);
     let r_min = classes.iter().map(|c| c.radius_m()).fold(f64::INFINITY, f64::min);
     let (rule, max_dt_s) = match engine {
