@@ -137,7 +137,9 @@ pub fn evaluate(
     let vt = v_rel - n * vn;
     let s = overlap.sqrt();
     let q = s.sqrt();
-    let fn_n = (pc.kn * overlap * s + pc.cn * q * vn).max(0.0);
+    // No tension (written as a select, which the lane kernel repeats bit for bit).
+    let fn_raw = pc.kn * overlap * s + pc.cn * q * vn;
+    let fn_n = if fn_raw > 0.0 { fn_raw } else { 0.0 };
 
     let st = pc.kt * s;
     let mut x = tangential::rotate_into_plane(*xi, [n.x, n.y, n.z]);

@@ -7,7 +7,9 @@
 //! therefore bit-identical for any thread count, and from run to run.
 
 mod contact;
+mod lanes;
 mod neighbors;
+mod pairs;
 mod state;
 mod step;
 

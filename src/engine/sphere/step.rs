@@ -1,5 +1,5 @@
 //! One time step of the sphere engine: half kick and drift, list maintenance, the pair pass
-//! (each pair once, by its owner), the particle pass (reactions, walls, gravity, half kick),
+//! (each pair once, by its owner: [`super::pairs`]), the particle pass (reactions, walls, gravity, half kick),
 //! and the stability checks.
 
 use super::contact::{evaluate, Other};
@@ -17,7 +17,7 @@ pub const MAX_OVERLAP_RATIO: f64 = 0.5;
 pub const SORT_EVERY: u64 = 10;
 
 /// Splits `s` into consecutive pieces ending at `ends` (cumulative, last = len).
-fn split_at_ends<'a, T>(mut s: &'a mut [T], starts: &[usize]) -> Vec<&'a mut [T]> {
+pub(super) fn split_at_ends<'a, T>(mut s: &'a mut [T], starts: &[usize]) -> Vec<&'a mut [T]> {
     let mut out = Vec::with_capacity(starts.len().saturating_sub(1));
     for w in starts.windows(2) {
         let (a, b) = s.split_at_mut(w[1] - w[0]);
@@ -29,18 +29,23 @@ fn split_at_ends<'a, T>(mut s: &'a mut [T], starts: &[usize]) -> Vec<&'a mut [T]
 
 /// Per-block figures of a pass, merged in block order.
 #[derive(Clone, Default)]
-struct BlockStats {
-    contacts: usize,
-    max_ratio: f64,
-    max_at: usize,
+pub(super) struct BlockStats {
+    /// Contacts evaluated.
+    pub contacts: usize,
+    /// Deepest overlap over the smaller diameter.
+    pub max_ratio: f64,
+    /// Particle of the deepest contact.
+    pub max_at: usize,
     /// The other side of the deepest contact: a particle index, or `-(wall + 1)`.
-    max_with: i64,
-    bad: Option<usize>,
-    wall_force: Vec<V3>,
+    pub max_with: i64,
+    /// First particle found with a non-finite state.
+    pub bad: Option<usize>,
+    /// Force on each wall, N.
+    pub wall_force: Vec<V3>,
 }
 
 impl BlockStats {
-    fn merge(mut self, o: BlockStats) -> BlockStats {
+    pub(super) fn merge(mut self, o: BlockStats) -> BlockStats {
         self.contacts += o.contacts;
         if o.max_ratio > self.max_ratio {
             self.max_ratio = o.max_ratio;
@@ -77,6 +82,10 @@ impl SphereEngine {
             let ids: Vec<u64> = self.p.id.iter().map(|i| i.0).collect();
             self.lists.rebuild(&self.p.x, &self.p.r, &ids, self.skin_m);
             self.p.x_build.clone_from(&self.p.x);
+            // Reactions are indexed by pair: the new lists start with none (the pair pass
+            // writes every touching pair's before the particle pass reads them).
+            self.out_f.clear();
+            self.out_t.clear();
             self.out_f.resize(self.lists.len(), V3::zeros());
             self.out_t.resize(self.lists.len(), V3::zeros());
             self.out_f.shrink_to(self.lists.len() + self.lists.len() / 8);
@@ -163,91 +172,11 @@ impl SphereEngine {
             });
     }
 
-    fn pair_pass(&mut self, dt: f64) -> BlockStats {
-        let n = self.p.len();
-        let owners: Vec<usize> = (0..=n.div_ceil(BLOCK)).map(|b| (b * BLOCK).min(n)).collect();
-        let pairs: Vec<usize> = owners.iter().map(|&o| self.lists.start[o] as usize).collect();
-        let with_theta = self.lists.with_theta;
-        let (x, v, w, r, cls) = (&self.p.x, &self.p.v, &self.p.w, &self.p.r, &self.p.class);
-        let (start, lj) = (&self.lists.start, &self.lists.j);
-        let (consts, nc) = (&self.pair_consts, self.n_class);
-        let xi_b = split_at_ends(&mut self.lists.xi, &pairs);
-        let th_b = if with_theta {
-            split_at_ends(&mut self.lists.theta, &pairs)
-        } else {
-            owners.windows(2).map(|_| &mut [][..]).collect()
-        };
-        let act_b = split_at_ends(&mut self.lists.active, &pairs);
-        let of_b = split_at_ends(&mut self.out_f, &pairs);
-        let ot_b = split_at_ends(&mut self.out_t, &pairs);
-        let f_b = split_at_ends(&mut self.p.f, &owners);
-        let t_b = split_at_ends(&mut self.p.t, &owners);
-        xi_b.into_par_iter()
-            .zip(th_b)
-            .zip(of_b)
-            .zip(ot_b)
-            .zip(f_b.into_par_iter().zip(t_b).zip(act_b))
-            .enumerate()
-            .map(|(b, ((((hxi, hth), of), ot), ((fb, tb), act)))| {
-                let (lo, pa) = (owners[b], pairs[b]);
-                let mut st = BlockStats::default();
-                let mut scratch = [0.0; 3];
-                for k in 0..fb.len() {
-                    let i = lo + k;
-                    let (xi, vi, wi, ri) = (x[i], v[i], w[i], r[i]);
-                    let row = &consts[cls[i] as usize * nc..(cls[i] as usize + 1) * nc];
-                    let (mut fi, mut ti) = (V3::zeros(), V3::zeros());
-                    let (p0, p1) = (start[i] as usize, start[i + 1] as usize);
-                    for (lp, &jj) in (p0 - pa..p1 - pa).zip(&lj[p0..p1]) {
-                        let j = jj as usize;
-                        let d = x[j] - xi;
-                        let rs = ri + r[j];
-                        let dist2 = d.norm_squared();
-                        if dist2 >= rs * rs {
-                            // Out of contact: forget the history once; the partner skips it.
-                            if act[lp] {
-                                act[lp] = false;
-                                hxi[lp] = [0.0; 3];
-                                if with_theta {
-                                    hth[lp] = [0.0; 3];
-                                }
-                            }
-                            continue;
-                        }
-                        act[lp] = true;
-                        let dist = dist2.sqrt();
-                        let overlap = rs - dist;
-                        let other = Other { v: v[j], w: w[j], lever: r[j] };
-                        let th = if with_theta { &mut hth[lp] } else { &mut scratch };
-                        let pc = &row[cls[j] as usize];
-                        let c = evaluate(pc, d * (1.0 / dist), overlap, vi, wi, ri, &other, &mut hxi[lp], th, dt);
-                        fi += c.f;
-                        ti += c.ti;
-                        of[lp] = -c.f;
-                        ot[lp] = c.tj;
-                        st.contacts += 1;
-                        let ratio = overlap / (2.0 * ri.min(r[j]));
-                        if ratio > st.max_ratio {
-                            st.max_ratio = ratio;
-                            st.max_at = i;
-                            st.max_with = j as i64;
-                        }
-                    }
-                    fb[k] = fi;
-                    tb[k] = ti;
-                }
-                st
-            })
-            .collect::<Vec<_>>()
-            .into_iter()
-            .fold(BlockStats::default(), BlockStats::merge)
-    }
-
     fn particle_pass(&mut self, dt: f64) -> BlockStats {
         let n = self.p.len();
         let owners: Vec<usize> = (0..=n.div_ceil(BLOCK)).map(|b| (b * BLOCK).min(n)).collect();
         let (x, r, m, cls) = (&self.p.x, &self.p.r, &self.p.m, &self.p.class);
-        let (rev_start, rev_pair, active) = (&self.lists.rev_start, &self.lists.rev_pair, &self.lists.active);
+        let (rev_start, rev_pair) = (&self.lists.rev_start, &self.lists.rev_pair);
         let (out_f, out_t) = (&self.out_f, &self.out_t);
         let (consts, nm, walls, g) = (&self.wall_consts, self.n_mat, &self.walls, self.gravity);
         let nw = walls.len();
@@ -271,11 +200,11 @@ impl SphereEngine {
                     let i = lo + k;
                     let mut fi = fb[k] + g * m[i];
                     let mut ti = tb[k];
+                    // Pairs out of contact hold zero reactions (the pair pass clears them), so
+                    // adding them changes nothing and saves a branch no processor predicts.
                     for &p in &rev_pair[rev_start[i] as usize..rev_start[i + 1] as usize] {
-                        if active[p as usize] {
-                            fi += out_f[p as usize];
-                            ti += out_t[p as usize];
-                        }
+                        fi += out_f[p as usize];
+                        ti += out_t[p as usize];
                     }
                     hits.clear();
                     for (wi, wall) in walls.iter().enumerate() {

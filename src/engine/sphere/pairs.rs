@@ -1,0 +1,260 @@
+//! The pair pass of a step: every listed pair once, by its owner, in fixed blocks of owners.
+//!
+//! A block is done in two sweeps. The first tests each listed pair for contact and keeps the
+//! touching ones, with no branch on the outcome (in a dense bed about half the listed pairs
+//! touch, in no pattern a processor could predict). The second evaluates the touching pairs
+//! four at a time with the lane kernel ([`super::lanes`]), or one at a time when the scene has
+//! EPSD rolling. Contacts keep their owner-then-partner order, so every sum is the same as in
+//! a single sweep with the scalar kernel, bit for bit. On x86-64 processors with AVX2 the
+//! block function is compiled a second time for AVX2 and chosen at run time; both versions
+//! perform the same operations, so results do not depend on the processor either.
+
+use super::contact::{evaluate, Other, PairConst};
+use super::lanes::{evaluate4, Batch, Lane, Portable, LANES};
+use super::neighbors::BLOCK;
+use super::step::{split_at_ends, BlockStats};
+use super::{SphereEngine, V3};
+use rayon::prelude::*;
+
+/// What every block reads.
+struct Shared<'a> {
+    x: &'a [V3],
+    v: &'a [V3],
+    w: &'a [V3],
+    r: &'a [f64],
+    cls: &'a [u16],
+    start: &'a [u32],
+    lj: &'a [u32],
+    consts: &'a [PairConst],
+    n_class: usize,
+    with_theta: bool,
+    dt: f64,
+}
+
+/// What one block writes: its owners' forces and its pairs' history and reactions.
+struct Block<'a> {
+    /// First owner.
+    lo: usize,
+    /// First pair.
+    pa: usize,
+    f: &'a mut [V3],
+    t: &'a mut [V3],
+    xi: &'a mut [[f64; 3]],
+    theta: &'a mut [[f64; 3]],
+    active: &'a mut [bool],
+    out_f: &'a mut [V3],
+    out_t: &'a mut [V3],
+}
+
+impl SphereEngine {
+    /// Pair forces: owners' sums into `p.f`/`p.t`, partners' reactions into `out_f`/`out_t`.
+    pub(super) fn pair_pass(&mut self, dt: f64) -> BlockStats {
+        let n = self.p.len();
+        let owners: Vec<usize> = (0..=n.div_ceil(BLOCK)).map(|b| (b * BLOCK).min(n)).collect();
+        let pairs: Vec<usize> = owners.iter().map(|&o| self.lists.start[o] as usize).collect();
+        let with_theta = self.lists.with_theta;
+        let sh = Shared {
+            x: &self.p.x,
+            v: &self.p.v,
+            w: &self.p.w,
+            r: &self.p.r,
+            cls: &self.p.class,
+            start: &self.lists.start,
+            lj: &self.lists.j,
+            consts: &self.pair_consts,
+            n_class: self.n_class,
+            with_theta,
+            dt,
+        };
+        let xi_b = split_at_ends(&mut self.lists.xi, &pairs);
+        let th_b = if with_theta {
+            split_at_ends(&mut self.lists.theta, &pairs)
+        } else {
+            owners.windows(2).map(|_| &mut [][..]).collect()
+        };
+        let act_b = split_at_ends(&mut self.lists.active, &pairs);
+        let of_b = split_at_ends(&mut self.out_f, &pairs);
+        let ot_b = split_at_ends(&mut self.out_t, &pairs);
+        let f_b = split_at_ends(&mut self.p.f, &owners);
+        let t_b = split_at_ends(&mut self.p.t, &owners);
+        let avx2 = has_avx2();
+        xi_b.into_par_iter()
+            .zip(th_b)
+            .zip(of_b)
+            .zip(ot_b)
+            .zip(f_b.into_par_iter().zip(t_b).zip(act_b))
+            .enumerate()
+            .map(|(b, ((((xi, theta), out_f), out_t), ((f, t), active)))| {
+                let blk = Block { lo: owners[b], pa: pairs[b], f, t, xi, theta, active, out_f, out_t };
+                run_block(&sh, blk, avx2)
+            })
+            .collect::<Vec<_>>()
+            .into_iter()
+            .fold(BlockStats::default(), BlockStats::merge)
+    }
+}
+
+/// Whether this processor runs the AVX2 build of the block function.
+fn has_avx2() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        std::is_x86_feature_detected!("avx2")
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        false
+    }
+}
+
+fn run_block(sh: &Shared, blk: Block, avx2: bool) -> BlockStats {
+    #[cfg(target_arch = "x86_64")]
+    if avx2 {
+        // SAFETY: the processor supports AVX2 (checked by `has_avx2`).
+        return unsafe { block_avx2(sh, blk) };
+    }
+    let _ = avx2;
+    block::<Portable>(sh, blk)
+}
+
+/// [`block`] compiled for AVX2.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn block_avx2(sh: &Shared, blk: Block) -> BlockStats {
+    block::<super::lanes::Avx>(sh, blk)
+}
+
+/// Both sweeps over one block.
+#[inline(always)]
+fn block<L: Lane>(sh: &Shared, mut blk: Block) -> BlockStats {
+    // Not `with_borrow_mut`: a closure would not be compiled for AVX2, nor the kernel in it.
+    let mut buf = TOUCHING.take();
+    let m = touching_pairs(sh, &mut blk, &mut buf);
+    let st = contacts::<L>(sh, &mut blk, &buf[..m]);
+    TOUCHING.set(buf);
+    st
+}
+
+thread_local! {
+    /// Each worker's list of touching pairs, kept from step to step so that it is not
+    /// allocated and zeroed for every block.
+    static TOUCHING: std::cell::RefCell<Vec<(u32, u32)>> = const { std::cell::RefCell::new(Vec::new()) };
+}
+
+/// Second sweep: the touching pairs' forces.
+#[inline(always)]
+fn contacts<L: Lane>(sh: &Shared, blk: &mut Block, touching: &[(u32, u32)]) -> BlockStats {
+    let mut st = BlockStats { contacts: touching.len(), ..Default::default() };
+    if sh.with_theta {
+        for &(k, lp) in touching {
+            one_contact(sh, blk, k as usize, lp as usize, &mut st);
+        }
+    } else {
+        for group in touching.chunks(LANES) {
+            four_contacts::<L>(sh, blk, group, &mut st);
+        }
+    }
+    st
+}
+
+/// First sweep: (owner, pair) within the block of each touching pair, in order, in `buf`
+/// (grown as needed, never cleared: every slot up to the count returned is written); clears
+/// the history and the reactions of pairs that came apart and zeroes the owners' sums.
+#[inline(always)]
+fn touching_pairs(sh: &Shared, blk: &mut Block, buf: &mut Vec<(u32, u32)>) -> usize {
+    if buf.len() < blk.active.len() {
+        buf.resize(blk.active.len(), (0, 0));
+    }
+    let touching = &mut buf[..blk.active.len()];
+    let mut m = 0;
+    for k in 0..blk.f.len() {
+        let i = blk.lo + k;
+        let (xi, ri) = (sh.x[i], sh.r[i]);
+        let (p0, p1) = (sh.start[i] as usize, sh.start[i + 1] as usize);
+        for (lp, &jj) in (p0 - blk.pa..p1 - blk.pa).zip(&sh.lj[p0..p1]) {
+            let j = jj as usize;
+            let rs = ri + sh.r[j];
+            // "Not apart" rather than "closer than": a NaN distance is evaluated, and caught.
+            let apart = (sh.x[j] - xi).norm_squared() >= rs * rs;
+            let hit = !apart;
+            touching[m] = (k as u32, lp as u32);
+            m += hit as usize;
+            if blk.active[lp] && !hit {
+                // Out of contact: forget the history once; the partner adds a zero reaction.
+                blk.xi[lp] = [0.0; 3];
+                blk.out_f[lp] = V3::zeros();
+                blk.out_t[lp] = V3::zeros();
+                if sh.with_theta {
+                    blk.theta[lp] = [0.0; 3];
+                }
+            }
+            blk.active[lp] = hit;
+        }
+        blk.f[k] = V3::zeros();
+        blk.t[k] = V3::zeros();
+    }
+    m
+}
+
+/// Notes a contact's overlap ratio if it is the deepest so far.
+#[inline(always)]
+fn note_overlap(st: &mut BlockStats, overlap: f64, ri: f64, rj: f64, i: usize, j: usize) {
+    let ratio = overlap / (2.0 * ri.min(rj));
+    if ratio > st.max_ratio {
+        st.max_ratio = ratio;
+        st.max_at = i;
+        st.max_with = j as i64;
+    }
+}
+
+/// One contact with the scalar kernel (EPSD scenes).
+#[inline(always)]
+fn one_contact(sh: &Shared, blk: &mut Block, k: usize, lp: usize, st: &mut BlockStats) {
+    let (i, j) = (blk.lo + k, sh.lj[blk.pa + lp] as usize);
+    let ri = sh.r[i];
+    let d = sh.x[j] - sh.x[i];
+    let dist = d.norm_squared().sqrt();
+    let overlap = ri + sh.r[j] - dist;
+    let other = Other { v: sh.v[j], w: sh.w[j], lever: sh.r[j] };
+    let pc = &sh.consts[sh.cls[i] as usize * sh.n_class + sh.cls[j] as usize];
+    let th = &mut blk.theta[lp];
+    let c = evaluate(pc, d * (1.0 / dist), overlap, sh.v[i], sh.w[i], ri, &other, &mut blk.xi[lp], th, sh.dt);
+    blk.f[k] += c.f;
+    blk.t[k] += c.ti;
+    blk.out_f[lp] = -c.f;
+    blk.out_t[lp] = c.tj;
+    note_overlap(st, overlap, ri, sh.r[j], i, j);
+}
+
+/// Up to four contacts with the lane kernel; a short group repeats its first contact in the
+/// spare lanes and drops their results.
+#[inline(always)]
+fn four_contacts<L: Lane>(sh: &Shared, blk: &mut Block, group: &[(u32, u32)], st: &mut BlockStats) {
+    let mut b = Batch::default();
+    let mut ij = [(0usize, 0usize); LANES];
+    for (l, ij) in ij.iter_mut().enumerate() {
+        let (k, lp) = group[if l < group.len() { l } else { 0 }];
+        let (i, j) = (blk.lo + k as usize, sh.lj[blk.pa + lp as usize] as usize);
+        *ij = (i, j);
+        let a = |v: V3| [v.x, v.y, v.z];
+        b.d.set(l, a(sh.x[j] - sh.x[i]));
+        b.vi.set(l, a(sh.v[i]));
+        b.wi.set(l, a(sh.w[i]));
+        b.vj.set(l, a(sh.v[j]));
+        b.wj.set(l, a(sh.w[j]));
+        (b.ri[l], b.rj[l]) = (sh.r[i], sh.r[j]);
+        b.xi.set(l, blk.xi[lp as usize]);
+        b.set_consts(l, &sh.consts[sh.cls[i] as usize * sh.n_class + sh.cls[j] as usize]);
+    }
+    let out = evaluate4::<L>(&mut b, sh.dt);
+    for (l, &(k, lp)) in group.iter().enumerate() {
+        let (k, lp) = (k as usize, lp as usize);
+        let f = V3::from(out.f.get(l));
+        blk.f[k] += f;
+        blk.t[k] += V3::from(out.ti.get(l));
+        blk.out_f[lp] = -f;
+        blk.out_t[lp] = V3::from(out.tj.get(l));
+        blk.xi[lp] = b.xi.get(l);
+        let (i, j) = ij[l];
+        note_overlap(st, out.overlap[l], b.ri[l], b.rj[l], i, j);
+    }
+}
