@@ -80,3 +80,39 @@ fn rapier_settled_hull_bed_stays_at_rest() {
 fn rapier_hulls_at_pour_speed_do_not_pass_through_walls() {
     assert_group("rapier-walls");
 }
+
+/// The whole `hopper-dem verify`, as a user runs it: its groups step in parallel, and rapier
+/// engines stepping side by side in one pool used to wait for each other for ever (each step
+/// hands work to a spare worker and waits for it). A watchdog turns a hang into a failure.
+#[test]
+fn the_verify_command_runs_every_group_side_by_side_and_passes() {
+    use std::time::{Duration, Instant};
+    let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_hopper-dem"))
+        .args(["verify", "--json"])
+        .stdout(std::process::Stdio::piped())
+        .spawn()
+        .expect("start hopper-dem verify");
+    let mut stdout = child.stdout.take().expect("stdout");
+    let reader = std::thread::spawn(move || {
+        let mut out = String::new();
+        std::io::Read::read_to_string(&mut stdout, &mut out).map(|_| out)
+    });
+    // About 10 s on two cores; ten minutes means it is stuck.
+    let limit = Duration::from_secs(600);
+    let t0 = Instant::now();
+    let status = loop {
+        if let Some(s) = child.try_wait().expect("wait for hopper-dem verify") {
+            break s;
+        }
+        if t0.elapsed() > limit {
+            let _ = child.kill();
+            panic!("hopper-dem verify still running after {limit:?}: hung");
+        }
+        std::thread::sleep(Duration::from_millis(100));
+    };
+    let out = reader.join().expect("reader thread").expect("read the report");
+    let report: serde_json::Value = serde_json::from_str(&out).expect("verify --json prints JSON");
+    let checks = report.as_array().expect("a list of checks");
+    assert!(checks.len() >= 60, "only {} checks", checks.len());
+    assert!(status.success(), "verify failed: {out}");
+}

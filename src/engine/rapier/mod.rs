@@ -112,6 +112,18 @@ pub struct RapierEngine {
     pub contact_frequency_hz: f64,
 }
 
+/// Gives the physics world a thread pool of its own, as large as the pool the engine is built
+/// in. Rapier's step hands a BVH optimisation to a spare worker of the pool it runs in and waits
+/// for it; in a pool whose every worker is such a step (several engines stepping in parallel, as
+/// `hopper-dem verify` runs them) nobody is left to run it and all of them wait for ever. A pool
+/// of its own always has the spare worker, or with one thread runs the task inline.
+fn own_pool(world: &mut PhysicsWorld) -> Result<(), EngineError> {
+    world.configure_thread_pool(rayon::current_num_threads()).map_err(|e| EngineError::Unsupported {
+        engine: "rapier",
+        what: format!("no thread pool for the physics world: {e}"),
+    })
+}
+
 impl RapierEngine {
     /// Builds the engine for a scene (walls, no particles yet).
     pub fn new(scene: &Scene) -> Result<RapierEngine, EngineError> {
@@ -140,6 +152,7 @@ impl RapierEngine {
         let f_hz = contact_frequency_hz(scene);
         let d_min = scene.min_diameter_m();
         let mut world = PhysicsWorld::new();
+        own_pool(&mut world)?;
         let g = scene.file.gravity;
         world.gravity = DVec3::new(g[0], g[1], g[2]);
         let ip = &mut world.integration_parameters;

@@ -73,7 +73,10 @@ impl RapierEngine {
             return Err(bad(format!("{} torques for {} particles", s.torque.len(), s.parts.len())));
         }
         let v = |a: &[f64; 3]| DVec3::new(a[0], a[1], a[2]);
+        // The pool is not part of the state: the restored world keeps this engine's.
+        let pool = self.world.thread_pool();
         self.world = s.world;
+        self.world.set_thread_pool(pool);
         self.parts = s.parts.iter().map(|&(id, class, body)| Body { id: ParticleId(id), class, body }).collect();
         for (w, b) in self.walls.iter_mut().zip(s.walls) {
             w.body = b;
