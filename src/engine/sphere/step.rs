@@ -74,8 +74,8 @@ impl SphereEngine {
             self.steps += 1;
             return Ok(StepStats::default());
         }
-        self.kick_drift(dt);
-        if self.rebuild_needed || self.max_displacement2() > 0.25 * self.skin_m * self.skin_m {
+        let moved2 = self.kick_drift(dt);
+        if self.rebuild_needed || moved2 > 0.25 * self.skin_m * self.skin_m {
             if self.rebuilds % SORT_EVERY == 0 || self.rebuild_needed {
                 self.sort_spatially();
             }
@@ -151,11 +151,10 @@ impl SphereEngine {
         }
     }
 
-    fn max_displacement2(&self) -> f64 {
-        self.p.x.par_iter().zip(&self.p.x_build).map(|(a, b)| (a - b).norm_squared()).reduce(|| 0.0, f64::max)
-    }
-
-    fn kick_drift(&mut self, dt: f64) {
+    /// Half kick and drift; returns the largest squared displacement since the last list
+    /// rebuild, m² (computed here, while the positions are at hand, rather than in a pass of
+    /// its own).
+    fn kick_drift(&mut self, dt: f64) -> f64 {
         let p = &mut self.p;
         let h = 0.5 * dt;
         p.v.par_iter_mut()
@@ -163,13 +162,15 @@ impl SphereEngine {
             .zip(p.x.par_iter_mut())
             .zip(p.q.par_iter_mut())
             .zip(p.f.par_iter().zip(p.t.par_iter()))
-            .zip(p.m.par_iter().zip(p.r.par_iter()))
-            .for_each(|(((((v, w), x), q), (f, t)), (m, r))| {
+            .zip(p.m.par_iter().zip(p.r.par_iter()).zip(p.x_build.par_iter()))
+            .map(|(((((v, w), x), q), (f, t)), ((m, r), x0))| {
                 *v += f * (h / m);
                 *w += t * (h / (0.4 * m * r * r));
                 *x += *v * dt;
                 integrate_orientation(q, w, dt);
-            });
+                (*x - x0).norm_squared()
+            })
+            .reduce(|| 0.0, f64::max)
     }
 
     fn particle_pass(&mut self, dt: f64) -> BlockStats {
