@@ -11,8 +11,7 @@
 
 use super::contact::{evaluate, Other, PairConst};
 use super::lanes::{evaluate4, Batch, Lane, Portable, LANES};
-use super::neighbors::BLOCK;
-use super::step::{split_at_ends, BlockStats};
+use super::step::{block_starts, split_at_ends, BlockStats};
 use super::{SphereEngine, V3};
 use rayon::prelude::*;
 
@@ -50,7 +49,7 @@ impl SphereEngine {
     /// Pair forces: owners' sums into `p.f`/`p.t`, partners' reactions into `out_f`/`out_t`.
     pub(super) fn pair_pass(&mut self, dt: f64) -> BlockStats {
         let n = self.p.len();
-        let owners: Vec<usize> = (0..=n.div_ceil(BLOCK)).map(|b| (b * BLOCK).min(n)).collect();
+        let owners = block_starts(n);
         let pairs: Vec<usize> = owners.iter().map(|&o| self.lists.start[o] as usize).collect();
         let with_theta = self.lists.with_theta;
         let sh = Shared {

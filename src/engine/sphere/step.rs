@@ -27,6 +27,12 @@ pub(super) fn split_at_ends<'a, T>(mut s: &'a mut [T], starts: &[usize]) -> Vec<
     out
 }
 
+/// First particle of each block of [`BLOCK`] owners, then `n`: the fixed blocks every
+/// parallel pass over particles splits at.
+pub(super) fn block_starts(n: usize) -> Vec<usize> {
+    (0..=n.div_ceil(BLOCK)).map(|b| (b * BLOCK).min(n)).collect()
+}
+
 /// Per-block figures of a pass, merged in block order.
 #[derive(Clone, Default)]
 pub(super) struct BlockStats {
@@ -175,7 +181,7 @@ impl SphereEngine {
 
     fn particle_pass(&mut self, dt: f64) -> BlockStats {
         let n = self.p.len();
-        let owners: Vec<usize> = (0..=n.div_ceil(BLOCK)).map(|b| (b * BLOCK).min(n)).collect();
+        let owners = block_starts(n);
         let (x, r, m, cls) = (&self.p.x, &self.p.r, &self.p.m, &self.p.class);
         let (rev_start, rev_pair) = (&self.lists.rev_start, &self.lists.rev_pair);
         let (out_f, out_t) = (&self.out_f, &self.out_t);
