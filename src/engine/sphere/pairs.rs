@@ -126,17 +126,26 @@ fn block_avx2(sh: &Shared, blk: Block) -> BlockStats {
 #[inline(always)]
 fn block<L: Lane>(sh: &Shared, mut blk: Block) -> BlockStats {
     // Not `with_borrow_mut`: a closure would not be compiled for AVX2, nor the kernel in it.
-    let mut buf = TOUCHING.take();
+    let mut buf = SCRATCH.take();
     let m = touching_pairs(sh, &mut blk, &mut buf);
-    let st = contacts::<L>(sh, &mut blk, &buf[..m]);
-    TOUCHING.set(buf);
+    let st = contacts::<L>(sh, &mut blk, &buf.touching[..m]);
+    SCRATCH.set(buf);
     st
 }
 
+/// A worker's lists of the pairs of one block that touch and that just came apart.
+#[derive(Default)]
+struct Scratch {
+    /// (owner within the block, pair within the block) of each touching pair.
+    touching: Vec<(u32, u32)>,
+    /// Pair within the block of each pair that was in contact and is no longer.
+    ended: Vec<u32>,
+}
+
 thread_local! {
-    /// Each worker's list of touching pairs, kept from step to step so that it is not
-    /// allocated and zeroed for every block.
-    static TOUCHING: std::cell::RefCell<Vec<(u32, u32)>> = const { std::cell::RefCell::new(Vec::new()) };
+    /// Each worker's scratch lists, kept from step to step so that they are not allocated and
+    /// zeroed for every block.
+    static SCRATCH: std::cell::RefCell<Scratch> = std::cell::RefCell::new(Scratch::default());
 }
 
 /// Second sweep: the touching pairs' forces.
@@ -159,12 +168,15 @@ fn contacts<L: Lane>(sh: &Shared, blk: &mut Block, touching: &[(u32, u32)]) -> B
 /// (grown as needed, never cleared: every slot up to the count returned is written); clears
 /// the history and the reactions of pairs that came apart and zeroes the owners' sums.
 #[inline(always)]
-fn touching_pairs(sh: &Shared, blk: &mut Block, buf: &mut Vec<(u32, u32)>) -> usize {
-    if buf.len() < blk.active.len() {
-        buf.resize(blk.active.len(), (0, 0));
+fn touching_pairs(sh: &Shared, blk: &mut Block, buf: &mut Scratch) -> usize {
+    let n_pairs = blk.active.len();
+    if buf.touching.len() < n_pairs {
+        buf.touching.resize(n_pairs, (0, 0));
+        buf.ended.resize(n_pairs, 0);
     }
-    let touching = &mut buf[..blk.active.len()];
-    let mut m = 0;
+    let touching = &mut buf.touching[..n_pairs];
+    let ended = &mut buf.ended[..n_pairs];
+    let (mut m, mut e) = (0, 0);
     for k in 0..blk.f.len() {
         let i = blk.lo + k;
         let (xi, ri) = (sh.x[i], sh.r[i]);
@@ -175,21 +187,26 @@ fn touching_pairs(sh: &Shared, blk: &mut Block, buf: &mut Vec<(u32, u32)>) -> us
             // "Not apart" rather than "closer than": a NaN distance is evaluated, and caught.
             let apart = (sh.x[j] - xi).norm_squared() >= rs * rs;
             let hit = !apart;
+            // Both lists are written for every pair and their counts moved by the outcome:
+            // a branch on it would be mispredicted about half the time.
             touching[m] = (k as u32, lp as u32);
             m += hit as usize;
-            if blk.active[lp] && !hit {
-                // Out of contact: forget the history once; the partner adds a zero reaction.
-                blk.xi[lp] = [0.0; 3];
-                blk.out_f[lp] = V3::zeros();
-                blk.out_t[lp] = V3::zeros();
-                if sh.with_theta {
-                    blk.theta[lp] = [0.0; 3];
-                }
-            }
+            ended[e] = lp as u32;
+            e += (blk.active[lp] & apart) as usize;
             blk.active[lp] = hit;
         }
         blk.f[k] = V3::zeros();
         blk.t[k] = V3::zeros();
+    }
+    for &lp in &ended[..e] {
+        // Out of contact: forget the history once; the partner adds a zero reaction.
+        let lp = lp as usize;
+        blk.xi[lp] = [0.0; 3];
+        blk.out_f[lp] = V3::zeros();
+        blk.out_t[lp] = V3::zeros();
+        if sh.with_theta {
+            blk.theta[lp] = [0.0; 3];
+        }
     }
     m
 }
