@@ -43,6 +43,8 @@ pub trait Lane:
     fn mask(b: [bool; LANES]) -> Self::Mask;
     /// Both flags.
     fn and(a: Self::Mask, b: Self::Mask) -> Self::Mask;
+    /// `a` and not `b`.
+    fn and_not(a: Self::Mask, b: Self::Mask) -> Self::Mask;
     /// Whether any flag is set.
     fn any(m: Self::Mask) -> bool;
     /// Per lane: `a` where `m` is set, `b` elsewhere.
@@ -123,6 +125,10 @@ impl Lane for Portable {
     #[inline(always)]
     fn and(a: Self::Mask, b: Self::Mask) -> Self::Mask {
         [a[0] & b[0], a[1] & b[1], a[2] & b[2], a[3] & b[3]]
+    }
+    #[inline(always)]
+    fn and_not(a: Self::Mask, b: Self::Mask) -> Self::Mask {
+        [a[0] & !b[0], a[1] & !b[1], a[2] & !b[2], a[3] & !b[3]]
     }
     #[inline(always)]
     fn any(m: Self::Mask) -> bool {
@@ -228,6 +234,12 @@ mod avx {
         fn and(a: Self::Mask, b: Self::Mask) -> Self::Mask {
             // SAFETY: see the module comment.
             unsafe { _mm256_and_pd(a, b) }
+        }
+        #[inline(always)]
+        fn and_not(a: Self::Mask, b: Self::Mask) -> Self::Mask {
+            // `_mm256_andnot_pd(x, y)` is (not x) and y.
+            // SAFETY: see the module comment.
+            unsafe { _mm256_andnot_pd(b, a) }
         }
         #[inline(always)]
         fn any(m: Self::Mask) -> bool {
@@ -360,6 +372,8 @@ pub struct Batch {
     pub mu_r: A4,
     /// Whether the lane's pair has CDT rolling resistance (else none).
     pub cdt: [bool; LANES],
+    /// Whether every lane has lane 0's constants (then only lane 0's are read).
+    pub uniform: bool,
 }
 
 impl Batch {
@@ -405,25 +419,27 @@ pub fn evaluate4<L: Lane>(b: &mut Batch, dt: f64) -> Out4 {
     let vt = v_rel.sub(n.scale(vn));
     let s = overlap.sqrt();
     let q = s.sqrt();
-    let fn_raw = L::load(&b.kn) * overlap * s + L::load(&b.cn) * q * vn;
+    // One pair of classes (a bed of one size): the constants are set once, in lane 0.
+    let pc = |a: &A4| if b.uniform { L::splat(a[0]) } else { L::load(a) };
+    let fn_raw = pc(&b.kn) * overlap * s + pc(&b.cn) * q * vn;
     let zero = L::splat(0.0);
     let fn_n = L::pick(fn_raw.gt(zero), fn_raw, zero);
-    let st = L::load(&b.kt) * s;
+    let st = pc(&b.kt) * s;
     let x = rotate_into_plane(V::load(&b.xi), n);
     let dt = L::splat(dt);
     let x = V { x: x.x + vt.x * dt, y: x.y + vt.y * dt, z: x.z + vt.z * dt };
-    let (ft, x) = mindlin_force(x, vt, st, L::load(&b.ct) * q, L::load(&b.mu) * fn_n);
+    let (ft, x) = mindlin_force(x, vt, st, pc(&b.ct) * q, pc(&b.mu) * fn_n);
     x.store(&mut b.xi);
     let f = ft.sub(n.scale(fn_n));
     let c = n.cross(ft);
     let mut ti = c.scale(ri);
     let mut tj = c.scale(rj);
-    let cdt = L::mask(b.cdt);
+    let cdt = L::mask(if b.uniform { [b.cdt[0]; LANES] } else { b.cdt });
     if L::any(cdt) {
         let w_rel = wi.sub(wj);
         let w_roll = w_rel.sub(n.scale(w_rel.dot(n)));
         let w = w_roll.dot(w_roll).sqrt();
-        let k = -L::load(&b.mu_r) * fn_n / w;
+        let k = -pc(&b.mu_r) * fn_n / w;
         let m = V::pick(w.le(L::splat(1.0e-12)), V::zero(), w_roll.scale(k));
         ti = V::pick(cdt, ti.add(m.scale(ri)), ti);
         tj = V::pick(cdt, tj.sub(m.scale(rj)), tj);
@@ -436,7 +452,8 @@ pub fn evaluate4<L: Lane>(b: &mut Batch, dt: f64) -> Out4 {
     out
 }
 
-/// [`crate::material::tangential::rotate_into_plane`] per lane.
+/// [`crate::material::tangential::rotate_into_plane`] per lane. The exact rescaling (a square
+/// root) is computed only when some lane needs it: in a bed at rest no contact does.
 #[inline(always)]
 fn rotate_into_plane<L: Lane>(xi: V<L>, n: V<L>) -> V<L> {
     let d = xi.dot(n);
@@ -446,17 +463,24 @@ fn rotate_into_plane<L: Lane>(xi: V<L>, n: V<L>) -> V<L> {
     let zero = L::splat(0.0);
     let eps = lost / new2;
     let taylor = L::splat(1.0) + L::splat(0.5) * eps;
-    let exact = (L::splat(1.0) + eps).sqrt();
-    let s = L::pick(eps.lt(L::splat(1e-6)), taylor, exact);
-    V::pick(L::and(new2.gt(zero), lost.gt(zero)), p.scale(s), p)
+    let small = eps.lt(L::splat(1e-6));
+    let rotated = L::and(new2.gt(zero), lost.gt(zero));
+    let s =
+        if L::any(L::and_not(rotated, small)) { L::pick(small, taylor, (L::splat(1.0) + eps).sqrt()) } else { taylor };
+    V::pick(rotated, p.scale(s), p)
 }
 
-/// [`crate::material::tangential::mindlin_force`] per lane: the force and the new spring.
+/// [`crate::material::tangential::mindlin_force`] per lane: the force and the new spring. The
+/// capped force and the reset spring (a square root and four divisions) are computed only when
+/// some lane slips.
 #[inline(always)]
 fn mindlin_force<L: Lane>(x: V<L>, vt: V<L>, st: L, gamma_t: L, cap: L) -> (V<L>, V<L>) {
     let f = V { x: -st * x.x - gamma_t * vt.x, y: -st * x.y - gamma_t * vt.y, z: -st * x.z - gamma_t * vt.z };
     let f2 = f.dot(f);
     let slip = f2.gt(cap * cap);
+    if !L::any(slip) {
+        return (f, x);
+    }
     let capped = f.scale(cap / f2.sqrt());
     let reset = V { x: -capped.x / st, y: -capped.y / st, z: -capped.z / st };
     let f = V::pick(slip, capped, f);
@@ -513,13 +537,28 @@ mod tests {
         v.map(f64::to_bits)
     }
 
-    fn check_lanes(kernel: impl Fn(&mut Batch, f64) -> Out4) {
+    /// Runs `kernel` on batches of random contacts and checks each lane against the scalar
+    /// kernel; `uniform` gives every lane lane 0's constants, set in lane 0 only.
+    fn check_lanes(kernel: impl Fn(&mut Batch, f64) -> Out4, uniform: bool) {
         let mut rnd = rng(7);
         let dt = 2e-6;
-        let mut slipped = 0;
+        let (mut slipped, mut calm_batches) = (0, 0);
         for round in 0..2000 {
-            let cases: Vec<_> = (0..LANES).map(|l| case(&mut rnd, round * LANES + l)).collect();
-            let mut b = Batch::default();
+            // Every fourth batch has only new and in-plane springs, which mostly stick, so the
+            // kernel's paths for a batch with no slip and no exact rescaling are checked too.
+            let calm = round % 4 == 0;
+            let pick = |l: usize| if calm { 4 * (round * LANES + l) + l % 2 } else { round * LANES + l };
+            let mut cases: Vec<_> = (0..LANES).map(|l| case(&mut rnd, pick(l))).collect();
+            let slipped_before = slipped;
+            let mut b = Batch { uniform, ..Default::default() };
+            if uniform {
+                let pc0 = cases[0].0;
+                cases.iter_mut().for_each(|c| c.0 = pc0);
+                // Lanes 1-3 must not be read.
+                for a in [&mut b.kn, &mut b.cn, &mut b.kt, &mut b.ct, &mut b.mu, &mut b.mu_r] {
+                    *a = [f64::NAN; LANES];
+                }
+            }
             for (l, (pc, [d, vi, wi, vj, wj, _], ri, rj, xi)) in cases.iter().enumerate() {
                 let a = |v: &V3| [v.x, v.y, v.z];
                 b.d.set(l, a(d));
@@ -529,7 +568,9 @@ mod tests {
                 b.wj.set(l, a(wj));
                 (b.ri[l], b.rj[l]) = (*ri, *rj);
                 b.xi.set(l, *xi);
-                b.set_consts(l, pc);
+                if !uniform || l == 0 {
+                    b.set_consts(l, pc);
+                }
             }
             let out = kernel(&mut b, dt);
             for (l, (pc, [d, vi, wi, vj, wj, _], ri, rj, xi0)) in cases.iter().enumerate() {
@@ -545,14 +586,17 @@ mod tests {
                 assert_eq!(bits(b.xi.get(l)), bits(xi), "spring, round {round} lane {l}");
                 slipped += (V3::from(xi).norm() < 0.9 * V3::from(*xi0).norm()) as usize;
             }
+            calm_batches += (slipped == slipped_before) as usize;
         }
+        assert!(calm_batches > 100, "only {calm_batches} batches with no slip");
         // The cases must reach the slip branch often, or the test proves little.
         assert!(slipped > 500, "only {slipped} slipping contacts");
     }
 
     #[test]
     fn portable_lanes_are_bit_identical_to_the_scalar_kernel() {
-        check_lanes(evaluate4::<Portable>);
+        check_lanes(evaluate4::<Portable>, false);
+        check_lanes(evaluate4::<Portable>, true);
     }
 
     #[cfg(target_arch = "x86_64")]
@@ -569,6 +613,8 @@ mod tests {
             return;
         }
         // SAFETY: AVX2 is present (checked above).
-        check_lanes(|b, dt| unsafe { evaluate_avx(b, dt) });
+        check_lanes(|b, dt| unsafe { evaluate_avx(b, dt) }, false);
+        // SAFETY: as above.
+        check_lanes(|b, dt| unsafe { evaluate_avx(b, dt) }, true);
     }
 }

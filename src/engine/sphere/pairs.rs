@@ -157,8 +157,13 @@ fn contacts<L: Lane>(sh: &Shared, blk: &mut Block, touching: &[(u32, u32)]) -> B
             one_contact(sh, blk, k as usize, lp as usize, &mut st);
         }
     } else {
+        // One batch for the block: every group writes every input it reads.
+        let mut b = Batch { uniform: sh.consts.len() == 1, ..Default::default() };
+        if b.uniform {
+            b.set_consts(0, &sh.consts[0]);
+        }
         for group in touching.chunks(LANES) {
-            four_contacts::<L>(sh, blk, group, &mut st);
+            four_contacts::<L>(sh, blk, group, &mut b, &mut st);
         }
     }
     st
@@ -244,8 +249,7 @@ fn one_contact(sh: &Shared, blk: &mut Block, k: usize, lp: usize, st: &mut Block
 /// Up to four contacts with the lane kernel; a short group repeats its first contact in the
 /// spare lanes and drops their results.
 #[inline(always)]
-fn four_contacts<L: Lane>(sh: &Shared, blk: &mut Block, group: &[(u32, u32)], st: &mut BlockStats) {
-    let mut b = Batch::default();
+fn four_contacts<L: Lane>(sh: &Shared, blk: &mut Block, group: &[(u32, u32)], b: &mut Batch, st: &mut BlockStats) {
     let mut ij = [(0usize, 0usize); LANES];
     for (l, ij) in ij.iter_mut().enumerate() {
         let (k, lp) = group[if l < group.len() { l } else { 0 }];
@@ -259,9 +263,11 @@ fn four_contacts<L: Lane>(sh: &Shared, blk: &mut Block, group: &[(u32, u32)], st
         b.wj.set(l, a(sh.w[j]));
         (b.ri[l], b.rj[l]) = (sh.r[i], sh.r[j]);
         b.xi.set(l, blk.xi[lp as usize]);
-        b.set_consts(l, &sh.consts[sh.cls[i] as usize * sh.n_class + sh.cls[j] as usize]);
+        if !b.uniform {
+            b.set_consts(l, &sh.consts[sh.cls[i] as usize * sh.n_class + sh.cls[j] as usize]);
+        }
     }
-    let out = evaluate4::<L>(&mut b, sh.dt);
+    let out = evaluate4::<L>(b, sh.dt);
     for (l, &(k, lp)) in group.iter().enumerate() {
         let (k, lp) = (k as usize, lp as usize);
         let f = V3::from(out.f.get(l));
