@@ -10,6 +10,7 @@ mod contact;
 mod lanes;
 mod neighbors;
 mod pairs;
+mod simd;
 mod state;
 mod step;
 
@@ -57,14 +58,22 @@ struct Snapshot {
     rebuilds: u64,
 }
 
+/// The force and torque a pair's owner leaves for its partner, in one record so that the
+/// partner's gather reads one place per pair.
+#[derive(Debug, Clone, Copy, Default)]
+struct Reaction {
+    /// Force on the partner, N.
+    f: V3,
+    /// Torque on the partner, N·m.
+    t: V3,
+}
+
 /// The sphere engine.
 pub struct SphereEngine {
     p: Particles,
     lists: PairLists,
-    /// Reaction force on the partner of each pair, N.
-    out_f: Vec<V3>,
-    /// Torque on the partner of each pair, N·m.
-    out_t: Vec<V3>,
+    /// What each pair's partner receives (zero while the pair is apart).
+    reaction: Vec<Reaction>,
     classes: Vec<ClassInfo>,
     walls: Vec<EngineWall>,
     /// Contact constants by class pair, `[ci * n_class + cj]`.
@@ -145,8 +154,7 @@ impl SphereEngine {
         Ok(SphereEngine {
             p: Particles::default(),
             lists: PairLists::new(0, with_theta),
-            out_f: vec![],
-            out_t: vec![],
+            reaction: vec![],
             classes,
             wall_force: vec![V3::zeros(); walls.len()],
             walls,
@@ -167,7 +175,7 @@ impl SphereEngine {
 
     /// Bytes held by particle state and contact lists (for memory reports).
     pub fn bytes(&self) -> usize {
-        self.p.bytes() + self.lists.bytes() + (self.out_f.capacity() + self.out_t.capacity()) * 24
+        self.p.bytes() + self.lists.bytes() + self.reaction.capacity() * std::mem::size_of::<Reaction>()
     }
 
     /// Pairs currently in the Verlet lists.
@@ -278,8 +286,7 @@ impl Engine for SphereEngine {
         for (w, a) in self.walls.iter_mut().zip(&s.walls_active) {
             w.active = *a;
         }
-        self.out_f = vec![V3::zeros(); s.lists.len()];
-        self.out_t = vec![V3::zeros(); s.lists.len()];
+        self.reaction = vec![Reaction::default(); s.lists.len()];
         self.p = s.p;
         self.lists = s.lists;
         self.rebuild_needed = s.rebuild_needed;

@@ -10,9 +10,9 @@
 //! perform the same operations, so results do not depend on the processor either.
 
 use super::contact::{evaluate, Other, PairConst};
-use super::lanes::{evaluate4, Batch, Lane, Portable, LANES};
+use super::lanes::{kernel, In4, Lane, Portable, K4, LANES, V};
 use super::step::{block_starts, split_at_ends, BlockStats};
-use super::{SphereEngine, V3};
+use super::{Reaction, SphereEngine, V3};
 use rayon::prelude::*;
 
 /// What every block reads.
@@ -41,12 +41,11 @@ struct Block<'a> {
     xi: &'a mut [[f64; 3]],
     theta: &'a mut [[f64; 3]],
     active: &'a mut [bool],
-    out_f: &'a mut [V3],
-    out_t: &'a mut [V3],
+    reaction: &'a mut [Reaction],
 }
 
 impl SphereEngine {
-    /// Pair forces: owners' sums into `p.f`/`p.t`, partners' reactions into `out_f`/`out_t`.
+    /// Pair forces: owners' sums into `p.f`/`p.t`, partners' reactions into `reaction`.
     pub(super) fn pair_pass(&mut self, dt: f64) -> BlockStats {
         let n = self.p.len();
         let owners = block_starts(n);
@@ -72,19 +71,17 @@ impl SphereEngine {
             owners.windows(2).map(|_| &mut [][..]).collect()
         };
         let act_b = split_at_ends(&mut self.lists.active, &pairs);
-        let of_b = split_at_ends(&mut self.out_f, &pairs);
-        let ot_b = split_at_ends(&mut self.out_t, &pairs);
+        let re_b = split_at_ends(&mut self.reaction, &pairs);
         let f_b = split_at_ends(&mut self.p.f, &owners);
         let t_b = split_at_ends(&mut self.p.t, &owners);
         let avx2 = has_avx2();
         xi_b.into_par_iter()
             .zip(th_b)
-            .zip(of_b)
-            .zip(ot_b)
+            .zip(re_b)
             .zip(f_b.into_par_iter().zip(t_b).zip(act_b))
             .enumerate()
-            .map(|(b, ((((xi, theta), out_f), out_t), ((f, t), active)))| {
-                let blk = Block { lo: owners[b], pa: pairs[b], f, t, xi, theta, active, out_f, out_t };
+            .map(|(b, (((xi, theta), reaction), ((f, t), active)))| {
+                let blk = Block { lo: owners[b], pa: pairs[b], f, t, xi, theta, active, reaction };
                 run_block(&sh, blk, avx2)
             })
             .collect::<Vec<_>>()
@@ -157,13 +154,10 @@ fn contacts<L: Lane>(sh: &Shared, blk: &mut Block, touching: &[(u32, u32)]) -> B
             one_contact(sh, blk, k as usize, lp as usize, &mut st);
         }
     } else {
-        // One batch for the block: every group writes every input it reads.
-        let mut b = Batch { uniform: sh.consts.len() == 1, ..Default::default() };
-        if b.uniform {
-            b.set_consts(0, &sh.consts[0]);
-        }
+        // One pair of classes (a bed of one size): the constants are set once for the block.
+        let uniform = (sh.consts.len() == 1).then(|| K4::<L>::splat(&sh.consts[0]));
         for group in touching.chunks(LANES) {
-            four_contacts::<L>(sh, blk, group, &mut b, &mut st);
+            four_contacts::<L>(sh, blk, group, uniform.as_ref(), &mut st);
         }
     }
     st
@@ -207,8 +201,7 @@ fn touching_pairs(sh: &Shared, blk: &mut Block, buf: &mut Scratch) -> usize {
         // Out of contact: forget the history once; the partner adds a zero reaction.
         let lp = lp as usize;
         blk.xi[lp] = [0.0; 3];
-        blk.out_f[lp] = V3::zeros();
-        blk.out_t[lp] = V3::zeros();
+        blk.reaction[lp] = Reaction::default();
         if sh.with_theta {
             blk.theta[lp] = [0.0; 3];
         }
@@ -241,42 +234,60 @@ fn one_contact(sh: &Shared, blk: &mut Block, k: usize, lp: usize, st: &mut Block
     let c = evaluate(pc, d * (1.0 / dist), overlap, sh.v[i], sh.w[i], ri, &other, &mut blk.xi[lp], th, sh.dt);
     blk.f[k] += c.f;
     blk.t[k] += c.ti;
-    blk.out_f[lp] = -c.f;
-    blk.out_t[lp] = c.tj;
+    blk.reaction[lp] = Reaction { f: -c.f, t: c.tj };
     note_overlap(st, overlap, ri, sh.r[j], i, j);
 }
 
-/// Up to four contacts with the lane kernel; a short group repeats its first contact in the
-/// spare lanes and drops their results.
+/// Up to four contacts with the lane kernel, their inputs gathered straight into registers; a
+/// short group repeats its first contact in the spare lanes and drops their results.
 #[inline(always)]
-fn four_contacts<L: Lane>(sh: &Shared, blk: &mut Block, group: &[(u32, u32)], b: &mut Batch, st: &mut BlockStats) {
-    let mut ij = [(0usize, 0usize); LANES];
-    for (l, ij) in ij.iter_mut().enumerate() {
+fn four_contacts<L: Lane>(
+    sh: &Shared,
+    blk: &mut Block,
+    group: &[(u32, u32)],
+    uniform: Option<&K4<L>>,
+    st: &mut BlockStats,
+) {
+    let lane = |l: usize| {
         let (k, lp) = group[if l < group.len() { l } else { 0 }];
-        let (i, j) = (blk.lo + k as usize, sh.lj[blk.pa + lp as usize] as usize);
-        *ij = (i, j);
-        let a = |v: V3| [v.x, v.y, v.z];
-        b.d.set(l, a(sh.x[j] - sh.x[i]));
-        b.vi.set(l, a(sh.v[i]));
-        b.wi.set(l, a(sh.w[i]));
-        b.vj.set(l, a(sh.v[j]));
-        b.wj.set(l, a(sh.w[j]));
-        (b.ri[l], b.rj[l]) = (sh.r[i], sh.r[j]);
-        b.xi.set(l, blk.xi[lp as usize]);
-        if !b.uniform {
-            b.set_consts(l, &sh.consts[sh.cls[i] as usize * sh.n_class + sh.cls[j] as usize]);
+        (k as usize, lp as usize, blk.lo + k as usize, sh.lj[blk.pa + lp as usize] as usize)
+    };
+    let ls = [lane(0), lane(1), lane(2), lane(3)];
+    let a = |v: V3| [v.x, v.y, v.z];
+    // Lane by lane through `by_lane`: `array::map` is not inlined into the AVX2 build.
+    let inp = In4 {
+        d: V::<L>::from_lanes(by_lane(&ls, |(_, _, i, j)| a(sh.x[j] - sh.x[i]))),
+        vi: V::from_lanes(by_lane(&ls, |(_, _, i, _)| a(sh.v[i]))),
+        wi: V::from_lanes(by_lane(&ls, |(_, _, i, _)| a(sh.w[i]))),
+        vj: V::from_lanes(by_lane(&ls, |(_, _, _, j)| a(sh.v[j]))),
+        wj: V::from_lanes(by_lane(&ls, |(_, _, _, j)| a(sh.w[j]))),
+        xi: V::from_lanes(by_lane(&ls, |(_, lp, _, _)| blk.xi[lp])),
+        ri: L::from_lanes(by_lane(&ls, |(_, _, i, _)| sh.r[i])),
+        rj: L::from_lanes(by_lane(&ls, |(_, _, _, j)| sh.r[j])),
+    };
+    let konst = |i: usize, j: usize| &sh.consts[sh.cls[i] as usize * sh.n_class + sh.cls[j] as usize];
+    let gathered;
+    let k = match uniform {
+        Some(k) => k,
+        None => {
+            gathered = K4::gather(by_lane(&ls, |(_, _, i, j)| konst(i, j)));
+            &gathered
         }
-    }
-    let out = evaluate4::<L>(b, sh.dt);
-    for (l, &(k, lp)) in group.iter().enumerate() {
-        let (k, lp) = (k as usize, lp as usize);
+    };
+    let (out, xi) = kernel(&inp, k, sh.dt);
+    let xi = xi.lanes();
+    for (l, &(k, lp, i, j)) in ls.iter().enumerate().take(group.len()) {
         let f = V3::from(out.f.get(l));
         blk.f[k] += f;
         blk.t[k] += V3::from(out.ti.get(l));
-        blk.out_f[lp] = -f;
-        blk.out_t[lp] = V3::from(out.tj.get(l));
-        blk.xi[lp] = b.xi.get(l);
-        let (i, j) = ij[l];
-        note_overlap(st, out.overlap[l], b.ri[l], b.rj[l], i, j);
+        blk.reaction[lp] = Reaction { f: -f, t: V3::from(out.tj.get(l)) };
+        blk.xi[lp] = xi[l];
+        note_overlap(st, out.overlap[l], sh.r[i], sh.r[j], i, j);
     }
+}
+
+/// `[f(a[0]), .., f(a[3])]`, inlined where `array::map` is not.
+#[inline(always)]
+fn by_lane<T: Copy, U>(a: &[T; LANES], f: impl Fn(T) -> U) -> [U; LANES] {
+    [f(a[0]), f(a[1]), f(a[2]), f(a[3])]
 }

@@ -5,7 +5,7 @@
 use super::contact::{evaluate, Other};
 use super::neighbors::BLOCK;
 use super::state::{WallHistory, WALL_SLOTS};
-use super::{SphereEngine, V3};
+use super::{Reaction, SphereEngine, V3};
 use crate::engine::{EngineError, StepStats};
 use crate::geometry::{drop_seam_duplicates, WallHit};
 use rayon::prelude::*;
@@ -90,12 +90,9 @@ impl SphereEngine {
             self.p.x_build.clone_from(&self.p.x);
             // Reactions are indexed by pair: the new lists start with none (the pair pass
             // writes every touching pair's before the particle pass reads them).
-            self.out_f.clear();
-            self.out_t.clear();
-            self.out_f.resize(self.lists.len(), V3::zeros());
-            self.out_t.resize(self.lists.len(), V3::zeros());
-            self.out_f.shrink_to(self.lists.len() + self.lists.len() / 8);
-            self.out_t.shrink_to(self.lists.len() + self.lists.len() / 8);
+            self.reaction.clear();
+            self.reaction.resize(self.lists.len(), Reaction::default());
+            self.reaction.shrink_to(self.lists.len() + self.lists.len() / 8);
             self.rebuild_needed = false;
             self.rebuilds += 1;
         }
@@ -184,7 +181,7 @@ impl SphereEngine {
         let owners = block_starts(n);
         let (x, r, m, cls) = (&self.p.x, &self.p.r, &self.p.m, &self.p.class);
         let (rev_start, rev_pair) = (&self.lists.rev_start, &self.lists.rev_pair);
-        let (out_f, out_t) = (&self.out_f, &self.out_t);
+        let reaction = &self.reaction;
         let (consts, nm, walls, g) = (&self.wall_consts, self.n_mat, &self.walls, self.gravity);
         let nw = walls.len();
         let f_b = split_at_ends(&mut self.p.f, &owners);
@@ -205,14 +202,8 @@ impl SphereEngine {
                 let mut tmp: Vec<WallHit> = Vec::with_capacity(4);
                 for k in 0..fb.len() {
                     let i = lo + k;
-                    let mut fi = fb[k] + g * m[i];
-                    let mut ti = tb[k];
-                    // Pairs out of contact hold zero reactions (the pair pass clears them), so
-                    // adding them changes nothing and saves a branch no processor predicts.
-                    for &p in &rev_pair[rev_start[i] as usize..rev_start[i + 1] as usize] {
-                        fi += out_f[p as usize];
-                        ti += out_t[p as usize];
-                    }
+                    let rev = &rev_pair[rev_start[i] as usize..rev_start[i + 1] as usize];
+                    let (mut fi, mut ti) = gather(fb[k] + g * m[i], tb[k], rev, reaction);
                     hits.clear();
                     for (wi, wall) in walls.iter().enumerate() {
                         if wall.active {
@@ -256,10 +247,13 @@ impl SphereEngine {
                     }
                     fb[k] = fi;
                     tb[k] = ti;
-                    vb[k] += fi * (0.5 * dt / m[i]);
-                    wb[k] += ti * (0.5 * dt / (0.4 * m[i] * r[i] * r[i]));
+                    // New velocities from registers: read back from memory, stored in pieces,
+                    // they stalled the processor's store forwarding.
+                    let v_new = vb[k] + fi * (0.5 * dt / m[i]);
+                    let w_new = wb[k] + ti * (0.5 * dt / (0.4 * m[i] * r[i] * r[i]));
+                    (vb[k], wb[k]) = (v_new, w_new);
                     // A NaN or infinity anywhere makes the sum non-finite.
-                    let finite = (vb[k].sum() + wb[k].sum() + x[i].sum()).is_finite();
+                    let finite = (v_new.sum() + w_new.sum() + x[i].sum()).is_finite();
                     if !finite && st.bad.is_none() {
                         st.bad = Some(i);
                     }
@@ -270,6 +264,22 @@ impl SphereEngine {
             .into_iter()
             .fold(BlockStats::default(), BlockStats::merge)
     }
+}
+
+/// `f0` and `t0` plus the reactions of the pairs `rev`, in order. Pairs out of contact hold
+/// zero (the pair pass clears them), so adding them changes nothing and saves a branch no
+/// processor predicts. The sums are six scalars so that they stay in registers: as vectors
+/// in the particle pass they were kept on the stack.
+#[inline(always)]
+fn gather(f0: V3, t0: V3, rev: &[u32], reaction: &[Reaction]) -> (V3, V3) {
+    let [mut fx, mut fy, mut fz] = [f0.x, f0.y, f0.z];
+    let [mut tx, mut ty, mut tz] = [t0.x, t0.y, t0.z];
+    for &p in rev {
+        let r = &reaction[p as usize];
+        (fx, fy, fz) = (fx + r.f.x, fy + r.f.y, fz + r.f.z);
+        (tx, ty, tz) = (tx + r.t.x, ty + r.t.y, tz + r.t.z);
+    }
+    (V3::new(fx, fy, fz), V3::new(tx, ty, tz))
 }
 
 /// Advances a unit quaternion (w, x, y, z) by angular velocity ω over dt: q += ½ dt (0, ω) q.
