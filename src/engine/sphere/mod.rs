@@ -74,6 +74,9 @@ pub struct SphereEngine {
     lists: PairLists,
     /// What each pair's partner receives (zero while the pair is apart).
     reaction: Vec<Reaction>,
+    /// Whether each particle can touch an active wall before the next list rebuild (only
+    /// these are tested against the walls: [`SphereEngine::mark_near_walls`]).
+    near_wall: Vec<bool>,
     classes: Vec<ClassInfo>,
     walls: Vec<EngineWall>,
     /// Contact constants by class pair, `[ci * n_class + cj]`.
@@ -155,6 +158,7 @@ impl SphereEngine {
             p: Particles::default(),
             lists: PairLists::new(0, with_theta),
             reaction: vec![],
+            near_wall: vec![],
             classes,
             wall_force: vec![V3::zeros(); walls.len()],
             walls,
@@ -175,7 +179,10 @@ impl SphereEngine {
 
     /// Bytes held by particle state and contact lists (for memory reports).
     pub fn bytes(&self) -> usize {
-        self.p.bytes() + self.lists.bytes() + self.reaction.capacity() * std::mem::size_of::<Reaction>()
+        self.p.bytes()
+            + self.lists.bytes()
+            + self.reaction.capacity() * std::mem::size_of::<Reaction>()
+            + self.near_wall.capacity()
     }
 
     /// Pairs currently in the Verlet lists.
@@ -295,6 +302,7 @@ impl Engine for SphereEngine {
         self.next_id = s.next_id;
         self.wall_force = s.wall_force;
         self.rebuilds = s.rebuilds;
+        self.mark_near_walls();
         Ok(())
     }
 

@@ -88,6 +88,7 @@ impl SphereEngine {
             let ids: Vec<u64> = self.p.id.iter().map(|i| i.0).collect();
             self.lists.rebuild(&self.p.x, &self.p.r, &ids, self.skin_m);
             self.p.x_build.clone_from(&self.p.x);
+            self.mark_near_walls();
             // Reactions are indexed by pair: the new lists start with none (the pair pass
             // writes every touching pair's before the particle pass reads them).
             self.reaction.clear();
@@ -105,6 +106,26 @@ impl SphereEngine {
         self.wall_force.resize(self.walls.len(), V3::zeros());
         self.check(&stats)?;
         Ok(StepStats { contacts: stats.contacts, max_overlap_ratio: stats.max_ratio })
+    }
+
+    /// Marks the particles that can touch an active wall before the next list rebuild: those
+    /// within half a skin of one at their positions of the last rebuild, since no particle
+    /// moves farther than that in between (the rebuild criterion), and the distance to a wall
+    /// changes no faster than the position. The margin is widened by 1% against rounding.
+    pub(super) fn mark_near_walls(&mut self) {
+        let reach = 0.505 * self.skin_m;
+        let walls = &self.walls;
+        self.near_wall.clear();
+        self.p
+            .x_build
+            .par_iter()
+            .zip(self.p.r.par_iter())
+            .map_init(Vec::new, |tmp, (x, r)| {
+                tmp.clear();
+                walls.iter().filter(|w| w.active).for_each(|w| w.wall.contacts(x, r + reach, tmp));
+                !tmp.is_empty()
+            })
+            .collect_into_vec(&mut self.near_wall);
     }
 
     /// Renumbers particles in linked-cell order so that neighbours sit close in memory.
@@ -181,7 +202,7 @@ impl SphereEngine {
         let owners = block_starts(n);
         let (x, r, m, cls) = (&self.p.x, &self.p.r, &self.p.m, &self.p.class);
         let (rev_start, rev_pair) = (&self.lists.rev_start, &self.lists.rev_pair);
-        let reaction = &self.reaction;
+        let (reaction, near_wall) = (&self.reaction, &self.near_wall);
         let (consts, nm, walls, g) = (&self.wall_consts, self.n_mat, &self.walls, self.gravity);
         let nw = walls.len();
         let f_b = split_at_ends(&mut self.p.f, &owners);
@@ -200,13 +221,22 @@ impl SphereEngine {
                 let mut st = BlockStats { wall_force: vec![V3::zeros(); nw], ..Default::default() };
                 let mut hits: Vec<(u16, WallHit)> = Vec::with_capacity(8);
                 let mut tmp: Vec<WallHit> = Vec::with_capacity(4);
+                // Gravity and the partners' reactions first, in a loop of their own: in the
+                // loop with the wall calls, the sums were kept on the stack.
                 for k in 0..fb.len() {
                     let i = lo + k;
                     let rev = &rev_pair[rev_start[i] as usize..rev_start[i + 1] as usize];
-                    let (mut fi, mut ti) = gather(fb[k] + g * m[i], tb[k], rev, reaction);
+                    (fb[k], tb[k]) = gather(fb[k] + g * m[i], tb[k], rev, reaction);
+                }
+                for k in 0..fb.len() {
+                    let i = lo + k;
+                    let (mut fi, mut ti) = (fb[k], tb[k]);
                     hits.clear();
+                    // A particle not marked cannot reach a wall (unmarked ones, if any, are
+                    // tested).
+                    let near = near_wall.get(i).copied().unwrap_or(true);
                     for (wi, wall) in walls.iter().enumerate() {
-                        if wall.active {
+                        if near && wall.active {
                             tmp.clear();
                             wall.wall.contacts(&x[i], r[i], &mut tmp);
                             hits.extend(tmp.iter().map(|h| (wi as u16, *h)));
@@ -268,8 +298,7 @@ impl SphereEngine {
 
 /// `f0` and `t0` plus the reactions of the pairs `rev`, in order. Pairs out of contact hold
 /// zero (the pair pass clears them), so adding them changes nothing and saves a branch no
-/// processor predicts. The sums are six scalars so that they stay in registers: as vectors
-/// in the particle pass they were kept on the stack.
+/// processor predicts.
 #[inline(always)]
 fn gather(f0: V3, t0: V3, rev: &[u32], reaction: &[Reaction]) -> (V3, V3) {
     let [mut fx, mut fy, mut fz] = [f0.x, f0.y, f0.z];
