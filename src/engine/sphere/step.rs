@@ -80,7 +80,8 @@ impl SphereEngine {
             self.steps += 1;
             return Ok(StepStats::default());
         }
-        let moved2 = self.kick_drift(dt);
+        let kick = self.kick_factors(dt);
+        let moved2 = self.kick_drift(dt, &kick);
         if self.rebuild_needed || moved2 > 0.25 * self.skin_m * self.skin_m {
             if self.rebuilds % SORT_EVERY == 0 || self.rebuild_needed {
                 self.sort_spatially();
@@ -98,7 +99,7 @@ impl SphereEngine {
             self.rebuilds += 1;
         }
         let s1 = self.pair_pass(dt);
-        let s2 = self.particle_pass(dt);
+        let s2 = self.particle_pass(dt, &kick);
         self.time_s += dt;
         self.steps += 1;
         let stats = s1.merge(s2);
@@ -175,21 +176,29 @@ impl SphereEngine {
         }
     }
 
+    /// Each class's half-kick factors for a step of `dt`: [½ dt / m, ½ dt / I], s/kg and
+    /// s/(kg m²) (the same operations as per particle, so the same bits, without five
+    /// divisions per particle and step).
+    fn kick_factors(&self, dt: f64) -> Vec<[f64; 2]> {
+        let h = 0.5 * dt;
+        self.classes.iter().map(|c| [h / c.mass_kg, h / (0.4 * c.mass_kg * c.radius_m * c.radius_m)]).collect()
+    }
+
     /// Half kick and drift; returns the largest squared displacement since the last list
     /// rebuild, m² (computed here, while the positions are at hand, rather than in a pass of
     /// its own).
-    fn kick_drift(&mut self, dt: f64) -> f64 {
+    fn kick_drift(&mut self, dt: f64, kick: &[[f64; 2]]) -> f64 {
         let p = &mut self.p;
-        let h = 0.5 * dt;
         p.v.par_iter_mut()
             .zip(p.w.par_iter_mut())
             .zip(p.x.par_iter_mut())
             .zip(p.q.par_iter_mut())
             .zip(p.f.par_iter().zip(p.t.par_iter()))
-            .zip(p.m.par_iter().zip(p.r.par_iter()).zip(p.x_build.par_iter()))
-            .map(|(((((v, w), x), q), (f, t)), ((m, r), x0))| {
-                *v += f * (h / m);
-                *w += t * (h / (0.4 * m * r * r));
+            .zip(p.class.par_iter().zip(p.x_build.par_iter()))
+            .map(|(((((v, w), x), q), (f, t)), (c, x0))| {
+                let [kv, kw] = kick[*c as usize];
+                *v += f * kv;
+                *w += t * kw;
                 *x += *v * dt;
                 integrate_orientation(q, w, dt);
                 (*x - x0).norm_squared()
@@ -197,7 +206,7 @@ impl SphereEngine {
             .reduce(|| 0.0, f64::max)
     }
 
-    fn particle_pass(&mut self, dt: f64) -> BlockStats {
+    fn particle_pass(&mut self, dt: f64, kick: &[[f64; 2]]) -> BlockStats {
         let n = self.p.len();
         let owners = block_starts(n);
         let (x, r, m, cls) = (&self.p.x, &self.p.r, &self.p.m, &self.p.class);
@@ -279,8 +288,9 @@ impl SphereEngine {
                     tb[k] = ti;
                     // New velocities from registers: read back from memory, stored in pieces,
                     // they stalled the processor's store forwarding.
-                    let v_new = vb[k] + fi * (0.5 * dt / m[i]);
-                    let w_new = wb[k] + ti * (0.5 * dt / (0.4 * m[i] * r[i] * r[i]));
+                    let [kv, kw] = kick[cls[i] as usize];
+                    let v_new = vb[k] + fi * kv;
+                    let w_new = wb[k] + ti * kw;
                     (vb[k], wb[k]) = (v_new, w_new);
                     // A NaN or infinity anywhere makes the sum non-finite.
                     let finite = (v_new.sum() + w_new.sum() + x[i].sum()).is_finite();
@@ -324,9 +334,51 @@ fn integrate_orientation(q: &mut [f64; 4], w: &V3, dt: f64) {
     ];
     let mut nq = [qw + h * d[0], qx + h * d[1], qy + h * d[2], qz + h * d[3]];
     let norm2 = nq.iter().map(|c| c * c).sum::<f64>();
-    if norm2 > 0.0 {
-        let inv = 1.0 / norm2.sqrt();
-        nq.iter_mut().for_each(|c| *c *= inv);
-    }
+    // The step leaves |q|² = 1 + ε with ε ~ (ω dt / 2)²; one Newton step for 1/√(1 + ε),
+    // 1 - ε/2, errs by (3/8) ε², below 4e-13 for |ε| < 1e-6 (and each step corrects the last).
+    // A square root and a division otherwise.
+    let eps = norm2 - 1.0;
+    let inv = if eps.abs() < 1e-6 {
+        1.0 - 0.5 * eps
+    } else if norm2 > 0.0 {
+        1.0 / norm2.sqrt()
+    } else {
+        1.0
+    };
+    nq.iter_mut().for_each(|c| *c *= inv);
     *q = nq;
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A sphere spinning at a constant ω about a fixed axis turns by |ω| t: the quaternion
+    /// must stay (cos ½|ω|t, sin ½|ω|t n). Each step turns it by 2 atan(½ ω dt) instead of
+    /// ω dt (the increment is first order, then renormalised), so after N steps the angle is
+    /// short by N (ω dt)³ / 12 (measured: 8.3e-6 rad for ω dt = 1e-3): the tolerance is that
+    /// plus 10%. The norm must stay 1 to 1e-12,
+    /// through the Newton renormalisation (ω dt = 1e-4, 1e-3) and the exact one (4e-3).
+    #[test]
+    fn orientation_follows_a_constant_spin() {
+        for (spin, dt) in [(10.0, 1e-5), (100.0, 1e-5), (400.0, 1e-5)] {
+            let axis = V3::new(1.0, -2.0, 0.5).normalize();
+            let w = axis * spin;
+            let mut q = [1.0, 0.0, 0.0, 0.0];
+            let steps = 100_000;
+            for _ in 0..steps {
+                integrate_orientation(&mut q, &w, dt);
+            }
+            let half = 0.5 * spin * dt * steps as f64;
+            let want = [half.cos(), axis.x * half.sin(), axis.y * half.sin(), axis.z * half.sin()];
+            let norm = q.iter().map(|c| c * c).sum::<f64>().sqrt();
+            assert!((norm - 1.0).abs() < 1e-12, "|q| = {norm} (ω dt = {})", spin * dt);
+            // Same rotation: q and -q are one orientation.
+            let dot: f64 = q.iter().zip(&want).map(|(a, b)| a * b).sum();
+            let angle = 2.0 * dot.abs().min(1.0).acos();
+            // Plus 5e-8: the resolution of acos next to 1 (√(2 · 1.1e-16) ≈ 1.5e-8).
+            let tol = 1.1 * steps as f64 * (spin * dt).powi(3) / 12.0 + 5e-8;
+            assert!(angle < tol, "off by {angle:.2e} rad (tolerance {tol:.1e}), ω dt = {}", spin * dt);
+        }
+    }
 }
