@@ -7,7 +7,7 @@ use super::neighbors::BLOCK;
 use super::state::{WallHistory, WALL_SLOTS};
 use super::{Reaction, SphereEngine, V3};
 use crate::engine::{EngineError, StepStats};
-use crate::geometry::{drop_seam_duplicates, WallHit};
+use crate::geometry::{drop_seam_duplicates, Wall, WallHit};
 use rayon::prelude::*;
 
 /// Overlap over diameter above which a run is stopped as unstable.
@@ -113,10 +113,16 @@ impl SphereEngine {
     /// within half a skin of one at their positions of the last rebuild, since no particle
     /// moves farther than that in between (the rebuild criterion), and the distance to a wall
     /// changes no faster than the position. The margin is widened by 1% against rounding.
+    /// A mesh wall answers only for spheres no larger than the reach its grid was built with,
+    /// so with one in the scene every particle is marked.
     pub(super) fn mark_near_walls(&mut self) {
         let reach = 0.505 * self.skin_m;
         let walls = &self.walls;
         self.near_wall.clear();
+        if walls.iter().any(|w| w.active && matches!(w.wall, Wall::Mesh(_))) {
+            self.near_wall.resize(self.p.len(), true);
+            return;
+        }
         self.p
             .x_build
             .par_iter()
