@@ -5,11 +5,11 @@
 //! operation lane by lane. [`Portable`] is plain arrays (any processor); `Avx` is one 256-bit
 //! register, used only inside the pair pass's AVX2 build. The pair pass puts each contact's
 //! inputs straight into the lanes ([`In4`], [`K4`]); built in memory a value at a time and
-//! loaded four at a time, they stalled the processor's store forwarding. Branches of the scalar kernel become selects: both sides
-//! are computed and each lane keeps its own. Each lane performs exactly the scalar kernel's
-//! operations in the same order ([`super::contact::evaluate`]; no fused multiply-adds), so the
-//! result is bit-identical to it on either type: the unit tests check that on random and on
-//! edge-case contacts.
+//! loaded four at a time, they stalled the processor's store forwarding. Branches of the
+//! scalar kernel become selects: both sides are computed and each lane keeps its own. Each
+//! lane performs exactly the scalar kernel's operations in the same order
+//! ([`super::contact::evaluate`]; no fused multiply-adds), so the result is bit-identical to
+//! it on either type: the unit tests check that on random and on edge-case contacts.
 
 use super::contact::PairConst;
 #[cfg(target_arch = "x86_64")]
@@ -56,16 +56,6 @@ impl<L: Lane> V<L> {
             y: L::from_lanes([v[0][1], v[1][1], v[2][1], v[3][1]]),
             z: L::from_lanes([v[0][2], v[1][2], v[2][2], v[3][2]]),
         }
-    }
-
-    /// The vector of each lane.
-    #[inline(always)]
-    pub fn lanes(self) -> [[f64; 3]; LANES] {
-        let (mut x, mut y, mut z) = ([0.0; LANES], [0.0; LANES], [0.0; LANES]);
-        self.x.store(&mut x);
-        self.y.store(&mut y);
-        self.z.store(&mut z);
-        [[x[0], y[0], z[0]], [x[1], y[1], z[1]], [x[2], y[2], z[2]], [x[3], y[3], z[3]]]
     }
 
     #[inline(always)]
@@ -125,6 +115,8 @@ pub struct Out4 {
     pub ti: B3,
     /// Torque on j, N·m.
     pub tj: B3,
+    /// New tangential spring, m.
+    pub xi: B3,
 }
 
 /// Four contacts' inputs, in registers.
@@ -203,10 +195,9 @@ impl<L: Lane> K4<L> {
 }
 
 /// Evaluates four touching contacts (see [`super::contact::evaluate`], whose operations each
-/// lane repeats, with n = d (1 / |d|) as the pair pass computes it); returns the results and
-/// the new springs.
+/// lane repeats, with n = d (1 / |d|) as the pair pass computes it).
 #[inline(always)]
-pub fn kernel<L: Lane>(a: &In4<L>, k: &K4<L>, dt: f64) -> (Out4, V<L>) {
+pub fn kernel<L: Lane>(a: &In4<L>, k: &K4<L>, dt: f64) -> Out4 {
     let d = a.d;
     let dist = d.dot(d).sqrt();
     let n = d.scale(L::splat(1.0) / dist);
@@ -244,7 +235,8 @@ pub fn kernel<L: Lane>(a: &In4<L>, k: &K4<L>, dt: f64) -> (Out4, V<L>) {
     f.store(&mut out.f);
     ti.store(&mut out.ti);
     tj.store(&mut out.tj);
-    (out, x)
+    x.store(&mut out.xi);
+    out
 }
 
 /// [`crate::material::tangential::rotate_into_plane`] per lane. The exact rescaling (a square
@@ -338,7 +330,7 @@ mod tests {
     /// The kernel on four contacts, their inputs put into registers as the pair pass does;
     /// `uniform` takes lane 0's constants for every lane.
     #[inline(always)]
-    fn run<L: Lane>(c: &[Case], uniform: bool, dt: f64) -> (Out4, [[f64; 3]; LANES]) {
+    fn run<L: Lane>(c: &[Case], uniform: bool, dt: f64) -> Out4 {
         let a = |v: &V3| [v.x, v.y, v.z];
         let each = |k: usize| V::<L>::from_lanes([0, 1, 2, 3].map(|l| a(&c[l].1[k])));
         let inp = In4 {
@@ -352,13 +344,12 @@ mod tests {
             rj: L::from_lanes([0, 1, 2, 3].map(|l| c[l].3)),
         };
         let k = if uniform { K4::splat(&c[0].0) } else { K4::gather([&c[0].0, &c[1].0, &c[2].0, &c[3].0]) };
-        let (out, xi) = kernel(&inp, &k, dt);
-        (out, xi.lanes())
+        kernel(&inp, &k, dt)
     }
 
     /// Runs `kernel` on batches of random contacts and checks each lane against the scalar
     /// kernel; `uniform` gives every lane lane 0's constants.
-    fn check_lanes(kernel: impl Fn(&[Case], bool, f64) -> (Out4, [[f64; 3]; LANES]), uniform: bool) {
+    fn check_lanes(kernel: impl Fn(&[Case], bool, f64) -> Out4, uniform: bool) {
         let mut rnd = rng(7);
         let dt = 2e-6;
         let (mut slipped, mut calm_batches) = (0, 0);
@@ -373,7 +364,7 @@ mod tests {
                 let pc0 = cases[0].0;
                 cases.iter_mut().for_each(|c| c.0 = pc0);
             }
-            let (out, springs) = kernel(&cases, uniform, dt);
+            let out = kernel(&cases, uniform, dt);
             for (l, (pc, [d, vi, wi, vj, wj, _], ri, rj, xi0)) in cases.iter().enumerate() {
                 let (mut xi, mut th) = (*xi0, [0.0; 3]);
                 let dist = d.norm_squared().sqrt();
@@ -384,7 +375,7 @@ mod tests {
                 assert_eq!(bits(out.f.get(l)), bits(a(want.f)), "force, round {round} lane {l}");
                 assert_eq!(bits(out.ti.get(l)), bits(a(want.ti)), "torque on i, round {round} lane {l}");
                 assert_eq!(bits(out.tj.get(l)), bits(a(want.tj)), "torque on j, round {round} lane {l}");
-                assert_eq!(bits(springs[l]), bits(xi), "spring, round {round} lane {l}");
+                assert_eq!(bits(out.xi.get(l)), bits(xi), "spring, round {round} lane {l}");
                 slipped += (V3::from(xi).norm() < 0.9 * V3::from(*xi0).norm()) as usize;
             }
             calm_batches += (slipped == slipped_before) as usize;
@@ -402,7 +393,7 @@ mod tests {
 
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
-    fn run_avx(c: &[Case], uniform: bool, dt: f64) -> (Out4, [[f64; 3]; LANES]) {
+    fn run_avx(c: &[Case], uniform: bool, dt: f64) -> Out4 {
         run::<Avx>(c, uniform, dt)
     }
 

@@ -274,14 +274,13 @@ fn four_contacts<L: Lane>(
             &gathered
         }
     };
-    let (out, xi) = kernel(&inp, k, sh.dt);
-    let xi = xi.lanes();
+    let out = kernel(&inp, k, sh.dt);
     for (l, &(k, lp, i, j)) in ls.iter().enumerate().take(group.len()) {
         let f = V3::from(out.f.get(l));
         blk.f[k] += f;
         blk.t[k] += V3::from(out.ti.get(l));
         blk.reaction[lp] = Reaction { f: -f, t: V3::from(out.tj.get(l)) };
-        blk.xi[lp] = xi[l];
+        blk.xi[lp] = out.xi.get(l);
         note_overlap(st, out.overlap[l], sh.r[i], sh.r[j], i, j);
     }
 }
