@@ -168,6 +168,18 @@ impl Wall {
         }
     }
 
+    /// Whether a sphere (centre `x`, radius `r`, of any size) may touch this wall: exact for
+    /// the analytic walls; always for a mesh, whose grid answers only for spheres up to the
+    /// reach it was built with. `tmp` is scratch space.
+    pub fn may_touch(&self, x: &V3, r: f64, tmp: &mut Vec<WallHit>) -> bool {
+        if let Wall::Mesh(_) = self {
+            return true;
+        }
+        tmp.clear();
+        self.contacts(x, r, tmp);
+        !tmp.is_empty()
+    }
+
     /// Whether a point lies on the wall's contained side (for escape counting); two-sided
     /// shells contain nothing by themselves and answer `None`.
     pub fn contains(&self, x: &V3) -> Option<bool> {

@@ -1,13 +1,13 @@
 //! One time step of the sphere engine: half kick and drift, list maintenance, the pair pass
-//! (each pair once, by its owner: [`super::pairs`]), the particle pass (reactions, walls, gravity, half kick),
-//! and the stability checks.
+//! (each pair once, by its owner: [`super::pairs`]), the particle pass (reactions, walls,
+//! gravity, half kick), and the stability checks.
 
 use super::contact::{evaluate, Other};
 use super::neighbors::BLOCK;
 use super::state::{WallHistory, WALL_SLOTS};
 use super::{Reaction, SphereEngine, V3};
 use crate::engine::{EngineError, StepStats};
-use crate::geometry::{drop_seam_duplicates, Wall, WallHit};
+use crate::geometry::{drop_seam_duplicates, WallHit};
 use rayon::prelude::*;
 
 /// Overlap over diameter above which a run is stopped as unstable.
@@ -113,25 +113,15 @@ impl SphereEngine {
     /// within half a skin of one at their positions of the last rebuild, since no particle
     /// moves farther than that in between (the rebuild criterion), and the distance to a wall
     /// changes no faster than the position. The margin is widened by 1% against rounding.
-    /// A mesh wall answers only for spheres no larger than the reach its grid was built with,
-    /// so with one in the scene every particle is marked.
     pub(super) fn mark_near_walls(&mut self) {
         let reach = 0.505 * self.skin_m;
         let walls = &self.walls;
         self.near_wall.clear();
-        if walls.iter().any(|w| w.active && matches!(w.wall, Wall::Mesh(_))) {
-            self.near_wall.resize(self.p.len(), true);
-            return;
-        }
         self.p
             .x_build
             .par_iter()
             .zip(self.p.r.par_iter())
-            .map_init(Vec::new, |tmp, (x, r)| {
-                tmp.clear();
-                walls.iter().filter(|w| w.active).for_each(|w| w.wall.contacts(x, r + reach, tmp));
-                !tmp.is_empty()
-            })
+            .map_init(Vec::new, |tmp, (x, r)| walls.iter().any(|w| w.active && w.wall.may_touch(x, r + reach, tmp)))
             .collect_into_vec(&mut self.near_wall);
     }
 
@@ -363,8 +353,8 @@ mod tests {
     /// must stay (cos ½|ω|t, sin ½|ω|t n). Each step turns it by 2 atan(½ ω dt) instead of
     /// ω dt (the increment is first order, then renormalised), so after N steps the angle is
     /// short by N (ω dt)³ / 12 (measured: 8.3e-6 rad for ω dt = 1e-3): the tolerance is that
-    /// plus 10%. The norm must stay 1 to 1e-12,
-    /// through the Newton renormalisation (ω dt = 1e-4, 1e-3) and the exact one (4e-3).
+    /// plus 10%. The norm must stay 1 to 1e-12, through the Newton renormalisation
+    /// (ω dt = 1e-4, 1e-3) and the exact one (4e-3).
     #[test]
     fn orientation_follows_a_constant_spin() {
         for (spin, dt) in [(10.0, 1e-5), (100.0, 1e-5), (400.0, 1e-5)] {
