@@ -94,6 +94,7 @@ pub fn bed_scene(name: &str) -> Result<Scene, String> {
             rolling_friction: mu_r,
         }],
         rolling_model: rolling,
+        contact: ContactModel::Solver,
         classes: classes
             .iter()
             .map(|(n, d, c)| ClassSpec {

@@ -4,9 +4,12 @@
 //! Stages, insertion, measurements and outputs see only this module; each engine keeps its
 //! own state layout behind it.
 
+pub mod motion;
 pub mod rapier;
 pub mod sphere;
+pub mod wall_contact;
 
+use crate::scene::schema::ContactModel;
 use crate::scene::{EngineKind, Scene};
 use serde::{Deserialize, Serialize};
 
@@ -201,6 +204,9 @@ pub trait Engine: Send {
 pub fn build(scene: &Scene) -> Result<Box<dyn Engine>, EngineError> {
     match scene.engine {
         EngineKind::Sphere => Ok(Box::new(sphere::SphereEngine::new(scene)?)),
-        EngineKind::Rapier => Ok(Box::new(rapier::RapierEngine::new(scene)?)),
+        EngineKind::Rapier => match scene.file.contact {
+            ContactModel::Dem => Ok(Box::new(rapier::dem::DemEngine::new(scene)?)),
+            ContactModel::Solver => Ok(Box::new(rapier::RapierEngine::new(scene)?)),
+        },
     }
 }

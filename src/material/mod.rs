@@ -5,6 +5,8 @@
 //! Coulomb cap) and a rolling law (`rolling`, CDT or EPSD). `mixing` holds the effective
 //! quantities E*, G*, R*, m*; `timestep` the Rayleigh critical step.
 
+pub mod contact;
+pub mod manifold;
 pub mod mixing;
 pub mod normal;
 pub mod rolling;

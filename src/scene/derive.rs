@@ -33,7 +33,9 @@ impl EngineKind {
 /// The time-step limit that binds the chosen engine.
 #[derive(Debug, Clone, serde::Serialize)]
 pub struct StepLimit {
-    /// Which rule applied: "rayleigh" (sphere engine) or "geometric" (rapier engine).
+    /// Which rule applied: "rayleigh" (the explicit DEM law: the sphere engine, and the rapier
+    /// engine's `contact: Dem` when the Rayleigh step is the smaller) or "geometric" (the
+    /// rapier engine's solver, or its DEM law when particles would travel too far first).
     pub rule: &'static str,
     /// Largest stable step under that rule, s.
     pub max_dt_s: f64,
@@ -79,11 +81,17 @@ pub fn derive(path: &Path, file: SceneFile, mut c: Checker) -> Result<Scene, Sce
     let classes = derive_classes(path, &file, &materials, &mut c);
     let (engine, engine_reason) = choose_engine(&file, &classes, &mut c);
     let limit = step_limit(&file, &classes, &materials, engine);
+    check_contact_model(&mut c, &file, engine);
     let dt_s = match file.dt {
         TimeStep::Fixed(dt) => dt,
         TimeStep::RayleighFraction(x) => x * limit.rayleigh_s,
     };
     check_step(&mut c, &classes, &materials, &limit, dt_s);
+    if engine == EngineKind::Rapier && limit.rule == "rayleigh" && dt_s > limit.max_dt_s {
+        if let Some(p) = c.errors.iter_mut().rev().find(|p| p.path == "dt") {
+            p.help = p.help.take().map(|h| format!("{h}; or `contact: Solver` for Rapier's constraint solver, stable at larger steps (fast, approximate: no Hertzian stiffness or tangential history)"));
+        }
+    }
     check_openings(&mut c, &file);
     check_pours(&mut c, &file, &classes, &materials);
     if !c.errors.is_empty() {
@@ -243,9 +251,11 @@ fn step_limit(f: &SceneFile, classes: &[Class], materials: &[(String, Material)]
     let v0 = entry_speed_m_per_s(f);
     let max_speed = ((2.0 * g * scene_height_m(f)).sqrt() + v0).max(1.0e-3);
     let r_min = classes.iter().map(|c| c.radius_m()).fold(f64::INFINITY, f64::min);
-    let (rule, max_dt_s) = match engine {
-        EngineKind::Sphere => ("rayleigh", rayleigh_s),
-        EngineKind::Rapier => ("geometric", RAPIER_TRAVEL_FRACTION * r_min / max_speed),
+    let travel_s = RAPIER_TRAVEL_FRACTION * r_min / max_speed;
+    let (rule, max_dt_s) = match (engine, f.contact) {
+        (EngineKind::Sphere, _) => ("rayleigh", rayleigh_s),
+        (EngineKind::Rapier, ContactModel::Dem) if rayleigh_s <= travel_s => ("rayleigh", rayleigh_s),
+        (EngineKind::Rapier, _) => ("geometric", travel_s),
     };
     StepLimit { rule, max_dt_s, rayleigh_s, rayleigh_class, max_speed_m_per_s: max_speed }
 }
@@ -261,7 +271,7 @@ fn check_step(c: &mut Checker, classes: &[Class], materials: &[(String, Material
             let g_ok = shear_modulus_for_step_pa(cl.radius_m(), mat, dt);
             let g_good = shear_modulus_for_step_pa(cl.radius_m(), mat, dt / 0.2);
             c.errors.push(Problem::new("dt", format!(
-                "dt = {dt:.3e} s is {ratio:.2} times the Rayleigh step T_R = {:.3e} s of class \"{}\" (d = {:.3e} m, material \"{mname}\", G = {:.3e} Pa); the explicit sphere engine is unstable above T_R",
+                "dt = {dt:.3e} s is {ratio:.2} times the Rayleigh step T_R = {:.3e} s of class \"{}\" (d = {:.3e} m, material \"{mname}\", G = {:.3e} Pa); the explicit DEM contact law is unstable above T_R",
                 lim.rayleigh_s, cl.name, cl.diameter_m, mat.shear_modulus_pa
             )).help(format!(
                 "use dt <= {:.3e} s (0.2 T_R = {:.3e} s is usual, `dt: RayleighFraction(0.2)`), or lower materials.{mname}.shear_modulus to at most {g_ok:.3e} Pa for this dt ({g_good:.3e} Pa makes it 0.2 T_R)",
@@ -280,6 +290,19 @@ fn check_step(c: &mut Checker, classes: &[Class], materials: &[(String, Material
             )).help(format!("use dt <= {:.3e} s on the rapier engine", lim.max_dt_s)));
         }
         _ => {}
+    }
+}
+
+/// `contact: Solver` names a rapier model: on the sphere engine it would be ignored silently.
+fn check_contact_model(c: &mut Checker, f: &SceneFile, engine: EngineKind) {
+    if f.contact == ContactModel::Solver && engine == EngineKind::Sphere {
+        c.errors.push(
+            Problem::new(
+                "contact",
+                "`contact: Solver` is Rapier's constraint solver, but this scene runs on the sphere engine",
+            )
+            .help("remove `contact` (the sphere engine always runs the DEM law), or set `engine: Rapier`"),
+        );
     }
 }
 

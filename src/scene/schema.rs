@@ -34,6 +34,9 @@ pub struct SceneFile {
     /// Rolling-resistance model for every contact.
     #[serde(default)]
     pub rolling_model: RollingModel,
+    /// Contact model of the rapier engine (the sphere engine always runs the DEM law).
+    #[serde(default)]
+    pub contact: ContactModel,
     /// Size classes, finest first.
     pub classes: Vec<ClassSpec>,
     /// Total charge mass when classes give mass fractions, kg.
@@ -71,6 +74,19 @@ fn one() -> f64 {
 
 fn default_gravity() -> Vec3 {
     [0.0, 0.0, -crate::units::GRAVITY_M_PER_S2]
+}
+
+/// How the rapier engine turns contacts into forces.
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq, Eq, Default)]
+pub enum ContactModel {
+    /// The DEM law of the sphere engine (Hertz-Mindlin, tangential history, rolling resistance)
+    /// on parry's contact manifolds, explicit: dt is bound by the Rayleigh step.
+    #[default]
+    Dem,
+    /// Rapier's velocity-level constraint solver with the pair's friction and restitution: the
+    /// fast, approximate variant (no Hertzian stiffness or contact duration, no tangential
+    /// history), stable at steps set by the particles' travel alone.
+    Solver,
 }
 
 /// Engine selection.

@@ -62,6 +62,7 @@ pub fn scene(
         materials,
         interactions: vec![it("grain", "grain"), it("grain", "wall")],
         rolling_model: c.rolling,
+        contact: ContactModel::default(),
         classes: vec![ClassSpec {
             name: "p".into(),
             material: "grain".into(),

@@ -3,6 +3,7 @@
 //! rest) and the rapier engine's hulls and balls (`hulls`), printed as a table of expected, measured, error and tolerance.
 
 pub mod cases;
+pub mod dem;
 pub mod harness;
 pub mod hulls;
 
@@ -45,7 +46,7 @@ impl Check {
 }
 
 /// Names of the case groups, in table order.
-pub const GROUPS: [&str; 12] = [
+pub const GROUPS: [&str; 15] = [
     "hertz",
     "restitution",
     "oblique",
@@ -58,6 +59,9 @@ pub const GROUPS: [&str; 12] = [
     "rapier-incline",
     "rapier-rest",
     "rapier-walls",
+    "equivalence",
+    "dem-restitution",
+    "dem-contact",
 ];
 
 /// Runs one group of cases.
@@ -93,6 +97,16 @@ pub fn group(name: &str) -> Vec<Check> {
         "rapier-incline" => vec![hulls::incline(20.0, 0.5), hulls::incline(35.0, 0.5), hulls::incline(10.0, 0.1)],
         "rapier-rest" => hulls::hull_bed_at_rest(),
         "rapier-walls" => vec![hulls::no_tunnelling(3.0)],
+        "equivalence" => dem::equivalence(),
+        "dem-restitution" => ["face", "edge", "vertex"]
+            .iter()
+            .flat_map(|w| [0.2, 0.45, 0.7, 0.9].iter().flat_map(move |&e| dem::cube_drop(w, e)))
+            .collect(),
+        "dem-contact" => {
+            let mut v = vec![dem::vertex_contact_duration()];
+            v.extend([0.2, 0.45, 0.7, 0.9].iter().flat_map(|&e| dem::cube_pair(e)));
+            v
+        }
         _ => vec![],
     }
 }

@@ -40,6 +40,7 @@
 //! velocity is [`CORRECTIVE_SPEED_M_PER_S`].
 
 mod contacts;
+pub mod dem;
 mod snapshot;
 mod walls;
 
@@ -295,13 +296,14 @@ pub fn solver_iterations(scene: &Scene) -> usize {
 }
 
 /// Size of the scene (for plane extents), m.
-fn scene_span_m(scene: &Scene) -> f64 {
+pub(super) fn scene_span_m(scene: &Scene) -> f64 {
     2.0 * (scene.limit.max_speed_m_per_s.powi(2) / scene.file.gravity_m_per_s2().max(1e-9)).max(0.5)
 }
 
-fn build_class(c: &crate::scene::Class) -> Result<RClass, EngineError> {
-    let density = c.mass_kg / (std::f64::consts::PI * c.diameter_m.powi(3) / 6.0);
-    let shape = match &c.shape {
+/// The collider shape of a class: a ball, or its hull scaled to the class's equivalent
+/// diameter about its centroid.
+pub(super) fn class_shape(c: &crate::scene::Class) -> Result<SharedShape, EngineError> {
+    Ok(match &c.shape {
         ClassShape::Sphere => SharedShape::ball(c.radius_m()),
         ClassShape::Hull(h) => {
             let s = c.diameter_m / h.equivalent_diameter();
@@ -313,7 +315,12 @@ fn build_class(c: &crate::scene::Class) -> Result<RClass, EngineError> {
                 what: format!("class \"{}\": the hull of \"{}\" failed to build", c.name, h.name),
             })?
         }
-    };
+    })
+}
+
+fn build_class(c: &crate::scene::Class) -> Result<RClass, EngineError> {
+    let density = c.mass_kg / (std::f64::consts::PI * c.diameter_m.powi(3) / 6.0);
+    let shape = class_shape(c)?;
     let mp = shape.mass_properties(density);
     let pi = mp.principal_inertia();
     Ok(RClass {

@@ -8,13 +8,13 @@
 //! loaded four at a time, they stalled the processor's store forwarding. Branches of the
 //! scalar kernel become selects: both sides are computed and each lane keeps its own. Each
 //! lane performs exactly the scalar kernel's operations in the same order
-//! ([`super::contact::evaluate`]; no fused multiply-adds), so the result is bit-identical to
+//! ([`crate::material::contact::evaluate`]; no fused multiply-adds), so the result is bit-identical to
 //! it on either type: the unit tests check that on random and on edge-case contacts.
 
-use super::contact::PairConst;
 #[cfg(target_arch = "x86_64")]
 pub use super::simd::Avx;
 pub use super::simd::{Lane, Portable, A4, LANES};
+use crate::material::contact::PairConst;
 use crate::scene::schema::RollingModel;
 
 /// Four 3-vectors in memory.
@@ -194,7 +194,7 @@ impl<L: Lane> K4<L> {
     }
 }
 
-/// Evaluates four touching contacts (see [`super::contact::evaluate`], whose operations each
+/// Evaluates four touching contacts (see [`crate::material::contact::evaluate`], whose operations each
 /// lane repeats, with n = d (1 / |d|) as the pair pass computes it).
 #[inline(always)]
 pub fn kernel<L: Lane>(a: &In4<L>, k: &K4<L>, dt: f64) -> Out4 {
@@ -277,9 +277,9 @@ fn mindlin_force<L: Lane>(x: V<L>, vt: V<L>, st: L, gamma_t: L, cap: L) -> (V<L>
 
 #[cfg(test)]
 mod tests {
-    use super::super::contact::{evaluate, Law, Other, PairConst};
     use super::super::V3;
     use super::*;
+    use crate::material::contact::{evaluate, Law, Other, PairConst};
 
     fn rng(seed: u64) -> impl FnMut() -> f64 {
         let mut s = seed;

@@ -6,7 +6,6 @@
 //! only its own particles or pairs; reductions are summed in block order. Results are
 //! therefore bit-identical for any thread count, and from run to run.
 
-mod contact;
 mod lanes;
 mod neighbors;
 mod pairs;
@@ -14,7 +13,7 @@ mod simd;
 mod state;
 mod step;
 
-pub use contact::{Law, PairConst};
+pub use crate::material::contact::{Law, PairConst};
 pub use neighbors::PairLists;
 
 use super::{Engine, EngineError, Frame, InsertReport, NewParticle, ParticleId, StepStats, WallCommand};

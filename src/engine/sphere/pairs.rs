@@ -9,10 +9,10 @@
 //! block function is compiled a second time for AVX2 and chosen at run time; both versions
 //! perform the same operations, so results do not depend on the processor either.
 
-use super::contact::{evaluate, Other, PairConst};
 use super::lanes::{kernel, In4, Lane, Portable, K4, LANES, V};
 use super::step::{block_starts, split_at_ends, BlockStats};
 use super::{Reaction, SphereEngine, V3};
+use crate::material::contact::{evaluate, Other, PairConst};
 use rayon::prelude::*;
 
 /// What every block reads.

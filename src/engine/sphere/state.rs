@@ -1,23 +1,9 @@
 //! Particle state of the sphere engine, struct-of-arrays, f64, SI.
 
 use super::V3;
+use crate::engine::wall_contact::WallHistory;
 use crate::engine::{Frame, NewParticle, ParticleId};
 use serde::{Deserialize, Serialize};
-
-/// Up to this many wall contacts of one particle keep tangential history (a box corner has 3;
-/// a further simultaneous contact still gets its force, with a fresh spring each step).
-pub const WALL_SLOTS: usize = 3;
-
-/// Tangential and rolling history of a particle's wall contacts, keyed by wall feature.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
-pub struct WallHistory {
-    /// Keys: `wall * 8 + feature + 1`; 0 marks a free slot.
-    pub key: [u16; WALL_SLOTS],
-    /// Tangential spring per slot, m.
-    pub xi: [[f64; 3]; WALL_SLOTS],
-    /// Rolling spring per slot, rad.
-    pub theta: [[f64; 3]; WALL_SLOTS],
-}
 
 /// All particles.
 #[derive(Debug, Clone, Default, Serialize, Deserialize)]

@@ -2,12 +2,13 @@
 //! (each pair once, by its owner: [`super::pairs`]), the particle pass (reactions, walls,
 //! gravity, half kick), and the stability checks.
 
-use super::contact::{evaluate, Other};
 use super::neighbors::BLOCK;
-use super::state::{WallHistory, WALL_SLOTS};
 use super::{Reaction, SphereEngine, V3};
+use crate::engine::motion::integrate_orientation;
+use crate::engine::wall_contact::ball_on_walls;
 use crate::engine::{EngineError, StepStats};
-use crate::geometry::{drop_seam_duplicates, WallHit};
+use crate::geometry::WallHit;
+use crate::material::contact::ContactOut;
 use rayon::prelude::*;
 
 /// Overlap over diameter above which a run is stopped as unstable.
@@ -68,8 +69,6 @@ impl BlockStats {
         self
     }
 }
-
-const WALL: Other = Other { v: V3::new(0.0, 0.0, 0.0), w: V3::new(0.0, 0.0, 0.0), lever: 0.0 };
 
 impl SphereEngine {
     /// Advances the state by `dt` seconds.
@@ -235,7 +234,6 @@ impl SphereEngine {
                 }
                 for k in 0..fb.len() {
                     let i = lo + k;
-                    let (mut fi, mut ti) = (fb[k], tb[k]);
                     hits.clear();
                     // A particle not marked cannot reach a wall (unmarked ones, if any, are
                     // tested).
@@ -247,39 +245,27 @@ impl SphereEngine {
                             hits.extend(tmp.iter().map(|h| (wi as u16, *h)));
                         }
                     }
-                    if !hits.is_empty() {
-                        drop_seam_duplicates(&mut hits);
-                        let old = hb[k];
-                        let mut new = WallHistory::default();
-                        let mut slot = 0;
-                        for (wi, h) in &hits {
-                            let key = *wi * 8 + h.feature as u16 + 1;
-                            let found = old.key.iter().position(|&k| k == key);
-                            let (mut hx, mut ht) = found.map_or(([0.0; 3], [0.0; 3]), |s| (old.xi[s], old.theta[s]));
-                            let overlap = r[i] - h.distance_m;
-                            let pc = &consts[cls[i] as usize * nm + walls[*wi as usize].material as usize];
-                            let c = evaluate(pc, h.normal, overlap, vb[k], wb[k], r[i], &WALL, &mut hx, &mut ht, dt);
-                            fi += c.f;
-                            ti += c.ti;
-                            st.wall_force[*wi as usize] -= c.f;
-                            if slot < WALL_SLOTS {
-                                new.key[slot] = key;
-                                new.xi[slot] = hx;
-                                new.theta[slot] = ht;
-                                slot += 1;
-                            }
+                    let consts_i = |wi: u16| &consts[cls[i] as usize * nm + walls[wi as usize].material as usize];
+                    let (fi, ti) = ball_on_walls(
+                        &mut hits,
+                        consts_i,
+                        (x[i], r[i]),
+                        vb[k],
+                        wb[k],
+                        &mut hb[k],
+                        dt,
+                        (fb[k], tb[k]),
+                        |wi: u16, c: &ContactOut, overlap: f64| {
+                            st.wall_force[wi as usize] -= c.f;
                             st.contacts += 1;
                             let ratio = overlap / (2.0 * r[i]);
                             if ratio > st.max_ratio {
                                 st.max_ratio = ratio;
                                 st.max_at = i;
-                                st.max_with = -(*wi as i64) - 1;
+                                st.max_with = -(wi as i64) - 1;
                             }
-                        }
-                        hb[k] = new;
-                    } else if hb[k].key[0] != 0 {
-                        hb[k] = WallHistory::default();
-                    }
+                        },
+                    );
                     fb[k] = fi;
                     tb[k] = ti;
                     // New velocities from registers: read back from memory, stored in pieces,
@@ -315,66 +301,4 @@ fn gather(f0: V3, t0: V3, rev: &[u32], reaction: &[Reaction]) -> (V3, V3) {
         (tx, ty, tz) = (tx + r.t.x, ty + r.t.y, tz + r.t.z);
     }
     (V3::new(fx, fy, fz), V3::new(tx, ty, tz))
-}
-
-/// Advances a unit quaternion (w, x, y, z) by angular velocity ω over dt: q += ½ dt (0, ω) q.
-#[inline]
-fn integrate_orientation(q: &mut [f64; 4], w: &V3, dt: f64) {
-    let h = 0.5 * dt;
-    let [qw, qx, qy, qz] = *q;
-    let d = [
-        -w.x * qx - w.y * qy - w.z * qz,
-        w.x * qw + w.y * qz - w.z * qy,
-        w.y * qw + w.z * qx - w.x * qz,
-        w.z * qw + w.x * qy - w.y * qx,
-    ];
-    let mut nq = [qw + h * d[0], qx + h * d[1], qy + h * d[2], qz + h * d[3]];
-    let norm2 = nq.iter().map(|c| c * c).sum::<f64>();
-    // The step leaves |q|² = 1 + ε with ε ~ (ω dt / 2)²; one Newton step for 1/√(1 + ε),
-    // 1 - ε/2, errs by (3/8) ε², below 4e-13 for |ε| < 1e-6 (and each step corrects the last).
-    // A square root and a division otherwise.
-    let eps = norm2 - 1.0;
-    let inv = if eps.abs() < 1e-6 {
-        1.0 - 0.5 * eps
-    } else if norm2 > 0.0 {
-        1.0 / norm2.sqrt()
-    } else {
-        1.0
-    };
-    nq.iter_mut().for_each(|c| *c *= inv);
-    *q = nq;
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    /// A sphere spinning at a constant ω about a fixed axis turns by |ω| t: the quaternion
-    /// must stay (cos ½|ω|t, sin ½|ω|t n). Each step turns it by 2 atan(½ ω dt) instead of
-    /// ω dt (the increment is first order, then renormalised), so after N steps the angle is
-    /// short by N (ω dt)³ / 12 (measured: 8.3e-6 rad for ω dt = 1e-3): the tolerance is that
-    /// plus 10%. The norm must stay 1 to 1e-12, through the Newton renormalisation
-    /// (ω dt = 1e-4, 1e-3) and the exact one (4e-3).
-    #[test]
-    fn orientation_follows_a_constant_spin() {
-        for (spin, dt) in [(10.0, 1e-5), (100.0, 1e-5), (400.0, 1e-5)] {
-            let axis = V3::new(1.0, -2.0, 0.5).normalize();
-            let w = axis * spin;
-            let mut q = [1.0, 0.0, 0.0, 0.0];
-            let steps = 100_000;
-            for _ in 0..steps {
-                integrate_orientation(&mut q, &w, dt);
-            }
-            let half = 0.5 * spin * dt * steps as f64;
-            let want = [half.cos(), axis.x * half.sin(), axis.y * half.sin(), axis.z * half.sin()];
-            let norm = q.iter().map(|c| c * c).sum::<f64>().sqrt();
-            assert!((norm - 1.0).abs() < 1e-12, "|q| = {norm} (ω dt = {})", spin * dt);
-            // Same rotation: q and -q are one orientation.
-            let dot: f64 = q.iter().zip(&want).map(|(a, b)| a * b).sum();
-            let angle = 2.0 * dot.abs().min(1.0).acos();
-            // Plus 5e-8: the resolution of acos next to 1 (√(2 · 1.1e-16) ≈ 1.5e-8).
-            let tol = 1.1 * steps as f64 * (spin * dt).powi(3) / 12.0 + 5e-8;
-            assert!(angle < tol, "off by {angle:.2e} rad (tolerance {tol:.1e}), ω dt = {}", spin * dt);
-        }
-    }
 }

@@ -1,14 +1,18 @@
-//! The contact kernel shared by particle-particle and particle-wall contacts: Hertz normal
-//! force with calibrated damping (no tension), Mindlin tangential spring with Coulomb cap,
-//! and CDT or EPSD rolling resistance (formulas in [`crate::material`]).
+//! The contact kernel of two spheres, or of a sphere and a wall: Hertz normal force with
+//! calibrated damping (no tension), Mindlin tangential spring with Coulomb cap, and CDT or EPSD
+//! rolling resistance (formulas in [`crate::material`]). Both engines call it for every
+//! ball-ball and ball-wall contact, so they run one law; polyhedral contacts use
+//! [`super::manifold`], which reduces to this kernel for a single point.
 //!
 //! Sign convention: `n` is the unit normal from body i towards body j (or the wall); the
 //! force returned acts on i, and j gets its opposite. Relative velocities are those of i's
 //! contact point with respect to j's.
 
-use super::V3;
-use crate::material::{rolling, tangential, PairLaw};
+use super::{rolling, tangential, PairLaw};
 use crate::scene::schema::RollingModel;
+
+/// f64 3-vector (the same type as `geometry::V3`).
+pub type V3 = nalgebra::Vector3<f64>;
 
 /// A pair law reduced to what the kernel reads in its inner loop.
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -1,0 +1,485 @@
+//! One step of the DEM rapier engine: half kick and drift, detection on the new poses, the
+//! contact forces (balls on walls, every pair of the narrow phase, hulls on wall pieces), the
+//! closing half kick and the stability checks.
+
+use super::manifolds::{penetrating_points, to_v3, Body};
+use super::{pose, DemEngine, PairKey, WALL_BIT};
+use crate::engine::motion::{angular_velocity, drift_rotation, integrate_orientation};
+use crate::engine::wall_contact::ball_on_walls;
+use crate::engine::{EngineError, StepStats};
+use crate::geometry::WallHit;
+use crate::material::contact::{evaluate, ContactOut, Other, V3};
+use crate::material::manifold::{self, History, Motion, Point};
+use rapier3d_f64::prelude::*;
+use rayon::prelude::*;
+use std::collections::HashMap;
+
+/// Overlap over the smaller equivalent diameter above which a step is refused.
+pub const MAX_OVERLAP_RATIO: f64 = 0.5;
+
+/// Particles per block of the parallel ball-wall pass.
+const BLOCK: usize = 256;
+
+/// One side of a narrow-phase pair.
+#[derive(Clone, Copy, PartialEq)]
+enum Side {
+    Particle(usize),
+    /// Wall index and piece index.
+    Wall(usize, u32),
+}
+
+fn side(tag: u128) -> Side {
+    if tag & WALL_BIT != 0 {
+        Side::Wall(((tag >> 32) & 0xFFFF_FFFF) as usize, (tag & 0xFFFF_FFFF) as u32)
+    } else {
+        Side::Particle(tag as usize)
+    }
+}
+
+/// A hull's manifold with a wall piece, before the seam duplicates are dropped.
+struct WallManifold {
+    slot: usize,
+    wall: usize,
+    /// Piece index and sub-shape (triangle of a mesh), for the history key.
+    piece: u64,
+    /// Normal from the particle towards the wall.
+    n: V3,
+    /// Points with the particle-side feature id.
+    points: Vec<(u32, Point)>,
+}
+
+/// What one narrow-phase pair contributes.
+enum Contribution {
+    None,
+    /// A particle pair: forces on i and j, its history after the step, its overlap ratio.
+    Pair {
+        i: usize,
+        j: usize,
+        c: ContactOut,
+        key: PairKey,
+        hist: History,
+        ratio: f64,
+    },
+    /// A hull against wall pieces.
+    Walls(Vec<WallManifold>),
+}
+
+/// The deepest contact of a step.
+#[derive(Clone, Copy, Default)]
+struct Worst {
+    ratio: f64,
+    at: usize,
+    /// The other particle, or a wall as `-(wall + 1)`.
+    with: i64,
+}
+
+impl Worst {
+    fn note(&mut self, ratio: f64, at: usize, with: i64) {
+        if ratio > self.ratio {
+            *self = Worst { ratio, at, with };
+        }
+    }
+}
+
+impl DemEngine {
+    /// Advances the state by `dt` seconds.
+    pub(super) fn advance(&mut self, dt: f64) -> Result<StepStats, EngineError> {
+        self.kick(0.5 * dt);
+        self.drift(dt);
+        self.detect();
+        let (contacts, worst) = self.forces(dt);
+        self.kick(0.5 * dt);
+        self.time_s += dt;
+        self.steps += 1;
+        self.check(&worst)?;
+        Ok(StepStats { contacts, max_overlap_ratio: worst.ratio })
+    }
+
+    /// Half kick by the stored forces over `h`: v += F h / m; balls ω += T h / I (the sphere
+    /// engine's factors), hulls L += T h and ω from L.
+    fn kick(&mut self, h: f64) {
+        let classes = &self.classes;
+        let factors: Vec<[f64; 2]> = classes.iter().map(|c| [h / c.mass_kg, h / c.ball_inertia_kg_m2]).collect();
+        let p = &mut self.p;
+        p.v.par_iter_mut()
+            .zip(p.w.par_iter_mut())
+            .zip(p.l.par_iter_mut())
+            .zip(p.f.par_iter().zip(p.t.par_iter()))
+            .zip(p.class.par_iter().zip(p.q.par_iter()))
+            .for_each(|((((v, w), l), (f, t)), (c, q))| {
+                let [kv, kw] = factors[*c as usize];
+                *v += f * kv;
+                let cl = &classes[*c as usize];
+                if cl.ball {
+                    *w += t * kw;
+                } else {
+                    *l += t * h;
+                    *w = angular_velocity(l, q, &cl.inertia);
+                }
+            });
+    }
+
+    /// x += v dt, and the orientations turned.
+    fn drift(&mut self, dt: f64) {
+        let classes = &self.classes;
+        let p = &mut self.p;
+        p.x.par_iter_mut()
+            .zip(p.q.par_iter_mut())
+            .zip(p.w.par_iter_mut())
+            .zip(p.v.par_iter().zip(p.l.par_iter()))
+            .zip(p.class.par_iter())
+            .for_each(|((((x, q), w), (v, l)), c)| {
+                *x += *v * dt;
+                let cl = &classes[*c as usize];
+                if cl.ball {
+                    integrate_orientation(q, w, dt);
+                } else {
+                    *w = drift_rotation(q, l, &cl.inertia, dt);
+                }
+            });
+    }
+
+    /// Moves the colliders to the particles' poses and runs Rapier's broad and narrow phase.
+    fn detect(&mut self) {
+        let w = &mut self.world;
+        for ((h, x), q) in self.p.collider.iter().zip(&self.p.x).zip(&self.p.q) {
+            if let Some(c) = w.colliders.get_mut(*h) {
+                c.set_position(pose(x, q));
+            }
+        }
+        w.collision_pipeline.step(
+            self.prediction_m,
+            &mut w.islands,
+            &mut w.broad_phase,
+            &mut w.narrow_phase,
+            &mut w.bodies,
+            &mut w.colliders,
+            &(),
+            &(),
+        );
+    }
+
+    /// All contact forces into `p.f`, `p.t` (gravity included) and the walls' loads; returns the
+    /// contact count and the deepest contact.
+    fn forces(&mut self, dt: f64) -> (usize, Worst) {
+        let (mut contacts, mut worst) = self.ball_wall_pass(dt);
+        let (pairs, hulls_on_walls) = self.pair_pass(dt);
+        contacts += pairs.0;
+        worst.note(pairs.1.ratio, pairs.1.at, pairs.1.with);
+        let (k, w) = self.hull_wall_pass(hulls_on_walls, dt);
+        contacts += k;
+        worst.note(w.ratio, w.at, w.with);
+        (contacts, worst)
+    }
+
+    /// Gravity for every particle, and the balls' contacts with the analytic walls (blocks of
+    /// particles in parallel, merged in block order).
+    fn ball_wall_pass(&mut self, dt: f64) -> (usize, Worst) {
+        let (classes, walls, consts, nm, g) = (&self.classes, &self.walls, &self.wall_consts, self.n_mat, self.gravity);
+        let p = &mut self.p;
+        let (x, v, w, cls) = (&p.x, &p.v, &p.w, &p.class);
+        let nw = walls.len();
+        let blocks: Vec<(usize, Worst, Vec<V3>)> =
+            p.f.par_chunks_mut(BLOCK)
+                .zip(p.t.par_chunks_mut(BLOCK))
+                .zip(p.wall_hist.par_chunks_mut(BLOCK))
+                .enumerate()
+                .map(|(b, ((fb, tb), hb))| {
+                    let (mut count, mut worst, mut load) = (0, Worst::default(), vec![V3::zeros(); nw]);
+                    let mut hits: Vec<(u16, WallHit)> = Vec::with_capacity(8);
+                    let mut tmp: Vec<WallHit> = Vec::with_capacity(4);
+                    for k in 0..fb.len() {
+                        let i = b * BLOCK + k;
+                        let c = &classes[cls[i] as usize];
+                        fb[k] = g * c.mass_kg;
+                        tb[k] = V3::zeros();
+                        if !c.ball {
+                            continue;
+                        }
+                        hits.clear();
+                        for (wi, wall) in walls.iter().enumerate().filter(|(_, w)| w.active) {
+                            tmp.clear();
+                            wall.wall.contacts(&x[i], c.radius_m, &mut tmp);
+                            hits.extend(tmp.iter().map(|h| (wi as u16, *h)));
+                        }
+                        let pc = |wi: u16| &consts[cls[i] as usize * nm + walls[wi as usize].material as usize];
+                        let seen = |wi: u16, c: &ContactOut, overlap: f64| {
+                            load[wi as usize] -= c.f;
+                            count += 1;
+                            worst.note(overlap / (2.0 * classes[cls[i] as usize].radius_m), i, -(wi as i64) - 1);
+                        };
+                        (fb[k], tb[k]) = ball_on_walls(
+                            &mut hits,
+                            pc,
+                            (x[i], c.radius_m),
+                            v[i],
+                            w[i],
+                            &mut hb[k],
+                            dt,
+                            (fb[k], tb[k]),
+                            seen,
+                        );
+                    }
+                    (count, worst, load)
+                })
+                .collect();
+        let mut total = (0, Worst::default());
+        self.wall_force.iter_mut().for_each(|f| *f = V3::zeros());
+        for (count, w, load) in blocks {
+            total.0 += count;
+            total.1.note(w.ratio, w.at, w.with);
+            for (a, b) in self.wall_force.iter_mut().zip(&load) {
+                *a += b;
+            }
+        }
+        total
+    }
+
+    /// Every narrow-phase pair of particles, evaluated in parallel and summed in pair order;
+    /// hulls' manifolds with wall pieces are returned for [`DemEngine::hull_wall_pass`].
+    fn pair_pass(&mut self, dt: f64) -> ((usize, Worst), Vec<WallManifold>) {
+        let pairs: Vec<&ContactPair> = self.world.narrow_phase.contact_pairs().collect();
+        let out: Vec<Contribution> = pairs.par_iter().map(|pair| self.contribution(pair, dt)).collect();
+        let mut next: HashMap<PairKey, History> = HashMap::with_capacity(self.history.len());
+        let (mut count, mut worst, mut on_walls) = (0, Worst::default(), vec![]);
+        let p = &mut self.p;
+        for c in out {
+            match c {
+                Contribution::None => {}
+                Contribution::Pair { i, j, c, key, hist, ratio } => {
+                    p.f[i] += c.f;
+                    p.t[i] += c.ti;
+                    p.f[j] -= c.f;
+                    p.t[j] += c.tj;
+                    next.insert(key, hist);
+                    count += 1;
+                    worst.note(ratio, i, j as i64);
+                }
+                Contribution::Walls(w) => on_walls.extend(w),
+            }
+        }
+        // Pair contacts not met this step end with it; wall contacts are the wall pass's.
+        next.extend(self.history.drain().filter(|(k, _)| is_wall_key(k)));
+        self.history = next;
+        ((count, worst), on_walls)
+    }
+
+    /// What one narrow-phase pair contributes.
+    fn contribution(&self, pair: &ContactPair, dt: f64) -> Contribution {
+        let cols = &self.world.colliders;
+        let (Some(c1), Some(c2)) = (cols.get(pair.collider1), cols.get(pair.collider2)) else {
+            return Contribution::None;
+        };
+        match (side(c1.user_data), side(c2.user_data)) {
+            (Side::Particle(i), Side::Particle(j)) => self.particle_pair(i, j, pair, c1, c2, dt),
+            (Side::Particle(i), Side::Wall(w, piece)) => self.wall_manifolds(i, w, piece, pair, c1, c2, false),
+            (Side::Wall(w, piece), Side::Particle(i)) => self.wall_manifolds(i, w, piece, pair, c2, c1, true),
+            (Side::Wall(..), Side::Wall(..)) => Contribution::None,
+        }
+    }
+
+    fn motion(&self, k: usize) -> Motion {
+        let c = &self.classes[self.p.class[k] as usize];
+        Motion { x: self.p.x[k], v: self.p.v[k], w: self.p.w[k], radius_m: c.radius_m }
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    fn particle_pair(
+        &self,
+        i: usize,
+        j: usize,
+        pair: &ContactPair,
+        c1: &Collider,
+        c2: &Collider,
+        dt: f64,
+    ) -> Contribution {
+        let p = &self.p;
+        if i >= p.id.len() || j >= p.id.len() {
+            return Contribution::None;
+        }
+        let (ci, cj) = (&self.classes[p.class[i] as usize], &self.classes[p.class[j] as usize]);
+        let pc = &self.pair_consts[p.class[i] as usize * self.n_class + p.class[j] as usize];
+        let key = (p.id[i].0, p.id[j].0);
+        let mut hist = self.history.get(&key).copied().unwrap_or_default();
+        let d_min = 2.0 * ci.radius_m.min(cj.radius_m);
+        if ci.ball && cj.ball {
+            // The sphere engine's contact, from the centres.
+            let (ri, rj) = (ci.radius_m, cj.radius_m);
+            let d = p.x[j] - p.x[i];
+            let rs = ri + rj;
+            if d.norm_squared() >= rs * rs {
+                return Contribution::None;
+            }
+            let dist = d.norm_squared().sqrt();
+            let overlap = rs - dist;
+            let other = Other { v: p.v[j], w: p.w[j], lever: rj };
+            let c =
+                evaluate(pc, d * (1.0 / dist), overlap, p.v[i], p.w[i], ri, &other, &mut hist.xi, &mut hist.theta, dt);
+            return Contribution::Pair { i, j, c, key, hist, ratio: overlap / d_min };
+        }
+        // Convex shapes: one manifold at most.
+        let Some(m) = pair.manifolds().first() else {
+            return Contribution::None;
+        };
+        let b1 = Body { pose: *c1.position(), shape: c1.shape(), faces: &ci.faces };
+        let b2 = Body { pose: *c2.position(), shape: c2.shape(), faces: &cj.faces };
+        let mut pts = Vec::with_capacity(m.points.len());
+        let Some(n) = penetrating_points(m, &b1, &b2, &mut pts) else {
+            return Contribution::None;
+        };
+        let points: Vec<Point> = pts.iter().map(|p| p.2).collect();
+        let deepest = points.iter().map(|p| p.overlap_m).fold(0.0, f64::max);
+        let out = manifold::evaluate(pc, to_v3(n), &points, &self.motion(i), &self.motion(j), &mut hist, dt);
+        let c = ContactOut { f: out.f, ti: out.ti, tj: out.tj };
+        Contribution::Pair { i, j, c, key, hist, ratio: deepest / d_min }
+    }
+
+    /// The manifolds of hull `i` (collider `ci`) with a piece of wall `w` (collider `cw`);
+    /// `flip` when the wall is the pair's first collider.
+    #[allow(clippy::too_many_arguments)]
+    fn wall_manifolds(
+        &self,
+        i: usize,
+        w: usize,
+        piece: u32,
+        pair: &ContactPair,
+        ci: &Collider,
+        cw: &Collider,
+        flip: bool,
+    ) -> Contribution {
+        if i >= self.p.id.len() || !self.walls.get(w).is_some_and(|w| w.active) {
+            return Contribution::None;
+        }
+        let cl = &self.classes[self.p.class[i] as usize];
+        let faces = self.walls[w].faces.get(piece as usize).map_or(&[][..], |f| &f[..]);
+        let bi = Body { pose: *ci.position(), shape: ci.shape(), faces: &cl.faces };
+        let bw = Body { pose: *cw.position(), shape: cw.shape(), faces };
+        let mut out = vec![];
+        let mut pts = vec![];
+        for m in pair.manifolds() {
+            // The manifold's normal points from its first collider to its second.
+            let (n, subshape) = if flip {
+                (penetrating_points(m, &bw, &bi, &mut pts).map(|n| -n), m.subshape1)
+            } else {
+                (penetrating_points(m, &bi, &bw, &mut pts), m.subshape2)
+            };
+            let Some(n) = n else { continue };
+            let points = pts.iter().map(|(f1, f2, p)| ((if flip { f2 } else { f1 }).0, *p)).collect();
+            out.push(WallManifold {
+                slot: i,
+                wall: w,
+                piece: (piece as u64) << 32 | subshape as u64,
+                n: to_v3(n),
+                points,
+            });
+        }
+        if out.is_empty() {
+            Contribution::None
+        } else {
+            Contribution::Walls(out)
+        }
+    }
+
+    /// Hulls against wall pieces, in (particle, wall, piece) order. Where a hull touches two
+    /// pieces of one wall at a seam, a vertex seen in both keeps only its deeper point.
+    fn hull_wall_pass(&mut self, mut ms: Vec<WallManifold>, dt: f64) -> (usize, Worst) {
+        ms.sort_by_key(|m| (m.slot, m.wall, m.piece));
+        let mut start = 0;
+        while start < ms.len() {
+            let end =
+                start + ms[start..].iter().take_while(|m| m.slot == ms[start].slot && m.wall == ms[start].wall).count();
+            drop_seam_duplicates(&mut ms[start..end]);
+            start = end;
+        }
+        let (mut count, mut worst) = (0, Worst::default());
+        for m in &ms {
+            if m.points.is_empty() {
+                continue;
+            }
+            let k = m.slot;
+            let cl = &self.classes[self.p.class[k] as usize];
+            let pc = &self.wall_consts[self.p.class[k] as usize * self.n_mat + self.walls[m.wall].material as usize];
+            let key = (self.p.id[k].0, wall_key(m.wall, m.piece));
+            let mut hist = self.history.get(&key).copied().unwrap_or_default();
+            let points: Vec<Point> = m.points.iter().map(|(_, p)| *p).collect();
+            let out = manifold::evaluate(pc, m.n, &points, &self.motion(k), &Motion::WALL, &mut hist, dt);
+            self.p.f[k] += out.f;
+            self.p.t[k] += out.ti;
+            self.wall_force[m.wall] -= out.f;
+            self.history.insert(key, hist);
+            count += 1;
+            let deepest = points.iter().map(|p| p.overlap_m).fold(0.0, f64::max);
+            worst.note(deepest / (2.0 * cl.radius_m), k, -(m.wall as i64) - 1);
+        }
+        // Wall contacts not met this step end: their history goes.
+        let seen: std::collections::HashSet<PairKey> = ms
+            .iter()
+            .filter(|m| !m.points.is_empty())
+            .map(|m| (self.p.id[m.slot].0, wall_key(m.wall, m.piece)))
+            .collect();
+        self.history.retain(|k, _| !is_wall_key(k) || seen.contains(k));
+        (count, worst)
+    }
+
+    fn check(&self, worst: &Worst) -> Result<(), EngineError> {
+        let p = &self.p;
+        let bad = (0..p.id.len()).find(|&k| !(p.x[k].sum() + p.v[k].sum() + p.w[k].sum()).is_finite());
+        let unstable = |k: usize, what: String, cause: &str| EngineError::Unstable {
+            step: self.steps,
+            time_s: self.time_s,
+            what,
+            particle: p.id[k].0,
+            position_m: [p.x[k].x, p.x[k].y, p.x[k].z],
+            cause: cause.into(),
+        };
+        if let Some(k) = bad {
+            return Err(unstable(k, "non-finite position or velocity".into(), "dt too large for the stiffest contact (the DEM law is explicit: keep dt <= 0.3 T_R, see `hopper-dem check`)"));
+        }
+        if worst.ratio > MAX_OVERLAP_RATIO && worst.at < p.id.len() {
+            let with = if worst.with < 0 {
+                let w = (-worst.with - 1) as usize;
+                format!("in its contact with wall \"{}\"", self.walls.get(w).map_or("?", |w| w.name.as_str()))
+            } else {
+                let j = worst.with as usize;
+                p.id.get(j)
+                    .map_or(String::new(), |id| format!("in its contact with particle {} (class {})", id.0, p.class[j]))
+            };
+            return Err(unstable(
+                worst.at,
+                format!("overlap {:.3} of the smaller diameter (limit {MAX_OVERLAP_RATIO}) {with}", worst.ratio),
+                "contacts too soft for the impact speeds (raise shear_modulus) or dt too large (lower dt), or particles inserted overlapping",
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// The second half of a wall history key: far above any particle id.
+fn wall_key(wall: usize, piece: u64) -> u64 {
+    u64::MAX - ((wall as u64) << 48 | (piece & 0xFFFF_FFFF_FFFF))
+}
+
+fn is_wall_key(k: &PairKey) -> bool {
+    k.1 > u64::MAX / 2
+}
+
+/// Within the manifolds of one hull against one wall: a particle-side feature (a vertex) met
+/// by two pieces keeps only its deeper point. At a seam the two pieces' depths are equal, so
+/// the force stays continuous as a vertex crosses it.
+fn drop_seam_duplicates(ms: &mut [WallManifold]) {
+    if ms.len() < 2 {
+        return;
+    }
+    let mut best: HashMap<u32, (usize, f64)> = HashMap::new();
+    for (mi, m) in ms.iter().enumerate() {
+        for (fid, p) in &m.points {
+            let e = best.entry(*fid).or_insert((mi, p.overlap_m));
+            if p.overlap_m > e.1 {
+                *e = (mi, p.overlap_m);
+            }
+        }
+    }
+    for (mi, m) in ms.iter_mut().enumerate() {
+        m.points.retain(|(fid, _)| best.get(fid).is_none_or(|b| b.0 == mi));
+    }
+}

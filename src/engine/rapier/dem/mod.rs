@@ -1,0 +1,450 @@
+//! The rapier engine with the DEM contact law (`contact: Dem`, the default): Rapier's broad phase
+//! and parry's contact manifolds find the contacts, and the project's own Hertz-Mindlin law
+//! computes the forces, the same law as on the sphere engine.
+//!
+//! # What runs where
+//! - Detection: every particle is a collider without a rigid body; after each drift the
+//!   colliders take the particles' poses and Rapier's `CollisionPipeline` runs the broad phase
+//!   (BVH) and the narrow phase (parry manifolds) on them. Manifolds are therefore computed
+//!   from the current poses: every point's gap is this step's, never a step stale. No hook is
+//!   installed, and no Rapier solver or integrator runs.
+//! - Ball-ball pairs skip the polyhedral law: the broad phase finds them, the sphere kernel
+//!   ([`crate::material::contact::evaluate`]) computes them from the centres, as on the sphere
+//!   engine. Balls meet walls through the analytic walls and the shared
+//!   [`crate::engine::wall_contact::ball_on_walls`]; collision groups keep walls' colliders
+//!   away from balls.
+//! - Pairs with a hull (hull-hull, hull-ball, hull-wall) go through parry's manifolds and the
+//!   polyhedral law of [`crate::material::manifold`] (its docs give the normal law, the
+//!   equivalent radius and how a manifold's points share the force). A hull touching two facets
+//!   of a faceted wall at a seam meets the same vertex in both manifolds: only the deeper point
+//!   is kept, so a seam does not push twice.
+//! - Integration is the sphere engine's velocity Verlet: half kick, drift, forces at the
+//!   half-step velocities, half kick. Balls turn by [`crate::engine::motion::integrate_orientation`]
+//!   with ω kicked by T / I; hulls carry their angular momentum, and ω follows from it and the
+//!   orientation ([`crate::engine::motion::drift_rotation`]).
+//! - Tangential and rolling springs are kept per contact (ball pairs and manifolds by the pair's
+//!   particle ids, wall contacts by wall and piece) and dropped when the contact ends.
+//!
+//! Contacts are summed in the narrow phase's pair order after a parallel evaluation, so a run
+//! is bit-identical for any thread count and after a restore.
+
+mod forces;
+mod manifolds;
+
+use super::walls;
+use crate::engine::motion::{angular_momentum, Inertia};
+use crate::engine::wall_contact::WallHistory;
+use crate::engine::{Engine, EngineError, Frame, InsertReport, NewParticle, ParticleId, StepStats, WallCommand};
+use crate::geometry::Wall;
+use crate::material::contact::{Law, PairConst, V3};
+use crate::material::manifold::History;
+use crate::scene::schema::RollingModel;
+use crate::scene::{ClassShape, Scene};
+use rapier3d_f64::glamx::{DQuat, DVec3};
+use rapier3d_f64::prelude::*;
+use serde::{Deserialize, Serialize};
+use std::collections::HashMap;
+
+/// Collider user data bit that marks a wall piece (else the data is the particle's slot).
+const WALL_BIT: u128 = 1 << 100;
+/// Collision groups: balls, hulls and walls. Walls meet hulls only (balls meet the analytic
+/// walls). Ball pairs stay in the groups because the broad phase drops filtered pairs, but
+/// their force comes from the centres, not from parry's manifold.
+const BALLS: Group = Group::GROUP_1;
+const HULLS: Group = Group::GROUP_2;
+const WALLS: Group = Group::GROUP_3;
+
+/// Key of a contact's history: the two particle ids, or a particle id and
+/// `u64::MAX - (wall << 32 | piece)` for a hull's contact with a wall piece.
+pub(crate) type PairKey = (u64, u64);
+
+/// Per-class data.
+#[derive(Debug, Clone)]
+struct DClass {
+    shape: SharedShape,
+    /// Outward face normals of the hull, body frame (none for a ball).
+    faces: Vec<DVec3>,
+    ball: bool,
+    material: u16,
+    radius_m: f64,
+    mass_kg: f64,
+    inertia: Inertia,
+    /// ½ dt / m and ½ dt / I factors are computed per step from these (balls: I = 0.4 m r²).
+    ball_inertia_kg_m2: f64,
+}
+
+/// A wall: its analytic geometry (for balls), its colliders (for hulls), whether present.
+struct DWall {
+    name: String,
+    wall: Wall,
+    material: u16,
+    pieces: Vec<ColliderHandle>,
+    /// Outward face normals of each piece, in the piece's frame.
+    faces: Vec<Vec<DVec3>>,
+    active: bool,
+}
+
+/// Particle state, struct-of-arrays, SI.
+#[derive(Debug, Clone, Default, Serialize, Deserialize)]
+pub(crate) struct Parts {
+    id: Vec<ParticleId>,
+    class: Vec<u16>,
+    collider: Vec<ColliderHandle>,
+    /// Centres, m.
+    x: Vec<V3>,
+    /// Velocities, m/s.
+    v: Vec<V3>,
+    /// Angular velocities, rad/s.
+    w: Vec<V3>,
+    /// Angular momenta of hulls, kg m²/s (unused for balls).
+    l: Vec<V3>,
+    /// Orientations (w, x, y, z).
+    q: Vec<[f64; 4]>,
+    /// Forces of the last evaluation, N.
+    f: Vec<V3>,
+    /// Torques of the last evaluation, N·m.
+    t: Vec<V3>,
+    /// Balls' wall-contact history.
+    wall_hist: Vec<WallHistory>,
+}
+
+/// The rapier engine with the DEM law.
+pub struct DemEngine {
+    world: PhysicsWorld,
+    classes: Vec<DClass>,
+    p: Parts,
+    walls: Vec<DWall>,
+    /// Contact constants by class pair, `[ci * n_class + cj]`.
+    pair_consts: Vec<PairConst>,
+    /// Contact constants of a class against a wall material, `[ci * n_mat + m]`.
+    wall_consts: Vec<PairConst>,
+    n_class: usize,
+    n_mat: usize,
+    history: HashMap<PairKey, History>,
+    gravity: V3,
+    prediction_m: f64,
+    time_s: f64,
+    steps: u64,
+    next_id: u64,
+    max_dt_s: f64,
+    wall_force: Vec<V3>,
+}
+
+fn gv(v: &V3) -> DVec3 {
+    DVec3::new(v.x, v.y, v.z)
+}
+
+fn pose(x: &V3, q: &[f64; 4]) -> Pose {
+    Pose::from_parts(gv(x), DQuat::from_xyzw(q[1], q[2], q[3], q[0]))
+}
+
+fn build_class(c: &crate::scene::Class) -> Result<DClass, EngineError> {
+    let shape = super::class_shape(c)?;
+    let ball = matches!(c.shape, ClassShape::Sphere);
+    let density = c.mass_kg / (std::f64::consts::PI * c.diameter_m.powi(3) / 6.0);
+    let ball_inertia_kg_m2 = 0.4 * c.mass_kg * c.radius_m() * c.radius_m();
+    let inertia = if ball {
+        Inertia { moments_kg_m2: V3::repeat(ball_inertia_kg_m2), axes: nalgebra::UnitQuaternion::identity() }
+    } else {
+        let mp = shape.mass_properties(density);
+        let (pi, fr) = (mp.principal_inertia(), mp.principal_inertia_local_frame);
+        let axes = nalgebra::UnitQuaternion::new_normalize(nalgebra::Quaternion::new(fr.w, fr.x, fr.y, fr.z));
+        Inertia { moments_kg_m2: V3::new(pi.x, pi.y, pi.z), axes }
+    };
+    Ok(DClass {
+        faces: manifolds::face_normals(&*shape),
+        shape,
+        ball,
+        material: c.material as u16,
+        radius_m: c.radius_m(),
+        mass_kg: c.mass_kg,
+        inertia,
+        ball_inertia_kg_m2,
+    })
+}
+
+impl DemEngine {
+    /// Builds the engine for a scene (walls, no particles yet).
+    pub fn new(scene: &Scene) -> Result<DemEngine, EngineError> {
+        let n_mat = scene.materials.len();
+        let none = Law { e_star: 0.0, g_star: 0.0, damp: 0.0, mu: 0.0, mu_r: 0.0, rolling: RollingModel::None };
+        let law = |a: u16, b: usize| scene.pair(a as usize, b).map_or(none, Law::from_pair);
+        let classes = scene.classes.iter().map(build_class).collect::<Result<Vec<_>, _>>()?;
+        let mut pair_consts = vec![];
+        for a in &classes {
+            for b in &classes {
+                let l = law(a.material, b.material as usize);
+                pair_consts.push(PairConst::new(&l, a.radius_m, a.mass_kg, b.radius_m, b.mass_kg));
+            }
+        }
+        let mut wall_consts = vec![];
+        for a in &classes {
+            for m in 0..n_mat {
+                let l = law(a.material, m);
+                wall_consts.push(PairConst::new(&l, a.radius_m, a.mass_kg, f64::INFINITY, f64::INFINITY));
+            }
+        }
+        let g = scene.file.gravity;
+        let mut engine = DemEngine {
+            world: PhysicsWorld::new(),
+            n_class: classes.len(),
+            classes,
+            p: Parts::default(),
+            walls: vec![],
+            pair_consts,
+            wall_consts,
+            n_mat,
+            history: HashMap::new(),
+            gravity: V3::new(g[0], g[1], g[2]),
+            // Manifolds are recomputed from the current poses every step, so pairs only need to
+            // be found before they touch: a tenth of the smallest diameter.
+            prediction_m: 0.1 * scene.min_diameter_m(),
+            time_s: 0.0,
+            steps: 0,
+            next_id: 0,
+            max_dt_s: scene.limit.max_dt_s,
+            wall_force: vec![V3::zeros(); scene.file.walls.len()],
+        };
+        engine.add_walls(scene)?;
+        Ok(engine)
+    }
+
+    fn add_walls(&mut self, scene: &Scene) -> Result<(), EngineError> {
+        let d_max = scene.classes.iter().map(|c| c.diameter_m).fold(0.0, f64::max);
+        let span = super::scene_span_m(scene);
+        let any_hull = self.classes.iter().any(|c| !c.ball);
+        for (i, w) in scene.file.walls.iter().enumerate() {
+            let unsupported = |what: String| EngineError::Unsupported { engine: "rapier", what };
+            let wall = Wall::from_spec(w)
+                .ok_or_else(|| unsupported(format!("wall \"{}\" of kind {} is not analytic", w.name(), w.kind())))?;
+            let material = scene.material_id(w.material()).unwrap_or(0) as u16;
+            let (mut pieces, mut faces) = (vec![], vec![]);
+            // Only hulls meet walls through parry; a scene of balls needs no wall colliders.
+            if any_hull {
+                let built = walls::colliders(&wall, 2.0 * d_max, span, scene.min_diameter_m())
+                    .ok_or_else(|| unsupported(format!("wall \"{}\": a facet hull failed", w.name())))?;
+                for (k, b) in built.into_iter().enumerate() {
+                    faces.push(manifolds::face_normals(&*b.shape));
+                    let c = b
+                        .user_data(WALL_BIT | (i as u128) << 32 | k as u128)
+                        .collision_groups(InteractionGroups::new(WALLS, HULLS, InteractionTestMode::And))
+                        .active_collision_types(ActiveCollisionTypes::all());
+                    pieces.push(self.world.colliders.insert(c));
+                }
+            }
+            self.walls.push(DWall { name: w.name().to_string(), wall, material, pieces, faces, active: true });
+        }
+        Ok(())
+    }
+
+    /// Contacts with history (for benchmarks and memory reports).
+    pub fn contact_count(&self) -> usize {
+        self.history.len()
+    }
+}
+
+impl Engine for DemEngine {
+    fn name(&self) -> &'static str {
+        "rapier"
+    }
+
+    fn max_stable_dt_s(&self) -> f64 {
+        self.max_dt_s
+    }
+
+    fn insert(&mut self, batch: &[NewParticle]) -> InsertReport {
+        let mut rep = InsertReport::default();
+        for np in batch {
+            let finite = np.motion_is_finite() && np.orientation.iter().all(|c| c.is_finite());
+            let Some(c) = self.classes.get(np.class as usize).filter(|_| finite) else {
+                rep.rejected += 1;
+                continue;
+            };
+            let n = np.orientation.iter().map(|c| c * c).sum::<f64>().sqrt();
+            let q = if n > 0.0 { np.orientation.map(|c| c / n) } else { [1.0, 0.0, 0.0, 0.0] };
+            let v3 = |a: &[f64; 3]| V3::new(a[0], a[1], a[2]);
+            let x = v3(&np.position_m);
+            let groups = if c.ball {
+                InteractionGroups::new(BALLS, BALLS | HULLS, InteractionTestMode::And)
+            } else {
+                InteractionGroups::new(HULLS, BALLS | HULLS | WALLS, InteractionTestMode::And)
+            };
+            let slot = self.p.id.len();
+            let col = ColliderBuilder::new(c.shape.clone())
+                .position(pose(&x, &q))
+                .user_data(slot as u128)
+                .collision_groups(groups)
+                .active_collision_types(ActiveCollisionTypes::all());
+            let w = v3(&np.angular_velocity_rad_per_s);
+            let p = &mut self.p;
+            p.collider.push(self.world.colliders.insert(col));
+            p.id.push(ParticleId(self.next_id));
+            p.class.push(np.class);
+            p.x.push(x);
+            p.v.push(v3(&np.velocity_m_per_s));
+            p.w.push(w);
+            p.l.push(if c.ball { V3::zeros() } else { angular_momentum(&w, &q, &c.inertia) });
+            p.q.push(q);
+            // Inserted without contacts: the first half kick sees gravity alone.
+            p.f.push(self.gravity * c.mass_kg);
+            p.t.push(V3::zeros());
+            p.wall_hist.push(WallHistory::default());
+            self.next_id += 1;
+            rep.placed += 1;
+        }
+        rep
+    }
+
+    fn remove(&mut self, ids: &[ParticleId]) {
+        if ids.is_empty() {
+            return;
+        }
+        let gone: std::collections::HashSet<ParticleId> = ids.iter().copied().collect();
+        let keep: Vec<bool> = self.p.id.iter().map(|i| !gone.contains(i)).collect();
+        let w = &mut self.world;
+        for (k, h) in self.p.collider.iter().enumerate() {
+            if !keep[k] {
+                w.colliders.remove(*h, &mut w.islands, &mut w.bodies, &mut w.soft_bodies, false);
+            }
+        }
+        fn retain<T>(v: &mut Vec<T>, keep: &[bool]) {
+            let mut k = keep.iter();
+            v.retain(|_| *k.next().unwrap_or(&true));
+        }
+        let p = &mut self.p;
+        retain(&mut p.id, &keep);
+        retain(&mut p.class, &keep);
+        retain(&mut p.collider, &keep);
+        retain(&mut p.x, &keep);
+        retain(&mut p.v, &keep);
+        retain(&mut p.w, &keep);
+        retain(&mut p.l, &keep);
+        retain(&mut p.q, &keep);
+        retain(&mut p.f, &keep);
+        retain(&mut p.t, &keep);
+        retain(&mut p.wall_hist, &keep);
+        // Slots moved: retag the colliders so that contacts find their particles.
+        for (slot, h) in p.collider.iter().enumerate() {
+            if let Some(c) = w.colliders.get_mut(*h) {
+                c.user_data = slot as u128;
+            }
+        }
+    }
+
+    fn command(&mut self, cmd: &WallCommand) -> Result<(), EngineError> {
+        match cmd {
+            WallCommand::Remove(name) => {
+                let wall = self
+                    .walls
+                    .iter_mut()
+                    .find(|w| &w.name == name)
+                    .ok_or_else(|| EngineError::NoSuchWall(name.clone()))?;
+                let w = &mut self.world;
+                for h in wall.pieces.drain(..) {
+                    w.colliders.remove(h, &mut w.islands, &mut w.bodies, &mut w.soft_bodies, false);
+                }
+                wall.active = false;
+                Ok(())
+            }
+        }
+    }
+
+    fn step(&mut self, dt_s: f64) -> Result<StepStats, EngineError> {
+        self.advance(dt_s)
+    }
+
+    fn time_s(&self) -> f64 {
+        self.time_s
+    }
+
+    fn steps(&self) -> u64 {
+        self.steps
+    }
+
+    fn len(&self) -> usize {
+        self.p.id.len()
+    }
+
+    fn frame(&self, out: &mut Frame) {
+        let p = &self.p;
+        out.time_s = self.time_s;
+        out.id.clone_from(&p.id);
+        out.class.clone_from(&p.class);
+        let a = |v: &V3| [v.x, v.y, v.z];
+        out.position_m = p.x.iter().map(a).collect();
+        out.velocity_m_per_s = p.v.iter().map(a).collect();
+        out.angular_velocity_rad_per_s = p.w.iter().map(a).collect();
+        out.orientation.clone_from(&p.q);
+        out.radius_m = p.class.iter().map(|&c| self.classes[c as usize].radius_m).collect();
+        out.mass_kg = p.class.iter().map(|&c| self.classes[c as usize].mass_kg).collect();
+        out.inertia_kg_m2 = (0..p.id.len())
+            .map(|k| {
+                let c = &self.classes[p.class[k] as usize];
+                let w2 = p.w[k].norm_squared();
+                // About the rotation axis: ω·L / ω², so that ½ I ω² is the rotational energy.
+                if c.ball || w2 <= 0.0 {
+                    c.inertia.moments_kg_m2.mean()
+                } else {
+                    p.w[k].dot(&p.l[k]) / w2
+                }
+            })
+            .collect();
+        out.wall_force_n = self.wall_force.iter().map(a).collect();
+    }
+
+    fn memory_bytes(&self) -> usize {
+        let per = std::mem::size_of::<Collider>() + 11 * 24 + std::mem::size_of::<WallHistory>() + 16;
+        let pairs = self.world.narrow_phase.contact_pairs().count();
+        self.p.id.len() * per
+            + self.history.len() * (std::mem::size_of::<(PairKey, History)>() + 8)
+            + pairs * (std::mem::size_of::<ContactPair>() + 4 * 128)
+    }
+
+    fn snapshot(&self) -> Result<Vec<u8>, EngineError> {
+        // Sorted, so the file does not depend on the hash map's order.
+        let mut hist: Vec<(PairKey, History)> = self.history.iter().map(|(k, v)| (*k, *v)).collect();
+        hist.sort_by_key(|(k, _)| *k);
+        let active: Vec<bool> = self.walls.iter().map(|w| w.active).collect();
+        let pieces: Vec<&Vec<ColliderHandle>> = self.walls.iter().map(|w| &w.pieces).collect();
+        let clock = (self.time_s, self.steps, self.next_id);
+        postcard::to_stdvec(&(&self.world, &self.p, &hist, &active, &pieces, &self.wall_force, clock))
+            .map_err(|e| EngineError::Snapshot { engine: "rapier", what: e.to_string() })
+    }
+
+    fn restore(&mut self, bytes: &[u8]) -> Result<(), EngineError> {
+        type Saved = (
+            PhysicsWorld,
+            Parts,
+            Vec<(PairKey, History)>,
+            Vec<bool>,
+            Vec<Vec<ColliderHandle>>,
+            Vec<V3>,
+            (f64, u64, u64),
+        );
+        let bad = |what: String| EngineError::Snapshot { engine: "rapier", what };
+        let (world, p, hist, active, pieces, wall_force, clock): Saved =
+            postcard::from_bytes(bytes).map_err(|e| bad(e.to_string()))?;
+        if active.len() != self.walls.len() || pieces.len() != self.walls.len() || wall_force.len() != self.walls.len()
+        {
+            return Err(bad(format!("{} walls saved, the scene has {}", active.len(), self.walls.len())));
+        }
+        let n = p.id.len();
+        let lens = [p.class.len(), p.collider.len(), p.x.len(), p.v.len(), p.w.len(), p.l.len(), p.q.len()];
+        if lens.iter().chain(&[p.f.len(), p.t.len(), p.wall_hist.len()]).any(|&l| l != n)
+            || p.class.iter().any(|&c| c as usize >= self.classes.len())
+            || p.collider.iter().any(|h| world.colliders.get(*h).is_none())
+        {
+            return Err(bad("particle classes or colliders do not fit the scene".into()));
+        }
+        self.world = world;
+        self.p = p;
+        self.history = hist.into_iter().collect();
+        for ((w, a), ps) in self.walls.iter_mut().zip(active).zip(pieces) {
+            w.active = a;
+            w.pieces = ps;
+        }
+        self.wall_force = wall_force;
+        (self.time_s, self.steps, self.next_id) = clock;
+        Ok(())
+    }
+}

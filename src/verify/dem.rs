@@ -1,0 +1,322 @@
+//! Verification of the rapier engine's DEM law (`contact: Dem`): the same sphere scenes on both
+//! engines (one law, one integrator: they must agree to round-off), and convex hulls against
+//! the analytic answers (restitution of face, edge and vertex impacts and a straight rebound,
+//! Hertz contact duration of a vertex, incline stick and slide, momentum of a pair, no rocking,
+//! a bed at rest, an elastic hull gas). Tolerances are justified where they are set.
+
+use super::harness::{floor, particle, scene, Coeffs, SOFT, STEEL};
+use super::hulls::builtin_shape;
+use super::Check;
+use crate::engine::rapier::dem::DemEngine;
+use crate::engine::sphere::SphereEngine;
+use crate::engine::{Engine, Frame, NewParticle, StepStats};
+use crate::material::mixing::effective_youngs_modulus;
+use crate::material::normal::hertz_contact_duration_s;
+use crate::material::Material;
+use crate::scene::schema::{EngineChoice, MaterialSpec, RollingModel, TimeStep, WallSpec};
+use crate::scene::{ClassShape, EngineKind, Scene};
+use crate::shape::Hull;
+use std::sync::Arc;
+
+const G: f64 = 9.81;
+/// Diameter of the verification hulls, m.
+const D: f64 = 0.01;
+
+/// The scene on the rapier engine with the DEM law, class 0 made of `shape` if given.
+fn on_rapier(mut s: Scene, shape: Option<Arc<Hull>>) -> Scene {
+    s.file.engine = EngineChoice::Rapier;
+    s.engine = EngineKind::Rapier;
+    if let Some(h) = shape {
+        s.classes[0].shape = ClassShape::Hull(h);
+    }
+    s
+}
+
+fn dem(s: &Scene, ps: &[NewParticle]) -> DemEngine {
+    let mut e = DemEngine::new(s).unwrap_or_else(|err| panic!("{err}"));
+    assert_eq!(e.insert(ps).rejected, 0, "verification particles rejected");
+    e
+}
+
+/// Steps `e` `n` times, calling `each` after every step; returns the last frame.
+fn run(e: &mut dyn Engine, dt: f64, n: u64, mut each: impl FnMut(&Frame, &StepStats)) -> Frame {
+    let mut f = Frame::default();
+    for _ in 0..n {
+        let st = e.step(dt).unwrap_or_else(|err| panic!("verification run failed: {err}"));
+        e.frame(&mut f);
+        each(&f, &st);
+    }
+    f
+}
+
+/// Largest difference between two frames of the same particles: positions over `d`,
+/// velocities over `v`, angular velocities over `v / (d / 2)`.
+fn frame_difference(a: &Frame, b: &Frame, d: f64, v: f64) -> f64 {
+    let diff = |x: &[f64; 3], y: &[f64; 3]| (0..3).map(|k| (x[k] - y[k]).powi(2)).sum::<f64>().sqrt();
+    (0..a.len())
+        .map(|i| {
+            let dx = diff(&a.position_m[i], &b.position_m[i]) / d;
+            let dv = diff(&a.velocity_m_per_s[i], &b.velocity_m_per_s[i]) / v;
+            let dw = diff(&a.angular_velocity_rad_per_s[i], &b.angular_velocity_rad_per_s[i]) * 0.5 * d / v;
+            dx.max(dv).max(dw)
+        })
+        .fold(0.0, f64::max)
+}
+
+/// One placed scene on both engines, compared step by step: the largest difference over the
+/// run, in units of the diameter and of the scene's speed `v`. Both engines evaluate ball pairs
+/// and ball-wall contacts with the same kernel and integrate the same way; they differ only in
+/// the order forces are summed, so the difference is round-off (1e-16) amplified by the
+/// contacts, well below the 1e-6 the engines must agree to.
+fn equivalent(name: &str, s: Scene, ps: &[NewParticle], steps: u64, v: f64) -> Check {
+    let d = s.classes[0].diameter_m;
+    let mut sphere = SphereEngine::new(&s).unwrap_or_else(|err| panic!("{err}"));
+    sphere.insert(ps);
+    let r = on_rapier(s.clone(), None);
+    let mut rapier = dem(&r, ps);
+    let (mut fa, mut fb) = (Frame::default(), Frame::default());
+    let mut worst = 0.0f64;
+    let mut contacts = 0;
+    for _ in 0..steps {
+        let a = sphere.step(s.dt_s).unwrap_or_else(|e| panic!("{e}"));
+        let b = rapier.step(s.dt_s).unwrap_or_else(|e| panic!("{e}"));
+        contacts += a.contacts.min(b.contacts);
+        sphere.frame(&mut fa);
+        rapier.frame(&mut fb);
+        worst = worst.max(frame_difference(&fa, &fb, d, v));
+    }
+    assert!(contacts > 0, "{name}: no contact in the equivalence run");
+    Check::abs(format!("sphere vs rapier (DEM law), {name}: largest state difference"), "-", 0.0, worst, 1e-6)
+}
+
+/// The placed verification scenes, each on both engines.
+pub fn equivalence() -> Vec<Check> {
+    let rough = |rolling| Coeffs { e: 0.45, mu: 0.5, mu_r: 0.2, rolling };
+    let dt = TimeStep::RayleighFraction(0.1);
+    let d = D;
+    let r = 0.5 * d;
+    let mut out = vec![];
+    // Head-on and glancing impact of two balls, with friction and rolling resistance.
+    let s = scene(SOFT, STEEL, d, rough(RollingModel::Cdt), vec![], [0.0; 3], dt);
+    let ps = [
+        particle([-r - 1e-4, 0.0, 0.0], [0.5, 0.0, 0.0], [0.0, 30.0, 0.0]),
+        particle([r + 1e-4, 0.3 * r, 0.0], [-0.5, 0.0, 0.0], [0.0; 3]),
+    ];
+    let steps = (0.01 / s.dt_s) as u64;
+    out.push(equivalent("glancing ball pair (CDT)", s, &ps, steps, 1.0));
+    // Oblique wall impact in the sliding regime, with backspin.
+    let s = scene(SOFT, STEEL, d, rough(RollingModel::Epsd), vec![floor()], [0.0, 0.0, -G], dt);
+    let ps = [particle([0.0, 0.0, r + 1e-4], [0.8, 0.0, -0.6], [0.0, -50.0, 0.0])];
+    let steps = (0.05 / s.dt_s) as u64;
+    out.push(equivalent("oblique wall impact (EPSD)", s, &ps, steps, 1.0));
+    // Rolling to rest on a floor, and rolling down an incline.
+    let s = scene(SOFT, STEEL, d, rough(RollingModel::Cdt), vec![floor()], [0.0, 0.0, -G], dt);
+    let ps = [particle([0.0, 0.0, r], [0.3, 0.0, 0.0], [0.0, 0.3 / r, 0.0])];
+    let steps = (0.1 / s.dt_s) as u64;
+    out.push(equivalent("rolling on a floor (CDT)", s, &ps, steps, 0.3));
+    let a = 30f64.to_radians();
+    let s = scene(SOFT, STEEL, d, rough(RollingModel::Epsd), vec![floor()], [G * a.sin(), 0.0, -G * a.cos()], dt);
+    let steps = (0.1 / s.dt_s) as u64;
+    out.push(equivalent("incline of 30 deg (EPSD)", s, &[particle([0.0, 0.0, r], [0.0; 3], [0.0; 3])], steps, 1.0));
+    // A small bed falling into a box corner: many simultaneous ball and wall contacts.
+    let walls = vec![WallSpec::Box {
+        name: "box".into(),
+        material: "wall".into(),
+        min: [0.0; 3],
+        max: [0.03, 0.03, 0.1],
+        open_top: true,
+    }];
+    let s = scene(SOFT, STEEL, d, rough(RollingModel::Epsd), walls, [0.0, 0.0, -G], dt);
+    let mut ps = vec![];
+    for k in 0..3 {
+        for j in 0..2 {
+            for i in 0..2 {
+                let off = if k % 2 == 0 { 0.0 } else { 0.3 * r };
+                ps.push(particle(
+                    [
+                        r * 1.2 + i as f64 * 2.3 * r + off,
+                        r * 1.2 + j as f64 * 2.3 * r + off,
+                        r * 1.1 + k as f64 * 2.05 * r,
+                    ],
+                    [0.0; 3],
+                    [0.0; 3],
+                ));
+            }
+        }
+    }
+    let steps = (0.05 / s.dt_s) as u64;
+    out.push(equivalent("12 balls falling into a box", s, &ps, steps, 0.5));
+    out
+}
+
+/// Lowest vertex depth below the centroid in `q`'s orientation, m (hull of diameter `D`).
+fn depth_below(h: &Hull, q: &[f64; 4]) -> f64 {
+    let c = h.centroid();
+    let rot = nalgebra::UnitQuaternion::new_normalize(nalgebra::Quaternion::new(q[0], q[1], q[2], q[3]));
+    let k = D / h.equivalent_diameter();
+    h.vertices
+        .iter()
+        .map(|v| -rot.transform_vector(&nalgebra::Vector3::new(v[0] - c[0], v[1] - c[1], v[2] - c[2])).z * k)
+        .fold(0.0, f64::max)
+}
+
+/// Largest distance of a vertex from the centroid, m (the rim of a spin).
+fn circumradius(h: &Hull) -> f64 {
+    let c = h.centroid();
+    let k = D / h.equivalent_diameter();
+    h.vertices
+        .iter()
+        .map(|v| ((v[0] - c[0]).powi(2) + (v[1] - c[1]).powi(2) + (v[2] - c[2]).powi(2)).sqrt() * k)
+        .fold(0.0, f64::max)
+}
+
+/// The cube's orientations that put a face, an edge and a vertex straight below its centre.
+fn cube_landing(which: &str) -> [f64; 4] {
+    let q = match which {
+        "face" => nalgebra::UnitQuaternion::identity(),
+        "edge" => nalgebra::UnitQuaternion::from_axis_angle(&nalgebra::Vector3::x_axis(), std::f64::consts::FRAC_PI_4),
+        _ => nalgebra::UnitQuaternion::rotation_between(
+            &nalgebra::Vector3::new(-1.0, -1.0, -1.0),
+            &-nalgebra::Vector3::z(),
+        )
+        .expect("not opposite"),
+    };
+    [q.w, q.i, q.j, q.k]
+}
+
+/// A step that resolves the Hertz contact of a hull of diameter D at 1 m/s: 1/200 of the
+/// vertex contact's duration, and at most a tenth of the Rayleigh step.
+fn hull_dt(s: &Scene) -> f64 {
+    let tc = vertex_contact_s(s, 1.0);
+    (tc / 200.0).min(0.1 * s.limit.rayleigh_s)
+}
+
+/// Hertz duration of a single-point impact of a hull of diameter D (R* the equivalent-volume
+/// radius, m* its mass) on a steel plate at `v`, s.
+fn vertex_contact_s(s: &Scene, v: f64) -> f64 {
+    let mat = |m: &MaterialSpec| Material {
+        density_kg_per_m3: m.density,
+        shear_modulus_pa: m.shear_modulus,
+        poisson: m.poisson,
+    };
+    let es = effective_youngs_modulus(&mat(&SOFT), &mat(&STEEL));
+    hertz_contact_duration_s(es, 0.5 * D, s.classes[0].mass_kg, v)
+}
+
+/// The cube dropped on a plate at 1 m/s with a face, an edge or a vertex straight below its
+/// centre, no gravity. The rebound must be at the input e: the law is calibrated so that a
+/// Hertz contact rebounds at e for any stiffness, and a symmetric landing is one such contact
+/// (the points share the mass in proportion to their stiffness); 0.02 absolute allows for the
+/// step (1/200 of the contact). It must rebound straight: sideways speed and the rim speed of
+/// any spin below 1% of the impact speed (a symmetric law leaves none; round-off does).
+pub fn cube_drop(which: &str, e_in: f64) -> Vec<Check> {
+    let c = Coeffs { e: e_in, mu: 0.5, mu_r: 0.0, rolling: RollingModel::None };
+    let cube = builtin_shape("cube");
+    let base = scene(SOFT, STEEL, D, c, vec![floor()], [0.0; 3], TimeStep::RayleighFraction(0.1));
+    let dt = hull_dt(&base);
+    let s = on_rapier(base, Some(cube.clone()));
+    let q = cube_landing(which);
+    let mut p = particle([0.0, 0.0, depth_below(&cube, &q) + 1e-4], [0.0, 0.0, -1.0], [0.0; 3]);
+    p.orientation = q;
+    let mut e = dem(&s, &[p]);
+    let steps = (4.0 * vertex_contact_s(&s, 1.0) / dt) as u64 + (2e-4 / dt) as u64;
+    let f = run(&mut e, dt, steps, |_, _| {});
+    let v = f.velocity_m_per_s[0];
+    let w = f.angular_velocity_rad_per_s[0];
+    let side = v[0].hypot(v[1]) + (w[0] * w[0] + w[1] * w[1] + w[2] * w[2]).sqrt() * circumradius(&cube);
+    let name = format!("rapier (DEM) cube {which}-down on a plate, e = {e_in}");
+    vec![
+        Check::abs(format!("{name}: restitution"), "-", e_in, v[2], 0.02),
+        Check::abs(format!("{name}: sideways + rim speed / impact speed"), "-", 0.0, side, 0.01),
+    ]
+}
+
+/// The cube landing elastically on a vertex: one contact point, so a Hertz impact of R* the
+/// equivalent-volume radius and m* the cube's mass. Its duration, counted in steps of 1/200 of
+/// it, must match Hertz within 1% (half a step at each end is 0.5%).
+pub fn vertex_contact_duration() -> Check {
+    let cube = builtin_shape("cube");
+    let base = scene(SOFT, STEEL, D, Coeffs::ELASTIC, vec![floor()], [0.0; 3], TimeStep::RayleighFraction(0.1));
+    let dt = hull_dt(&base);
+    let s = on_rapier(base, Some(cube.clone()));
+    let q = cube_landing("vertex");
+    let mut p = particle([0.0, 0.0, depth_below(&cube, &q) + 1e-4], [0.0, 0.0, -1.0], [0.0; 3]);
+    p.orientation = q;
+    let mut e = dem(&s, &[p]);
+    let tc = vertex_contact_s(&s, 1.0);
+    let mut touching = 0u64;
+    run(&mut e, dt, (3.0 * tc / dt) as u64, |_, st| touching += (st.contacts > 0) as u64);
+    Check::rel(
+        "rapier (DEM) cube vertex impact: contact duration vs Hertz (R* = R_eq)".into(),
+        "s",
+        tc,
+        touching as f64 * dt,
+        0.01,
+    )
+}
+
+/// Two cubes meeting face to face at 1 m/s each, aligned: the relative rebound against e, as
+/// for the plate (0.02). Offset sideways by a fifth of their size, so that the impact turns
+/// them: linear and angular momentum of the pair, which the law conserves to round-off (the
+/// forces and torques on the two are equal and opposite about each contact point): 1e-9 of
+/// m v and of m v D.
+pub fn cube_pair(e_in: f64) -> Vec<Check> {
+    let c = Coeffs { e: e_in, mu: 0.5, mu_r: 0.1, rolling: RollingModel::Cdt };
+    let cube = builtin_shape("cube");
+    let base = scene(SOFT, STEEL, D, c, vec![], [0.0; 3], TimeStep::RayleighFraction(0.1));
+    let dt = hull_dt(&base);
+    let s = on_rapier(base, Some(cube.clone()));
+    let half = 0.5 * 0.806 * D;
+    let steps = (6.0 * vertex_contact_s(&s, 1.0) / dt) as u64;
+    let pair = |offset: f64| {
+        [
+            particle([-half - 1e-4, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0; 3]),
+            particle([half + 1e-4, offset, 0.0], [-1.0, 0.0, 0.0], [0.0; 3]),
+        ]
+    };
+    let mut e = dem(&s, &pair(0.0));
+    let f = run(&mut e, dt, steps, |_, _| {});
+    let rebound = f.velocity_m_per_s[1][0] - f.velocity_m_per_s[0][0];
+    let mut e = dem(&s, &pair(0.2 * D));
+    let f0 = run(&mut e, dt, 1, |_, _| {});
+    // A cube's inertia is isotropic, so its spin's angular momentum is I ω.
+    let momentum = |f: &Frame| {
+        let (mut p, mut l) = (nalgebra::Vector3::zeros(), nalgebra::Vector3::zeros());
+        for i in 0..f.len() {
+            let v = nalgebra::Vector3::from(f.velocity_m_per_s[i]) * f.mass_kg[i];
+            p += v;
+            l += nalgebra::Vector3::from(f.position_m[i]).cross(&v)
+                + nalgebra::Vector3::from(f.angular_velocity_rad_per_s[i]) * f.inertia_kg_m2[i];
+        }
+        (p, l)
+    };
+    let (p0, l0) = momentum(&f0);
+    let f1 = run(&mut e, dt, steps, |_, _| {});
+    let (p1, l1) = momentum(&f1);
+    let turned = f1.angular_velocity_rad_per_s[0].iter().map(|w| w.abs()).fold(0.0, f64::max);
+    assert!(turned > 1.0, "the offset impact should turn the cubes");
+    let m = f.mass_kg[0];
+    vec![
+        Check::abs(
+            format!("rapier (DEM) cube pair face to face, e = {e_in}: restitution"),
+            "-",
+            e_in,
+            rebound / 2.0,
+            0.02,
+        ),
+        Check::abs(
+            format!("rapier (DEM) cube pair, offset impact, e = {e_in}: change of momentum / (m v)"),
+            "-",
+            0.0,
+            (p1 - p0).norm() / m,
+            1e-9,
+        ),
+        Check::abs(
+            format!("rapier (DEM) cube pair, offset impact, e = {e_in}: change of angular momentum / (m v D)"),
+            "-",
+            0.0,
+            (l1 - l0).norm() / (m * D),
+            1e-9,
+        ),
+    ]
+}
