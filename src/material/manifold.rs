@@ -25,24 +25,32 @@
 //!   poses: an elastic (e = 1) hull gas conserves energy up to the integrator's error.
 //!
 //! # Tangential and rolling
-//! One Mindlin spring per manifold, kept with the manifold across updates, acts at the
-//! stiffness-weighted centre of the points c = Σ s_k p_k / Σ s_k, with S_t = 8 G* √R* Σ s_k,
-//! dashpot -2 √(5/6) β √(S_t m*) and the Coulomb cap μ Σ F_k. Rolling resistance (CDT, EPSD) takes
-//! the total normal force and the equivalent radii, as for spheres. For one point each of these
-//! is the sphere kernel's expression.
+//! Each point has a Mindlin spring of its own, S_t,k = 8 G* √(R* δ_k), with the dashpot
+//! -2 √(5/6) β √(S_t,k m_k) of its mass share and the Coulomb cap μ F_k, kept across manifold
+//! updates by the point's pair of features (vertex-face, edge-edge, ...). Friction at several
+//! points also resists twisting about the normal: a cube spinning flat on a plate stops, which
+//! one spring at the manifold's centre could not do. Rolling resistance (CDT, EPSD) takes the
+//! total normal force and the equivalent radii, as for spheres. For one point each of these is
+//! the sphere kernel's expression.
 
 use super::contact::{PairConst, V3};
 use super::{rolling, tangential};
 use crate::scene::schema::RollingModel;
 
-/// A point of a manifold: where it is and how deep.
+/// A point of a manifold: where it is, how deep, and which features touch there.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Point {
     /// Contact point (midway between the two surfaces), world frame, m.
     pub at: V3,
     /// Overlap, m (> 0; points that do not overlap are left out by the caller).
     pub overlap_m: f64,
+    /// The pair of features that touch at this point (keys its tangential spring).
+    pub features: u64,
 }
+
+/// Points of one manifold that keep a tangential spring (a face on a face has 4 to 8; a
+/// further point gets its force with a fresh spring each step).
+pub const SPRINGS: usize = 8;
 
 /// A body's motion as the law sees it.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -69,11 +77,13 @@ impl Motion {
     }
 }
 
-/// The history a manifold keeps from step to step.
+/// The history a manifold keeps from step to step (two balls use slot 0 of `xi`).
 #[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize, serde::Deserialize)]
 pub struct History {
-    /// Tangential spring displacement, m.
-    pub xi: [f64; 3],
+    /// Features of each point with a spring (0: free slot).
+    pub features: [u64; SPRINGS],
+    /// Tangential spring displacement of each point, m.
+    pub xi: [[f64; 3]; SPRINGS],
     /// EPSD rolling rotation, rad.
     pub theta: [f64; 3],
 }
@@ -106,36 +116,37 @@ pub fn evaluate(
     let mut f = V3::zeros();
     let (mut ti, mut tj) = (V3::zeros(), V3::zeros());
     let mut fn_total = 0.0;
-    let mut centre = V3::zeros();
+    let old = *h;
+    let mut slot = 0;
+    h.features = [0; SPRINGS];
     for p in points {
-        let vn = (i.velocity_at(&p.at) - j.velocity_at(&p.at)).dot(&n);
+        let v_rel = i.velocity_at(&p.at) - j.velocity_at(&p.at);
+        let vn = v_rel.dot(&n);
         let s = p.overlap_m.sqrt();
         let q = s.sqrt();
         // Mass share s / Σs: the dashpot of this point is damp · √(2 E* √R* m* s/Σs) · δ^¼.
-        let cn = pc.cn * (s / sum_s).sqrt();
-        let raw = pc.kn * p.overlap_m * s + cn * q * vn;
+        let share = (s / sum_s).sqrt();
+        let raw = pc.kn * p.overlap_m * s + pc.cn * share * q * vn;
         let fk = if raw > 0.0 { raw } else { 0.0 };
-        let fv = n * -fk;
+        // This point's spring, found by its features.
+        let found = old.features.iter().position(|&k| k == p.features && k != 0);
+        let mut x = tangential::rotate_into_plane(found.map_or([0.0; 3], |k| old.xi[k]), [n.x, n.y, n.z]);
+        let vt = v_rel - n * vn;
+        x[0] += vt.x * dt;
+        x[1] += vt.y * dt;
+        x[2] += vt.z * dt;
+        let ft = tangential::mindlin_force(&mut x, [vt.x, vt.y, vt.z], pc.kt * s, pc.ct * share * q, pc.mu * fk);
+        if slot < SPRINGS && p.features != 0 {
+            h.features[slot] = p.features;
+            h.xi[slot] = x;
+            slot += 1;
+        }
+        let fv = V3::new(ft[0], ft[1], ft[2]) - n * fk;
         f += fv;
         ti += (p.at - i.x).cross(&fv);
         tj -= (p.at - j.x).cross(&fv);
         fn_total += fk;
-        centre += p.at * (s / sum_s);
     }
-    // One tangential spring at the stiffness-weighted centre.
-    let v_rel = i.velocity_at(&centre) - j.velocity_at(&centre);
-    let vt = v_rel - n * v_rel.dot(&n);
-    let st = pc.kt * sum_s;
-    let mut x = tangential::rotate_into_plane(h.xi, [n.x, n.y, n.z]);
-    x[0] += vt.x * dt;
-    x[1] += vt.y * dt;
-    x[2] += vt.z * dt;
-    let ft = tangential::mindlin_force(&mut x, [vt.x, vt.y, vt.z], st, pc.ct * sum_s.sqrt(), pc.mu * fn_total);
-    h.xi = x;
-    let ft = V3::new(ft[0], ft[1], ft[2]);
-    f += ft;
-    ti += (centre - i.x).cross(&ft);
-    tj -= (centre - j.x).cross(&ft);
     let w_rel = i.w - j.w;
     let w_roll = w_rel - n * w_rel.dot(&n);
     match pc.rolling {
@@ -174,7 +185,8 @@ mod tests {
 
     /// One point between two balls is the sphere kernel: same force and torques to round-off
     /// (the two differ only in the order of a few additions and in the lever arm, here taken
-    /// at the same point), for every rolling model and in slip.
+    /// at the same point), for every rolling model and in slip; the spring is found by its
+    /// features.
     #[test]
     fn one_point_is_the_sphere_kernel() {
         for rolling in [RollingModel::None, RollingModel::Cdt, RollingModel::Epsd] {
@@ -203,8 +215,9 @@ mod tests {
                     &mut t1,
                     1e-6,
                 );
-                let mut h = History { xi: xi0, theta: [1e-4, 0.0, -2e-4] };
-                let pts = [Point { at, overlap_m: overlap }];
+                let mut h = History { theta: [1e-4, 0.0, -2e-4], ..Default::default() };
+                (h.features[0], h.xi[0]) = (7, xi0);
+                let pts = [Point { at, overlap_m: overlap, features: 7 }];
                 let mi = Motion { x: xi_c, v: vi, w: wi, radius_m: ri };
                 let mj = Motion { x: xj_c, v: vj, w: wj, radius_m: rj };
                 let m = evaluate(&pc, n, &pts, &mi, &mj, &mut h, 1e-6);
@@ -212,7 +225,7 @@ mod tests {
                 assert!(close(m.f, k.f), "{rolling:?}: {} vs {}", m.f, k.f);
                 assert!(close(m.ti, k.ti), "{rolling:?}: {} vs {}", m.ti, k.ti);
                 assert!(close(m.tj, k.tj), "{rolling:?}: {} vs {}", m.tj, k.tj);
-                assert!(close(V3::from(h.xi), V3::from(x1)));
+                assert!(close(V3::from(h.xi[0]), V3::from(x1)));
             }
         }
     }
@@ -227,7 +240,7 @@ mod tests {
         let d = 1e-5;
         let pts: Vec<Point> = [(1.0, 1.0), (-1.0, 1.0), (-1.0, -1.0), (1.0, -1.0)]
             .iter()
-            .map(|(x, y)| Point { at: V3::new(x * 3e-3, y * 3e-3, -5e-3), overlap_m: d })
+            .map(|(x, y)| Point { at: V3::new(x * 3e-3, y * 3e-3, -5e-3), overlap_m: d, features: 1 })
             .collect();
         let m = evaluate(&pc, n, &pts, &i, &Motion::WALL, &mut History::default(), 1e-6);
         let want = 4.0 * pc.kn * d * d.sqrt() + 2.0 * pc.cn * d.sqrt().sqrt() * 0.5;
@@ -243,9 +256,9 @@ mod tests {
         let pc = PairConst::new(&law(RollingModel::Cdt), 5e-3, 1e-3, f64::INFINITY, f64::INFINITY);
         let n = V3::new(0.0, 0.0, -1.0);
         let i = Motion { x: V3::zeros(), v: V3::new(0.01, 0.0, -0.2), w: V3::new(1.0, 2.0, 0.0), radius_m: 5e-3 };
-        let p0 = Point { at: V3::new(1e-3, 0.0, -5e-3), overlap_m: 2e-5 };
+        let p0 = Point { at: V3::new(1e-3, 0.0, -5e-3), overlap_m: 2e-5, features: 1 };
         let one = evaluate(&pc, n, &[p0], &i, &Motion::WALL, &mut History::default(), 1e-6);
-        let p1 = Point { at: V3::new(-2e-3, 1e-3, -5e-3), overlap_m: 1e-24 };
+        let p1 = Point { at: V3::new(-2e-3, 1e-3, -5e-3), overlap_m: 1e-24, features: 2 };
         let two = evaluate(&pc, n, &[p0, p1], &i, &Motion::WALL, &mut History::default(), 1e-6);
         // A point at 1e-24 m carries √(1e-24 / 2e-5) ≈ 2e-10 of the stiffness.
         assert!((one.f - two.f).norm() < 1e-8 * one.f.norm(), "{} vs {}", one.f, two.f);

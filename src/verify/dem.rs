@@ -320,3 +320,157 @@ pub fn cube_pair(e_in: f64) -> Vec<Check> {
         ),
     ]
 }
+
+/// A cube resting face-down on an incline of `alpha_deg` with friction μ: it must stick when
+/// tan α < μ (speed after 0.2 s below 1 mm/s: the tangential spring only creeps elastically)
+/// and slide at g (sin α - μ cos α) when tan α > μ (1%: sliding at the Coulomb cap is exact;
+/// what is left is the settling of the four corner forces as the cube leans downhill).
+pub fn incline(alpha_deg: f64, mu: f64) -> Check {
+    let a = alpha_deg.to_radians();
+    let c = Coeffs { e: 0.2, mu, mu_r: 0.0, rolling: RollingModel::None };
+    let cube = builtin_shape("cube");
+    let g = [G * a.sin(), 0.0, -G * a.cos()];
+    let base = scene(SOFT, STEEL, D, c, vec![floor()], g, TimeStep::RayleighFraction(0.1));
+    let dt = 0.1 * base.limit.rayleigh_s;
+    let s = on_rapier(base, Some(cube.clone()));
+    let q = cube_landing("face");
+    let mut p = particle([0.0, 0.0, depth_below(&cube, &q)], [0.0; 3], [0.0; 3]);
+    p.orientation = q;
+    let mut e = dem(&s, &[p]);
+    let f1 = run(&mut e, dt, (0.1 / dt) as u64, |_, _| {});
+    let f2 = run(&mut e, dt, (0.1 / dt) as u64, |_, _| {});
+    let acc = (f2.velocity_m_per_s[0][0] - f1.velocity_m_per_s[0][0]) / (f2.time_s - f1.time_s);
+    if a.tan() < mu {
+        let name = format!("rapier (DEM) cube on a {alpha_deg} deg incline, mu {mu} (tan a < mu): sticks, speed");
+        Check::abs(name, "m/s", 0.0, f2.velocity_m_per_s[0][0].abs(), 1e-3)
+    } else {
+        let name =
+            format!("rapier (DEM) cube on a {alpha_deg} deg incline, mu {mu} (tan a > mu): slides, acceleration");
+        Check::rel(name, "m/s2", G * (a.sin() - mu * a.cos()), acc, 0.01)
+    }
+}
+
+/// A tilted cube dropped on a plate: it must settle on a face and stop rocking. Kinetic energy
+/// per mass after 0.5 s below 1e-6 J/kg (a 1 cm grain at 1.4 mm/s), and its peak over the next
+/// 0.1 s below that too (no rocking that goes on).
+pub fn no_rocking() -> Vec<Check> {
+    let c = Coeffs { e: 0.45, mu: 0.5, mu_r: 0.1, rolling: RollingModel::Epsd };
+    let cube = builtin_shape("cube");
+    let base = scene(SOFT, STEEL, D, c, vec![floor()], [0.0, 0.0, -G], TimeStep::RayleighFraction(0.1));
+    let dt = 0.1 * base.limit.rayleigh_s;
+    let s = on_rapier(base, Some(cube.clone()));
+    let q = nalgebra::UnitQuaternion::from_euler_angles(0.35, 0.2, 0.1);
+    let q = [q.w, q.i, q.j, q.k];
+    let mut p = particle([0.0, 0.0, depth_below(&cube, &q) + 0.002], [0.1, 0.0, 0.0], [0.0; 3]);
+    p.orientation = q;
+    let mut e = dem(&s, &[p]);
+    let ke = |f: &Frame| f.kinetic_energy_j() / f.total_mass_kg();
+    let f1 = run(&mut e, dt, (0.5 / dt) as u64, |_, _| {});
+    let mut peak = 0.0f64;
+    run(&mut e, dt, (0.1 / dt) as u64, |f, _| peak = peak.max(ke(f)));
+    vec![
+        Check::abs(
+            "rapier (DEM) tilted cube dropped on a plate, after 0.5 s: KE / m".into(),
+            "J/kg",
+            0.0,
+            ke(&f1),
+            1e-6,
+        ),
+        Check::abs("rapier (DEM) tilted cube on a plate, next 0.1 s: peak KE / m".into(), "J/kg", 0.0, peak, 1e-6),
+    ]
+}
+
+/// Hulls of `shape` placed on a lattice in a box with random orientations (seeded).
+fn lattice(shape: &Hull, n: usize, pitch: f64, layers: usize, z0: f64, v: f64, seed: u64) -> Vec<NewParticle> {
+    let _ = shape;
+    let mut rng = rand_pcg::Pcg64::new(seed as u128, 0xa02bdbf7bb3c0a7);
+    let mut ps = vec![];
+    for k in 0..layers {
+        for j in 0..n {
+            for i in 0..n {
+                let x = [(i as f64 + 0.5) * pitch, (j as f64 + 0.5) * pitch, z0 + (k as f64 + 0.5) * pitch];
+                let dir = crate::insert::random_orientation(&mut rng);
+                let vel = [v * (dir[1] - dir[2]), v * (dir[2] - dir[3]), v * (dir[3] - dir[1])];
+                let mut p = particle(x, vel, [0.0; 3]);
+                p.orientation = crate::insert::random_orientation(&mut rng);
+                ps.push(p);
+            }
+        }
+    }
+    ps
+}
+
+/// A bed of coke-a hulls settles in a box and stays at rest: kinetic energy per mass after
+/// 0.4 s below 1e-6 J/kg, its peak over the next 0.1 s below that (no jitter), and no centre
+/// drifting more than 10 µm (1e-3 D) over that 0.1 s.
+pub fn hull_bed_at_rest() -> Vec<Check> {
+    let c = Coeffs { e: 0.45, mu: 0.5, mu_r: 0.1, rolling: RollingModel::Epsd };
+    let l = 0.1;
+    let walls = vec![WallSpec::Box {
+        name: "box".into(),
+        material: "wall".into(),
+        min: [0.0; 3],
+        max: [l, l, 0.2],
+        open_top: true,
+    }];
+    let coke = builtin_shape("coke-a");
+    let base = scene(SOFT, STEEL, D, c, walls, [0.0, 0.0, -G], TimeStep::RayleighFraction(0.2));
+    let dt = base.dt_s;
+    let s = on_rapier(base, Some(coke.clone()));
+    let pitch = 1.05 * 2.0 * 0.77 * D;
+    let ps = lattice(&coke, (l / pitch) as usize, pitch, 4, 0.1 * pitch, 0.0, 11);
+    let mut e = dem(&s, &ps);
+    let ke = |f: &Frame| f.kinetic_energy_j() / f.total_mass_kg();
+    let f1 = run(&mut e, dt, (0.4 / dt) as u64, |_, _| {});
+    let mut peak = 0.0f64;
+    let f2 = run(&mut e, dt, (0.1 / dt) as u64, |f, _| peak = peak.max(ke(f)));
+    let drift = (0..f1.len())
+        .map(|i| (0..3).map(|k| (f1.position_m[i][k] - f2.position_m[i][k]).powi(2)).sum::<f64>().sqrt())
+        .fold(0.0, f64::max);
+    let n = ps.len();
+    vec![
+        Check::abs(format!("rapier (DEM) bed of {n} coke-a hulls after 0.4 s: KE / m"), "J/kg", 0.0, ke(&f1), 1e-6),
+        Check::abs(format!("rapier (DEM) bed of {n} coke-a hulls, next 0.1 s: peak KE / m"), "J/kg", 0.0, peak, 1e-6),
+        Check::abs(format!("rapier (DEM) bed of {n} coke-a hulls: largest drift over 0.1 s"), "m", 0.0, drift, 1e-5),
+    ]
+}
+
+/// An elastic (e = 1, μ = 0) gas of coke-a hulls in a closed box, no gravity: the total energy
+/// after 0.5 s, read at the first step from then on with no contact (so that it is all
+/// kinetic), within 0.5% of the start. The elastic law is the gradient of a potential of the
+/// two poses, so only the integrator's error (dt = 0.05 T_R, about 50 steps per contact) and
+/// the manifold's changes of feature can move it.
+pub fn hull_gas() -> Check {
+    hull_gas_of(Some("coke-a"), 0.05, true)
+}
+
+/// [`hull_gas`] for another shape (None: balls), step (fraction of T_R) and with or without
+/// the box (without it the particles fly apart after their first collisions).
+pub fn hull_gas_of(shape: Option<&str>, dt_fraction: f64, boxed: bool) -> Check {
+    let l = 0.06;
+    let walls = if boxed {
+        vec![WallSpec::Box { name: "box".into(), material: "wall".into(), min: [0.0; 3], max: [l; 3], open_top: false }]
+    } else {
+        vec![]
+    };
+    let coke = builtin_shape(shape.unwrap_or("coke-a"));
+    let base = scene(SOFT, STEEL, D, Coeffs::ELASTIC, walls, [0.0; 3], TimeStep::RayleighFraction(dt_fraction));
+    let dt = base.dt_s;
+    let s = on_rapier(base, shape.map(|_| coke.clone()));
+    let pitch = l / 3.0;
+    let ps = lattice(&coke, 3, pitch, 3, 0.0, 1.0, 3);
+    let mut e = dem(&s, &ps);
+    let mut f0 = Frame::default();
+    e.frame(&mut f0);
+    let e0 = f0.kinetic_energy_j();
+    run(&mut e, dt, (0.5 / dt) as u64, |_, _| {});
+    let mut end = None;
+    run(&mut e, dt, (0.1 / dt) as u64, |f, st| {
+        if end.is_none() && st.contacts == 0 {
+            end = Some(f.kinetic_energy_j());
+        }
+    });
+    let e1 = end.expect("a step without contact after 0.5 s");
+    let what = shape.map_or("balls".to_string(), |s| format!("{s} hulls"));
+    Check::rel(format!("rapier (DEM) elastic gas of {} {what}: energy after 0.5 s", ps.len()), "J", e0, e1, 0.005)
+}

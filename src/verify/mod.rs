@@ -1,6 +1,8 @@
 //! `hopper-dem verify`: the sphere engine against analytic answers (Hertz impact, restitution,
 //! oblique impact, rolling resistance, Coulomb slip, incline, energy conservation, a bed at
-//! rest) and the rapier engine's hulls and balls (`hulls`), printed as a table of expected, measured, error and tolerance.
+//! rest), the rapier engine's DEM law (`dem`: the same sphere scenes on both engines, and
+//! hulls) and its solver model (`hulls`), printed as a table of expected, measured, error and
+//! tolerance.
 
 pub mod cases;
 pub mod dem;
@@ -46,7 +48,7 @@ impl Check {
 }
 
 /// Names of the case groups, in table order.
-pub const GROUPS: [&str; 15] = [
+pub const GROUPS: [&str; 17] = [
     "hertz",
     "restitution",
     "oblique",
@@ -62,6 +64,8 @@ pub const GROUPS: [&str; 15] = [
     "equivalence",
     "dem-restitution",
     "dem-contact",
+    "dem-incline",
+    "dem-rest",
 ];
 
 /// Runs one group of cases.
@@ -107,6 +111,8 @@ pub fn group(name: &str) -> Vec<Check> {
             v.extend([0.2, 0.45, 0.7, 0.9].iter().flat_map(|&e| dem::cube_pair(e)));
             v
         }
+        "dem-incline" => vec![dem::incline(20.0, 0.5), dem::incline(35.0, 0.5), dem::incline(10.0, 0.1)],
+        "dem-rest" => dem::no_rocking(),
         _ => vec![],
     }
 }

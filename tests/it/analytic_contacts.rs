@@ -1,7 +1,9 @@
 //! Every contact law against its analytic answer, one test per group of `hopper-dem verify`:
 //! the sphere engine (tolerances set and justified in `src/verify/cases.rs`) and the rapier
 //! engine's balls and hulls (issue #5: restitution and momentum, incline, a settled hull bed,
-//! no tunnelling at pour speed; tolerances in `src/verify/hulls.rs`).
+//! no tunnelling at pour speed; tolerances in `src/verify/hulls.rs`), and the rapier engine's DEM
+//! law (issue #15: both engines on the same sphere scenes, hull impacts, incline, rocking;
+//! tolerances in `src/verify/dem.rs`).
 
 use hopper_dem::verify;
 
@@ -115,4 +117,57 @@ fn the_verify_command_runs_every_group_side_by_side_and_passes() {
     let checks = report.as_array().expect("a list of checks");
     assert!(checks.len() >= 60, "only {} checks", checks.len());
     assert!(status.success(), "verify failed: {out}");
+}
+
+/// Issue #15's acceptance test: the same placed sphere scenes on both engines agree to 1e-6.
+#[test]
+fn sphere_and_rapier_engines_run_one_contact_law() {
+    assert_group("equivalence");
+}
+
+#[test]
+fn rapier_dem_law_hull_restitution_and_straight_rebound() {
+    assert_group("dem-restitution");
+}
+
+#[test]
+fn rapier_dem_law_vertex_contact_duration_and_pair_momentum() {
+    assert_group("dem-contact");
+}
+
+#[test]
+fn rapier_dem_law_hull_incline_stick_and_slide() {
+    assert_group("dem-incline");
+}
+
+#[test]
+fn rapier_dem_law_hull_stops_rocking() {
+    assert_group("dem-rest");
+}
+
+fn assert_check(c: verify::Check) {
+    assert!(
+        c.pass,
+        "{}: expected {:.6e}, measured {:.6e}, error {:.3e} > {:.1e}",
+        c.name, c.expected, c.measured, c.error, c.tolerance
+    );
+}
+
+/// Open in issue #15: parry's manifold switches a contact's incident feature from a vertex to a
+/// face mid-contact and adds clipped edge crossings at non-zero depth, so the per-point law is
+/// not the gradient of a potential there. Measured: +24% energy in 0.5 s (the issue asks 0.5%).
+#[test]
+#[ignore = "open (#15): the polyhedral law gains energy in an elastic hull gas"]
+fn rapier_dem_law_elastic_hull_gas_keeps_its_energy() {
+    assert_check(verify::dem::hull_gas());
+}
+
+/// Open in issue #15, same cause as the hull gas: a bed of 144 coke-a hulls still moves after
+/// 0.4 s (KE / m 4e-5 J/kg, drift 2 mm in 0.1 s).
+#[test]
+#[ignore = "open (#15): a coke-a hull bed on the DEM law does not come to rest"]
+fn rapier_dem_law_hull_bed_comes_to_rest() {
+    for c in verify::dem::hull_bed_at_rest() {
+        assert_check(c);
+    }
 }

@@ -10,6 +10,7 @@ use crate::engine::{EngineError, StepStats};
 use crate::geometry::WallHit;
 use crate::material::contact::{evaluate, ContactOut, Other, V3};
 use crate::material::manifold::{self, History, Motion, Point};
+use rapier3d_f64::parry::shape::PackedFeatureId;
 use rapier3d_f64::prelude::*;
 use rayon::prelude::*;
 use std::collections::HashMap;
@@ -48,7 +49,9 @@ struct WallManifold {
     points: Vec<(u32, Point)>,
 }
 
-/// What one narrow-phase pair contributes.
+/// What one narrow-phase pair contributes. `Pair` carries its history by value (a manifold's
+/// springs, about 350 bytes): boxing it would allocate for every pair and step.
+#[allow(clippy::large_enum_variant)]
 enum Contribution {
     None,
     /// A particle pair: forces on i and j, its history after the step, its overlap ratio.
@@ -313,8 +316,18 @@ impl DemEngine {
             let dist = d.norm_squared().sqrt();
             let overlap = rs - dist;
             let other = Other { v: p.v[j], w: p.w[j], lever: rj };
-            let c =
-                evaluate(pc, d * (1.0 / dist), overlap, p.v[i], p.w[i], ri, &other, &mut hist.xi, &mut hist.theta, dt);
+            let c = evaluate(
+                pc,
+                d * (1.0 / dist),
+                overlap,
+                p.v[i],
+                p.w[i],
+                ri,
+                &other,
+                &mut hist.xi[0],
+                &mut hist.theta,
+                dt,
+            );
             return Contribution::Pair { i, j, c, key, hist, ratio: overlap / d_min };
         }
         // Convex shapes: one manifold at most.
@@ -464,22 +477,33 @@ fn is_wall_key(k: &PairKey) -> bool {
 }
 
 /// Within the manifolds of one hull against one wall: a particle-side feature (a vertex) met
-/// by two pieces keeps only its deeper point. At a seam the two pieces' depths are equal, so
-/// the force stays continuous as a vertex crosses it.
+/// by two pieces whose normals are within the seam angle ([`crate::geometry::SEAM_COS`]) keeps
+/// only its deeper point. At a seam of a faceted wall the two depths are equal, so the force
+/// stays continuous as a vertex crosses it; pieces at a real corner (a box's floor and side)
+/// both push. Points of unknown feature (parry's witness points) are left alone.
 fn drop_seam_duplicates(ms: &mut [WallManifold]) {
     if ms.len() < 2 {
         return;
     }
-    let mut best: HashMap<u32, (usize, f64)> = HashMap::new();
-    for (mi, m) in ms.iter().enumerate() {
-        for (fid, p) in &m.points {
-            let e = best.entry(*fid).or_insert((mi, p.overlap_m));
-            if p.overlap_m > e.1 {
-                *e = (mi, p.overlap_m);
+    let mut drop: Vec<(usize, u32)> = vec![];
+    for a in 0..ms.len() {
+        for b in 0..ms.len() {
+            if a == b || ms[a].n.dot(&ms[b].n) <= crate::geometry::SEAM_COS {
+                continue;
+            }
+            for (fid, p) in ms[a].points.iter().filter(|(f, _)| *f != PackedFeatureId::UNKNOWN.0) {
+                let deeper = ms[b]
+                    .points
+                    .iter()
+                    .find(|(f, _)| f == fid)
+                    .is_some_and(|(_, q)| q.overlap_m > p.overlap_m || (q.overlap_m == p.overlap_m && b < a));
+                if deeper {
+                    drop.push((a, *fid));
+                }
             }
         }
     }
-    for (mi, m) in ms.iter_mut().enumerate() {
-        m.points.retain(|(fid, _)| best.get(fid).is_none_or(|b| b.0 == mi));
+    for (m, fid) in drop {
+        ms[m].points.retain(|(f, _)| *f != fid);
     }
 }

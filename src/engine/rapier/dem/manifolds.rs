@@ -7,9 +7,12 @@
 //!   0.16° off the face normal, which pushes a symmetric landing sideways and spins it. When
 //!   the normal is within [`SNAP_COS`] of a face normal of either body, that face normal is
 //!   used, and every point's gap is measured along it from the current poses.
-//! - The witness point duplicates a clipped point when a vertex or an edge lies on a face
-//!   (a vertex landing would count twice, doubling its stiffness), and is the only point of an
-//!   edge-edge crossing. So it is kept only when it is deeper than every clipped point.
+//! - The witness point duplicates a clipped point when a vertex or an edge lies on a face, at a
+//!   depth equal to it up to the search's round-off, and is the only point of an edge-edge
+//!   crossing. It is kept only when it is deeper than every clipped point by more than
+//!   [`WITNESS_MARGIN`]: kept whenever it was deeper at all, a vertex counted twice on some steps
+//!   and once on others, and an elastic hull dropped on a plate left with 0.83 to 1.18 times its
+//!   energy; with the margin, within 2e-4.
 
 use crate::material::contact::V3;
 use crate::material::manifold::Point;
@@ -20,6 +23,9 @@ use rapier3d_f64::prelude::*;
 
 /// A manifold normal within this cosine of a face normal (1°) is taken to be that normal.
 pub const SNAP_COS: f64 = 0.999_847_695_156_391_3;
+
+/// How much deeper than every clipped point the witness point must be to be kept, relative.
+pub const WITNESS_MARGIN: f64 = 1.0e-3;
 
 /// Outward face normals of a collider shape in its local frame (none for a ball).
 pub fn face_normals(shape: &dyn Shape) -> Vec<DVec3> {
@@ -67,7 +73,14 @@ pub fn penetrating_points(
         if gap >= 0.0 {
             continue;
         }
-        let point = Point { at: to_v3(0.5 * (a + b)), overlap_m: -gap };
+        // The witness point (unknown features) is one per manifold: it keeps its spring by a
+        // key of its own.
+        let features = if pt.fid1 == PackedFeatureId::UNKNOWN && pt.fid2 == PackedFeatureId::UNKNOWN {
+            u64::MAX
+        } else {
+            (pt.fid1.0 as u64) << 32 | pt.fid2.0 as u64
+        };
+        let point = Point { at: to_v3(0.5 * (a + b)), overlap_m: -gap, features };
         if pt.fid1 == PackedFeatureId::UNKNOWN && pt.fid2 == PackedFeatureId::UNKNOWN {
             witness = Some(point);
         } else {
@@ -75,7 +88,7 @@ pub fn penetrating_points(
             out.push((pt.fid1, pt.fid2, point));
         }
     }
-    if let Some(w) = witness.filter(|w| w.overlap_m > known_deepest) {
+    if let Some(w) = witness.filter(|w| w.overlap_m > known_deepest * (1.0 + WITNESS_MARGIN)) {
         out.push((PackedFeatureId::UNKNOWN, PackedFeatureId::UNKNOWN, w));
     }
     (!out.is_empty()).then_some(n)

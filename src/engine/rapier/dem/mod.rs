@@ -28,6 +28,7 @@
 //! Contacts are summed in the narrow phase's pair order after a parallel evaluation, so a run
 //! is bit-identical for any thread count and after a restore.
 
+mod dispatcher;
 mod forces;
 mod manifolds;
 
@@ -185,8 +186,10 @@ impl DemEngine {
             }
         }
         let g = scene.file.gravity;
+        let mut world = PhysicsWorld::new();
+        world.narrow_phase.set_query_dispatcher(dispatcher::FreshManifolds);
         let mut engine = DemEngine {
-            world: PhysicsWorld::new(),
+            world,
             n_class: classes.len(),
             classes,
             p: Parts::default(),
@@ -437,6 +440,8 @@ impl Engine for DemEngine {
             return Err(bad("particle classes or colliders do not fit the scene".into()));
         }
         self.world = world;
+        // The dispatcher is not part of the state.
+        self.world.narrow_phase.set_query_dispatcher(dispatcher::FreshManifolds);
         self.p = p;
         self.history = hist.into_iter().collect();
         for ((w, a), ps) in self.walls.iter_mut().zip(active).zip(pieces) {
