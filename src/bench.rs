@@ -2,9 +2,12 @@
 //! 0.1 m x 0.1 m box, E = 2.5e7 Pa, ν = 0.25, e = 0.45, μ = 0.5, μ_r = 0.2 (CDT), dt = 1e-5 s,
 //! skin 1.5 mm (the LIGGGHTS decks in `shared/peers/liggghts`). Each bed is packed, settled
 //! (untimed, at most 0.4 s as the peer deck does), then `steps` steps are timed inside the
-//! engine. Figures are printed, never asserted. The rapier beds (coke-a hulls, and Rapier
-//! balls) run at dt = 1e-4 s, the step that engine is used at; its cost per step hardly depends
-//! on dt in a settled bed.
+//! engine. Figures are printed, never asserted. The hull beds (coke-a) are settled once with
+//! Rapier's solver and then timed three ways: `bed-hull-10k` with the DEM law at the bed of
+//! record's dt (1e-5 s), `bed-hull-10k-solver` with the solver model (`contact: Solver`) and
+//! `bed-hull-10k-plain` with plain Rapier (solver contacts, no hook, no rolling), both at
+//! 1e-4 s, the step the solver is used at. Since their steps differ, each row also gives the
+//! simulated seconds per wall hour. `bed-rapier-ball-10k` is Rapier balls with the solver.
 
 use crate::engine::{Frame, NewParticle};
 use crate::run::{self, RunOptions};
@@ -40,15 +43,26 @@ pub struct BenchResult {
     pub settled_ke_per_mass: f64,
     /// Simulation state (particles and contact lists) per particle, bytes.
     pub engine_bytes_per_particle: f64,
+    /// Time step, s.
+    #[serde(default)]
+    pub dt: f64,
+    /// Contact model: "dem" or "solver".
+    #[serde(default)]
+    pub contact: String,
+    /// Simulated seconds per hour of wall time.
+    #[serde(default)]
+    pub simulated_s_per_wall_hour: f64,
 }
 
 /// Bed names `hopper-dem bench` knows, in order.
-pub const BEDS: [&str; 6] = [
+pub const BEDS: [&str; 8] = [
     "bed-mono-10k",
     "bed-mono-10k-norolling",
     "bed-mono-10k-epsd",
     "bed-tri-10k",
     "bed-hull-10k",
+    "bed-hull-10k-solver",
+    "bed-hull-10k-plain",
     "bed-rapier-ball-10k",
 ];
 
@@ -58,7 +72,8 @@ pub fn bed_scene(name: &str) -> Result<Scene, String> {
         "bed-mono-10k" | "bed-tri-10k" => (RollingModel::Cdt, 0.2),
         "bed-mono-10k-norolling" => (RollingModel::None, 0.0),
         "bed-mono-10k-epsd" => (RollingModel::Epsd, 0.2),
-        "bed-hull-10k" | "bed-rapier-ball-10k" => (RollingModel::Cdt, 0.2),
+        "bed-hull-10k" | "bed-hull-10k-solver" | "bed-rapier-ball-10k" => (RollingModel::Cdt, 0.2),
+        "bed-hull-10k-plain" => (RollingModel::None, 0.0),
         _ => return Err(format!("no bed named {name}; known: {}", BEDS.join(", "))),
     };
     let classes = if name == "bed-tri-10k" {
@@ -68,15 +83,17 @@ pub fn bed_scene(name: &str) -> Result<Scene, String> {
         vec![("small", 3.0e-3, 10_000)]
     };
     let rapier = name.starts_with("bed-hull") || name.starts_with("bed-rapier");
+    let hull = name.starts_with("bed-hull");
     // Hulls are packed by their bounding spheres (coke-a: 0.77 d), so they need a taller region.
     let z_top = match name {
         "bed-tri-10k" => 0.16,
-        "bed-hull-10k" => 0.15,
+        _ if hull => 0.15,
         _ => 0.06,
     };
     // Rapier's constraint solver holds this bed at 1e-4 s (its geometric limit here is 1.07e-4 s);
-    // at the explicit engine's 1e-5 s the untimed settling alone would take an hour.
-    let dt = if rapier { 1.0e-4 } else { 1.0e-5 };
+    // the DEM law runs at the bed of record's 1e-5 s.
+    let solver = rapier && name != "bed-hull-10k";
+    let dt = if solver { 1.0e-4 } else { 1.0e-5 };
     let mut materials = BTreeMap::new();
     materials.insert("grain".to_string(), MaterialSpec { density: 1000.0, shear_modulus: 2.5e7 / 2.5, poisson: 0.25 });
     let file = SceneFile {
@@ -94,7 +111,7 @@ pub fn bed_scene(name: &str) -> Result<Scene, String> {
             rolling_friction: mu_r,
         }],
         rolling_model: rolling,
-        contact: ContactModel::Solver,
+        contact: if solver { ContactModel::Solver } else { ContactModel::Dem },
         classes: classes
             .iter()
             .map(|(n, d, c)| ClassSpec {
@@ -129,7 +146,7 @@ pub fn bed_scene(name: &str) -> Result<Scene, String> {
         neighbor_skin: Some(1.5e-3),
     };
     let mut scene = scene::from_file(Path::new(name), file).map_err(|e| e.to_string())?;
-    if name == "bed-hull-10k" {
+    if hull {
         scene.classes[0].shape = crate::scene::ClassShape::Hull(crate::verify::hulls::builtin_shape("coke-a"));
     }
     Ok(scene)
@@ -149,8 +166,13 @@ pub fn peak_rss_bytes() -> u64 {
 }
 
 /// The settled bed: packed and settled once, then kept in the system's temporary folder
-/// (`hopper-dem-bench/<name>.json`) so repeated benchmarks skip the untimed settling.
+/// (`hopper-dem-bench/<name>.json`) so repeated benchmarks skip the untimed settling. Every hull
+/// bed starts from the one settled with the solver (settling 0.4 s at the DEM law's 1e-5 s would
+/// take hours and time nothing).
 fn settled_bed(s: &Scene) -> Result<Frame, String> {
+    if s.file.name.starts_with("bed-hull") && s.file.name != "bed-hull-10k-solver" {
+        return settled_bed(&bed_scene("bed-hull-10k-solver")?);
+    }
     let dir = std::env::temp_dir().join("hopper-dem-bench");
     let path = dir.join(format!("{}-v{}.json", s.file.name, env!("CARGO_PKG_VERSION")));
     if let Some(f) = std::fs::read(&path).ok().and_then(|b| serde_json::from_slice::<Frame>(&b).ok()) {
@@ -173,18 +195,24 @@ pub fn run_bed(name: &str, threads: usize, steps: u64) -> Result<BenchResult, St
         let f = settled_bed(&s)?;
         let ke = f.kinetic_energy_j() / f.total_mass_kg().max(1e-300);
         let mut engine = crate::engine::build(&s).map_err(|e| e.to_string())?;
+        // The solver's settled bed overlaps by up to a few % of d, several times the Hertz
+        // overlap of this stiffness: under the DEM law it would burst. Spread 3% in height, it
+        // starts with the contacts just open and falls back together in the warm-up.
+        let spread =
+            if s.file.contact == ContactModel::Dem && s.file.name.starts_with("bed-hull") { 1.03 } else { 1.0 };
         let batch: Vec<NewParticle> = (0..f.len())
             .map(|i| NewParticle {
                 class: f.class[i],
-                position_m: f.position_m[i],
+                position_m: [f.position_m[i][0], f.position_m[i][1], f.position_m[i][2] * spread],
                 velocity_m_per_s: f.velocity_m_per_s[i],
                 angular_velocity_rad_per_s: f.angular_velocity_rad_per_s[i],
                 orientation: f.orientation[i],
             })
             .collect();
         engine.insert(&batch);
-        // Warm up: the first steps rebuild lists and rebuild contact history.
-        for _ in 0..50 {
+        // Warm up: the first steps rebuild lists and rebuild contact history (a spread bed
+        // falls back together: 2,000 steps, 0.02 s).
+        for _ in 0..if spread > 1.0 { 2000 } else { 50 } {
             engine.step(s.dt_s).map_err(|e| e.to_string())?;
         }
         let t = Instant::now();
@@ -207,6 +235,12 @@ pub fn run_bed(name: &str, threads: usize, steps: u64) -> Result<BenchResult, St
             peak_rss_bytes: peak_rss_bytes(),
             settled_ke_per_mass: ke,
             engine_bytes_per_particle: engine.memory_bytes() as f64 / engine.len().max(1) as f64,
+            dt: s.dt_s,
+            contact: match (s.engine, s.file.contact) {
+                (crate::scene::EngineKind::Rapier, ContactModel::Solver) => "solver".into(),
+                _ => "dem".into(),
+            },
+            simulated_s_per_wall_hour: steps as f64 * s.dt_s / wall * 3600.0,
         })
     })
 }
@@ -214,19 +248,34 @@ pub fn run_bed(name: &str, threads: usize, steps: u64) -> Result<BenchResult, St
 /// Prints results as a table.
 pub fn print_table(results: &[BenchResult]) {
     println!(
-        "{:<24} {:<7} {:>9} {:>7} {:>6} {:>9} {:>14} {:>10} {:>10} {:>8}",
-        "bed", "engine", "particles", "threads", "steps", "wall s", "particle-st/s", "peak MB", "KE/m J/kg", "B/part"
+        "{:<24} {:<7} {:<7} {:>8} {:>9} {:>7} {:>6} {:>9} {:>14} {:>9} {:>10} {:>10} {:>8}",
+        "bed",
+        "engine",
+        "contact",
+        "dt s",
+        "particles",
+        "threads",
+        "steps",
+        "wall s",
+        "particle-st/s",
+        "sim s/h",
+        "peak MB",
+        "KE/m J/kg",
+        "B/part"
     );
     for r in results {
         println!(
-            "{:<24} {:<7} {:>9} {:>7} {:>6} {:>9.3} {:>14.3e} {:>10.1} {:>10.1e} {:>8.0}",
+            "{:<24} {:<7} {:<7} {:>8.1e} {:>9} {:>7} {:>6} {:>9.3} {:>14.3e} {:>9.3} {:>10.1} {:>10.1e} {:>8.0}",
             r.name,
             r.engine,
+            r.contact,
+            r.dt,
             r.particles,
             r.threads,
             r.steps,
             r.wall_time,
             r.particle_steps_per_second,
+            r.simulated_s_per_wall_hour,
             r.peak_rss_bytes as f64 / 1e6,
             r.settled_ke_per_mass,
             r.engine_bytes_per_particle

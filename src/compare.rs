@@ -4,15 +4,16 @@
 //! A variant is a shape for every class (`coke-a`), or per class (`large=coke-a+medium=cube`),
 //! on an engine. Spheres may run on the sphere engine or as Rapier balls, hulls only on the
 //! rapier engine, so a table with `sphere@sphere`, `sphere@rapier` and `coke-a@rapier` separates
-//! the engine's effect from the shape's. On the rapier engine dt is half its geometric limit (a
-//! particle moves at most 0.1 of the smallest radius per step at the scene's largest speed); at
-//! the full limit the contact spring is capped at 1/(8 dt) and a coarse coke-a hull landing on a
-//! fine one on the gate of the reduced hopper drove it 0.5 d deep. On the sphere engine the
-//! scene's dt. Each variant writes its own folder; a variant whose `summary.json` exists is not
+//! the engine's effect from the shape's. Both engines run the same DEM law, at the scene's dt
+//! (on rapier at most half that engine's limit). With `contact: Solver` the rapier variants run
+//! at half the solver's geometric limit (a particle moves at most 0.1 of the smallest radius
+//! per step at the scene's largest speed); at the full limit the contact spring is capped at
+//! 1/(8 dt) and a coarse coke-a hull landing on a fine one on the gate of the reduced hopper
+//! drove it 0.5 d deep. Each variant writes its own folder; a variant whose `summary.json` exists is not
 //! rerun, so an interrupted comparison resumes.
 
 use crate::output::summary::Summary;
-use crate::scene::schema::{EngineChoice, SceneFile, ShapeSpec, TimeStep};
+use crate::scene::schema::{ContactModel, EngineChoice, SceneFile, ShapeSpec, TimeStep};
 use crate::scene::{self, Scene};
 use serde::Serialize;
 use std::path::{Path, PathBuf};
@@ -160,7 +161,10 @@ pub fn variant_scene(base: &Scene, v: &Variant, dir: &Path, mass_scale: f64) -> 
     }
     let s = scene::from_file(&base.path, f.clone()).map_err(|e| e.to_string())?;
     if v.engine == EngineChoice::Rapier {
-        f.dt = TimeStep::Fixed(RAPIER_DT_FRACTION * s.limit.max_dt_s);
+        // The solver runs at half its travel limit; the DEM law at the scene's own dt (what the
+        // sphere engine runs it at), capped at half the rapier limit.
+        let cap = RAPIER_DT_FRACTION * s.limit.max_dt_s;
+        f.dt = TimeStep::Fixed(if f.contact == ContactModel::Dem { base.dt_s.min(cap) } else { cap });
         return scene::from_file(&base.path, f).map_err(|e| e.to_string());
     }
     Ok(s)
@@ -483,6 +487,12 @@ mod tests {
         assert!(matches!(s.classes[1].shape, crate::scene::ClassShape::Hull(_)));
         assert!(matches!(s.classes[0].shape, crate::scene::ClassShape::Sphere));
         assert_eq!(s.engine, crate::scene::EngineKind::Rapier);
+        // The DEM law runs at the scene's dt, at most half the rapier limit...
+        assert_eq!(s.dt_s, base.dt_s.min(RAPIER_DT_FRACTION * s.limit.max_dt_s));
+        // ...the solver at half its own (travel) limit.
+        let mut solver_base = base.clone();
+        solver_base.file.contact = ContactModel::Solver;
+        let s = variant_scene(&solver_base, v, &dir, 0.5).unwrap();
         assert_eq!(s.dt_s, RAPIER_DT_FRACTION * s.limit.max_dt_s);
         assert!((s.file.total_mass.unwrap() - 0.5 * base.file.total_mass.unwrap()).abs() < 1e-15);
         assert!(variant_scene(&base, &variants(&strings(&["huge=cube"]), &[]).unwrap()[0], &dir, 1.0).is_err());

@@ -1,14 +1,16 @@
 //! `hopper-dem tradeoff`: the knobs users turn to buy speed, each swept alone from the most
 //! accurate setting, with each variant's cost (wall time) and error against that setting.
 //!
-//! Two families, each with its own reference (its most accurate member):
+//! Three families, each with its own reference (its most accurate member):
 //! - spheres on the sphere engine, reference dt = 0.05 T_R at the scene's shear moduli:
 //!   dt at 0.1, 0.2, 0.35 and 0.5 T_R; shear modulus of the particle materials x0.1 and x0.01
 //!   (dt 0.05 of the softer T_R, so the step grows as the contacts soften); and the same
-//!   spheres on the rapier engine (Rapier balls, the engine's own step), the engine change;
+//!   spheres on the rapier engine (Rapier balls with the same DEM law), the engine change;
 //! - hulls on the rapier engine: one coke-like shape at 64, 32, 16 and 8 vertices (the 64-vertex
 //!   hull generated with coke-a's parameters, the coarser ones its farthest-point subsets, so
-//!   they are the same shape resolved more coarsely), reference 64.
+//!   they are the same shape resolved more coarsely), reference 64;
+//! - the contact model: coke-a hulls with Rapier's constraint solver (`contact: Solver`, at its
+//!   own larger step) against the same hulls with the DEM law, the reference.
 //!
 //! Errors against the reference: RMS difference of the discharge curves (mean over classes),
 //! the segregation-index difference and the relative mean-discharge-rate difference. The
@@ -18,14 +20,14 @@
 
 use crate::compare::{self, curve_rms, folder, run_in, run_parallel};
 use crate::output::summary::Summary;
-use crate::scene::schema::{EngineChoice, SceneFile, TimeStep};
+use crate::scene::schema::{ContactModel, EngineChoice, SceneFile, TimeStep};
 use crate::scene::{self, Scene};
 use crate::shape::{gen, ShapeFile};
 use serde::Serialize;
 use std::path::{Path, PathBuf};
 
 /// Knob families, as `--only` names them.
-pub const KNOBS: [&str; 4] = ["dt", "stiffness", "engine", "hull"];
+pub const KNOBS: [&str; 5] = ["dt", "stiffness", "engine", "hull", "contact"];
 /// Time steps of the dt sweep, fractions of T_R (the first is the reference).
 pub const DT_FRACTIONS: [f64; 5] = [0.05, 0.1, 0.2, 0.35, 0.5];
 /// Shear-modulus factors of the stiffness sweep.
@@ -38,7 +40,7 @@ pub const HULL_VERTICES: [usize; 4] = [64, 32, 16, 8];
 pub struct Knobbed {
     /// Label, e.g. `dt 0.2 T_R`.
     pub label: String,
-    /// Family: `sphere` or `hull`.
+    /// Family: `sphere`, `hull` or `contact`.
     pub family: &'static str,
     /// Knob: `reference`, `noise` (the reference with another seed), `dt`, `stiffness`,
     /// `engine` or `hull`.
@@ -52,7 +54,8 @@ pub struct Knobbed {
 pub struct TradeRow {
     /// Variant label.
     pub variant: String,
-    /// Family (`sphere`: vs the sphere reference; `hull`: vs the 64-vertex hull).
+    /// Family (`sphere`: vs the sphere reference; `hull`: vs the 64-vertex hull; `contact`: the
+    /// solver model vs the DEM law on coke-a hulls).
     pub family: String,
     /// Knob swept (`noise`: the reference with another seed, the scatter of the measures).
     pub knob: String,
@@ -144,6 +147,21 @@ pub fn variants(base: &Scene, root: &Path, mass_scale: f64, only: &[String]) -> 
             let knob = if *n == HULL_VERTICES[0] { "reference" } else { "hull" };
             push(format!("hull {n} vertices"), "hull", knob, compare::variant_scene(base, &hulls, root, mass_scale)?);
         }
+    }
+    if on("contact") {
+        // The contact model: coke-a hulls with the DEM law (the reference) and with Rapier's
+        // solver (`contact: Solver`, at its own step), same seed and feed.
+        let hulls = compare::Variant {
+            label: String::new(),
+            shapes: vec![("*".into(), "coke-a".into())],
+            engine: EngineChoice::Rapier,
+        };
+        let dem = compare::variant_scene(base, &hulls, root, mass_scale)?;
+        push("coke-a, DEM law".into(), "contact", "reference", dem);
+        let mut solver_base = base.clone();
+        solver_base.file.contact = ContactModel::Solver;
+        let solver = compare::variant_scene(&solver_base, &hulls, root, mass_scale)?;
+        push("coke-a, Rapier solver".into(), "contact", "contact", solver);
     }
     Ok(out)
 }
@@ -389,7 +407,7 @@ pub fn write_picture(dir: &Path, rows: &[TradeRow]) -> Result<(), String> {
             color: Some(k),
         })
         .collect();
-    for fam in ["sphere", "hull"] {
+    for fam in ["sphere", "hull", "contact"] {
         let mut front: Vec<(f64, f64)> = ok
             .iter()
             .filter(|r| r.pareto && r.family == fam)

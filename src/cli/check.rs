@@ -1,7 +1,7 @@
 //! `hopper-dem check SCENE`: what will run, with the derived figures, as text or JSON.
 
 use crate::material::normal::linear_beta;
-use crate::scene::schema::{FillSource, RollingModel, StageSpec};
+use crate::scene::schema::{ContactModel, FillSource, RollingModel, StageSpec};
 use crate::scene::{ClassShape, EngineKind, Problem, Scene, StepLimit};
 use serde::Serialize;
 
@@ -158,10 +158,21 @@ pub fn report(s: &Scene) -> CheckReport {
         (RollingModel::Cdt, true) => "CDT: constant directional torque mu_r Fn R_i".to_string(),
         (RollingModel::Epsd, true) => "EPSD: elastic-plastic rolling spring, limit mu_r R* Fn".to_string(),
     };
-    let contact_model = match s.engine {
-        EngineKind::Sphere => "Hertz normal with restitution-calibrated damping (no tension), Mindlin tangential spring with history and Coulomb cap".to_string(),
-        EngineKind::Rapier => format!(
-            "Rapier constraint solver; hook sets each pair's friction and restitution; contact spring {:.0} Hz (walls x{}), damping ratio {} (from the Hertz contact time of the smallest class); {} solver iterations",
+    let law = "Hertz normal with restitution-calibrated damping (no tension), Mindlin tangential spring with history and Coulomb cap";
+    let any_hull = s.classes.iter().any(|c| matches!(c.shape, ClassShape::Hull(_)));
+    let contact_model = match (s.engine, s.file.contact) {
+        (EngineKind::Sphere, _) => format!("{law} (the sphere engine's only law)"),
+        (EngineKind::Rapier, ContactModel::Dem) => format!(
+            "DEM law (`contact: Dem`, the default): {law}, the sphere engine's, on Rapier's broad phase; ball pairs and balls on walls from the centres and the analytic walls{}; explicit, so dt is bound by the Rayleigh step as well as by the travel limit",
+            if any_hull { ", hulls on parry's contact manifolds (force at the deepest overlap, shared among the points)" } else { "" }
+        ),
+        (EngineKind::Rapier, ContactModel::Solver) => format!(
+            "Rapier constraint solver (`contact: Solver`: fast, approximate; no Hertzian stiffness or contact duration, no tangential history); each pair's friction and restitution {}; contact spring {:.0} Hz (walls x{}), damping ratio {} (from the Hertz contact time of the smallest class); {} solver iterations; stable at steps set by the travel limit alone",
+            if !crate::engine::rapier::solver_needs_hook(s) {
+                "by Rapier's Average combine rule (no hook: contact recycling on)"
+            } else {
+                "set by a hook (the particles have several materials; hooked pairs are never recycled)"
+            },
             crate::engine::rapier::contact_frequency_hz(s),
             crate::engine::rapier::STATIC_STIFFNESS_FACTOR,
             crate::engine::rapier::DAMPING_RATIO,
@@ -257,8 +268,18 @@ pub fn print_text(r: &CheckReport) {
     }
     println!("particles  {} in all ({} placed), {:.4e} kg", r.total_particles, r.placed_particles, r.total_mass_kg);
     println!(
-        "time step  dt = {:.4e} s = {:.3} T_R; Rayleigh T_R = {:.4e} s (class \"{}\"); limit applied: {} ({:.4e} s)",
-        r.dt_s, r.dt_over_rayleigh, r.limit.rayleigh_s, r.limit.rayleigh_class, r.limit.rule, r.limit.max_dt_s
+        "time step  dt = {:.4e} s = {:.3} T_R; Rayleigh T_R = {:.4e} s (class \"{}\"); limit applied: {} ({:.4e} s: {})",
+        r.dt_s,
+        r.dt_over_rayleigh,
+        r.limit.rayleigh_s,
+        r.limit.rayleigh_class,
+        r.limit.rule,
+        r.limit.max_dt_s,
+        if r.limit.rule == "rayleigh" {
+            "the contact law is explicit and unstable above T_R"
+        } else {
+            "no particle may travel more than 0.2 of the smallest radius per step at the scene's largest speed"
+        }
     );
     for p in &r.pairs {
         println!(

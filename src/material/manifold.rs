@@ -6,33 +6,27 @@
 //! A manifold has one normal `n` (from body i towards body j) and points k with overlaps
 //! δ_k > 0, measured from the bodies' current poses. The pair's constants are those of two
 //! spheres of the bodies' equivalent-volume radii: R* = R_i R_j / (R_i + R_j), m* = m_i m_j /
-//! (m_i + m_j) ([`super::contact::PairConst`]). With s_k = √δ_k:
-//! - each point carries a Hertz force of its own, F_k = max(0, 4/3 E* √R* δ_k^{3/2} + γ_k δ̇_k),
-//!   applied at the point along -n on i;
-//! - the effective mass is shared among the points in proportion to their stiffness,
-//!   m_k = m* s_k / Σ s, and each point's dashpot is γ_k = -2 √(5/6) β √(S_k m_k) with
-//!   S_k = 2 E* √(R* δ_k).
+//! (m_i + m_j) ([`super::contact::PairConst`]).
+//! - The normal force is the sphere law at the deepest overlap δ = max δ_k (the penetration
+//!   depth of the two convex bodies): F = max(0, 4/3 E* √R* δ^{3/2} + γ δ̇), S_n = 2 E* √(R* δ),
+//!   γ = -2 √(5/6) β √(S_n m*), with δ̇ the weighted approach speed of the points.
+//! - It is shared among the points with weights w_k = (δ_k / δ)^[`WEIGHT_EXPONENT`] / Σ, each
+//!   share applied at its point along -n on i.
 //!
 //! Why this form:
-//! - One point (a vertex on a face, or two balls) is exactly the sphere law: m_1 = m*.
-//! - N points at equal depth (a face landing flat) are one Hertz contact N times as stiff with
-//!   the damping √(N S m*) of that contact. Restitution depends on β alone for a Hertz contact
-//!   (the law is scale-free, see [`super::normal`]), so a flat landing rebounds at the input e.
-//! - A point enters a manifold at zero overlap and leaves it at zero: its force, stiffness and
-//!   mass share all start and end at zero, so the total force does not jump when a vertex-face
-//!   contact becomes edge-face or face-face.
-//! - The elastic part is the gradient of Σ_k 4/3 E* √R* (2/5) δ_k^{5/2}, a function of the two
-//!   poses: an elastic (e = 1) hull gas conserves energy up to the integrator's error.
+//! - One point (a vertex on a face, or two balls) is exactly the sphere law.
+//! - The penetration depth of two convex bodies is a continuous function of their poses, so the
+//!   total force does not jump when the manifold gains or loses points, whatever the points
+//!   parry reports (it adds clipped edge crossings at non-zero depth when a contact's incident
+//!   feature turns from a vertex to a face). A law summing a Hertz force per point jumped
+//!   there, and an elastic hull gas gained a quarter of its energy in 0.5 s.
+//! - The elastic force is the gradient of 8/15 E* √R* δ^{5/2} when it acts at the deepest
+//!   point; the weights put it there as soon as one point is clearly the deepest (a point at
+//!   half the depth gets 6% of a deepest one's share), and at the centre of a face that lands
+//!   flat, where all depths are equal, so a symmetric landing rebounds straight.
+//! - Restitution depends on β alone for this law (it is scale-free, see [`super::normal`]): a
+//!   face, an edge or a vertex landing rebounds at the input e.
 //!
-//! # Tangential and rolling
-//! Each point has a Mindlin spring of its own, S_t,k = 8 G* √(R* δ_k), with the dashpot
-//! -2 √(5/6) β √(S_t,k m_k) of its mass share and the Coulomb cap μ F_k, kept across manifold
-//! updates by the point's pair of features (vertex-face, edge-edge, ...). Friction at several
-//! points also resists twisting about the normal: a cube spinning flat on a plate stops, which
-//! one spring at the manifold's centre could not do. Rolling resistance (CDT, EPSD) takes the
-//! total normal force and the equivalent radii, as for spheres. For one point each of these is
-//! the sphere kernel's expression.
-
 use super::contact::{PairConst, V3};
 use super::{rolling, tangential};
 use crate::scene::schema::RollingModel;
@@ -47,6 +41,9 @@ pub struct Point {
     /// The pair of features that touch at this point (keys its tangential spring).
     pub features: u64,
 }
+
+/// Exponent of the weights that share a manifold's normal force among its points.
+pub const WEIGHT_EXPONENT: i32 = 4;
 
 /// Points of one manifold that keep a tangential spring (a face on a face has 4 to 8; a
 /// further point gets its force with a fresh spring each step).
@@ -112,30 +109,33 @@ pub fn evaluate(
     h: &mut History,
     dt: f64,
 ) -> ManifoldOut {
-    let sum_s: f64 = points.iter().map(|p| p.overlap_m.sqrt()).sum();
+    let deepest = points.iter().map(|p| p.overlap_m).fold(0.0, f64::max);
+    let weight = |p: &Point| (p.overlap_m / deepest).powi(WEIGHT_EXPONENT);
+    let sum_w: f64 = points.iter().map(weight).sum();
+    let rel = |p: &Point| i.velocity_at(&p.at) - j.velocity_at(&p.at);
+    let vn: f64 = points.iter().map(|p| weight(p) / sum_w * rel(p).dot(&n)).sum();
+    let s = deepest.sqrt();
+    let q = s.sqrt();
+    let raw = pc.kn * deepest * s + pc.cn * q * vn;
+    let fn_total = if raw > 0.0 { raw } else { 0.0 };
     let mut f = V3::zeros();
     let (mut ti, mut tj) = (V3::zeros(), V3::zeros());
-    let mut fn_total = 0.0;
     let old = *h;
     let mut slot = 0;
     h.features = [0; SPRINGS];
     for p in points {
-        let v_rel = i.velocity_at(&p.at) - j.velocity_at(&p.at);
-        let vn = v_rel.dot(&n);
-        let s = p.overlap_m.sqrt();
-        let q = s.sqrt();
-        // Mass share s / Σs: the dashpot of this point is damp · √(2 E* √R* m* s/Σs) · δ^¼.
-        let share = (s / sum_s).sqrt();
-        let raw = pc.kn * p.overlap_m * s + pc.cn * share * q * vn;
-        let fk = if raw > 0.0 { raw } else { 0.0 };
+        let w = weight(p) / sum_w;
+        let v_rel = rel(p);
+        let fk = w * fn_total;
         // This point's spring, found by its features.
         let found = old.features.iter().position(|&k| k == p.features && k != 0);
         let mut x = tangential::rotate_into_plane(found.map_or([0.0; 3], |k| old.xi[k]), [n.x, n.y, n.z]);
-        let vt = v_rel - n * vn;
+        let vt = v_rel - n * v_rel.dot(&n);
         x[0] += vt.x * dt;
         x[1] += vt.y * dt;
         x[2] += vt.z * dt;
-        let ft = tangential::mindlin_force(&mut x, [vt.x, vt.y, vt.z], pc.kt * s, pc.ct * share * q, pc.mu * fk);
+        // Stiffness share w, mass share w: the dashpot scales as √(w · w) = w.
+        let ft = tangential::mindlin_force(&mut x, [vt.x, vt.y, vt.z], w * pc.kt * s, w * pc.ct * q, pc.mu * fk);
         if slot < SPRINGS && p.features != 0 {
             h.features[slot] = p.features;
             h.xi[slot] = x;
@@ -145,7 +145,6 @@ pub fn evaluate(
         f += fv;
         ti += (p.at - i.x).cross(&fv);
         tj -= (p.at - j.x).cross(&fv);
-        fn_total += fk;
     }
     let w_rel = i.w - j.w;
     let w_roll = w_rel - n * w_rel.dot(&n);
@@ -162,7 +161,7 @@ pub fn evaluate(
             th[0] += w_roll.x * dt;
             th[1] += w_roll.y * dt;
             th[2] += w_roll.z * dt;
-            let kr = rolling::epsd_stiffness(pc.sn * sum_s, pc.mu_r, pc.r_star);
+            let kr = rolling::epsd_stiffness(pc.sn * s, pc.mu_r, pc.r_star);
             let cap = pc.mu_r * pc.r_star * fn_total;
             let m = rolling::epsd_torque(&mut th, kr, cap, pc.inertia, [w_roll.x, w_roll.y, w_roll.z]);
             h.theta = th;
@@ -230,10 +229,10 @@ mod tests {
         }
     }
 
-    /// Four points at one depth are one contact four times as stiff, with the damping of that
-    /// contact: the force is 4 k δ^1.5 + √4 c δ^¼ δ̇ (to round-off).
+    /// Four points at one depth are one contact at their centre: the sphere law's force at
+    /// that depth, straight along the normal, no torque.
     #[test]
-    fn equal_points_share_the_mass() {
+    fn equal_points_are_one_contact_at_their_centre() {
         let pc = PairConst::new(&law(RollingModel::None), 5e-3, 1e-3, f64::INFINITY, f64::INFINITY);
         let n = V3::new(0.0, 0.0, -1.0);
         let i = Motion { x: V3::zeros(), v: V3::new(0.0, 0.0, -0.5), w: V3::zeros(), radius_m: 5e-3 };
@@ -243,9 +242,8 @@ mod tests {
             .map(|(x, y)| Point { at: V3::new(x * 3e-3, y * 3e-3, -5e-3), overlap_m: d, features: 1 })
             .collect();
         let m = evaluate(&pc, n, &pts, &i, &Motion::WALL, &mut History::default(), 1e-6);
-        let want = 4.0 * pc.kn * d * d.sqrt() + 2.0 * pc.cn * d.sqrt().sqrt() * 0.5;
+        let want = pc.kn * d * d.sqrt() + pc.cn * d.sqrt().sqrt() * 0.5;
         assert!((m.normal_n - want).abs() < 1e-12 * want, "{} vs {want}", m.normal_n);
-        // Symmetric: no torque, force straight up.
         assert!(m.ti.norm() < 1e-12 * m.normal_n * 3e-3, "torque {}", m.ti);
         assert!((m.f - V3::new(0.0, 0.0, want)).norm() < 1e-12 * want);
     }

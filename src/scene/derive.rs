@@ -87,6 +87,14 @@ pub fn derive(path: &Path, file: SceneFile, mut c: Checker) -> Result<Scene, Sce
         TimeStep::RayleighFraction(x) => x * limit.rayleigh_s,
     };
     check_step(&mut c, &classes, &materials, &limit, dt_s);
+    let explicit = engine == EngineKind::Sphere || file.contact == ContactModel::Dem;
+    let ratio = dt_s / limit.rayleigh_s;
+    if explicit && limit.rule == "geometric" && ratio > RAYLEIGH_WARN_FRACTION {
+        c.warnings.push(
+            Problem::new("dt", format!("dt = {dt_s:.3e} s is {ratio:.2} T_R (T_R = {:.3e} s); the DEM contact law is explicit, and above {RAYLEIGH_WARN_FRACTION} T_R contacts are poorly resolved", limit.rayleigh_s))
+                .help(format!("0.1 to 0.3 T_R is usual: dt <= {:.3e} s", 0.3 * limit.rayleigh_s)),
+        );
+    }
     if engine == EngineKind::Rapier && limit.rule == "rayleigh" && dt_s > limit.max_dt_s {
         if let Some(p) = c.errors.iter_mut().rev().find(|p| p.path == "dt") {
             p.help = p.help.take().map(|h| format!("{h}; or `contact: Solver` for Rapier's constraint solver, stable at larger steps (fast, approximate: no Hertzian stiffness or tangential history)"));

@@ -25,8 +25,13 @@ fn variant(shape: &str, engine: EngineChoice) -> Variant {
 
 /// Runs the reduced hopper as `v` with its charge scaled by `mass_scale`.
 fn run_reduced(v: &Variant, mass_scale: f64) -> Summary {
+    run_reduced_with(&reduced(), v, mass_scale)
+}
+
+/// Runs `base` as `v` with its charge scaled by `mass_scale`.
+fn run_reduced_with(base: &scene::Scene, v: &Variant, mass_scale: f64) -> Summary {
     let root = Path::new(env!("CARGO_TARGET_TMPDIR")).join("benchmark-reduced");
-    let s = compare::variant_scene(&reduced(), v, &root, mass_scale).unwrap_or_else(|e| panic!("{e}"));
+    let s = compare::variant_scene(base, v, &root, mass_scale).unwrap_or_else(|e| panic!("{e}"));
     let opts = hopper_dem::run::RunOptions { quiet: true, ..Default::default() };
     hopper_dem::run::run(&s, &opts).unwrap_or_else(|e| panic!("{}: {e}", v.label)).summary
 }
@@ -63,10 +68,14 @@ fn reduced_hopper_on_the_sphere_engine_conserves_mass_and_segregates_fines_to_th
 }
 
 #[test]
-fn reduced_hopper_on_the_rapier_engine_conserves_mass_and_discharges_fines_first() {
-    // 2% of the charge (368 particles): the rapier engine runs at about 5e4 body-steps/s.
+fn reduced_hopper_on_the_rapier_solver_conserves_mass_and_discharges_fines_first() {
+    // 2% of the charge (368 particles) with Rapier's solver (`contact: Solver`, at its larger
+    // step): the DEM law at the scene's step takes about ten times as long, beyond CI's budget;
+    // the DEM law's hopper runs are the ignored engine-equivalence benchmark below.
+    let mut base = reduced();
+    base.file.contact = hopper_dem::scene::schema::ContactModel::Solver;
     for v in [variant("sphere", EngineChoice::Rapier), variant("coke-a", EngineChoice::Rapier)] {
-        let s = run_reduced(&v, 0.02);
+        let s = run_reduced_with(&base, &v, 0.02);
         conserved(&v.label, &s);
         let (early, late) = fines_early_late(&s);
         // Measured: balls 1.000 early / 0.511 late, hulls 0.900 / 0.346 (feed 0.377): core flow
@@ -78,17 +87,21 @@ fn reduced_hopper_on_the_rapier_engine_conserves_mass_and_discharges_fines_first
 
 #[test]
 fn every_bed_is_a_valid_scene_on_its_engine() {
+    use hopper_dem::scene::schema::ContactModel;
     use hopper_dem::scene::{ClassShape, EngineKind};
     for name in bench::BEDS {
         let s = bench::bed_scene(name).unwrap_or_else(|e| panic!("{name}: {e}"));
         let n: u64 = s.classes.iter().map(|c| c.fill_count).sum();
         assert_eq!(n, 10_000, "{name}");
-        let rapier = name == "bed-hull-10k" || name == "bed-rapier-ball-10k";
+        let hull = name.starts_with("bed-hull");
+        let rapier = hull || name == "bed-rapier-ball-10k";
+        let solver = rapier && name != "bed-hull-10k";
         assert_eq!(s.engine, if rapier { EngineKind::Rapier } else { EngineKind::Sphere }, "{name}");
-        // The rapier beds run at that engine's step; the sphere beds at the peer decks' 1e-5 s.
-        assert_eq!(s.dt_s, if rapier { 1.0e-4 } else { 1.0e-5 }, "{name}");
+        assert_eq!(s.file.contact == ContactModel::Solver, solver, "{name}");
+        // The solver beds run at that model's step; the DEM law at the peer decks' 1e-5 s.
+        assert_eq!(s.dt_s, if solver { 1.0e-4 } else { 1.0e-5 }, "{name}");
         assert!(s.dt_s <= s.limit.max_dt_s, "{name}: dt above the engine's limit");
-        assert_eq!(matches!(s.classes[0].shape, ClassShape::Hull(_)), name == "bed-hull-10k", "{name}");
+        assert_eq!(matches!(s.classes[0].shape, ClassShape::Hull(_)), hull, "{name}");
         if !rapier {
             assert_eq!(s.skin_m(), 1.5e-3);
         }
@@ -119,5 +132,65 @@ fn compare_table_of_the_reduced_hopper() {
     print!("{}", compare::table(&rows));
     for r in &rows {
         assert!(r.error.is_none(), "{}: {:?}", r.variant, r.error);
+    }
+}
+
+/// Issue #15's acceptance benchmark: the reduced hopper at 20% of its charge (3,682 spheres),
+/// three seeds on each engine. Both run the same law, so the engines must agree within the
+/// sphere engine's own seed-to-seed scatter, on the discharge-curve RMS (against the sphere
+/// engine's first seed), the segregation index, the fines fraction at the centre and at the
+/// wall, and the mean rate: the difference of the engines' means is at most the larger of the
+/// two engines' seed ranges.
+#[test]
+#[ignore = "engine equivalence of the reduced hopper at 20%: hours on the rapier engine; run with --ignored --nocapture"]
+fn engine_equivalence_of_the_reduced_hopper() {
+    let mut runs: Vec<(String, Vec<Summary>)> = vec![];
+    for engine in [EngineChoice::Sphere, EngineChoice::Rapier] {
+        let mut seeds = vec![];
+        for k in 0..3 {
+            let mut base = reduced();
+            base.file.seed += k;
+            seeds.push(run_reduced_with(&base, &variant("sphere", engine), 0.2));
+        }
+        runs.push((variant("sphere", engine).label, seeds));
+    }
+    let reference = runs[0].1[0].clone();
+    let figures = |s: &Summary| -> [f64; 5] {
+        let (d0, d) = (reference.discharge.as_ref().expect("curve"), s.discharge.as_ref().expect("curve"));
+        let rms = (0..d0.classes.len()).map(|c| compare::curve_rms(d0, d, c)).sum::<f64>() / d0.classes.len() as f64;
+        let radial = s.radial.as_ref().expect("radial profile");
+        let fines = |bin: usize| radial.mass_fraction[bin][0];
+        [
+            rms,
+            s.segregation_index.unwrap_or(f64::NAN),
+            fines(0),
+            fines(radial.mass_fraction.len() - 1),
+            s.discharge_rate.as_ref().map_or(f64::NAN, |f| f.mean),
+        ]
+    };
+    let names = ["discharge RMS", "segregation index", "fines at centre", "fines at wall", "mean rate kg/s"];
+    for (label, seeds) in &runs {
+        for (k, s) in seeds.iter().enumerate() {
+            println!("{label} seed +{k}: {:?}, wall time {:.0} s", figures(s), s.wall_time);
+        }
+    }
+    for (f, name) in names.iter().enumerate() {
+        let col = |e: usize| runs[e].1.iter().map(|s| figures(s)[f]).collect::<Vec<f64>>();
+        let (a, b) = (col(0), col(1));
+        let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
+        let range = |v: &[f64]| {
+            v.iter().copied().fold(f64::NEG_INFINITY, f64::max) - v.iter().copied().fold(f64::INFINITY, f64::min)
+        };
+        let (diff, scatter) = ((mean(&a) - mean(&b)).abs(), range(&a).max(range(&b)));
+        println!(
+            "{name}: sphere {:.4} (range {:.4}), rapier {:.4} (range {:.4}), difference {diff:.4}",
+            mean(&a),
+            range(&a),
+            mean(&b),
+            range(&b)
+        );
+        // The discharge RMS of the sphere engine's first seed against itself is 0; its other two
+        // seeds give the scatter.
+        assert!(diff <= scatter, "{name}: engines differ by {diff:.4}, beyond the seed scatter {scatter:.4}");
     }
 }

@@ -97,6 +97,19 @@ fn rapier_bed_resumed_ends_bit_identical_to_the_straight_run() {
     assert_eq!(fingerprint(&straight), fingerprint(&resumed));
 }
 
+/// The DEM law on rapier (issue #15): the snapshot holds the detection world (colliders, broad
+/// and narrow phase) and every contact's springs, so a resumed run is the straight run.
+#[test]
+fn rapier_dem_bed_resumed_ends_bit_identical_to_the_straight_run() {
+    let s = load("small-bed-hulls-dem.ron");
+    let straight = one_thread(|| run(&s, &opts(None, None, None))).unwrap_or_else(|e| panic!("{e}"));
+    let dir = fresh_dir("ckpt-rapier-dem-bed");
+    expect_interrupted(one_thread(|| run(&s, &opts(Some(&dir), None, Some(0.01)))));
+    let resumed = resume_latest(&dir, None).unwrap_or_else(|e| panic!("{e}"));
+    assert!(straight.frame.len() > 100);
+    assert_eq!(fingerprint(&straight), fingerprint(&resumed));
+}
+
 #[test]
 fn bad_checkpoints_are_refused_with_the_reason_and_the_older_one_offered() {
     let s = load("small-bed.ron");

@@ -1,6 +1,7 @@
 //! Same scene, same seed: bit-identical final frames run to run on one thread, and on one
 //! against two threads (every parallel loop works on fixed blocks and sums in a fixed order).
-//! The rapier engine too (Rapier's `parallel` solver is deterministic across thread counts).
+//! The rapier engine too, with either contact model (Rapier's `parallel` pipeline is
+//! deterministic across thread counts).
 
 use hopper_dem::engine::Frame;
 use hopper_dem::run::{run, RunOptions};
@@ -51,4 +52,17 @@ fn rapier_engine_is_bit_identical_run_to_run_and_across_threads() {
     assert!(a.len() > 200, "bed too small: {}", a.len());
     assert_eq!(bits(&a), bits(&b), "rapier: run to run");
     assert_eq!(bits(&a), bits(&c), "rapier: one against two threads");
+}
+
+/// The rapier engine's DEM law (issue #15): contacts are evaluated in parallel and summed in
+/// the narrow phase's pair order, so one and two threads agree to the bit.
+#[test]
+fn rapier_dem_law_is_bit_identical_run_to_run_and_across_threads() {
+    let a = final_frame_of("small-bed-hulls-dem.ron", 1);
+    let b = final_frame_of("small-bed-hulls-dem.ron", 1);
+    let c = final_frame_of("small-bed-hulls-dem.ron", 2);
+    assert!(a.len() > 100, "bed too small: {}", a.len());
+    assert_eq!(bits(&a), bits(&b), "rapier DEM: run to run");
+    assert_eq!(bits(&a), bits(&c), "rapier DEM: one against two threads");
+    assert_eq!(a.wall_force_n, c.wall_force_n);
 }

@@ -1,18 +1,25 @@
-//! The polyhedral engine on Rapier (rapier3d-f64): one rigid body per particle, convex hulls
-//! from `shapes/` or Rapier balls, the scene's walls as fixed solid colliders, a
-//! contact-modification hook for the material pair, and rolling resistance.
+//! The polyhedral engine on Rapier (rapier3d-f64): convex hulls from `shapes/` or balls, the
+//! scene's walls as fixed solid colliders, rolling resistance. Two contact models:
+//! - [`dem`] (`contact: Dem`, the default): the sphere engine's Hertz-Mindlin law on Rapier's
+//!   broad phase and parry's manifolds, so both engines run one law;
+//! - [`RapierEngine`] (`contact: Solver`, this module): Rapier's constraint solver, the fast
+//!   approximate variant.
 //!
-//! # Contact model: Rapier's solver, with the pair's coefficients (the design chosen, and why)
+//! # The solver model
 //! Rapier solves contacts as velocity constraints with a soft position correction, not as a
 //! force law. What each knob does, measured (tests in `tests/it/analytic_contacts.rs`, figures in
 //! `hopper-dem verify`):
-//! - **Restitution** is a velocity rule on newly touching points, applied after the substeps:
-//!   the hook sets the pair's `e` on every manifold. A ball rebounds at exactly the input `e`,
-//!   whatever the softness and dt; a cube landing face-down 1.3-2.2% below it (the four points
-//!   of a face are solved in sequence and the cube picks up a little spin). It is not
-//!   viscoelastic: no contact duration, no velocity dependence, and resting contacts get none.
-//! - **Friction** is an exact Coulomb cone per manifold (set per pair by the hook): a hull on an
-//!   incline sticks below atan μ and slides above it, at the analytic acceleration.
+//! - **Restitution** is a velocity rule on newly touching points, applied after the substeps. A
+//!   ball rebounds at exactly the input `e`, whatever the softness and dt; a cube landing
+//!   face-down 1.3-2.2% below it (the four points of a face are solved in sequence and the cube
+//!   picks up a little spin). It is not viscoelastic: no contact duration, no velocity
+//!   dependence, and resting contacts get none.
+//! - **Friction** is an exact Coulomb cone per manifold: a hull on an incline sticks below
+//!   atan μ and slides above it, at the analytic acceleration.
+//! - Each pair's friction and restitution: when the particles share one material, Rapier's
+//!   Average combine rule reproduces the pair table exactly (grains c_g = pair(g, g), each wall
+//!   material 2 pair(g, w) - c_g) and no collider carries a hook, so Rapier recycles contacts;
+//!   otherwise a `MODIFY_SOLVER_CONTACTS` hook sets them (hooked pairs are never recycled).
 //! - **Stiffness and damping** are one global spring on the penetration: the
 //!   `contact_softness` natural frequency f and damping ratio ζ (the solver's CFM/ERP), for every
 //!   pair alike; Rapier has no per-pair stiffness. We map the scene's materials onto it by the
@@ -22,11 +29,9 @@
 //!   the rebound is set by the restitution rule, and ζ < 1 made settled beds ring. Contacts with
 //!   walls use [`STATIC_STIFFNESS_FACTOR`] times f (at most 1 / (2 dt)).
 //!
-//! So the solver reproduces the input restitution and friction, which is what segregation and
-//! flow depend on; what it cannot reproduce is a Hertzian contact duration and stiffness per
-//! pair. The alternative, computing spring-dashpot forces in the hook's place and turning the
-//! solver off, would bring back the explicit engine's Rayleigh step (about 1e-6 s at coke
-//! stiffness) and lose the reason to use Rapier: its 10-100 times larger steps.
+//! So the solver reproduces the input restitution and friction; what it cannot reproduce is a
+//! Hertzian contact duration and stiffness per pair, or tangential history. Its steps are set by
+//! the particles' travel alone, so it runs at steps several times the DEM law's.
 //!
 //! Rolling resistance (CDT or EPSD, as on the sphere engine) is computed after each step from
 //! the manifolds' normal impulses and applied as torques during the next step (one step
@@ -98,6 +103,9 @@ struct RWall {
 pub struct RapierEngine {
     world: PhysicsWorld,
     hooks: MaterialHooks,
+    /// Per-material friction and restitution whose Average combine rule reproduces the pair
+    /// table, when there are such values: then no collider carries the hook.
+    combined: Option<Vec<(f64, f64)>>,
     classes: Vec<RClass>,
     parts: Vec<Body>,
     walls: Vec<RWall>,
@@ -129,25 +137,7 @@ impl RapierEngine {
     /// Builds the engine for a scene (walls, no particles yet).
     pub fn new(scene: &Scene) -> Result<RapierEngine, EngineError> {
         let n_mat = scene.materials.len();
-        let mut pairs = Vec::with_capacity(n_mat * n_mat);
-        for a in 0..n_mat {
-            for b in 0..n_mat {
-                pairs.push(match scene.pair(a, b) {
-                    Some(p) => PairCoeffs {
-                        friction: p.friction,
-                        restitution: p.restitution,
-                        rolling_friction: p.rolling_friction,
-                        rolling: p.rolling,
-                    },
-                    None => PairCoeffs {
-                        friction: 0.0,
-                        restitution: 0.0,
-                        rolling_friction: 0.0,
-                        rolling: crate::scene::schema::RollingModel::None,
-                    },
-                });
-            }
-        }
+        let pairs = pair_table(scene);
         let any_rolling = pairs.iter().any(|p| p.rolling != crate::scene::schema::RollingModel::None);
         let classes = scene.classes.iter().map(build_class).collect::<Result<Vec<_>, _>>()?;
         let f_hz = contact_frequency_hz(scene);
@@ -167,6 +157,7 @@ impl RapierEngine {
         ip.num_solver_iterations = solver_iterations(scene);
         let mut engine = RapierEngine {
             world,
+            combined: combined_coefficients(scene, &pairs, n_mat),
             hooks: MaterialHooks { pairs, n_mat },
             classes,
             parts: vec![],
@@ -198,16 +189,32 @@ impl RapierEngine {
             let material = scene.material_id(w.material()).unwrap_or(0) as u16;
             let body = self.world.insert_body(RigidBodyBuilder::fixed());
             for p in pieces {
-                let c = p
-                    .user_data(wall_tag(material, i as u32))
-                    .active_hooks(ActiveHooks::MODIFY_SOLVER_CONTACTS)
-                    .friction(0.0)
-                    .restitution(0.0);
+                let c = p.user_data(wall_tag(material, i as u32)).friction(0.0).restitution(0.0);
+                let c = self.with_coefficients(c, material);
                 self.world.insert_collider(c, Some(body));
             }
             self.walls.push(RWall { name: w.name().to_string(), body: Some(body) });
         }
         Ok(())
+    }
+
+    /// A collider with its material's combined coefficients, or with the hook that sets the
+    /// pair's (a hook turns off Rapier's contact recycling for the pair, so it is used only
+    /// when the combine rule cannot reproduce the table).
+    fn with_coefficients(&self, c: ColliderBuilder, material: u16) -> ColliderBuilder {
+        match self.combined.as_ref().and_then(|t| t.get(material as usize)) {
+            Some(&(mu, e)) => c
+                .friction(mu)
+                .restitution(e)
+                .friction_combine_rule(CoefficientCombineRule::Average)
+                .restitution_combine_rule(CoefficientCombineRule::Average),
+            None => c.active_hooks(ActiveHooks::MODIFY_SOLVER_CONTACTS),
+        }
+    }
+
+    /// Whether the colliders carry the contact-modification hook.
+    pub fn uses_hook(&self) -> bool {
+        self.combined.is_none()
     }
 
     fn check(&self, max_overlap: f64, worst: Option<u32>, other: Option<Side>) -> Result<(), EngineError> {
@@ -282,6 +289,61 @@ pub fn contact_frequency_hz(scene: &Scene) -> f64 {
         .fold(f64::INFINITY, f64::min);
     let f = if tc.is_finite() { 0.5 / tc } else { F_MIN_HZ };
     f.min(0.125 / scene.dt_s).max(F_MIN_HZ)
+}
+
+/// Whether the solver model needs the contact-modification hook for this scene (its pair table
+/// is not reproduced by Rapier's Average combine rule).
+pub fn solver_needs_hook(scene: &Scene) -> bool {
+    let n_mat = scene.materials.len();
+    combined_coefficients(scene, &pair_table(scene), n_mat).is_none()
+}
+
+/// Each material pair's coefficients, `[a * n_mat + b]` (zeros for a pair the scene lacks).
+fn pair_table(scene: &Scene) -> Vec<PairCoeffs> {
+    let n_mat = scene.materials.len();
+    let mut pairs = Vec::with_capacity(n_mat * n_mat);
+    for a in 0..n_mat {
+        for b in 0..n_mat {
+            pairs.push(match scene.pair(a, b) {
+                Some(p) => PairCoeffs {
+                    friction: p.friction,
+                    restitution: p.restitution,
+                    rolling_friction: p.rolling_friction,
+                    rolling: p.rolling,
+                },
+                None => PairCoeffs {
+                    friction: 0.0,
+                    restitution: 0.0,
+                    rolling_friction: 0.0,
+                    rolling: crate::scene::schema::RollingModel::None,
+                },
+            });
+        }
+    }
+    pairs
+}
+
+/// Per-material (friction, restitution) whose averages reproduce every pair a scene can
+/// produce, if the scene's particles share one material: c_g = pair(g, g) for the grains' g,
+/// c_w = 2 pair(g, w) - c_g for each wall material w (walls never meet walls), within [0, ∞)
+/// for friction and [0, 1] for restitution. `None` otherwise (the hook is needed).
+fn combined_coefficients(scene: &Scene, pairs: &[PairCoeffs], n_mat: usize) -> Option<Vec<(f64, f64)>> {
+    let g = scene.classes.first()?.material;
+    if scene.classes.iter().any(|c| c.material != g) {
+        return None;
+    }
+    let gg = pairs[g * n_mat + g];
+    let mut out = vec![(gg.friction, gg.restitution); n_mat];
+    for (m, o) in out.iter_mut().enumerate().filter(|(m, _)| *m != g) {
+        let gw = pairs[g * n_mat + m];
+        *o = (2.0 * gw.friction - gg.friction, 2.0 * gw.restitution - gg.restitution);
+        let exact = (0.5 * (o.0 + gg.friction) - gw.friction).abs() <= 1e-12
+            && (0.5 * (o.1 + gg.restitution) - gw.restitution).abs() <= 1e-12;
+        if o.0 < 0.0 || !(0.0..=1.0).contains(&o.1) || !exact {
+            return None;
+        }
+    }
+    Some(out)
 }
 
 /// Solver iterations: Rapier's 4, plus 2 per decade of the largest to smallest particle mass
@@ -375,10 +437,9 @@ impl Engine for RapierEngine {
                 .can_sleep(false);
             let body = self.world.insert_body(rb);
             let slot = self.parts.len() as u32;
-            let col = ColliderBuilder::new(c.shape.clone())
-                .density(c.density)
-                .user_data(particle_tag(c.material, slot))
-                .active_hooks(ActiveHooks::MODIFY_SOLVER_CONTACTS);
+            let col =
+                ColliderBuilder::new(c.shape.clone()).density(c.density).user_data(particle_tag(c.material, slot));
+            let col = self.with_coefficients(col, c.material);
             self.world.insert_collider(col, Some(body));
             self.parts.push(Body { id: ParticleId(self.next_id), class: np.class, body });
             self.next_id += 1;

@@ -147,11 +147,11 @@ impl DemEngine {
         let w = &mut self.world;
         for ((h, x), q) in self.p.collider.iter().zip(&self.p.x).zip(&self.p.q) {
             if let Some(c) = w.colliders.get_mut(*h) {
-                c.set_position(pose(x, q));
+                c.set_position(pose(x, q, self.scale));
             }
         }
         w.collision_pipeline.step(
-            self.prediction_m,
+            self.prediction,
             &mut w.islands,
             &mut w.broad_phase,
             &mut w.narrow_phase,
@@ -337,7 +337,7 @@ impl DemEngine {
         let b1 = Body { pose: *c1.position(), shape: c1.shape(), faces: &ci.faces };
         let b2 = Body { pose: *c2.position(), shape: c2.shape(), faces: &cj.faces };
         let mut pts = Vec::with_capacity(m.points.len());
-        let Some(n) = penetrating_points(m, &b1, &b2, &mut pts) else {
+        let Some(n) = penetrating_points(m, &b1, &b2, 1.0 / self.scale, &mut pts) else {
             return Contribution::None;
         };
         let points: Vec<Point> = pts.iter().map(|p| p.2).collect();
@@ -372,9 +372,9 @@ impl DemEngine {
         for m in pair.manifolds() {
             // The manifold's normal points from its first collider to its second.
             let (n, subshape) = if flip {
-                (penetrating_points(m, &bw, &bi, &mut pts).map(|n| -n), m.subshape1)
+                (penetrating_points(m, &bw, &bi, 1.0 / self.scale, &mut pts).map(|n| -n), m.subshape1)
             } else {
-                (penetrating_points(m, &bi, &bw, &mut pts), m.subshape2)
+                (penetrating_points(m, &bi, &bw, 1.0 / self.scale, &mut pts), m.subshape2)
             };
             let Some(n) = n else { continue };
             let points = pts.iter().map(|(f1, f2, p)| ((if flip { f2 } else { f1 }).0, *p)).collect();

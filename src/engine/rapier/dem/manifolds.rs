@@ -49,12 +49,13 @@ pub struct Body<'a> {
 }
 
 /// The penetrating points of `m` (side 1 and side 2 as in the manifold) with their side-1 and
-/// side-2 feature ids, into `out`; returns the unit normal from 1 to 2, world frame, or `None`
-/// when nothing penetrates.
+/// side-2 feature ids, into `out`, in metres (`unit`: metres per detection unit); returns the
+/// unit normal from 1 to 2, world frame, or `None` when nothing penetrates.
 pub fn penetrating_points(
     m: &ContactManifold,
     b1: &Body,
     b2: &Body,
+    unit: f64,
     out: &mut Vec<(PackedFeatureId, PackedFeatureId, Point)>,
 ) -> Option<DVec3> {
     out.clear();
@@ -69,7 +70,7 @@ pub fn penetrating_points(
     let mut witness = None;
     for pt in &m.points {
         let (a, b) = (p1 * pt.local_p1, p2 * pt.local_p2);
-        let gap = (b - a).dot(n);
+        let gap = (b - a).dot(n) * unit;
         if gap >= 0.0 {
             continue;
         }
@@ -80,7 +81,7 @@ pub fn penetrating_points(
         } else {
             (pt.fid1.0 as u64) << 32 | pt.fid2.0 as u64
         };
-        let point = Point { at: to_v3(0.5 * (a + b)), overlap_m: -gap, features };
+        let point = Point { at: to_v3(0.5 * (a + b) * unit), overlap_m: -gap, features };
         if pt.fid1 == PackedFeatureId::UNKNOWN && pt.fid2 == PackedFeatureId::UNKNOWN {
             witness = Some(point);
         } else {

@@ -25,6 +25,12 @@
 //! - Tangential and rolling springs are kept per contact (ball pairs and manifolds by the pair's
 //!   particle ids, wall contacts by wall and piece) and dropped when the contact ends.
 //!
+//! Detection runs in coordinates scaled by [`DemEngine::scale`] (1 / the smallest diameter), so
+//! that particles are about one length unit: Rapier's and parry's tolerances assume that size
+//! (the broad phase pads every leaf by 0.04 length units, parry reuses a manifold while its
+//! points moved less than 1e-3). At the millimetre scale unscaled, a 10 mm hull in a 10 cm box
+//! paired with nearly every other hull and a bed of 10,000 took gigabytes.
+//!
 //! Contacts are summed in the narrow phase's pair order after a parallel evaluation, so a run
 //! is bit-identical for any thread count and after a restore.
 
@@ -123,7 +129,10 @@ pub struct DemEngine {
     n_mat: usize,
     history: HashMap<PairKey, History>,
     gravity: V3,
-    prediction_m: f64,
+    /// Prediction distance of detection, in detection units.
+    prediction: f64,
+    /// Detection coordinates per metre (1 / the smallest diameter).
+    pub scale: f64,
     time_s: f64,
     steps: u64,
     next_id: u64,
@@ -135,11 +144,28 @@ fn gv(v: &V3) -> DVec3 {
     DVec3::new(v.x, v.y, v.z)
 }
 
-fn pose(x: &V3, q: &[f64; 4]) -> Pose {
-    Pose::from_parts(gv(x), DQuat::from_xyzw(q[1], q[2], q[3], q[0]))
+/// The detection pose of a particle at `x` (m) turned by `q`, in coordinates scaled by `k`.
+fn pose(x: &V3, q: &[f64; 4], k: f64) -> Pose {
+    Pose::from_parts(gv(x) * k, DQuat::from_xyzw(q[1], q[2], q[3], q[0]))
 }
 
-fn build_class(c: &crate::scene::Class) -> Result<DClass, EngineError> {
+/// A collider builder's shape and position scaled by `k` (walls are built in metres).
+fn scaled(b: ColliderBuilder, k: f64) -> Option<ColliderBuilder> {
+    let sh = &b.shape;
+    let shape = if let Some(p) = sh.as_convex_polyhedron() {
+        SharedShape::new(p.clone().scaled(DVec3::splat(k))?)
+    } else if let Some(c) = sh.as_cuboid() {
+        SharedShape::new(c.scaled(DVec3::splat(k)))
+    } else if let Some(t) = sh.as_trimesh() {
+        SharedShape::new(t.clone().scaled(DVec3::splat(k)))
+    } else {
+        return None;
+    };
+    let at = Pose::from_parts(b.position.translation * k, b.position.rotation);
+    Some(ColliderBuilder::new(shape).position(at))
+}
+
+fn build_class(c: &crate::scene::Class, k: f64) -> Result<(DClass, SharedShape), EngineError> {
     let shape = super::class_shape(c)?;
     let ball = matches!(c.shape, ClassShape::Sphere);
     let density = c.mass_kg / (std::f64::consts::PI * c.diameter_m.powi(3) / 6.0);
@@ -152,16 +178,30 @@ fn build_class(c: &crate::scene::Class) -> Result<DClass, EngineError> {
         let axes = nalgebra::UnitQuaternion::new_normalize(nalgebra::Quaternion::new(fr.w, fr.x, fr.y, fr.z));
         Inertia { moments_kg_m2: V3::new(pi.x, pi.y, pi.z), axes }
     };
-    Ok(DClass {
-        faces: manifolds::face_normals(&*shape),
-        shape,
-        ball,
-        material: c.material as u16,
-        radius_m: c.radius_m(),
-        mass_kg: c.mass_kg,
-        inertia,
-        ball_inertia_kg_m2,
-    })
+    // The same shape, in detection coordinates.
+    let detect = match (&c.shape, ball) {
+        (_, true) => SharedShape::ball(c.radius_m() * k),
+        (_, false) => {
+            let p = shape.as_convex_polyhedron().cloned().and_then(|p| p.scaled(DVec3::splat(k)));
+            SharedShape::new(p.ok_or_else(|| EngineError::Unsupported {
+                engine: "rapier",
+                what: format!("class \"{}\": its hull could not be scaled for detection", c.name),
+            })?)
+        }
+    };
+    Ok((
+        DClass {
+            faces: manifolds::face_normals(&*shape),
+            shape: detect.clone(),
+            ball,
+            material: c.material as u16,
+            radius_m: c.radius_m(),
+            mass_kg: c.mass_kg,
+            inertia,
+            ball_inertia_kg_m2,
+        },
+        detect,
+    ))
 }
 
 impl DemEngine {
@@ -170,7 +210,9 @@ impl DemEngine {
         let n_mat = scene.materials.len();
         let none = Law { e_star: 0.0, g_star: 0.0, damp: 0.0, mu: 0.0, mu_r: 0.0, rolling: RollingModel::None };
         let law = |a: u16, b: usize| scene.pair(a as usize, b).map_or(none, Law::from_pair);
-        let classes = scene.classes.iter().map(build_class).collect::<Result<Vec<_>, _>>()?;
+        let scale = 1.0 / scene.min_diameter_m();
+        let classes =
+            scene.classes.iter().map(|c| build_class(c, scale).map(|b| b.0)).collect::<Result<Vec<_>, _>>()?;
         let mut pair_consts = vec![];
         for a in &classes {
             for b in &classes {
@@ -200,8 +242,9 @@ impl DemEngine {
             history: HashMap::new(),
             gravity: V3::new(g[0], g[1], g[2]),
             // Manifolds are recomputed from the current poses every step, so pairs only need to
-            // be found before they touch: a tenth of the smallest diameter.
-            prediction_m: 0.1 * scene.min_diameter_m(),
+            // be found before they touch: a tenth of the smallest diameter (detection units).
+            prediction: 0.1,
+            scale,
             time_s: 0.0,
             steps: 0,
             next_id: 0,
@@ -228,9 +271,12 @@ impl DemEngine {
                     .ok_or_else(|| unsupported(format!("wall \"{}\": a facet hull failed", w.name())))?;
                 for (k, b) in built.into_iter().enumerate() {
                     faces.push(manifolds::face_normals(&*b.shape));
+                    let b = scaled(b, self.scale)
+                        .ok_or_else(|| unsupported(format!("wall \"{}\": a piece could not be scaled", w.name())))?;
                     let c = b
                         .user_data(WALL_BIT | (i as u128) << 32 | k as u128)
                         .collision_groups(InteractionGroups::new(WALLS, HULLS, InteractionTestMode::And))
+                        .solver_groups(InteractionGroups::none())
                         .active_collision_types(ActiveCollisionTypes::all());
                     pieces.push(self.world.colliders.insert(c));
                 }
@@ -274,9 +320,10 @@ impl Engine for DemEngine {
             };
             let slot = self.p.id.len();
             let col = ColliderBuilder::new(c.shape.clone())
-                .position(pose(&x, &q))
+                .position(pose(&x, &q, self.scale))
                 .user_data(slot as u128)
                 .collision_groups(groups)
+                .solver_groups(InteractionGroups::none())
                 .active_collision_types(ActiveCollisionTypes::all());
             let w = v3(&np.angular_velocity_rad_per_s);
             let p = &mut self.p;
