@@ -41,6 +41,11 @@ impl NewParticle {
             .chain(&self.angular_velocity_rad_per_s)
             .all(|c| c.is_finite())
     }
+
+    /// Whether the motion and the orientation are all finite (what a rigid body needs).
+    pub fn pose_is_finite(&self) -> bool {
+        self.motion_is_finite() && self.orientation.iter().all(|c| c.is_finite())
+    }
 }
 
 /// What an insertion did.

@@ -19,11 +19,14 @@
 //!   total force does not jump when the manifold gains or loses points, whatever the points
 //!   parry reports (it adds clipped edge crossings at non-zero depth when a contact's incident
 //!   feature turns from a vertex to a face). A law summing a Hertz force per point jumped
-//!   there, and an elastic hull gas gained a quarter of its energy in 0.5 s.
+//!   there.
 //! - The elastic force is the gradient of 8/15 E* √R* δ^{5/2} when it acts at the deepest
 //!   point; the weights put it there as soon as one point is clearly the deepest (a point at
 //!   half the depth gets 6% of a deepest one's share), and at the centre of a face that lands
-//!   flat, where all depths are equal, so a symmetric landing rebounds straight.
+//!   flat, where all depths are equal, so a symmetric landing rebounds straight. Where the
+//!   weights move the point of application (a manifold whose points parry changes mid-contact)
+//!   the law is not exactly conservative: an elastic coke-a gas in a box ends 0.5 s 5% off its
+//!   energy (`tests/it/analytic_contacts.rs`, ignored).
 //! - Restitution depends on β alone for this law (it is scale-free, see [`super::normal`]): a
 //!   face, an edge or a vertex landing rebounds at the input e.
 //!

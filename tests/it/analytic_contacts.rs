@@ -154,8 +154,9 @@ fn assert_check(c: verify::Check) {
 }
 
 /// Open in issue #15: parry's manifold switches a contact's incident feature from a vertex to a
-/// face mid-contact and adds clipped edge crossings at non-zero depth, so the per-point law is
-/// not the gradient of a potential there. Measured: +24% energy in 0.5 s (the issue asks 0.5%).
+/// face mid-contact and adds clipped edge crossings at non-zero depth, which moves where the
+/// force acts, so the law is not the gradient of a potential there. Measured: +5.4% energy in
+/// 0.5 s (the issue asks 0.5%).
 #[test]
 #[ignore = "open (#15): the polyhedral law gains energy in an elastic hull gas"]
 fn rapier_dem_law_elastic_hull_gas_keeps_its_energy() {
@@ -163,7 +164,7 @@ fn rapier_dem_law_elastic_hull_gas_keeps_its_energy() {
 }
 
 /// Open in issue #15, same cause as the hull gas: a bed of 144 coke-a hulls still moves after
-/// 0.4 s (KE / m 4e-5 J/kg, drift 2 mm in 0.1 s).
+/// 0.4 s (KE / m 1.3e-5 J/kg).
 #[test]
 #[ignore = "open (#15): a coke-a hull bed on the DEM law does not come to rest"]
 fn rapier_dem_law_hull_bed_comes_to_rest() {

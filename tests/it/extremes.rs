@@ -27,7 +27,8 @@ impl Case {
     fn bed(engine: &'static str) -> Case {
         Case {
             engine,
-            dt: if engine == "Rapier" { "Fixed(5.0e-5)".into() } else { "RayleighFraction(0.2)".into() },
+            // Both engines run the explicit DEM law (rapier's default contact model).
+            dt: "RayleighFraction(0.2)".into(),
             restitution: 0.5,
             friction: 0.5,
             rolling_friction: 0.1,
@@ -127,7 +128,7 @@ fn time_steps_of_a_hundredth_and_a_half_of_the_rayleigh_step_run() {
         for (f, time) in [(0.01, 0.001), (0.5, 0.02)] {
             let case = Case { dt: format!("RayleighFraction({f})"), time_s: time, ..Case::bed(engine) };
             let s = case.scene().unwrap_or_else(|e| panic!("{e}"));
-            if f > 0.4 && engine == "Sphere" {
+            if f > 0.4 {
                 assert!(
                     s.warnings.iter().any(|w| w.to_string().contains("T_R")),
                     "{engine}: no warning at {f} T_R: {:?}",
@@ -172,9 +173,9 @@ fn a_ten_metre_per_second_impact_on_the_floor_rebounds_at_the_restitution() {
         };
         let o = runs_sanely(&case);
         let vz = o.frame.velocity_m_per_s[0][2];
-        // Rebound at e * 10 m/s less 4 ms of gravity (0.04 m/s). Measured: sphere 4.924 (e off
-        // by 0.004: the damping calibration holds at 10 m/s too), rapier 4.962 (its restitution
-        // rule is exact for a ball). 0.1 m/s is an error of 0.01 in e, half the verify tolerance.
+        // Rebound at e * 10 m/s less 4 ms of gravity (0.04 m/s). Measured: 4.924 on the sphere
+        // engine (e off by 0.004: the damping calibration holds at 10 m/s too), and the same law
+        // on rapier. 0.1 m/s is an error of 0.01 in e, half the verify tolerance.
         let want = 0.5 * 10.0 - 9.81 * 0.004;
         assert!((vz - want).abs() < 0.1, "{engine}: rebound {vz} m/s, want about {want}");
     }

@@ -424,7 +424,7 @@ impl Engine for RapierEngine {
     fn insert(&mut self, batch: &[NewParticle]) -> InsertReport {
         let mut rep = InsertReport::default();
         for np in batch {
-            let finite = np.motion_is_finite() && np.orientation.iter().all(|c| c.is_finite());
+            let finite = np.pose_is_finite();
             let Some(c) = self.classes.get(np.class as usize).filter(|_| finite) else {
                 rep.rejected += 1;
                 continue;

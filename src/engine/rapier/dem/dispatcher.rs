@@ -5,9 +5,10 @@
 //! moved less than 1e-3 of a length unit and the normal turned less than 1°. Those thresholds
 //! assume bodies of about a unit: at the millimetre scale a grain can slide a whole millimetre
 //! on a frozen manifold, so a vertex that approaches the other body is added only once it is
-//! already deep, and an elastic drop gained up to 30% of its energy. Marking each manifold as
-//! deformed before the update turns the reuse off; the old points are still used to match the
-//! new ones.
+//! already deep. Detection runs at unit scale ([`super::DemEngine::scale`]), where the
+//! thresholds fit, and marking each manifold as deformed before the update turns the reuse off
+//! altogether, so every gap is this step's; the old points are still used to match the new
+//! ones.
 
 use rapier3d_f64::geometry::{ContactData, ContactManifoldData};
 use rapier3d_f64::parry::math::{Pose, Real, Vector};

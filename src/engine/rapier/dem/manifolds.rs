@@ -10,9 +10,8 @@
 //! - The witness point duplicates a clipped point when a vertex or an edge lies on a face, at a
 //!   depth equal to it up to the search's round-off, and is the only point of an edge-edge
 //!   crossing. It is kept only when it is deeper than every clipped point by more than
-//!   [`WITNESS_MARGIN`]: kept whenever it was deeper at all, a vertex counted twice on some steps
-//!   and once on others, and an elastic hull dropped on a plate left with 0.83 to 1.18 times its
-//!   energy; with the margin, within 2e-4.
+//!   [`WITNESS_MARGIN`]; kept whenever it was deeper at all (round-off), a vertex would count
+//!   twice on some steps and once on others.
 
 use crate::material::contact::V3;
 use crate::material::manifold::Point;
