@@ -8,8 +8,12 @@ use serde::Serialize;
 /// Particle-steps per second per thread assumed for run-time estimates: the settled bed of
 /// record measured 1.9e6 to 2.6e6 on one thread here; flowing scenes run slower.
 pub const SPHERE_STEPS_PER_S_PER_THREAD: f64 = 2.0e6;
-/// Body-steps per second per thread assumed for the rapier engine (RAPIER-NOTES, hulls).
-pub const RAPIER_STEPS_PER_S_PER_THREAD: f64 = 7.5e4;
+/// Body-steps per second per thread assumed for the rapier engine's solver model (the 10k hull
+/// bed without hook: 5.4e4 on one thread).
+pub const RAPIER_STEPS_PER_S_PER_THREAD: f64 = 5.5e4;
+/// Body-steps per second per thread assumed for the rapier engine's DEM law (the 10k hull bed:
+/// 3.6e4 on one thread).
+pub const RAPIER_DEM_STEPS_PER_S_PER_THREAD: f64 = 3.5e4;
 /// Bytes per particle assumed for memory estimates, sphere engine (measured 890 to 1,050 on
 /// the benchmark beds; frames and records add some).
 pub const SPHERE_BYTES_PER_PARTICLE: f64 = 1200.0;
@@ -224,6 +228,9 @@ fn estimate(s: &Scene, n: f64, fill_mass: f64) -> Estimate {
     let steps = (simulated / s.dt_s).ceil();
     let (rate, bytes) = match s.engine {
         EngineKind::Sphere => (SPHERE_STEPS_PER_S_PER_THREAD, SPHERE_BYTES_PER_PARTICLE),
+        EngineKind::Rapier if s.file.contact == ContactModel::Dem => {
+            (RAPIER_DEM_STEPS_PER_S_PER_THREAD, RAPIER_BYTES_PER_PARTICLE)
+        }
         EngineKind::Rapier => (RAPIER_STEPS_PER_S_PER_THREAD, RAPIER_BYTES_PER_PARTICLE),
     };
     Estimate {
