@@ -166,10 +166,10 @@ impl DemEngine {
     /// contact count and the deepest contact.
     fn forces(&mut self, dt: f64) -> (usize, Worst) {
         let (mut contacts, mut worst) = self.ball_wall_pass(dt);
-        let (pairs, hulls_on_walls) = self.pair_pass(dt);
+        let (pairs, hulls_on_walls, wall_history) = self.pair_pass(dt);
         contacts += pairs.0;
         worst.note(pairs.1.ratio, pairs.1.at, pairs.1.with);
-        let (k, w) = self.hull_wall_pass(hulls_on_walls, dt);
+        let (k, w) = self.hull_wall_pass(hulls_on_walls, &wall_history, dt);
         contacts += k;
         worst.note(w.ratio, w.at, w.with);
         (contacts, worst)
@@ -238,9 +238,11 @@ impl DemEngine {
         total
     }
 
-    /// Every narrow-phase pair of particles, evaluated in parallel and summed in pair order;
-    /// hulls' manifolds with wall pieces are returned for [`DemEngine::hull_wall_pass`].
-    fn pair_pass(&mut self, dt: f64) -> ((usize, Worst), Vec<WallManifold>) {
+    /// Every narrow-phase pair of particles, evaluated in parallel and summed in pair order.
+    /// The history keeps the pairs met this step; hulls' manifolds with wall pieces and the wall
+    /// contacts' histories of the last step are returned for [`DemEngine::hull_wall_pass`].
+    #[allow(clippy::type_complexity)]
+    fn pair_pass(&mut self, dt: f64) -> ((usize, Worst), Vec<WallManifold>, HashMap<PairKey, History>) {
         let pairs: Vec<&ContactPair> = self.world.narrow_phase.contact_pairs().collect();
         let out: Vec<Contribution> = pairs.par_iter().map(|pair| self.contribution(pair, dt)).collect();
         let mut next: HashMap<PairKey, History> = HashMap::with_capacity(self.history.len());
@@ -262,9 +264,8 @@ impl DemEngine {
             }
         }
         // Pair contacts not met this step end with it; wall contacts are the wall pass's.
-        next.extend(self.history.drain().filter(|(k, _)| is_wall_key(k)));
-        self.history = next;
-        ((count, worst), on_walls)
+        let walls = std::mem::replace(&mut self.history, next).into_iter().filter(|(k, _)| is_wall_key(k)).collect();
+        ((count, worst), on_walls, walls)
     }
 
     /// What one narrow-phase pair contributes.
@@ -393,9 +394,15 @@ impl DemEngine {
         }
     }
 
-    /// Hulls against wall pieces, in (particle, wall, piece) order. Where a hull touches two
-    /// pieces of one wall at a seam, a vertex seen in both keeps only its deeper point.
-    fn hull_wall_pass(&mut self, mut ms: Vec<WallManifold>, dt: f64) -> (usize, Worst) {
+    /// Hulls against wall pieces, in (particle, wall, piece) order, each with its history of the
+    /// last step from `last`. Where a hull touches two pieces of one wall at a seam, a vertex
+    /// seen in both keeps only its deeper point.
+    fn hull_wall_pass(
+        &mut self,
+        mut ms: Vec<WallManifold>,
+        last: &HashMap<PairKey, History>,
+        dt: f64,
+    ) -> (usize, Worst) {
         ms.sort_by_key(|m| (m.slot, m.wall, m.piece));
         let mut start = 0;
         while start < ms.len() {
@@ -413,7 +420,7 @@ impl DemEngine {
             let cl = &self.classes[self.p.class[k] as usize];
             let pc = &self.wall_consts[self.p.class[k] as usize * self.n_mat + self.walls[m.wall].material as usize];
             let key = (self.p.id[k].0, wall_key(m.wall, m.piece));
-            let mut hist = self.history.get(&key).copied().unwrap_or_default();
+            let mut hist = last.get(&key).copied().unwrap_or_default();
             let points: Vec<Point> = m.points.iter().map(|(_, p)| *p).collect();
             let out = manifold::evaluate(pc, m.n, &points, &self.motion(k), &Motion::WALL, &mut hist, dt);
             self.p.f[k] += out.f;
@@ -424,13 +431,7 @@ impl DemEngine {
             let deepest = points.iter().map(|p| p.overlap_m).fold(0.0, f64::max);
             worst.note(deepest / (2.0 * cl.radius_m), k, -(m.wall as i64) - 1);
         }
-        // Wall contacts not met this step end: their history goes.
-        let seen: std::collections::HashSet<PairKey> = ms
-            .iter()
-            .filter(|m| !m.points.is_empty())
-            .map(|m| (self.p.id[m.slot].0, wall_key(m.wall, m.piece)))
-            .collect();
-        self.history.retain(|k, _| !is_wall_key(k) || seen.contains(k));
+        // Wall contacts not met this step were left in `last`: their history goes with it.
         (count, worst)
     }
 
