@@ -380,9 +380,9 @@ pub fn no_rocking() -> Vec<Check> {
     ]
 }
 
-/// Hulls of `shape` placed on a lattice in a box with random orientations (seeded).
-fn lattice(shape: &Hull, n: usize, pitch: f64, layers: usize, z0: f64, v: f64, seed: u64) -> Vec<NewParticle> {
-    let _ = shape;
+/// Particles of class 0 on an n x n x `layers` lattice of `pitch` from height `z0`, with random
+/// orientations and velocities of about `v` in random directions (seeded).
+fn lattice(n: usize, pitch: f64, layers: usize, z0: f64, v: f64, seed: u64) -> Vec<NewParticle> {
     let mut rng = rand_pcg::Pcg64::new(seed as u128, 0xa02bdbf7bb3c0a7);
     let mut ps = vec![];
     for k in 0..layers {
@@ -416,9 +416,9 @@ pub fn hull_bed_at_rest() -> Vec<Check> {
     let coke = builtin_shape("coke-a");
     let base = scene(SOFT, STEEL, D, c, walls, [0.0, 0.0, -G], TimeStep::RayleighFraction(0.2));
     let dt = base.dt_s;
-    let s = on_rapier(base, Some(coke.clone()));
+    let s = on_rapier(base, Some(coke));
     let pitch = 1.05 * 2.0 * 0.77 * D;
-    let ps = lattice(&coke, (l / pitch) as usize, pitch, 4, 0.1 * pitch, 0.0, 11);
+    let ps = lattice((l / pitch) as usize, pitch, 4, 0.1 * pitch, 0.0, 11);
     let mut e = dem(&s, &ps);
     let ke = |f: &Frame| f.kinetic_energy_j() / f.total_mass_kg();
     let f1 = run(&mut e, dt, (0.4 / dt) as u64, |_, _| {});
@@ -441,24 +441,20 @@ pub fn hull_bed_at_rest() -> Vec<Check> {
 /// two poses, so only the integrator's error (dt = 0.05 T_R, about 50 steps per contact) and
 /// the manifold's changes of feature can move it.
 pub fn hull_gas() -> Check {
-    hull_gas_of(Some("coke-a"), 0.05, true)
-}
-
-/// [`hull_gas`] for another shape (None: balls), step (fraction of T_R) and with or without
-/// the box (without it the particles fly apart after their first collisions).
-pub fn hull_gas_of(shape: Option<&str>, dt_fraction: f64, boxed: bool) -> Check {
     let l = 0.06;
-    let walls = if boxed {
-        vec![WallSpec::Box { name: "box".into(), material: "wall".into(), min: [0.0; 3], max: [l; 3], open_top: false }]
-    } else {
-        vec![]
-    };
-    let coke = builtin_shape(shape.unwrap_or("coke-a"));
-    let base = scene(SOFT, STEEL, D, Coeffs::ELASTIC, walls, [0.0; 3], TimeStep::RayleighFraction(dt_fraction));
+    let walls = vec![WallSpec::Box {
+        name: "box".into(),
+        material: "wall".into(),
+        min: [0.0; 3],
+        max: [l; 3],
+        open_top: false,
+    }];
+    let coke = builtin_shape("coke-a");
+    let base = scene(SOFT, STEEL, D, Coeffs::ELASTIC, walls, [0.0; 3], TimeStep::RayleighFraction(0.05));
     let dt = base.dt_s;
-    let s = on_rapier(base, shape.map(|_| coke.clone()));
+    let s = on_rapier(base, Some(coke));
     let pitch = l / 3.0;
-    let ps = lattice(&coke, 3, pitch, 3, 0.0, 1.0, 3);
+    let ps = lattice(3, pitch, 3, 0.0, 1.0, 3);
     let mut e = dem(&s, &ps);
     let mut f0 = Frame::default();
     e.frame(&mut f0);
@@ -471,6 +467,5 @@ pub fn hull_gas_of(shape: Option<&str>, dt_fraction: f64, boxed: bool) -> Check 
         }
     });
     let e1 = end.expect("a step without contact after 0.5 s");
-    let what = shape.map_or("balls".to_string(), |s| format!("{s} hulls"));
-    Check::rel(format!("rapier (DEM) elastic gas of {} {what}: energy after 0.5 s", ps.len()), "J", e0, e1, 0.005)
+    Check::rel(format!("rapier (DEM) elastic gas of {} coke-a hulls: energy after 0.5 s", ps.len()), "J", e0, e1, 0.005)
 }
