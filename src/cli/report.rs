@@ -44,8 +44,11 @@ pub fn print_run(s: &Summary, dir: &Path) {
     if let Some(f) = &s.discharge_rate {
         println!("  discharge rate {:.4} kg/s, cv {:.3}, longest stall {:.4} s", f.mean, f.cv, f.longest_stall_s);
     }
-    if let Some(b) = s.bulk_density {
-        println!("  bulk density after settling {b:.1} kg/m3");
+    if let Some(b) = &s.bulk_density {
+        println!(
+            "  bulk density after settling {:.1} kg/m3, solid fraction {:.3} ({} particles in a column of radius {:.4} m, z {:.4} to {:.4} m)",
+            b.kg_per_m3, b.solid_fraction, b.particles, b.column_radius_m, b.z_min_m, b.z_max_m
+        );
     }
     println!("  max overlap {:.4} d; outputs in {}", s.stability.max_overlap_ratio, dir.display());
 }

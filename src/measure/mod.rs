@@ -196,10 +196,29 @@ pub fn flow_continuity(records: &[DischargeRecord], dt_s: f64) -> Option<Flow> {
     Some(Flow { mean, cv, longest_stall_s, mass_kg: total, duration_s: recs[recs.len() - 1].time_s - recs[0].time_s })
 }
 
-/// Bulk density of a settled bed, kg/m³: particle mass with centres in a central column of
-/// 0.3 times the bed's radial extent, between two largest diameters above the column's lowest
-/// particle and below its top minus the drop of a 35° heap over the column radius.
-pub fn bulk_density(frame: &Frame) -> Option<f64> {
+/// Bulk density of a settled bed and the column it was measured in.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct BulkDensity {
+    /// Particle mass per column volume, kg/m³.
+    pub kg_per_m3: f64,
+    /// Particle volume (equivalent-volume spheres) per column volume.
+    pub solid_fraction: f64,
+    /// Radius of the column about the z axis, m.
+    pub column_radius_m: f64,
+    /// Lower end of the column, m.
+    pub z_min_m: f64,
+    /// Upper end of the column, m.
+    pub z_max_m: f64,
+    /// Particles with centres in the column.
+    pub particles: usize,
+}
+
+/// Bulk density of a settled bed: particle mass with centres in a central column about the z
+/// axis of 0.3 times the bed's radial extent, between two largest diameters above the column's
+/// lowest particle and below its top minus the drop of a 35° heap over the column radius (so
+/// that neither the floor's nor the free surface's loose layer counts). `None` below 50
+/// particles or when that leaves less than one largest diameter of height.
+pub fn bulk_density(frame: &Frame) -> Option<BulkDensity> {
     if frame.len() < 50 {
         return None;
     }
@@ -215,12 +234,19 @@ pub fn bulk_density(frame: &Frame) -> Option<f64> {
     if z_hi <= z_lo + d_max {
         return None;
     }
-    let m: f64 = col
-        .iter()
-        .filter(|&&i| frame.position_m[i][2] >= z_lo && frame.position_m[i][2] < z_hi)
-        .map(|&i| frame.mass_kg[i])
-        .sum();
-    Some(m / (std::f64::consts::PI * rc * rc * (z_hi - z_lo)))
+    let inside: Vec<usize> =
+        col.into_iter().filter(|&i| frame.position_m[i][2] >= z_lo && frame.position_m[i][2] < z_hi).collect();
+    let m: f64 = inside.iter().map(|&i| frame.mass_kg[i]).sum();
+    let v: f64 = inside.iter().map(|&i| 4.0 / 3.0 * std::f64::consts::PI * frame.radius_m[i].powi(3)).sum();
+    let column_m3 = std::f64::consts::PI * rc * rc * (z_hi - z_lo);
+    Some(BulkDensity {
+        kg_per_m3: m / column_m3,
+        solid_fraction: v / column_m3,
+        column_radius_m: rc,
+        z_min_m: z_lo,
+        z_max_m: z_hi,
+        particles: inside.len(),
+    })
 }
 
 #[cfg(test)]

@@ -109,8 +109,8 @@ pub struct Summary {
     pub discharge_rate: Option<Flow>,
     /// Mass balance.
     pub mass_balance: MassBalance,
-    /// Bulk density after the last settle, kg/m³.
-    pub bulk_density: Option<f64>,
+    /// Bulk density and solid fraction after the last settle, with the column measured.
+    pub bulk_density: Option<crate::measure::BulkDensity>,
     /// Stability.
     pub stability: Stability,
     /// Final particle states (placed-particle scenes only).

@@ -17,7 +17,7 @@ use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
 /// Version of the checkpoint format; bump it whenever a saved type changes.
-pub const FORMAT_VERSION: u32 = 1;
+pub const FORMAT_VERSION: u32 = 2;
 /// First bytes of every checkpoint file.
 pub const MAGIC: &[u8; 8] = b"HDEMCKPT";
 /// Checkpoints kept in a run's folder (older ones are deleted after a new one is in place).
@@ -46,7 +46,7 @@ pub struct RunnerState {
     pub(crate) energy_ref: Option<(f64, f64)>,
     pub(crate) radial_after_fill: Option<Radial>,
     pub(crate) radial_after_settle: Option<Radial>,
-    pub(crate) bulk_density: Option<f64>,
+    pub(crate) bulk_density: Option<crate::measure::BulkDensity>,
     pub(crate) last_stats: StepStats,
     pub(crate) stage_t0_s: f64,
     pub(crate) wall_time_s: f64,

@@ -152,7 +152,7 @@ pub struct Runner<'a> {
     pub(crate) energy_ref: Option<(f64, f64)>,
     pub(crate) radial_after_fill: Option<measure::Radial>,
     pub(crate) radial_after_settle: Option<measure::Radial>,
-    pub(crate) bulk_density: Option<f64>,
+    pub(crate) bulk_density: Option<crate::measure::BulkDensity>,
     pub(crate) last_stats: crate::engine::StepStats,
     pub(crate) started: Instant,
     pub(crate) progress: progress::Progress,

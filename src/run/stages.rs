@@ -53,12 +53,20 @@ enum Phase {
     Pour { pour: Box<Pour>, limit_s: f64, event_steps: u64 },
     /// The stream is in; `n` steps for the last of it to land.
     Land { pour: Box<Pour>, n: u64 },
-    /// `Settle`: the last kinetic energy per unit mass, J/kg.
-    Settle { ke_per_kg: f64 },
+    /// `Settle`: the kinetic energy per unit mass at the last check and at the one before, J/kg.
+    Settle { ke_per_kg: f64, previous_ke_per_kg: f64 },
     /// `Discharge`: the charge at the gate's opening, kg, and the last outflow time, s.
     Discharge { charge_kg: f64, last_out_s: f64 },
     /// Finished (a packed fill finishes at once).
     Done { completed: bool, ended_by: String },
+}
+
+/// The settle criterion: the kinetic energy per unit mass is below the limit and has fallen since
+/// the check before (or is exactly zero). A charge placed at rest in the air starts below any
+/// limit, but while it falls freely its kinetic energy rises from check to check, so it counts as
+/// settled only once it has landed and the energy it gained has been dissipated again.
+pub fn at_rest(ke_per_kg: f64, previous_ke_per_kg: f64, limit: f64) -> bool {
+    ke_per_kg < limit && (ke_per_kg < previous_ke_per_kg || ke_per_kg == 0.0)
 }
 
 /// Lowest point of the scene's walls, m (for the default capture plane).
@@ -135,7 +143,10 @@ impl Runner<'_> {
                 let event_steps = ((pour.interval_s / self.dt_s).floor() as u64).max(1);
                 Phase::Pour { pour: Box::new(pour), limit_s, event_steps }
             }
-            StageSpec::Settle { .. } => Phase::Settle { ke_per_kg: f64::INFINITY },
+            StageSpec::Settle { .. } => {
+                self.engine.frame(&mut self.frame);
+                Phase::Settle { ke_per_kg: self.frame_ke_per_kg(), previous_ke_per_kg: f64::INFINITY }
+            }
             StageSpec::Discharge { open, .. } => {
                 for name in open {
                     self.engine.command(&WallCommand::Remove(name.clone()))?;
@@ -236,11 +247,11 @@ impl Runner<'_> {
                     self.capture(z_cap, false)?;
                 }
             }
-            Phase::Settle { ke_per_kg } => {
+            Phase::Settle { ke_per_kg, previous_ke_per_kg } => {
                 let StageSpec::Settle { until: SettleUntil::KineticEnergyPerMassBelow(limit), max_time } = st else {
                     unreachable!("a Settle cursor on a {}", stage_name(st))
                 };
-                if t >= *max_time || *ke_per_kg < *limit {
+                if t >= *max_time {
                     let (done, msg) = self.end_settle(*ke_per_kg, *limit, *max_time, t);
                     c.phase = Phase::Done { completed: done, ended_by: msg };
                     return Ok(None);
@@ -248,7 +259,13 @@ impl Runner<'_> {
                 self.step()?;
                 c.s += 1;
                 if c.s % every == 0 {
-                    *ke_per_kg = self.settle_check(z_cap)?;
+                    let ke = self.settle_check(z_cap)?;
+                    *previous_ke_per_kg = std::mem::replace(ke_per_kg, ke);
+                    if at_rest(ke, *previous_ke_per_kg, *limit) {
+                        let t = self.engine.time_s() - c.t0_s;
+                        let (done, msg) = self.end_settle(ke, *limit, *max_time, t);
+                        c.phase = Phase::Done { completed: done, ended_by: msg };
+                    }
                 }
             }
             Phase::Discharge { charge_kg, last_out_s } => {
@@ -307,8 +324,17 @@ impl Runner<'_> {
         self.engine.frame(&mut self.frame);
         self.capture(z_cap, false)?;
         self.check_energy()?;
+        Ok(self.frame_ke_per_kg())
+    }
+
+    /// Kinetic energy per unit mass of the current frame, J/kg (0 for an empty scene).
+    fn frame_ke_per_kg(&self) -> f64 {
         let m = self.frame.total_mass_kg();
-        Ok(if m > 0.0 { self.frame.kinetic_energy_j() / m } else { 0.0 })
+        if m > 0.0 {
+            self.frame.kinetic_energy_j() / m
+        } else {
+            0.0
+        }
     }
 
     /// The pour's record once its stream has landed; particles never inserted count as rejected.
@@ -328,7 +354,7 @@ impl Runner<'_> {
 
     fn end_settle(&mut self, ke_m: f64, limit: f64, max_time: f64, t: f64) -> (bool, String) {
         self.engine.frame(&mut self.frame);
-        self.bulk_density = measure::bulk_density(&self.frame).or(self.bulk_density);
+        self.bulk_density = measure::bulk_density(&self.frame).or(self.bulk_density.take());
         self.radial_after_settle = self.radial_now();
         if ke_m < limit {
             (true, format!("kinetic energy {ke_m:.3e} J/kg below {limit:.3e} after {t:.4} s"))
@@ -394,5 +420,24 @@ impl Runner<'_> {
             )));
         }
         Ok(None)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::at_rest;
+
+    #[test]
+    fn a_free_fall_from_rest_never_counts_as_settled_and_a_landed_bed_does() {
+        // Free fall from rest, checked every 1 ms: KE/m = (g t)^2 / 2 rises from zero and is below
+        // 1e-4 J/kg at the first check.
+        let ke = |t: f64| 0.5 * (9.81 * t).powi(2);
+        assert!(ke(1e-3) < 1e-4);
+        assert!((1..200).all(|k| !at_rest(ke(k as f64 * 1e-3), ke((k - 1) as f64 * 1e-3), 1e-4)));
+        // Landed: the energy decays through the limit.
+        assert!(at_rest(0.9e-4, 1.1e-4, 1e-4));
+        assert!(!at_rest(1.1e-4, 1.3e-4, 1e-4));
+        // Nothing moved over a whole check: at rest.
+        assert!(at_rest(0.0, 0.0, 1e-4));
     }
 }

@@ -355,6 +355,18 @@ pub fn check_stages(c: &mut Checker, f: &SceneFile) {
                 let SettleUntil::KineticEnergyPerMassBelow(k) = until;
                 c.positive(format!("{p}.until"), "kinetic energy threshold", *k, "J/kg");
                 c.positive(format!("{p}.max_time"), "max_time", *max_time, "s");
+                let after_packed =
+                    i == 0 || matches!(f.stages[i - 1], StageSpec::Fill { source: FillSource::Packed { .. }, .. });
+                if after_packed {
+                    c.warnings.push(Problem::new(
+                        format!("{p}.until"),
+                        format!(
+                            "the particles start this settle at rest, so its kinetic energy is below {k:e} J/kg at time zero; \
+                             the settle ends only once the energy has fallen below the limit from one check to the next, \
+                             i.e. after the charge has fallen, landed and come to rest again"
+                        ),
+                    ));
+                }
             }
             StageSpec::Discharge { open, until, max_time, .. } => {
                 for (k, name) in open.iter().enumerate() {

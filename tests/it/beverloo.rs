@@ -10,7 +10,7 @@ fn rate(d0_mm: u32) -> (f64, f64) {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("scenes/beverloo-d{d0_mm}.ron"));
     let s = hopper_dem::scene::load(&path).unwrap_or_else(|e| panic!("{e}"));
     let out = run(&s, &RunOptions { quiet: true, ..Default::default() }).unwrap_or_else(|e| panic!("{e}")).summary;
-    (out.discharge_rate.expect("flow").mean, out.bulk_density.expect("bulk density"))
+    (out.discharge_rate.expect("flow").mean, out.bulk_density.expect("bulk density").kg_per_m3)
 }
 
 #[test]

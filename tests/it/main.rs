@@ -17,5 +17,6 @@ mod outputs;
 mod proptest_scenes;
 mod rapier_hopper;
 mod scene_files;
+mod settle;
 mod verification_scenes;
 mod vtk_frames;
