@@ -112,6 +112,10 @@ pub struct CheckReport {
     pub stages: Vec<String>,
     /// Estimates.
     pub estimate: Estimate,
+    /// Checkpoint interval of simulated time the scene asks for, s.
+    pub checkpoint_every_s: Option<f64>,
+    /// Wall time between the checkpoints `run` writes unasked, s.
+    pub checkpoint_wall_s: f64,
     /// Warnings.
     pub warnings: Vec<Problem>,
 }
@@ -206,6 +210,8 @@ pub fn report(s: &Scene) -> CheckReport {
             .collect(),
         stages: s.file.stages.iter().map(describe_stage).collect(),
         estimate,
+        checkpoint_every_s: s.file.output.checkpoint_every,
+        checkpoint_wall_s: crate::run::AUTO_CHECKPOINT_WALL_S,
         warnings: s.warnings.clone(),
     }
 }
@@ -305,7 +311,28 @@ pub fn print_text(r: &CheckReport) {
         "estimate   at most {:.3} s simulated, {:.3e} steps, {:.3e} particle-steps; memory ~{:.0} MB; ~{:.0} s on one thread (~{:.1} h)",
         e.simulated_time_s, e.steps, e.particle_steps, e.memory_bytes / 1e6, e.run_time_s_one_thread, e.run_time_s_one_thread / 3600.0
     );
+    println!("{}", checkpoint_line(r.checkpoint_every_s, e.run_time_s_one_thread));
     for w in &r.warnings {
         println!("warning    {w}");
     }
+}
+
+/// What `run` will checkpoint: by simulated time if the scene asks, and by wall time unless
+/// `--no-auto-checkpoint`.
+fn checkpoint_line(every_s: Option<f64>, estimate_s: f64) -> String {
+    let wall = crate::run::AUTO_CHECKPOINT_WALL_S;
+    let sim = every_s.map_or(String::new(), |e| format!("every {e} s simulated (output.checkpoint_every) and "));
+    let note = if estimate_s > wall {
+        format!(
+            "the estimate exceeds {:.0} min, so an interrupted run resumes from at most {:.0} min back",
+            wall / 60.0,
+            wall / 60.0
+        )
+    } else {
+        "a run shorter than that writes none".to_string()
+    };
+    format!(
+        "checkpoint {sim}every {:.0} min of wall time ({note}; run --no-auto-checkpoint turns that off)",
+        wall / 60.0
+    )
 }

@@ -55,6 +55,10 @@ pub enum Command {
         /// Start again even if DIR holds checkpoints of an earlier run (they are deleted).
         #[arg(long)]
         fresh: bool,
+        /// Do not checkpoint every 10 minutes of wall time (the default, so that a long run
+        /// killed by accident loses at most 10 minutes; a shorter run writes none).
+        #[arg(long)]
+        no_auto_checkpoint: bool,
     },
     /// Continue an interrupted run from the newest checkpoint in DIR/checkpoints.
     Resume {
@@ -72,6 +76,9 @@ pub enum Command {
         /// Stop at simulated time T as if interrupted.
         #[arg(long, value_name = "T")]
         stop_at: Option<f64>,
+        /// Do not checkpoint every 10 minutes of wall time.
+        #[arg(long)]
+        no_auto_checkpoint: bool,
     },
     /// Time the benchmark beds (settled 10,000-particle beds) and print particle-steps/s.
     Bench {
@@ -221,11 +228,11 @@ fn run(cli: Cli) -> miette::Result<ExitCode> {
             }
             Ok(ExitCode::SUCCESS)
         }
-        Command::Run { scene, out, threads, quiet, vtk, checkpoint_every, stop_at, fresh } => {
-            run_cmd(scene, out, threads, quiet, vtk, checkpoint_every, stop_at, fresh)
+        Command::Run { scene, out, threads, quiet, vtk, checkpoint_every, stop_at, fresh, no_auto_checkpoint } => {
+            run_cmd(scene, out, threads, quiet, vtk, checkpoint_every, stop_at, fresh, no_auto_checkpoint)
         }
-        Command::Resume { dir, checkpoint, threads, quiet, stop_at } => {
-            resume_cmd(dir, checkpoint, threads, quiet, stop_at)
+        Command::Resume { dir, checkpoint, threads, quiet, stop_at, no_auto_checkpoint } => {
+            resume_cmd(dir, checkpoint, threads, quiet, stop_at, no_auto_checkpoint)
         }
         Command::Bench { threads, steps, json, only, in_process } => bench_cmd(threads, steps, json, only, in_process),
         Command::Shapes { what } => shapes_cmd(what),
@@ -310,6 +317,7 @@ fn run_cmd(
     checkpoint_every: Option<f64>,
     stop_at: Option<f64>,
     fresh: bool,
+    no_auto_checkpoint: bool,
 ) -> miette::Result<ExitCode> {
     let s = crate::scene::load(&scene)?;
     for w in &s.warnings {
@@ -339,10 +347,16 @@ fn run_cmd(
         run_dir: Some(dir.clone()),
         checkpoint_every_s: checkpoint_every,
         stop_at_s: stop_at,
+        checkpoint_wall_s: auto_checkpoint(no_auto_checkpoint),
     };
     install_interrupt_handler();
     let result = with_threads(threads, || crate::run::run(&s, &opts))?;
     finish_run(&s, &dir, result)
+}
+
+/// The wall-time checkpoint interval of `run` and `resume`, s (`None` with --no-auto-checkpoint).
+fn auto_checkpoint(off: bool) -> Option<f64> {
+    (!off).then_some(crate::run::AUTO_CHECKPOINT_WALL_S)
 }
 
 /// Continues a run from a checkpoint (`resume`).
@@ -352,6 +366,7 @@ fn resume_cmd(
     threads: Option<usize>,
     quiet: bool,
     stop_at: Option<f64>,
+    no_auto_checkpoint: bool,
 ) -> miette::Result<ExitCode> {
     use crate::run::checkpoint as ck;
     let (c, from) = match checkpoint {
@@ -369,6 +384,7 @@ fn resume_cmd(
         run_dir: Some(dir.clone()),
         checkpoint_every_s: None,
         stop_at_s: stop_at,
+        checkpoint_wall_s: auto_checkpoint(no_auto_checkpoint),
     };
     install_interrupt_handler();
     let result = with_threads(threads, || crate::run::resume(&s, c, from, &opts).map(|(o, _)| o))?;

@@ -28,8 +28,12 @@ pub const DEFAULT_FRAME_EVERY_S: f64 = 0.05;
 /// Half side of a plane wall as drawn in the frames, m.
 pub const VTK_PLANE_SPAN_M: f64 = 0.25;
 
+/// Wall time between checkpoints a run writes without being asked, s: an hours-long run
+/// killed by accident loses at most this much work, and a run shorter than it writes none.
+pub const AUTO_CHECKPOINT_WALL_S: f64 = 600.0;
+
 /// How to run.
-#[derive(Debug, Clone, Default)]
+#[derive(Debug, Clone)]
 pub struct RunOptions {
     /// Print no progress lines.
     pub quiet: bool,
@@ -42,6 +46,22 @@ pub struct RunOptions {
     pub checkpoint_every_s: Option<f64>,
     /// Stop as if interrupted at the first step boundary at or after this simulated time, s.
     pub stop_at_s: Option<f64>,
+    /// Also checkpoint whenever this much wall time has passed since the last checkpoint (or
+    /// the start), s; `None`: only by simulated time. Needs `run_dir`.
+    pub checkpoint_wall_s: Option<f64>,
+}
+
+impl Default for RunOptions {
+    fn default() -> Self {
+        Self {
+            quiet: false,
+            vtk_dir: None,
+            run_dir: None,
+            checkpoint_every_s: None,
+            stop_at_s: None,
+            checkpoint_wall_s: Some(AUTO_CHECKPOINT_WALL_S),
+        }
+    }
 }
 
 /// Why a run stopped early.
@@ -155,6 +175,8 @@ pub struct Runner<'a> {
     pub(crate) bulk_density: Option<crate::measure::BulkDensity>,
     pub(crate) last_stats: crate::engine::StepStats,
     pub(crate) started: Instant,
+    /// When the last checkpoint was written (or this leg started), for `checkpoint_wall_s`.
+    pub(crate) checkpoint_clock: Instant,
     pub(crate) progress: progress::Progress,
     pub(crate) stage_t0_s: f64,
     pub(crate) cursor: Option<stages::Cursor>,
@@ -300,7 +322,9 @@ impl Runner<'_> {
         let stop = INTERRUPT.load(Ordering::Relaxed) || self.opts.stop_at_s.is_some_and(|s| t >= s);
         let every = self.opts.checkpoint_every_s.or(self.scene.file.output.checkpoint_every);
         let due = every.is_some_and(|_| t + 1e-12 >= self.next_checkpoint_s);
-        if !(due || stop) {
+        let wall_due = self.opts.run_dir.is_some()
+            && self.opts.checkpoint_wall_s.is_some_and(|w| self.checkpoint_clock.elapsed().as_secs_f64() >= w);
+        if !(due || wall_due || stop) {
             return Ok(());
         }
         if let Some(e) = every.filter(|e| *e > 0.0) {
@@ -310,6 +334,7 @@ impl Runner<'_> {
         }
         if self.opts.run_dir.is_some() {
             self.write_checkpoint(c)?;
+            self.checkpoint_clock = Instant::now();
         }
         if stop {
             self.progress.finish();
@@ -358,6 +383,7 @@ impl<'a> Runner<'a> {
             last_stats: Default::default(),
             progress: progress::Progress::new(quiet),
             started: Instant::now(),
+            checkpoint_clock: Instant::now(),
             stage_t0_s: 0.0,
             vtk: None,
             cursor: None,

@@ -142,6 +142,31 @@ fn bad_checkpoints_are_refused_with_the_reason_and_the_older_one_offered() {
     assert_eq!(fingerprint(&straight), fingerprint(&resumed));
 }
 
+#[test]
+fn a_run_checkpoints_by_wall_time_unasked_and_the_checkpoints_resume_to_the_same_end() {
+    let s = load("small-bed.ron");
+    let straight = one_thread(|| run(&s, &opts(None, None, None))).unwrap_or_else(|e| panic!("{e}"));
+    // The library's default, as `run` uses it: a run shorter than 10 minutes writes none.
+    let dir = fresh_dir("ckpt-wall-default");
+    one_thread(|| run(&s, &opts(Some(&dir), None, None))).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(RunOptions::default().checkpoint_wall_s, Some(hopper_dem::run::AUTO_CHECKPOINT_WALL_S));
+    assert!(checkpoint::list(&dir).is_empty());
+    // Every 20 ms of wall time (the run takes about 0.3 s): checkpoints without any asked for in
+    // the scene or the options, and writing them changes nothing.
+    let dir = fresh_dir("ckpt-wall");
+    let o = RunOptions { checkpoint_wall_s: Some(0.02), ..opts(Some(&dir), None, None) };
+    let with = one_thread(|| run(&s, &o)).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(fingerprint(&straight), fingerprint(&with));
+    assert_eq!(checkpoint::list(&dir).len(), checkpoint::KEEP);
+    let resumed = resume_latest(&dir, None).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(fingerprint(&straight), fingerprint(&resumed));
+    // Off: none.
+    let dir = fresh_dir("ckpt-wall-off");
+    let o = RunOptions { checkpoint_wall_s: None, ..opts(Some(&dir), None, None) };
+    one_thread(|| run(&s, &o)).unwrap_or_else(|e| panic!("{e}"));
+    assert!(checkpoint::list(&dir).is_empty());
+}
+
 fn exe() -> Command {
     Command::new(env!("CARGO_BIN_EXE_hopper-dem"))
 }
