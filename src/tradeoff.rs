@@ -93,7 +93,18 @@ fn with_dt(mut f: SceneFile, fraction: f64) -> SceneFile {
 }
 
 /// The variants for the chosen knobs (`only` empty: all).
-pub fn variants(base: &Scene, root: &Path, mass_scale: f64, only: &[String]) -> Result<Vec<Knobbed>, String> {
+pub fn variants(
+    base: &Scene,
+    root: &Path,
+    mass_scale: f64,
+    only: &[String],
+    seeds: usize,
+) -> Result<Vec<Knobbed>, String> {
+    if seeds < 2 {
+        return Err(format!(
+            "--seeds {seeds}: the noise floor needs the reference and at least one more seed (2 or more)"
+        ));
+    }
     if let Some(bad) = only.iter().find(|k| !KNOBS.contains(&k.as_str())) {
         return Err(format!("--only: no knob {bad:?}; knobs: {}", KNOBS.join(", ")));
     }
@@ -111,11 +122,13 @@ pub fn variants(base: &Scene, root: &Path, mass_scale: f64, only: &[String]) -> 
     };
     let reference = load(with_dt(s0.file.clone(), DT_FRACTIONS[0]))?;
     push(format!("reference: dt {} T_R", DT_FRACTIONS[0]), "sphere", "reference", reference);
-    // The reference again with another seed: the run-to-run scatter of the error measures.
-    // Errors below it are differences a user cannot tell from chance.
-    let mut reseeded = with_dt(s0.file.clone(), DT_FRACTIONS[0]);
-    reseeded.seed = reseeded.seed.wrapping_add(1);
-    push("noise floor: seed + 1".into(), "sphere", "noise", load(reseeded)?);
+    // The reference again with seeds + 1 ... + (seeds - 1): the seed scatter of the error
+    // measures. Errors below it are differences a user cannot tell from chance.
+    for k in 1..seeds as u64 {
+        let mut reseeded = with_dt(s0.file.clone(), DT_FRACTIONS[0]);
+        reseeded.seed = reseeded.seed.wrapping_add(k);
+        push(format!("noise floor: seed + {k}"), "sphere", "noise", load(reseeded)?);
+    }
     if on("dt") {
         for &x in &DT_FRACTIONS[1..] {
             push(format!("dt {x} T_R"), "sphere", "dt", load(with_dt(s0.file.clone(), x))?);
@@ -405,6 +418,7 @@ pub fn write_picture(dir: &Path, rows: &[TradeRow]) -> Result<(), String> {
             y: vec![r.discharge_rms.unwrap_or(f64::NAN)],
             dashed: false,
             color: Some(k),
+            band: None,
         })
         .collect();
     for fam in ["sphere", "hull", "contact"] {
@@ -421,18 +435,22 @@ pub fn write_picture(dir: &Path, rows: &[TradeRow]) -> Result<(), String> {
                 y: front.iter().map(|p| p.1).collect(),
                 dashed: true,
                 color: Some(if fam == "sphere" { 0 } else { 1 }),
+                band: None,
             });
         }
     }
-    // The noise floor as a level: errors near it are chance.
-    for r in noise.iter().filter(|_| x1 > x0) {
-        let e = r.discharge_rms.unwrap_or(f64::NAN);
+    // The noise floor as a level (the mean over the reseeded references): errors near it are
+    // chance.
+    let floor: Vec<f64> = noise.iter().filter_map(|r| r.discharge_rms).collect();
+    if x1 > x0 && !floor.is_empty() {
+        let e = floor.iter().sum::<f64>() / floor.len() as f64;
         series.push(Series {
-            label: "noise floor (seed + 1)".into(),
+            label: format!("noise floor ({} reseeds)", floor.len()),
             x: vec![x0, x1],
             y: vec![e, e],
             dashed: true,
             color: Some(7),
+            band: None,
         });
     }
     let chart = Chart {

@@ -119,6 +119,10 @@ pub enum Command {
         /// Scale the charge (total_mass or counts) by this factor, e.g. 0.1 for a quick look.
         #[arg(long, default_value_t = 1.0)]
         mass_scale: f64,
+        /// Seeds per variant (the scene's seed, +1, ...): the table gives means, 95% intervals
+        /// and verdicts over them.
+        #[arg(long, default_value_t = 3)]
+        seeds: usize,
     },
     /// Sweep the speed knobs (dt, stiffness, engine, hull resolution) each alone from the most
     /// accurate setting and print each variant's cost and error.
@@ -134,9 +138,13 @@ pub enum Command {
         /// Scale the charge (total_mass or counts) by this factor, e.g. 0.05 for a quick sweep.
         #[arg(long, default_value_t = 1.0)]
         mass_scale: f64,
-        /// Knobs to sweep (default: all): dt, stiffness, engine, hull.
+        /// Knobs to sweep (default: all): dt, stiffness, engine, hull, contact.
         #[arg(long, value_delimiter = ',')]
         only: Vec<String>,
+        /// Seeds of the reference (the scene's, +1, ...): the reseeded references are the
+        /// noise floor, the seed scatter of every error measure.
+        #[arg(long, default_value_t = 2)]
+        seeds: usize,
     },
     /// Make a coke-like shape, or print a shape's figures.
     Shapes {
@@ -236,10 +244,12 @@ fn run(cli: Cli) -> miette::Result<ExitCode> {
         }
         Command::Bench { threads, steps, json, only, in_process } => bench_cmd(threads, steps, json, only, in_process),
         Command::Shapes { what } => shapes_cmd(what),
-        Command::Compare { scene, shapes, engines, out, jobs, mass_scale } => {
-            compare_cmd(scene, shapes, engines, out, jobs, mass_scale)
+        Command::Compare { scene, shapes, engines, out, jobs, mass_scale, seeds } => {
+            compare_cmd(scene, shapes, engines, out, jobs, mass_scale, seeds)
         }
-        Command::Tradeoff { scene, out, jobs, mass_scale, only } => tradeoff_cmd(scene, out, jobs, mass_scale, only),
+        Command::Tradeoff { scene, out, jobs, mass_scale, only, seeds } => {
+            tradeoff_cmd(scene, out, jobs, mass_scale, only, seeds)
+        }
         Command::Verify { json, only } => {
             if let Some(bad) = only.iter().find(|g| !crate::verify::GROUPS.contains(&g.as_str())) {
                 return Err(miette::miette!(
@@ -399,22 +409,33 @@ fn compare_cmd(
     out: Option<PathBuf>,
     jobs: usize,
     mass_scale: f64,
+    seeds: usize,
 ) -> miette::Result<ExitCode> {
     if !(mass_scale.is_finite() && mass_scale > 0.0) {
         return Err(miette::miette!("--mass-scale {mass_scale}: must be a positive number"));
+    }
+    if seeds == 0 {
+        return Err(miette::miette!("--seeds 0: give at least 1 (3 or more for confidence intervals and verdicts)"));
     }
     let s = crate::scene::load(&scene)?;
     let vs = crate::compare::variants(&shapes, &engines).map_err(|e| miette::miette!("{e}"))?;
     let dir = out.unwrap_or_else(|| PathBuf::from("out").join(format!("compare-{}", s.file.name)));
     crate::output::prepare_dir(&dir).into_diagnostic()?;
     install_interrupt_handler();
-    let (rows, sums) = crate::compare::compare(&s, &vs, &dir, mass_scale, jobs).map_err(|e| miette::miette!("{e}"))?;
+    let (rows, sums) =
+        crate::compare::compare(&s, &vs, &dir, mass_scale, jobs, seeds).map_err(|e| miette::miette!("{e}"))?;
     let json = serde_json::to_vec_pretty(&rows).into_diagnostic()?;
     crate::output::write_atomic(&dir.join("compare.json"), &json).into_diagnostic()?;
-    crate::output::write_atomic(&dir.join("compare.csv"), crate::compare::csv(&rows).as_bytes()).into_diagnostic()?;
+    let csv = crate::compare::csv(&rows).map_err(|e| miette::miette!("compare.csv: {e}"))?;
+    crate::output::write_atomic(&dir.join("compare.csv"), csv.as_bytes()).into_diagnostic()?;
     crate::compare::write_overlays(&dir, &rows, &sums).map_err(|e| miette::miette!("{e}"))?;
     print!("{}", crate::compare::table(&rows));
     println!("outputs in {} (compare.json, compare.csv, compare_discharge.png, compare_radial.png)", dir.display());
+    let failed = rows.iter().map(|r| r.failures().len()).sum::<usize>();
+    if failed > 0 {
+        eprintln!("{failed} run(s) failed (see the table); rerunning the same command retries them");
+        return Ok(ExitCode::from(1));
+    }
     Ok(ExitCode::SUCCESS)
 }
 
@@ -425,6 +446,7 @@ fn tradeoff_cmd(
     jobs: Option<usize>,
     mass_scale: f64,
     only: Vec<String>,
+    seeds: usize,
 ) -> miette::Result<ExitCode> {
     if !(mass_scale.is_finite() && mass_scale > 0.0) {
         return Err(miette::miette!("--mass-scale {mass_scale}: must be a positive number"));
@@ -432,7 +454,7 @@ fn tradeoff_cmd(
     let s = crate::scene::load(&scene)?;
     let dir = out.unwrap_or_else(|| PathBuf::from("out").join(format!("tradeoff-{}", s.file.name)));
     crate::output::prepare_dir(&dir).into_diagnostic()?;
-    let vs = crate::tradeoff::variants(&s, &dir, mass_scale, &only).map_err(|e| miette::miette!("{e}"))?;
+    let vs = crate::tradeoff::variants(&s, &dir, mass_scale, &only, seeds).map_err(|e| miette::miette!("{e}"))?;
     let cores = std::thread::available_parallelism().map_or(2, |n| n.get());
     install_interrupt_handler();
     let rows = crate::tradeoff::tradeoff(&vs, &dir, jobs.unwrap_or(cores)).map_err(|e| miette::miette!("{e}"))?;

@@ -3,6 +3,8 @@
 //! curve (Standish-style, equal discharged-mass samples), a segregation index, flow
 //! continuity, and the bulk density of a settled bed. Reads only plain data.
 
+pub mod stats;
+
 use crate::engine::Frame;
 use crate::scene::Scene;
 use serde::{Deserialize, Serialize};
@@ -49,7 +51,8 @@ pub struct Discharge {
     pub time_s: Vec<f64>,
 }
 
-/// Flow continuity of the discharge.
+/// Flow continuity of the discharge. Exits are recorded at the run's capture checks (every
+/// 1 ms of simulated time), so durations are resolved to that.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Flow {
     /// Mean mass rate between 20% and 80% of the discharged mass, kg/s.
@@ -62,7 +65,36 @@ pub struct Flow {
     pub mass_kg: f64,
     /// Duration from the first to the last particle, s.
     pub duration_s: f64,
+    /// Duration of the fixed windows of `cv_windows`, s.
+    #[serde(default)]
+    pub window_s: f64,
+    /// Coefficient of variation of the rate over consecutive windows of `window_s` in the
+    /// 20-80% window (`None` when it holds fewer than two).
+    #[serde(default)]
+    pub cv_windows: Option<f64>,
+    /// An interval with no exit longer than this is a stall, s.
+    #[serde(default)]
+    pub stall_threshold_s: f64,
+    /// Number of stalls between the first and the last exit.
+    #[serde(default)]
+    pub stalls: usize,
+    /// Their total duration, s.
+    #[serde(default)]
+    pub stall_total_s: f64,
+    /// Fraction of the discharge's duration the orifice was blocked (in a stall).
+    #[serde(default)]
+    pub blocked_fraction: f64,
+    /// Mean mass discharged between two stalls, kg: the avalanche size of intermittent silo
+    /// flow (Zuriguel et al., Phys. Rev. E 71, 051303, 2005, count grains between clogs).
+    #[serde(default)]
+    pub mean_avalanche_kg: f64,
+    /// The discharge stopped with particles left at rest above the orifice: an arch (or a
+    /// dead zone) formed and held until the stall timeout.
+    #[serde(default)]
+    pub flow_stopped: bool,
 }
+
+pub use crate::scene::schema::{RATE_WINDOW_S, STALL_THRESHOLD_S};
 
 /// Feed mass fraction of each class (from fill counts, else from placed particles).
 pub fn feed_fractions(s: &Scene) -> Vec<f64> {
@@ -156,8 +188,10 @@ pub fn segregation_index(d: &Discharge, feed: &[f64]) -> f64 {
     (d.mass_fraction.iter().map(|row| (row[0] - f0).powi(2)).sum::<f64>() / n).sqrt()
 }
 
-/// Flow continuity of the outflow; `None` with fewer than two particles discharged.
-pub fn flow_continuity(records: &[DischargeRecord], dt_s: f64) -> Option<Flow> {
+/// Flow continuity of a discharge from its exit records: the mean rate in the 20-80% window,
+/// the rate's cv over 20 equal bins and over fixed windows of `window_s`, and the stalls (no
+/// exit for longer than `stall_threshold_s`). `None` below two records.
+pub fn flow_continuity(records: &[DischargeRecord], dt_s: f64, stall_threshold_s: f64, window_s: f64) -> Option<Flow> {
     if records.len() < 2 {
         return None;
     }
@@ -181,19 +215,53 @@ pub fn flow_continuity(records: &[DischargeRecord], dt_s: f64) -> Option<Flow> {
             break;
         }
     }
-    let window = (t80 - t20).max(dt_s);
-    let mean = (m80 - m20) / window;
-    let nb = 20;
+    let span = (t80 - t20).max(dt_s);
+    let mean = (m80 - m20) / span;
+    let steady: Vec<&DischargeRecord> = recs.iter().filter(|r| r.time_s > t20 && r.time_s <= t80).collect();
+    let cv = binned_cv(&steady, t20, span, 20);
+    let windows = (span / window_s).floor() as usize;
+    let cv_windows = (windows >= 2).then(|| binned_cv(&steady, t20, windows as f64 * window_s, windows));
+    let gaps: Vec<f64> = recs.windows(2).map(|w| w[1].time_s - w[0].time_s).collect();
+    let longest_stall_s = gaps.iter().copied().fold(0.0, f64::max);
+    let stalled: Vec<f64> = gaps.iter().copied().filter(|&g| g > stall_threshold_s).collect();
+    let duration_s = recs[recs.len() - 1].time_s - recs[0].time_s;
+    let stall_total_s = stalled.iter().fold(0.0, |a, g| a + g);
+    Some(Flow {
+        mean,
+        cv,
+        longest_stall_s,
+        mass_kg: total,
+        duration_s,
+        window_s,
+        cv_windows,
+        stall_threshold_s,
+        stalls: stalled.len(),
+        stall_total_s,
+        blocked_fraction: if duration_s > 0.0 { stall_total_s / duration_s } else { 0.0 },
+        mean_avalanche_kg: total / (stalled.len() + 1) as f64,
+        flow_stopped: false,
+    })
+}
+
+/// Coefficient of variation of the mass in `nb` equal bins of `span` seconds from `t0`
+/// (records past the last bin are left out).
+fn binned_cv(recs: &[&DischargeRecord], t0: f64, span: f64, nb: usize) -> f64 {
     let mut bins = vec![0.0; nb];
-    for r in recs.iter().filter(|r| r.time_s > t20 && r.time_s <= t80) {
-        let k = (((r.time_s - t20) / window * nb as f64) as usize).min(nb - 1);
-        bins[k] += r.mass_kg;
+    for r in recs {
+        let k = ((r.time_s - t0) / span * nb as f64) as usize;
+        if k < nb {
+            bins[k] += r.mass_kg;
+        } else if k == nb && r.time_s - t0 <= span {
+            bins[nb - 1] += r.mass_kg;
+        }
     }
     let avg = bins.iter().sum::<f64>() / nb as f64;
     let var = bins.iter().map(|b| (b - avg).powi(2)).sum::<f64>() / nb as f64;
-    let cv = if avg > 0.0 { var.sqrt() / avg } else { 0.0 };
-    let longest_stall_s = recs.windows(2).map(|w| w[1].time_s - w[0].time_s).fold(0.0, f64::max);
-    Some(Flow { mean, cv, longest_stall_s, mass_kg: total, duration_s: recs[recs.len() - 1].time_s - recs[0].time_s })
+    if avg > 0.0 {
+        var.sqrt() / avg
+    } else {
+        0.0
+    }
 }
 
 /// Bulk density of a settled bed and the column it was measured in.
@@ -261,7 +329,37 @@ mod tests {
         let d = discharge_curve(&recs, 2, 4, &["a".into(), "b".into()]).unwrap();
         assert_eq!(d.mass_fraction, vec![vec![1.0, 0.0], vec![1.0, 0.0], vec![0.0, 1.0], vec![0.0, 1.0]]);
         assert!((segregation_index(&d, &[0.5, 0.5]) - 0.5).abs() < 1e-12);
-        let f = flow_continuity(&recs, 1e-3).unwrap();
+        let f = flow_continuity(&recs, 1e-3, STALL_THRESHOLD_S, 10.0).unwrap();
         assert!((f.mean - 1.0).abs() < 0.05 && f.longest_stall_s == 1.0);
+        // One exit a second: every gap is a stall of 1 s at a 20 ms threshold.
+        assert_eq!((f.stalls, f.stall_total_s), (99, 99.0));
+        assert!((f.blocked_fraction - 1.0).abs() < 1e-12 && (f.mean_avalanche_kg - 1.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn stalls_are_gaps_above_the_threshold_and_the_window_cv_sees_intermittency() {
+        // 1 g every ms for 0.2 s, a 100 ms gap, 0.2 s of flow, a 15 ms gap (below 20 ms), 0.2 s.
+        let mut t = 0.0;
+        let mut recs = vec![];
+        for (k, gap) in [(0, 0.1), (1, 0.015), (2, 0.0)] {
+            for _ in 0..200 {
+                recs.push(DischargeRecord { time_s: t, class: k, mass_kg: 1e-3 });
+                t += 1e-3;
+            }
+            t += gap;
+        }
+        let f = flow_continuity(&recs, 1e-5, STALL_THRESHOLD_S, RATE_WINDOW_S).unwrap();
+        assert_eq!(f.stalls, 1);
+        assert!((f.stall_total_s - 0.101).abs() < 1e-9 && (f.longest_stall_s - 0.101).abs() < 1e-9, "{f:?}");
+        assert!((f.blocked_fraction - 0.101 / f.duration_s).abs() < 1e-12);
+        assert!((f.mean_avalanche_kg - 0.3).abs() < 1e-12);
+        // The 20-80% window (0.12 to 0.60 s) holds the 100 ms gap: two of its 50 ms windows are
+        // (nearly) empty, so the rate varies over windows; steady flow would give 0.
+        assert!(f.cv_windows.unwrap() > 0.3, "{f:?}");
+        let steady: Vec<DischargeRecord> =
+            (0..600).map(|k| DischargeRecord { time_s: k as f64 * 1e-3, class: 0, mass_kg: 1e-3 }).collect();
+        let g = flow_continuity(&steady, 1e-5, STALL_THRESHOLD_S, RATE_WINDOW_S).unwrap();
+        assert_eq!(g.stalls, 0);
+        assert!(g.cv_windows.unwrap() < 0.05, "{g:?}");
     }
 }

@@ -125,6 +125,7 @@ pub fn write_pictures(dir: &Path, s: &Summary, samples: &[Sample], feed: &[f64])
         y: vec![*f, *f],
         dashed: true,
         color: Some(c),
+        band: None,
     };
     if let Some(d) = &s.discharge {
         let mut series: Vec<Series> = d
@@ -137,6 +138,7 @@ pub fn write_pictures(dir: &Path, s: &Summary, samples: &[Sample], feed: &[f64])
                 y: d.mass_fraction.iter().map(|row| row[c]).collect(),
                 dashed: false,
                 color: None,
+                band: None,
             })
             .collect();
         series.extend(d.classes.iter().zip(feed).enumerate().map(|cf| feed_line(cf, 0.0, 1.0)));
@@ -166,6 +168,7 @@ pub fn write_pictures(dir: &Path, s: &Summary, samples: &[Sample], feed: &[f64])
                 y: r.mass_fraction.iter().map(|row| row[c]).collect(),
                 dashed: false,
                 color: None,
+                band: None,
             })
             .collect();
         let x1 = r.r_outer.last().copied().unwrap_or(1.0);
@@ -178,8 +181,14 @@ pub fn write_pictures(dir: &Path, s: &Summary, samples: &[Sample], feed: &[f64])
             y_range: Some((0.0, 1.0)),
         };
         plot::write(&chart, &dir, "radial")?;
-        let surf =
-            Series { label: "top surface".into(), x: mid, y: r.surface_height_m.clone(), dashed: false, color: None };
+        let surf = Series {
+            label: "top surface".into(),
+            x: mid,
+            y: r.surface_height_m.clone(),
+            dashed: false,
+            color: None,
+            band: None,
+        };
         let chart = Chart {
             title: format!("{}: top surface after filling", s.scene),
             x_label: "radius (m)".into(),
@@ -201,7 +210,8 @@ pub fn write_pictures(dir: &Path, s: &Summary, samples: &[Sample], feed: &[f64])
                 w.push((p[1].discharged_mass_kg - p[0].discharged_mass_kg) / dt);
             }
         }
-        let mut series = vec![Series { label: "outflow".into(), x: t.clone(), y: w, dashed: false, color: None }];
+        let mut series =
+            vec![Series { label: "outflow".into(), x: t.clone(), y: w, dashed: false, color: None, band: None }];
         if let (Some(f), Some(&a), Some(&b)) = (&s.discharge_rate, t.first(), t.last()) {
             series.push(Series {
                 label: "mean 20-80%".into(),
@@ -209,6 +219,7 @@ pub fn write_pictures(dir: &Path, s: &Summary, samples: &[Sample], feed: &[f64])
                 y: vec![f.mean, f.mean],
                 dashed: true,
                 color: None,
+                band: None,
             });
         }
         let chart = Chart {

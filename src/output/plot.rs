@@ -29,6 +29,8 @@ pub struct Series {
     pub dashed: bool,
     /// Colour index (default: the series' position).
     pub color: Option<usize>,
+    /// A shaded band (low, high) at each abscissa, e.g. one standard deviation over seeds.
+    pub band: Option<Vec<(f64, f64)>>,
 }
 
 /// A line chart.
@@ -148,6 +150,18 @@ pub fn svg(c: &Chart) -> String {
     );
     for (k, s) in c.series.iter().enumerate() {
         let color = COLORS[s.color.unwrap_or(k) % COLORS.len()];
+        if let Some(band) = &s.band {
+            let edge: Vec<(f64, f64)> = s.x.iter().zip(band).map(|(x, b)| (*x, b.1)).collect();
+            let back = s.x.iter().zip(band).rev().map(|(x, b)| (*x, b.0));
+            let pts: Vec<String> = edge
+                .into_iter()
+                .chain(back)
+                .filter(|(x, y)| x.is_finite() && y.is_finite())
+                .map(|(x, y)| format!("{:.2},{:.2}", px(x), py(y.clamp(y0, y1))))
+                .collect();
+            let _ =
+                write!(o, r#"<polygon points="{}" fill="{color}" fill-opacity="0.18" stroke="none"/>"#, pts.join(" "));
+        }
         let pts: Vec<String> =
             s.x.iter()
                 .zip(&s.y)

@@ -521,7 +521,12 @@ impl<'a> Runner<'a> {
             measure::discharge_curve(&self.discharged, s.classes.len(), s.file.measure.discharge_samples, &classes);
         let feed = measure::feed_fractions(s);
         let segregation_index = discharge.as_ref().map(|d| measure::segregation_index(d, &feed));
-        let flow = measure::flow_continuity(&self.discharged, self.dt_s);
+        let m = &s.file.measure;
+        let flow = measure::flow_continuity(&self.discharged, self.dt_s, m.stall_threshold, m.rate_window).map(|f| {
+            let stopped =
+                self.records.iter().any(|r| r.kind == "Discharge" && r.ended_by.starts_with(stages::FLOW_STOPPED));
+            measure::Flow { flow_stopped: stopped, ..f }
+        });
         let escaped_mass: f64 = self.escaped.iter().map(|d| d.mass_kg).fold(0.0, |a, b| a + b);
         Summary {
             scene: s.file.name.clone(),

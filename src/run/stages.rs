@@ -17,6 +17,9 @@ pub const CHECK_INTERVAL_S: f64 = 1.0e-3;
 /// Seconds without outflow (with the charge at rest) after which a discharge counts as stopped.
 pub const STALL_TIMEOUT_S: f64 = 0.5;
 
+/// How the record of a discharge that stopped with particles at rest begins.
+pub const FLOW_STOPPED: &str = "flow stopped";
+
 /// The stage's kind as written in scene files.
 pub fn stage_name(s: &StageSpec) -> &'static str {
     match s {
@@ -414,7 +417,7 @@ impl Runner<'_> {
             return Ok(Some((
                 false,
                 format!(
-                    "flow stopped: nothing discharged for {STALL_TIMEOUT_S} s, {} particles ({m:.4} kg) remain at rest",
+                    "{FLOW_STOPPED}: nothing discharged for {STALL_TIMEOUT_S} s, {} particles ({m:.4} kg) remain at rest",
                     self.engine.len()
                 ),
             )));

@@ -511,6 +511,29 @@ pub struct MeasureSpec {
     /// scenes of placed particles only (verification scenes), else escapes are counted.
     #[serde(default)]
     pub fail_on_escape: Option<bool>,
+    /// An interval with no particle discharged longer than this counts as a stall, s
+    /// (default 0.02).
+    #[serde(default = "default_stall_threshold")]
+    pub stall_threshold: f64,
+    /// Window of the discharge rate's fixed-window cv, s (default 0.05).
+    #[serde(default = "default_rate_window")]
+    pub rate_window: f64,
+}
+
+/// Default stall threshold, s: 20 capture checks. The reduced hopper's steady flow (about 1.2
+/// kg/s of 3-14 mm coke) lets a particle out every 0.3 ms on average, so a 20 ms gap is a
+/// blocked orifice, not a fluctuation.
+pub const STALL_THRESHOLD_S: f64 = 0.02;
+
+/// Default window of the discharge rate's fixed-window cv, s.
+pub const RATE_WINDOW_S: f64 = 0.05;
+
+fn default_stall_threshold() -> f64 {
+    STALL_THRESHOLD_S
+}
+
+fn default_rate_window() -> f64 {
+    RATE_WINDOW_S
 }
 
 fn default_radial_bins() -> usize {
@@ -527,6 +550,8 @@ impl Default for MeasureSpec {
             radial_bins: default_radial_bins(),
             discharge_samples: default_discharge_samples(),
             fail_on_escape: None,
+            stall_threshold: STALL_THRESHOLD_S,
+            rate_window: RATE_WINDOW_S,
         }
     }
 }

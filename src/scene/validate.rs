@@ -422,6 +422,8 @@ pub fn check_globals(c: &mut Checker, f: &SceneFile) {
     if f.measure.discharge_samples == 0 {
         c.err(Problem::new("measure.discharge_samples", "needs at least 1 sample"));
     }
+    c.positive("measure.stall_threshold".to_string(), "stall threshold", f.measure.stall_threshold, "s");
+    c.positive("measure.rate_window".to_string(), "rate window", f.measure.rate_window, "s");
     if let Some(e) = f.output.every {
         c.positive("output.every".into(), "output interval", e, "s");
     }

@@ -128,10 +128,10 @@ fn compare_table_of_the_reduced_hopper() {
     let root = Path::new(env!("CARGO_TARGET_TMPDIR")).join("benchmark-compare");
     let vs = compare::variants(&["sphere".into(), "coke-a".into(), "cube".into()], &["sphere".into(), "rapier".into()])
         .unwrap();
-    let (rows, _) = compare::compare(&reduced(), &vs, &root, 0.05, 2).unwrap_or_else(|e| panic!("{e}"));
+    let (rows, _) = compare::compare(&reduced(), &vs, &root, 0.05, 2, 3).unwrap_or_else(|e| panic!("{e}"));
     print!("{}", compare::table(&rows));
     for r in &rows {
-        assert!(r.error.is_none(), "{}: {:?}", r.variant, r.error);
+        assert!(r.failures().is_empty(), "{}: {:?}", r.variant, r.failures());
     }
 }
 

@@ -8,6 +8,7 @@ mod bad_input;
 mod benchmark;
 mod beverloo;
 mod checkpoints;
+mod compare_seeds;
 mod determinism;
 mod extremes;
 mod hopper_segregation;

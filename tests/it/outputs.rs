@@ -11,8 +11,22 @@ fn charts_render_to_svg_and_png() {
         x_label: "discharged mass fraction (-)".into(),
         y_label: "class mass fraction (-)".into(),
         series: vec![
-            Series { label: "fine".into(), x: vec![0.0, 0.5, 1.0], y: vec![0.6, 0.5, 0.3], dashed: false, color: None },
-            Series { label: "fine feed".into(), x: vec![0.0, 1.0], y: vec![0.5, 0.5], dashed: true, color: None },
+            Series {
+                label: "fine".into(),
+                x: vec![0.0, 0.5, 1.0],
+                y: vec![0.6, 0.5, 0.3],
+                dashed: false,
+                color: None,
+                band: Some(vec![(0.5, 0.7), (0.45, 0.55), (0.2, 0.4)]),
+            },
+            Series {
+                label: "fine feed".into(),
+                x: vec![0.0, 1.0],
+                y: vec![0.5, 0.5],
+                dashed: true,
+                color: None,
+                band: None,
+            },
         ],
         y_range: Some((0.0, 1.0)),
     };
@@ -20,6 +34,10 @@ fn charts_render_to_svg_and_png() {
     for text in ["discharged mass fraction (-)", "class mass fraction (-)", "fine feed", "<polyline"] {
         assert!(svg.contains(text), "svg lacks {text}");
     }
+    // The band is one shaded polygon: three upper points out, three lower points back.
+    assert_eq!(svg.matches("<polygon").count(), 1);
+    let poly = svg.split("<polygon points=\"").nth(1).unwrap().split('"').next().unwrap();
+    assert_eq!(poly.split(' ').count(), 6, "{poly}");
     let png = plot::png(&svg).unwrap();
     assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n");
     // A picture with text and lines compresses to far more than a blank canvas.

@@ -1,5 +1,6 @@
-//! `hopper-dem compare`: one scene run once per shape and engine variant, with the same seed
-//! and feed, and the figures side by side: what shape changes, and what it costs.
+//! `hopper-dem compare`: one scene run per shape and engine variant and per seed, with the same
+//! feed, and the figures side by side with their seed scatter: what shape changes, whether that
+//! exceeds the chaos of a flowing charge, and what it costs.
 //!
 //! A variant is a shape for every class (`coke-a`), or per class (`large=coke-a+medium=cube`),
 //! on an engine. Spheres may run on the sphere engine or as Rapier balls, hulls only on the
@@ -9,23 +10,27 @@
 //! at half the solver's geometric limit (a particle moves at most 0.1 of the smallest radius
 //! per step at the scene's largest speed); at the full limit the contact spring is capped at
 //! 1/(8 dt) and a coarse coke-a hull landing on a fine one on the gate of the reduced hopper
-//! drove it 0.5 d deep. Each variant writes its own folder; a variant whose `summary.json` exists is not
-//! rerun, so an interrupted comparison resumes.
+//! drove it 0.5 d deep. Every variant runs with `--seeds K` seeds (the scene's seed, +1, ...),
+//! each into its own folder `<variant>/seed-<seed>/`; a run whose `summary.json` exists is not
+//! rerun and an interrupted one resumes from its checkpoints. [`figures`] turns the runs into
+//! means, intervals and verdicts; [`report`] prints and draws them.
+
+pub mod figures;
+pub mod report;
+
+pub use figures::{Row, FIGURES};
+pub use report::{csv, table, write_overlays};
 
 use crate::output::summary::Summary;
 use crate::scene::schema::{ContactModel, EngineChoice, SceneFile, ShapeSpec, TimeStep};
 use crate::scene::{self, Scene};
-use serde::Serialize;
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
 
 /// dt of a rapier variant as a fraction of that engine's geometric limit.
 pub const RAPIER_DT_FRACTION: f64 = 0.5;
 
-/// A finished variant (its summary and folder) or why it failed.
-type Outcome = Result<(Summary, PathBuf), String>;
-/// The curve of one variant for an overlay picture: abscissae and ordinates.
-type Curve = Option<(Vec<f64>, Vec<f64>)>;
+use figures::Outcome;
 
 /// The shipped shapes, by name.
 pub const BUILTIN_SHAPES: [&str; 5] = ["coke-a", "coke-b", "coke-c", "cube", "octahedron"];
@@ -39,39 +44,6 @@ pub struct Variant {
     pub shapes: Vec<(String, String)>,
     /// Engine.
     pub engine: EngineChoice,
-}
-
-/// One row of the comparison.
-#[derive(Debug, Clone, Serialize)]
-pub struct Row {
-    /// Variant label.
-    pub variant: String,
-    /// Engine that ran.
-    pub engine: String,
-    /// Particles inserted.
-    pub particles: usize,
-    /// Wall time, s.
-    pub wall_time_s: f64,
-    /// Particle-steps per second.
-    pub particle_steps_per_second: f64,
-    /// Segregation index of the discharge.
-    pub segregation_index: Option<f64>,
-    /// Mean discharge rate, kg/s.
-    pub discharge_rate_kg_per_s: Option<f64>,
-    /// Coefficient of variation of the discharge rate.
-    pub discharge_rate_cv: Option<f64>,
-    /// Longest stall, s.
-    pub longest_stall_s: Option<f64>,
-    /// Finest class's mass fraction in the centre annulus after filling.
-    pub fines_centre: Option<f64>,
-    /// Finest class's mass fraction in the wall annulus after filling.
-    pub fines_wall: Option<f64>,
-    /// RMS difference of each class's discharge curve from the first variant's.
-    pub discharge_rms_vs_reference: Vec<f64>,
-    /// Output folder of the variant.
-    pub dir: PathBuf,
-    /// Why the variant failed (its figures are then empty).
-    pub error: Option<String>,
 }
 
 /// Parses `--shapes` and `--engines` into variants. Hull shapes on the sphere engine are left
@@ -170,21 +142,23 @@ pub fn variant_scene(base: &Scene, v: &Variant, dir: &Path, mass_scale: f64) -> 
     Ok(s)
 }
 
-/// Runs one variant into `dir` (or reads its summary if it finished before).
-fn run_variant(
-    base: &Scene,
-    v: &Variant,
-    root: &Path,
-    mass_scale: f64,
-    threads: usize,
-) -> Result<(Summary, PathBuf), String> {
-    let dir = root.join(folder(&v.label));
-    if let Some(done) = finished(&v.label, &dir) {
-        return Ok((done, dir));
+/// Runs seed `seed` of one variant into `dir` (or reads its summary if it finished before).
+fn run_variant(base: &Scene, v: &Variant, seed: u64, dirs: (&Path, &Path), mass_scale: f64, threads: usize) -> Outcome {
+    let (root, dir) = dirs;
+    let label = format!("{} seed {seed}", v.label);
+    if let Some(done) = finished(&label, dir) {
+        return Ok((done, dir.to_path_buf()));
     }
-    crate::output::prepare_dir(&dir).map_err(|e| e.to_string())?;
-    let s = variant_scene(base, v, root, mass_scale)?;
-    run_in(&v.label, &s, &dir, threads)
+    crate::output::prepare_dir(dir).map_err(|e| e.to_string())?;
+    let mut seeded = base.clone();
+    seeded.file.seed = seed;
+    let s = variant_scene(&seeded, v, root, mass_scale)?;
+    run_in(&label, &s, dir, threads)
+}
+
+/// The folder of seed `seed` of a variant under the comparison's root.
+pub fn seed_dir(root: &Path, label: &str, seed: u64) -> PathBuf {
+    root.join(folder(label)).join(format!("seed-{seed}"))
 }
 
 /// The folder name of a variant label.
@@ -246,200 +220,65 @@ pub fn run_parallel<T: Send>(n: usize, jobs: usize, f: impl Fn(usize, usize) -> 
     results.into_inner().unwrap_or_else(|e| e.into_inner())
 }
 
-/// Runs every variant, `jobs` at a time, and returns the rows (first variant = reference) and
-/// the summaries.
+/// Runs every variant with `seeds` seeds (the scene's seed, +1, ...), `jobs` runs at a time,
+/// and returns the rows and, per variant, the summaries of the seeds that finished.
 pub fn compare(
     base: &Scene,
     vs: &[Variant],
     root: &Path,
     mass_scale: f64,
     jobs: usize,
-) -> Result<(Vec<Row>, Vec<Summary>), String> {
-    let results = run_parallel(vs.len(), jobs, |i, threads| run_variant(base, &vs[i], root, mass_scale, threads));
-    let done: Vec<Outcome> =
-        vs.iter().zip(results).map(|(v, r)| r.unwrap_or_else(|| Err(format!("{}: not run", v.label)))).collect();
-    if done.iter().all(|d| d.is_err()) {
-        let why: Vec<String> = done.into_iter().filter_map(|d| d.err()).collect();
-        return Err(format!("every variant failed:\n{}", why.join("\n")));
+    seeds: usize,
+) -> Result<(Vec<Row>, Vec<Vec<Summary>>), String> {
+    if seeds == 0 {
+        return Err("--seeds 0: a comparison needs at least one seed per variant".into());
     }
-    let rows = rows(vs, &done, root);
-    let sums = done.into_iter().filter_map(|d| d.ok().map(|x| x.0)).collect();
+    let seed_list: Vec<u64> = (0..seeds as u64).map(|k| base.file.seed + k).collect();
+    let dirs: Vec<Vec<PathBuf>> =
+        vs.iter().map(|v| seed_list.iter().map(|&k| seed_dir(root, &v.label, k)).collect()).collect();
+    let n = vs.len() * seeds;
+    let results = run_parallel(n, jobs, |j, threads| {
+        let (i, k) = (j / seeds, j % seeds);
+        run_variant(base, &vs[i], seed_list[k], (root, &dirs[i][k]), mass_scale, threads)
+    });
+    let mut done: Vec<Vec<Outcome>> = vs.iter().map(|_| Vec::with_capacity(seeds)).collect();
+    for (j, r) in results.into_iter().enumerate() {
+        let (i, k) = (j / seeds, j % seeds);
+        done[i].push(r.unwrap_or_else(|| Err(format!("{} seed {}: not run", vs[i].label, seed_list[k]))));
+    }
+    if done.iter().flatten().all(|d| d.is_err()) {
+        let why: Vec<String> = done.into_iter().flatten().filter_map(|d| d.err()).collect();
+        return Err(format!("every run failed:\n{}", why.join("\n")));
+    }
+    let rows = figures::rows(vs, &seed_list, &done, &dirs);
+    let sums = done.into_iter().map(|d| d.into_iter().filter_map(|x| x.ok().map(|x| x.0)).collect()).collect();
     Ok((rows, sums))
 }
 
-/// The overlay pictures: the finest class's discharge curve and radial profile per variant
-/// (`compare_discharge` and `compare_radial`, SVG and PNG).
-pub fn write_overlays(dir: &Path, rows: &[Row], sums: &[Summary]) -> Result<(), String> {
-    use crate::output::plot::{write, Chart, Series};
-    let fines = sums.first().and_then(|s| s.discharge.as_ref().map(|d| d.classes[0].clone())).unwrap_or_default();
-    let series = |f: &dyn Fn(&Summary) -> Curve| -> Vec<Series> {
-        rows.iter()
-            .filter(|r| r.error.is_none())
-            .zip(sums)
-            .filter_map(|(r, s)| {
-                f(s).map(|(x, y)| Series { label: r.variant.clone(), x, y, dashed: false, color: None })
-            })
-            .collect()
-    };
-    let discharge = Chart {
-        title: format!("outflow: mass fraction of {fines} per variant"),
-        x_label: "discharged mass fraction (-)".into(),
-        y_label: format!("{fines} mass fraction in sample (-)"),
-        series: series(&|s| {
-            s.discharge
-                .as_ref()
-                .map(|d| (d.discharged_fraction.clone(), d.mass_fraction.iter().map(|r| r[0]).collect()))
-        }),
-        y_range: Some((0.0, 1.0)),
-    };
-    write(&discharge, dir, "compare_discharge").map_err(|e| e.to_string())?;
-    let radial = Chart {
-        title: format!("after filling: mass fraction of {fines} across the bin"),
-        x_label: "radius, outer edge of the annulus (m)".into(),
-        y_label: format!("{fines} mass fraction (-)"),
-        series: series(&|s| {
-            s.radial.as_ref().map(|r| (r.r_outer.clone(), r.mass_fraction.iter().map(|row| row[0]).collect()))
-        }),
-        y_range: Some((0.0, 1.0)),
-    };
-    write(&radial, dir, "compare_radial").map_err(|e| e.to_string())
+/// Class `c`'s mass fraction of discharge curve `d` at discharged fraction `x` (linear
+/// interpolation, constant beyond the ends).
+pub fn interp(d: &crate::measure::Discharge, c: usize, x: f64) -> f64 {
+    let ys: Vec<f64> = d.mass_fraction.iter().map(|r| r[c]).collect();
+    interp_xy(&d.discharged_fraction, &ys, x)
 }
 
-fn rows(vs: &[Variant], done: &[Outcome], root: &Path) -> Vec<Row> {
-    // The reference is the first variant that finished.
-    let reference = done.iter().find_map(|d| d.as_ref().ok().and_then(|d| d.0.discharge.clone()));
-    vs.iter()
-        .zip(done)
-        .map(|(v, d)| {
-            let (s, dir) = match d {
-                Ok(x) => x,
-                Err(e) => {
-                    return Row {
-                        variant: v.label.clone(),
-                        engine: if v.engine == EngineChoice::Rapier { "rapier".into() } else { "sphere".into() },
-                        particles: 0,
-                        wall_time_s: 0.0,
-                        particle_steps_per_second: 0.0,
-                        segregation_index: None,
-                        discharge_rate_kg_per_s: None,
-                        discharge_rate_cv: None,
-                        longest_stall_s: None,
-                        fines_centre: None,
-                        fines_wall: None,
-                        discharge_rms_vs_reference: vec![],
-                        dir: root.join(folder(&v.label)),
-                        error: Some(e.clone()),
-                    }
-                }
-            };
-            let rms = match (&reference, &s.discharge) {
-                (Some(a), Some(b)) => (0..a.classes.len()).map(|c| curve_rms(a, b, c)).collect(),
-                _ => vec![],
-            };
-            let fines = |b: usize| s.radial.as_ref().and_then(|r| r.mass_fraction.get(b).map(|row| row[0]));
-            let n_bins = s.radial.as_ref().map_or(0, |r| r.mass_fraction.len());
-            Row {
-                variant: v.label.clone(),
-                engine: s.engine.clone(),
-                particles: s.n_particles,
-                wall_time_s: s.wall_time,
-                particle_steps_per_second: s.particle_steps_per_second,
-                segregation_index: s.segregation_index,
-                discharge_rate_kg_per_s: s.discharge_rate.as_ref().map(|f| f.mean),
-                discharge_rate_cv: s.discharge_rate.as_ref().map(|f| f.cv),
-                longest_stall_s: s.discharge_rate.as_ref().map(|f| f.longest_stall_s),
-                fines_centre: fines(0),
-                fines_wall: if n_bins > 0 { fines(n_bins - 1) } else { None },
-                discharge_rms_vs_reference: rms,
-                dir: dir.clone(),
-                error: None,
-            }
-        })
-        .collect()
+/// The piecewise-linear function through (`xs`, `ys`) (`xs` ascending) at `x`, constant beyond
+/// the ends.
+pub fn interp_xy(xs: &[f64], ys: &[f64], x: f64) -> f64 {
+    match xs.iter().position(|&xi| xi >= x) {
+        Some(0) => ys[0],
+        Some(k) => ys[k - 1] + (ys[k] - ys[k - 1]) * (x - xs[k - 1]) / (xs[k] - xs[k - 1]),
+        None => *ys.last().unwrap_or(&f64::NAN),
+    }
 }
 
 /// RMS difference of class `c`'s mass fraction between two discharge curves, sampled at the
 /// reference's discharged fractions (linear interpolation in the other).
 pub fn curve_rms(a: &crate::measure::Discharge, b: &crate::measure::Discharge, c: usize) -> f64 {
-    let interp = |x: f64| {
-        let xs = &b.discharged_fraction;
-        let ys: Vec<f64> = b.mass_fraction.iter().map(|r| r[c]).collect();
-        match xs.iter().position(|&xi| xi >= x) {
-            Some(0) => ys[0],
-            Some(k) => ys[k - 1] + (ys[k] - ys[k - 1]) * (x - xs[k - 1]) / (xs[k] - xs[k - 1]),
-            None => *ys.last().unwrap_or(&f64::NAN),
-        }
-    };
     let n = a.discharged_fraction.len().max(1) as f64;
-    let ss: f64 = a.discharged_fraction.iter().zip(&a.mass_fraction).map(|(&x, r)| (r[c] - interp(x)).powi(2)).sum();
+    let ss: f64 =
+        a.discharged_fraction.iter().zip(&a.mass_fraction).map(|(&x, r)| (r[c] - interp(b, c, x)).powi(2)).sum();
     (ss / n).sqrt()
-}
-
-/// The table as text.
-pub fn table(rows: &[Row]) -> String {
-    let opt = |x: Option<f64>, p: usize| x.map_or("-".to_string(), |v| format!("{v:.p$}"));
-    let mut s = format!(
-        "{:<24} {:>7} {:>9} {:>9} {:>10} {:>7} {:>9} {:>6} {:>8} {:>8} {:>8}  {}\n",
-        "variant",
-        "engine",
-        "particles",
-        "wall s",
-        "p-steps/s",
-        "seg idx",
-        "rate kg/s",
-        "cv",
-        "stall s",
-        "fines c",
-        "fines w",
-        "discharge RMS vs first (per class)"
-    );
-    for r in rows {
-        if let Some(e) = &r.error {
-            s += &format!("{:<24} {:>7} FAILED: {}\n", r.variant, r.engine, e.replace('\n', " "));
-            continue;
-        }
-        s += &format!(
-            "{:<24} {:>7} {:>9} {:>9.1} {:>10.3e} {:>7} {:>9} {:>6} {:>8} {:>8} {:>8}  {}\n",
-            r.variant,
-            r.engine,
-            r.particles,
-            r.wall_time_s,
-            r.particle_steps_per_second,
-            opt(r.segregation_index, 4),
-            opt(r.discharge_rate_kg_per_s, 4),
-            opt(r.discharge_rate_cv, 3),
-            opt(r.longest_stall_s, 4),
-            opt(r.fines_centre, 3),
-            opt(r.fines_wall, 3),
-            r.discharge_rms_vs_reference.iter().map(|x| format!("{x:.4}")).collect::<Vec<_>>().join(" ")
-        );
-    }
-    s
-}
-
-/// `compare.csv`.
-pub fn csv(rows: &[Row]) -> String {
-    let opt = |x: Option<f64>| x.map_or(String::new(), |v| format!("{v:.6e}"));
-    let mut s = String::from("variant,engine,particles,wall_time_s,particle_steps_per_second,segregation_index,discharge_rate_kg_per_s,discharge_rate_cv,longest_stall_s,fines_centre,fines_wall,discharge_rms_vs_reference,error\n");
-    for r in rows {
-        s += &format!(
-            "{},{},{},{:.3},{:.6e},{},{},{},{},{},{},{},\"{}\"\n",
-            r.variant,
-            r.engine,
-            r.particles,
-            r.wall_time_s,
-            r.particle_steps_per_second,
-            opt(r.segregation_index),
-            opt(r.discharge_rate_kg_per_s),
-            opt(r.discharge_rate_cv),
-            opt(r.longest_stall_s),
-            opt(r.fines_centre),
-            opt(r.fines_wall),
-            r.discharge_rms_vs_reference.iter().map(|x| format!("{x:.6e}")).collect::<Vec<_>>().join(";"),
-            r.error.as_deref().unwrap_or("").replace('"', "'").replace('\n', " ")
-        );
-    }
-    s
 }
 
 #[cfg(test)]
