@@ -250,9 +250,12 @@ fn estimate(s: &Scene, n: f64, fill_mass: f64) -> Estimate {
 
 fn describe_stage(st: &StageSpec) -> String {
     match st {
-        StageSpec::Fill { source: FillSource::Pour { center, radius, mass_rate, speed }, .. } => format!(
-            "Fill: pour through a {radius} m inlet at ({}, {}, {}) m, {mass_rate} kg/s, {speed} m/s down",
-            center[0], center[1], center[2]
+        StageSpec::Fill { source: FillSource::Pour { center, radius, mass_rate, speed, bound }, .. } => format!(
+            "Fill: pour through a {radius} m inlet at ({}, {}, {}) m ({} within the radius), {mass_rate} kg/s, {speed} m/s down",
+            center[0],
+            center[1],
+            center[2],
+            if *bound == crate::scene::schema::InletBound::Centres { "centres" } else { "whole particles" }
         ),
         StageSpec::Fill { source: FillSource::Packed { region }, .. } => format!("Fill: packed in {region:?}"),
         StageSpec::Settle { until, max_time } => format!("Settle: until {until:?}, at most {max_time} s"),

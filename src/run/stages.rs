@@ -8,7 +8,7 @@ use crate::engine::WallCommand;
 use crate::insert::{self, pour::Pour, Occupancy};
 use crate::measure;
 use crate::output::summary::StageRecord;
-use crate::scene::schema::{DischargeUntil, FillSource, SettleUntil, StageSpec, WallSpec};
+use crate::scene::schema::{DischargeUntil, FillSource, InletBound, SettleUntil, StageSpec, WallSpec};
 use serde::{Deserialize, Serialize};
 
 /// Simulated time between checks of stage criteria, energy and the capture plane, s.
@@ -130,7 +130,7 @@ impl Runner<'_> {
                     ended_by: format!("packed {placed} particles, {rejected} found no room"),
                 }
             }
-            StageSpec::Fill { source: FillSource::Pour { center, radius, mass_rate, speed }, max_time } => {
+            StageSpec::Fill { source: FillSource::Pour { center, radius, mass_rate, speed, bound }, max_time } => {
                 let classes = self
                     .scene
                     .classes
@@ -139,7 +139,8 @@ impl Runner<'_> {
                     .map(|(i, c)| (i as u16, c.bounding_radius_m(), c.mass_kg, c.fill_count))
                     .collect();
                 let g = self.scene.file.gravity_m_per_s2();
-                let mut pour = Pour::new(*center, *radius, *mass_rate, *speed, g, classes);
+                let centres = *bound == InletBound::Centres;
+                let mut pour = Pour::new(*center, *radius, centres, *mass_rate, *speed, g, classes);
                 pour.bound_factor = self.bound_factors();
                 let total: f64 = self.scene.classes.iter().map(|c| c.fill_count as f64 * c.mass_kg).sum();
                 let limit_s = max_time.unwrap_or(2.0 * total / mass_rate + 1.0);
@@ -219,7 +220,7 @@ impl Runner<'_> {
             Phase::Pour { pour, limit_s, event_steps } => {
                 if pour.remaining() == 0 || t >= *limit_s {
                     let n = self.landing_steps(st);
-                    let pour = std::mem::replace(pour, Box::new(Pour::new([0.0; 3], 0.0, 0.0, 0.0, 1.0, vec![])));
+                    let pour = std::mem::replace(pour, Box::new(Pour::new([0.0; 3], 0.0, true, 0.0, 0.0, 1.0, vec![])));
                     c.phase = Phase::Land { pour, n };
                     c.s = 0;
                     return Ok(None);

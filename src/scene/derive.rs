@@ -347,15 +347,17 @@ fn check_openings(c: &mut Checker, f: &SceneFile) {
 }
 
 /// A pour stream must fit: its inlet wider than the largest particle, and its solid volume
-/// flux Q/ρ below the inlet area x speed x the densest random slab fill (0.3).
+/// flux Q/ρ below the inlet area x the speed its insertion slab moves at x the densest fill
+/// random insertion reaches there (0.5 with the radius bounding centres, 0.3 whole particles).
 fn check_pours(c: &mut Checker, f: &SceneFile, classes: &[Class], materials: &[(String, Material)]) {
-    use crate::insert::pour::MAX_SLAB_SOLID_FRACTION;
     let mass: f64 = classes.iter().map(|c| c.fill_count as f64 * c.mass_kg).sum();
     let volume: f64 =
         classes.iter().map(|c| c.fill_count as f64 * c.mass_kg / materials[c.material].1.density_kg_per_m3).sum();
     let d_max = classes.iter().map(|c| c.diameter_m).fold(0.0, f64::max);
     for (i, st) in f.stages.iter().enumerate() {
-        let StageSpec::Fill { source: FillSource::Pour { radius, mass_rate, speed, .. }, .. } = st else { continue };
+        let StageSpec::Fill { source: FillSource::Pour { radius, mass_rate, speed, bound, .. }, .. } = st else {
+            continue;
+        };
         let p = format!("stages[{i}].source");
         if *radius < d_max {
             c.errors.push(
@@ -371,16 +373,27 @@ fn check_pours(c: &mut Checker, f: &SceneFile, classes: &[Class], materials: &[(
             continue;
         }
         let rho = mass / volume;
-        let area = std::f64::consts::PI * (radius - 0.5 * d_max).powi(2);
+        let (inlet_r, limit, what) = match bound {
+            InletBound::Centres => (*radius, MAX_INLET_SOLID_FRACTION_CENTRES, "centres within the radius"),
+            InletBound::Whole => {
+                (radius - 0.5 * d_max, MAX_INLET_SOLID_FRACTION_WHOLE, "whole particles within the radius")
+            }
+        };
+        let area = std::f64::consts::PI * inlet_r.powi(2);
         let g = f.gravity_m_per_s2();
         // The slab the stream is inserted into moves at least at `speed` (plus free fall).
         let slab_speed = speed.max((g * d_max).sqrt());
         let needed = mass_rate / (rho * area * slab_speed);
-        if needed > MAX_SLAB_SOLID_FRACTION {
-            let max_rate = MAX_SLAB_SOLID_FRACTION * rho * area * slab_speed;
+        if needed > limit {
+            let max_rate = limit * rho * area * slab_speed;
+            let other = if *bound == InletBound::Whole {
+                ", or let the radius bound the centres (`bound: Centres`)"
+            } else {
+                ""
+            };
             c.errors.push(Problem::new(format!("{p}.mass_rate"), format!(
-                "{mass_rate} kg/s through a {radius} m inlet at {speed} m/s needs a solid fraction of {needed:.2} in the inlet; random insertion reaches about {MAX_SLAB_SOLID_FRACTION}"
-            )).help(format!("lower mass_rate to at most {max_rate:.3} kg/s, or raise speed or radius")));
+                "{mass_rate} kg/s through a {radius} m inlet at {speed} m/s ({what}) needs a solid fraction of {needed:.2} in the inlet; random insertion reaches about {limit}"
+            )).help(format!("lower mass_rate to at most {max_rate:.3} kg/s, or raise speed or radius{other}")));
         }
     }
 }

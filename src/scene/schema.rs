@@ -451,6 +451,10 @@ pub enum FillSource {
         mass_rate: f64,
         /// Downward speed at the inlet, m/s.
         speed: f64,
+        /// Whether the inlet radius bounds the particles' centres (default, as LIGGGHTS's
+        /// `insert/stream` with `all_in no`) or whole particles.
+        #[serde(default)]
+        bound: InletBound,
     },
     /// Random non-overlapping placement in a region, all at once.
     Packed {
@@ -458,6 +462,24 @@ pub enum FillSource {
         region: Region,
     },
 }
+
+/// What a pour inlet's radius bounds.
+#[derive(Debug, Clone, Copy, Default, Serialize, Deserialize, PartialEq, Eq)]
+pub enum InletBound {
+    /// Particle centres lie within the radius (particles may reach past it by their radius).
+    #[default]
+    Centres,
+    /// Whole particles lie within the radius.
+    Whole,
+}
+
+/// Highest inlet solid fraction a pour may need when its radius bounds the particle centres:
+/// the solid volume flux Q/ρ over the inlet area times the speed the insertion slab moves at.
+pub const MAX_INLET_SOLID_FRACTION_CENTRES: f64 = 0.5;
+
+/// The same when the radius bounds whole particles (the slab is shrunk by a radius all round,
+/// and random sequential insertion jams near 0.38; 0.3 leaves room for the wall tests).
+pub const MAX_INLET_SOLID_FRACTION_WHOLE: f64 = 0.3;
 
 /// An insertion region.
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]

@@ -340,7 +340,7 @@ pub fn check_stages(c: &mut Checker, f: &SceneFile) {
                     c.positive(format!("{p}.max_time"), "max_time", *t, "s");
                 }
                 match source {
-                    FillSource::Pour { center, radius, mass_rate, speed } => {
+                    FillSource::Pour { center, radius, mass_rate, speed, .. } => {
                         c.finite3(format!("{p}.source.center"), center);
                         c.positive(format!("{p}.source.radius"), "inlet radius", *radius, "m");
                         c.positive(format!("{p}.source.mass_rate"), "mass rate", *mass_rate, "kg/s");

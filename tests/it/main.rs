@@ -15,6 +15,7 @@ mod hopper_segregation;
 mod instability;
 mod mesh_walls;
 mod outputs;
+mod pour;
 mod proptest_scenes;
 mod rapier_hopper;
 mod scene_files;
