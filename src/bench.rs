@@ -1,6 +1,6 @@
-//! The benchmark of record (DESIGN.md, Performance): settled beds of 10,000 particles in a
+//! The benchmark of record (`docs/DESIGN.md`, Performance): settled beds of 10,000 particles in a
 //! 0.1 m x 0.1 m box, E = 2.5e7 Pa, ν = 0.25, e = 0.45, μ = 0.5, μ_r = 0.2 (CDT), dt = 1e-5 s,
-//! skin 1.5 mm (the LIGGGHTS decks in `shared/peers/liggghts`). Each bed is packed, settled
+//! skin 1.5 mm (the LIGGGHTS decks in `peers/liggghts`). Each bed is packed, settled
 //! (untimed, at most 0.4 s as the peer deck does), then `steps` steps are timed inside the
 //! engine. Figures are printed, never asserted. The hull beds (coke-a) are settled once with
 //! Rapier's solver and then timed three ways: `bed-hull-10k` with the DEM law at the bed of
@@ -8,6 +8,12 @@
 //! `bed-hull-10k-plain` with plain Rapier (solver contacts, no hook, no rolling), both at
 //! 1e-4 s, the step the solver is used at. Since their steps differ, each row also gives the
 //! simulated seconds per wall hour. `bed-rapier-ball-10k` is Rapier balls with the solver.
+//!
+//! `bin-discharge-20k` is the flowing counterpart (the LIGGGHTS deck B2 in `peers/liggghts`):
+//! 20,000 spheres of 3 mm, same material, packed in a cylinder of 0.05 m radius, settled on a
+//! closed floor; then the gate over a 20 mm central orifice is removed, the flow runs 0.1 s
+//! untimed to develop, and `steps` steps of the discharge are timed, particles that fall 0.05 m
+//! below the floor removed every 1 ms (LIGGGHTS deletes them as they leave its box).
 
 use crate::engine::{Frame, NewParticle};
 use crate::run::{self, RunOptions};
@@ -55,7 +61,7 @@ pub struct BenchResult {
 }
 
 /// Bed names `hopper-dem bench` knows, in order.
-pub const BEDS: [&str; 8] = [
+pub const BEDS: [&str; 9] = [
     "bed-mono-10k",
     "bed-mono-10k-norolling",
     "bed-mono-10k-epsd",
@@ -64,7 +70,15 @@ pub const BEDS: [&str; 8] = [
     "bed-hull-10k-solver",
     "bed-hull-10k-plain",
     "bed-rapier-ball-10k",
+    "bin-discharge-20k",
 ];
+
+/// Radius of the flowing bench's bin, m, and of its orifice (B2's D_o = 20 mm).
+const BIN_RADIUS_M: f64 = 0.05;
+const ORIFICE_RADIUS_M: f64 = 0.01;
+
+/// Simulated time the flowing bench's discharge runs untimed before timing, s.
+const FLOW_WARM_UP_S: f64 = 0.1;
 
 /// The scene of a bed, or why it cannot be built.
 pub fn bed_scene(name: &str) -> Result<Scene, String> {
@@ -74,11 +88,14 @@ pub fn bed_scene(name: &str) -> Result<Scene, String> {
         "bed-mono-10k-epsd" => (RollingModel::Epsd, 0.2),
         "bed-hull-10k" | "bed-hull-10k-solver" | "bed-rapier-ball-10k" => (RollingModel::Cdt, 0.2),
         "bed-hull-10k-plain" => (RollingModel::None, 0.0),
+        "bin-discharge-20k" => (RollingModel::Cdt, 0.2),
         _ => return Err(format!("no bed named {name}; known: {}", BEDS.join(", "))),
     };
     let classes = if name == "bed-tri-10k" {
         // Equal mass fractions of 3 / 9 / 14.16 mm, N = 10,000 (gen_init.py b1_poly).
         vec![("small", 3.0e-3, 9555), ("medium", 9.0e-3, 354), ("large", 14.16e-3, 91)]
+    } else if name == "bin-discharge-20k" {
+        vec![("small", 3.0e-3, 20_000)]
     } else {
         vec![("small", 3.0e-3, 10_000)]
     };
@@ -124,21 +141,10 @@ pub fn bed_scene(name: &str) -> Result<Scene, String> {
             })
             .collect(),
         total_mass: None,
-        walls: vec![WallSpec::Box {
-            name: "box".into(),
-            material: "grain".into(),
-            min: [0.0; 3],
-            max: [0.1, 0.1, 0.4],
-            open_top: true,
-        }],
+        walls: bed_walls(name),
         particles: vec![],
         stages: vec![
-            StageSpec::Fill {
-                source: FillSource::Packed {
-                    region: Region::Box { min: [0.0002, 0.0002, 0.0002], max: [0.0998, 0.0998, z_top] },
-                },
-                max_time: None,
-            },
+            StageSpec::Fill { source: FillSource::Packed { region: bed_region(name, z_top) }, max_time: None },
             StageSpec::Settle { until: SettleUntil::KineticEnergyPerMassBelow(1.0e-6), max_time: 0.4 },
         ],
         measure: MeasureSpec::default(),
@@ -150,6 +156,42 @@ pub fn bed_scene(name: &str) -> Result<Scene, String> {
         scene.classes[0].shape = crate::scene::ClassShape::Hull(crate::verify::hulls::builtin_shape("coke-a"));
     }
     Ok(scene)
+}
+
+/// The walls of a bed: the benchmark of record's open box, or B2's bin with a gated orifice.
+fn bed_walls(name: &str) -> Vec<WallSpec> {
+    if name != "bin-discharge-20k" {
+        return vec![WallSpec::Box {
+            name: "box".into(),
+            material: "grain".into(),
+            min: [0.0; 3],
+            max: [0.1, 0.1, 0.4],
+            open_top: true,
+        }];
+    }
+    let disk = |name: &str, radius: f64, hole: Option<f64>| WallSpec::Disk {
+        name: name.into(),
+        material: "grain".into(),
+        center: [0.0; 3],
+        normal: [0.0, 0.0, 1.0],
+        radius,
+        hole_radius: hole,
+    };
+    vec![
+        WallSpec::Cylinder { name: "bin".into(), material: "grain".into(), radius: BIN_RADIUS_M, z_min: 0.0, z_max: 0.3 },
+        disk("floor", BIN_RADIUS_M, Some(ORIFICE_RADIUS_M)),
+        disk("gate", ORIFICE_RADIUS_M + 0.002, None),
+    ]
+}
+
+/// Where a bed is packed: B2's cylinder (gen_init.py b2: 0.2 mm margin, up to 0.13 m), else the
+/// box up to `z_top`.
+fn bed_region(name: &str, z_top: f64) -> Region {
+    if name == "bin-discharge-20k" {
+        Region::Cylinder { radius: BIN_RADIUS_M - 0.0002, z_min: 0.0002, z_max: 0.13 }
+    } else {
+        Region::Box { min: [0.0002, 0.0002, 0.0002], max: [0.0998, 0.0998, z_top] }
+    }
 }
 
 /// Peak resident set size of this process, bytes (Linux `VmHWM`; 0 elsewhere).
@@ -211,13 +253,38 @@ pub fn run_bed(name: &str, threads: usize, steps: u64) -> Result<BenchResult, St
             .collect();
         engine.insert(&batch);
         // Warm up: the first steps rebuild lists and rebuild contact history (a spread bed
-        // falls back together: 2,000 steps, 0.02 s).
-        for _ in 0..if spread > 1.0 { 2000 } else { 50 } {
+        // falls back together: 2,000 steps, 0.02 s). The flowing bench opens its gate and lets
+        // the flow develop.
+        let flowing = name == "bin-discharge-20k";
+        let warm_up = if flowing {
+            engine.command(&crate::engine::WallCommand::Remove("gate".into())).map_err(|e| e.to_string())?;
+            (FLOW_WARM_UP_S / s.dt_s).round() as u64
+        } else if spread > 1.0 {
+            2000
+        } else {
+            50
+        };
+        let capture_every = ((1.0e-3 / s.dt_s).round() as u64).max(1);
+        let mut frame = Frame::default();
+        let mut step = |k: u64, engine: &mut Box<dyn crate::engine::Engine>| -> Result<(), String> {
             engine.step(s.dt_s).map_err(|e| e.to_string())?;
+            if flowing && k % capture_every == 0 {
+                engine.frame(&mut frame);
+                let out: Vec<_> =
+                    (0..frame.len()).filter(|&i| frame.position_m[i][2] < -0.05).map(|i| frame.id[i]).collect();
+                engine.remove(&out);
+            }
+            Ok(())
+        };
+        for k in 1..=warm_up {
+            step(k, &mut engine)?;
         }
+        let n0 = engine.len();
         let t = Instant::now();
-        for _ in 0..steps {
-            engine.step(s.dt_s).map_err(|e| e.to_string())?;
+        let mut particle_steps = 0.0;
+        for k in 1..=steps {
+            particle_steps += engine.len() as f64;
+            step(k, &mut engine)?;
         }
         let wall = t.elapsed().as_secs_f64();
         Ok(BenchResult {
@@ -227,11 +294,11 @@ pub fn run_bed(name: &str, threads: usize, steps: u64) -> Result<BenchResult, St
                 crate::scene::ClassShape::Sphere => "sphere".into(),
                 crate::scene::ClassShape::Hull(h) => h.name.clone(),
             },
-            particles: engine.len(),
+            particles: n0,
             threads,
             steps,
             wall_time: wall,
-            particle_steps_per_second: engine.len() as f64 * steps as f64 / wall,
+            particle_steps_per_second: particle_steps / wall,
             peak_rss_bytes: peak_rss_bytes(),
             settled_ke_per_mass: ke,
             engine_bytes_per_particle: engine.memory_bytes() as f64 / engine.len().max(1) as f64,

@@ -17,7 +17,7 @@ pub const RAPIER_DEM_STEPS_PER_S_PER_THREAD: f64 = 3.5e4;
 /// Bytes per particle assumed for memory estimates, sphere engine (measured 890 to 1,050 on
 /// the benchmark beds; frames and records add some).
 pub const SPHERE_BYTES_PER_PARTICLE: f64 = 1200.0;
-/// Bytes per body assumed for memory estimates, rapier engine (RAPIER-NOTES: 240-300 MB / 10k).
+/// Bytes per body assumed for memory estimates, rapier engine (`docs/RAPIER-NOTES.md`: 240-300 MB / 10k).
 pub const RAPIER_BYTES_PER_PARTICLE: f64 = 30_000.0;
 
 /// One class as `check` reports it.

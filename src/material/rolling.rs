@@ -2,7 +2,7 @@
 //! (EPSD).
 //!
 //! CDT (Zhou et al. 1999, model A of Ai et al. 2011): M_r,i = -μ_r F_n R_i ω̂_rel, with
-//! ω_rel = ω_i - ω_j, applied to each body with its own lever arm R_i (DESIGN.md). It chatters
+//! ω_rel = ω_i - ω_j, applied to each body with its own lever arm R_i (`docs/DESIGN.md`). It chatters
 //! at rest because ω̂ flips; use EPSD for static beds.
 //! EPSD (Ai et al. 2011, model C, as LIGGGHTS `epsd`): a rolling spring k_r = 2.25 S_n μ_r² R*²
 //! on the accumulated relative rotation, M_k = -k_r θ_r, capped at μ_r R* F_n (the plastic

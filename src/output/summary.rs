@@ -1,4 +1,4 @@
-//! The run summary written to `summary.json`; field names follow DESIGN.md.
+//! The run summary written to `summary.json`; field names follow `docs/DESIGN.md`.
 
 use crate::measure::{Discharge, Flow, Radial};
 use serde::{Deserialize, Serialize};

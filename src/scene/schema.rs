@@ -1,4 +1,4 @@
-//! The serde mirror of a scene file: field names are the contract of DESIGN.md.
+//! The serde mirror of a scene file: field names are the contract of `docs/DESIGN.md`.
 //!
 //! Everything here is plain data, SI units (m, kg, s, Pa), as written in the file. Unknown
 //! fields are refused (`deny_unknown_fields`); meaning is checked later by `validate`.

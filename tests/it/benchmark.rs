@@ -3,7 +3,7 @@
 //! coke-a hulls on the rapier engine), asserting only physics and behaviour: mass conserved to
 //! the particle, nothing escaped, the hopper emptied, and the direction of segregation.
 //! `cargo test --release --test it benchmark:: -- --ignored --nocapture` runs the benchmark of
-//! record (DESIGN.md, Performance: the 10,000-particle beds on 1 and 2 threads, particle-steps
+//! record (`docs/DESIGN.md`, Performance: the 10,000-particle beds on 1 and 2 threads, particle-steps
 //! per second and peak memory) and the compare table of the reduced hopper. No test asserts a
 //! time.
 

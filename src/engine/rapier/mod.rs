@@ -40,7 +40,7 @@
 //!
 //! Solver iterations grow with the particle mass ratio ([`solver_iterations`]).
 //!
-//! Settings that matter at the millimetre scale (see `shared/RAPIER-NOTES.md`): `length_unit`
+//! Settings that matter at the millimetre scale (see `docs/RAPIER-NOTES.md`): `length_unit`
 //! is the smallest diameter, the velocity cap is lifted, sleeping is off, and the corrective
 //! velocity is [`CORRECTIVE_SPEED_M_PER_S`].
 
