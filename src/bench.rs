@@ -178,7 +178,13 @@ fn bed_walls(name: &str) -> Vec<WallSpec> {
         hole_radius: hole,
     };
     vec![
-        WallSpec::Cylinder { name: "bin".into(), material: "grain".into(), radius: BIN_RADIUS_M, z_min: 0.0, z_max: 0.3 },
+        WallSpec::Cylinder {
+            name: "bin".into(),
+            material: "grain".into(),
+            radius: BIN_RADIUS_M,
+            z_min: 0.0,
+            z_max: 0.3,
+        },
         disk("floor", BIN_RADIUS_M, Some(ORIFICE_RADIUS_M)),
         disk("gate", ORIFICE_RADIUS_M + 0.002, None),
     ]

@@ -80,7 +80,8 @@ pub enum Command {
         #[arg(long)]
         no_auto_checkpoint: bool,
     },
-    /// Time the benchmark beds (settled 10,000-particle beds) and print particle-steps/s.
+    /// Time the benchmark beds (settled 10,000-particle beds, the flowing 20,000-sphere bin) and
+    /// print particle-steps/s.
     Bench {
         /// Thread counts to time (default: 1 and 2).
         #[arg(long, value_delimiter = ',')]

@@ -92,7 +92,15 @@ fn every_bed_is_a_valid_scene_on_its_engine() {
     for name in bench::BEDS {
         let s = bench::bed_scene(name).unwrap_or_else(|e| panic!("{name}: {e}"));
         let n: u64 = s.classes.iter().map(|c| c.fill_count).sum();
-        assert_eq!(n, 10_000, "{name}");
+        let flowing = name == "bin-discharge-20k";
+        assert_eq!(n, if flowing { 20_000 } else { 10_000 }, "{name}");
+        if flowing {
+            // B2: a bin of 0.05 m radius, a floor with a 20 mm orifice, and the gate over it.
+            let names: Vec<&str> = s.file.walls.iter().map(|w| w.name()).collect();
+            assert_eq!(names, ["bin", "floor", "gate"], "{name}");
+            assert!(s.file.walls.iter().any(|w| matches!(w,
+                hopper_dem::scene::schema::WallSpec::Disk { hole_radius: Some(h), .. } if *h == 0.01)));
+        }
         let hull = name.starts_with("bed-hull");
         let rapier = hull || name == "bed-rapier-ball-10k";
         let solver = rapier && name != "bed-hull-10k";
