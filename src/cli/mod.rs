@@ -258,11 +258,15 @@ fn run(cli: Cli) -> miette::Result<ExitCode> {
                     crate::verify::GROUPS.join(", ")
                 ));
             }
+            // A case whose run fails becomes a failed check with its reason (verify::checked);
+            // the default hook would also print it as a panic.
+            std::panic::set_hook(Box::new(|_| {}));
             let checks = if only.is_empty() {
                 crate::verify::suite()
             } else {
-                only.iter().flat_map(|g| crate::verify::group(g)).collect()
+                only.iter().flat_map(|g| crate::verify::group_checked(g)).collect()
             };
+            let _ = std::panic::take_hook();
             if json {
                 println!("{}", serde_json::to_string_pretty(&checks).into_diagnostic()?);
             } else {

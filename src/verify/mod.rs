@@ -31,19 +31,58 @@ pub struct Check {
     pub relative: bool,
     /// Whether it passes.
     pub pass: bool,
+    /// Why the check could not be measured (its run failed), if so.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub failure: Option<String>,
 }
 
 impl Check {
     /// A check on the relative error.
     pub fn rel(name: String, unit: &'static str, expected: f64, measured: f64, tolerance: f64) -> Check {
         let error = ((measured - expected) / expected).abs();
-        Check { name, unit, expected, measured, error, tolerance, relative: true, pass: error <= tolerance }
+        Check {
+            name,
+            unit,
+            expected,
+            measured,
+            error,
+            tolerance,
+            relative: true,
+            pass: error <= tolerance,
+            failure: None,
+        }
     }
 
     /// A check on the absolute error.
     pub fn abs(name: String, unit: &'static str, expected: f64, measured: f64, tolerance: f64) -> Check {
         let error = (measured - expected).abs();
-        Check { name, unit, expected, measured, error, tolerance, relative: false, pass: error <= tolerance }
+        Check {
+            name,
+            unit,
+            expected,
+            measured,
+            error,
+            tolerance,
+            relative: false,
+            pass: error <= tolerance,
+            failure: None,
+        }
+    }
+
+    /// A check whose run failed: it fails, with the reason.
+    pub fn failed(name: String, reason: String) -> Check {
+        let nan = f64::NAN;
+        Check {
+            name,
+            unit: "-",
+            expected: nan,
+            measured: nan,
+            error: nan,
+            tolerance: nan,
+            relative: false,
+            pass: false,
+            failure: Some(reason),
+        }
     }
 }
 
@@ -117,15 +156,41 @@ pub fn group(name: &str) -> Vec<Check> {
     }
 }
 
+/// Runs one group and reports a run that fails (an engine error, an invalid verification
+/// scene: the cases stop on them) as one failed check of the group with the reason, so a
+/// failing run is a result of the suite, not the end of it.
+pub fn group_checked(name: &str) -> Vec<Check> {
+    checked(name, || group(name))
+}
+
+/// `f`'s checks, or one failed check named after `name` with the reason `f` stopped on.
+fn checked(name: &str, f: impl FnOnce() -> Vec<Check> + std::panic::UnwindSafe) -> Vec<Check> {
+    match std::panic::catch_unwind(f) {
+        Ok(checks) => checks,
+        Err(payload) => {
+            let reason = payload
+                .downcast_ref::<String>()
+                .cloned()
+                .or_else(|| payload.downcast_ref::<&str>().map(|s| s.to_string()))
+                .unwrap_or_else(|| "the run stopped without a message".into());
+            vec![Check::failed(format!("{name}: the verification run failed"), reason)]
+        }
+    }
+}
+
 /// Runs every group (in parallel; each case is deterministic on its own).
 pub fn suite() -> Vec<Check> {
-    GROUPS.par_iter().map(|g| group(g)).collect::<Vec<_>>().concat()
+    GROUPS.par_iter().map(|g| group_checked(g)).collect::<Vec<_>>().concat()
 }
 
 /// Prints the table.
 pub fn print_table(checks: &[Check]) {
     println!("{:<62} {:>13} {:>13} {:>10} {:>9}  pass", "test", "expected", "measured", "error", "tolerance");
     for c in checks {
+        if let Some(why) = &c.failure {
+            println!("{:<62} FAIL: {}", c.name, why.replace('\n', " "));
+            continue;
+        }
         let kind = if c.relative { "rel" } else { "abs" };
         println!(
             "{:<62} {:>13.6e} {:>13.6e} {:>6.2e} {kind} {:>9.1e}  {}",
@@ -139,4 +204,25 @@ pub fn print_table(checks: &[Check]) {
     }
     let failed = checks.iter().filter(|c| !c.pass).count();
     println!("{} passed, {} failed", checks.len() - failed, failed);
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_group_whose_run_fails_is_a_failed_check_with_the_reason() {
+        let checks = checked("dem-rest", || panic!("verification run failed: {}", "unstable at step 3"));
+        assert_eq!(checks.len(), 1);
+        let c = &checks[0];
+        assert!(!c.pass && c.name == "dem-rest: the verification run failed", "{c:?}");
+        assert_eq!(c.failure.as_deref(), Some("verification run failed: unstable at step 3"));
+        // A static message too, and a group that runs is passed through.
+        assert_eq!(
+            checked("g", || panic!("stopped")).first().and_then(|c| c.failure.clone()).as_deref(),
+            Some("stopped")
+        );
+        let ok = checked("g", || vec![Check::abs("x".into(), "m", 1.0, 1.0, 0.0)]);
+        assert!(ok.len() == 1 && ok[0].pass && ok[0].failure.is_none());
+    }
 }
