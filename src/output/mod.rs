@@ -5,9 +5,9 @@ pub mod plot;
 pub mod summary;
 pub mod vtk;
 
-use crate::run::Sample;
 use std::io::Write;
 use std::path::{Path, PathBuf};
+use summary::Sample;
 use summary::Summary;
 
 /// Why an output could not be written.
@@ -201,8 +201,13 @@ pub fn write_pictures(dir: &Path, s: &Summary, samples: &[Sample], feed: &[f64])
     if s.discharge.is_some() && samples.len() > 2 {
         let (mut t, mut w) = (vec![], vec![]);
         // The discharge stages only: the rate is zero before the gate opens.
-        let discharging: Vec<usize> =
-            s.stages.iter().enumerate().filter(|(_, st)| st.kind == "Discharge").map(|(k, _)| k).collect();
+        let discharging: Vec<usize> = s
+            .stages
+            .iter()
+            .enumerate()
+            .filter(|(_, st)| st.kind == summary::StageKind::Discharge)
+            .map(|(k, _)| k)
+            .collect();
         for p in samples.windows(2) {
             let dt = p[1].time_s - p[0].time_s;
             if dt > 0.0 && p[1].stage == p[0].stage && discharging.contains(&p[0].stage) {

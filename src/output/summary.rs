@@ -1,13 +1,34 @@
-//! The run summary written to `summary.json`; field names follow `docs/DESIGN.md`.
+//! The run's record: the summary written to `summary.json` (field names follow
+//! `docs/DESIGN.md`) and the time-series rows of `timeseries.csv`. Plain data, so that `output`
+//! writes what `run` produces without depending on it.
 
 use crate::measure::{Discharge, Flow, Radial};
 use serde::{Deserialize, Serialize};
 
+/// A stage's kind, written in `summary.json` as in scene files.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum StageKind {
+    /// Insertion (packed or pour).
+    Fill,
+    /// Coming to rest.
+    Settle,
+    /// Gate open, outflow.
+    Discharge,
+    /// A fixed time.
+    Run,
+}
+
+impl std::fmt::Display for StageKind {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        std::fmt::Debug::fmt(self, f)
+    }
+}
+
 /// What one stage did.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct StageRecord {
-    /// Stage kind: Fill, Settle, Discharge, Run.
-    pub kind: String,
+    /// Stage kind.
+    pub kind: StageKind,
     /// Simulated time at its start, s.
     pub start_time: f64,
     /// Simulated time at its end, s.
@@ -22,6 +43,27 @@ pub struct StageRecord {
     pub inserted: usize,
     /// Particles the stage could not insert.
     pub rejected: usize,
+}
+
+/// One row of the time series.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct Sample {
+    /// Simulated time, s.
+    pub time_s: f64,
+    /// Stage index.
+    pub stage: usize,
+    /// Particles in the simulation.
+    pub particles: usize,
+    /// Mass in the simulation, kg.
+    pub in_bin_mass_kg: f64,
+    /// Mass discharged so far, kg.
+    pub discharged_mass_kg: f64,
+    /// Kinetic energy, J.
+    pub kinetic_energy_j: f64,
+    /// Largest overlap ratio of the last step.
+    pub max_overlap_ratio: f64,
+    /// Contacts in the last step.
+    pub contacts: usize,
 }
 
 /// Mass balance, kg and counts.

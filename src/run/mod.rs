@@ -10,7 +10,7 @@ mod stages;
 use crate::engine::{self, Engine, EngineError, Frame};
 use crate::geometry::Wall;
 use crate::measure::{self, DischargeRecord};
-use crate::output::summary::{MassBalance, ParticleState, Stability, StageRecord, Summary};
+use crate::output::summary::{MassBalance, ParticleState, Stability, StageKind, StageRecord, Summary};
 use crate::scene::schema::StageSpec;
 use crate::scene::Scene;
 use rand::SeedableRng;
@@ -128,26 +128,7 @@ pub enum RunError {
     },
 }
 
-/// One row of the time series.
-#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
-pub struct Sample {
-    /// Simulated time, s.
-    pub time_s: f64,
-    /// Stage index.
-    pub stage: usize,
-    /// Particles in the simulation.
-    pub particles: usize,
-    /// Mass in the simulation, kg.
-    pub in_bin_mass_kg: f64,
-    /// Mass discharged so far, kg.
-    pub discharged_mass_kg: f64,
-    /// Kinetic energy, J.
-    pub kinetic_energy_j: f64,
-    /// Largest overlap ratio of the last step.
-    pub max_overlap_ratio: f64,
-    /// Contacts in the last step.
-    pub contacts: usize,
-}
+pub use crate::output::summary::Sample;
 
 /// A run in progress.
 pub struct Runner<'a> {
@@ -523,8 +504,10 @@ impl<'a> Runner<'a> {
         let segregation_index = discharge.as_ref().map(|d| measure::segregation_index(d, &feed));
         let m = &s.file.measure;
         let flow = measure::flow_continuity(&self.discharged, self.dt_s, m.stall_threshold, m.rate_window).map(|f| {
-            let stopped =
-                self.records.iter().any(|r| r.kind == "Discharge" && r.ended_by.starts_with(stages::FLOW_STOPPED));
+            let stopped = self
+                .records
+                .iter()
+                .any(|r| r.kind == StageKind::Discharge && r.ended_by.starts_with(stages::FLOW_STOPPED));
             measure::Flow { flow_stopped: stopped, ..f }
         });
         let escaped_mass: f64 = self.escaped.iter().map(|d| d.mass_kg).fold(0.0, |a, b| a + b);

@@ -7,7 +7,7 @@ use super::{RunError, Runner};
 use crate::engine::WallCommand;
 use crate::insert::{self, pour::Pour, Occupancy};
 use crate::measure;
-use crate::output::summary::StageRecord;
+use crate::output::summary::{StageKind, StageRecord};
 use crate::scene::schema::{DischargeUntil, FillSource, InletBound, SettleUntil, StageSpec, WallSpec};
 use serde::{Deserialize, Serialize};
 
@@ -20,13 +20,23 @@ pub const STALL_TIMEOUT_S: f64 = 0.5;
 /// How the record of a discharge that stopped with particles at rest begins.
 pub const FLOW_STOPPED: &str = "flow stopped";
 
+/// The stage's kind.
+pub fn stage_kind(s: &StageSpec) -> StageKind {
+    match s {
+        StageSpec::Fill { .. } => StageKind::Fill,
+        StageSpec::Settle { .. } => StageKind::Settle,
+        StageSpec::Discharge { .. } => StageKind::Discharge,
+        StageSpec::Run { .. } => StageKind::Run,
+    }
+}
+
 /// The stage's kind as written in scene files.
 pub fn stage_name(s: &StageSpec) -> &'static str {
-    match s {
-        StageSpec::Fill { .. } => "Fill",
-        StageSpec::Settle { .. } => "Settle",
-        StageSpec::Discharge { .. } => "Discharge",
-        StageSpec::Run { .. } => "Run",
+    match stage_kind(s) {
+        StageKind::Fill => "Fill",
+        StageKind::Settle => "Settle",
+        StageKind::Discharge => "Discharge",
+        StageKind::Run => "Run",
     }
 }
 
@@ -290,7 +300,7 @@ impl Runner<'_> {
     fn end_stage(&mut self, c: &Cursor, completed: bool, ended_by: String) -> StageRecord {
         self.sample();
         StageRecord {
-            kind: stage_name(&self.scene.file.stages[c.k]).to_string(),
+            kind: stage_kind(&self.scene.file.stages[c.k]),
             start_time: c.t0_s,
             end_time: self.engine.time_s(),
             steps: self.engine.steps() - c.s0,

@@ -2,7 +2,7 @@
 //! zero) with the README's criterion, `KineticEnergyPerMassBelow(1e-4)`, must have fallen and
 //! packed before the discharge opens, on both engines.
 
-use hopper_dem::output::summary::Summary;
+use hopper_dem::output::summary::{StageKind, Summary};
 use hopper_dem::run::{run, RunOptions};
 use hopper_dem::scene::{self, schema::EngineChoice};
 use std::path::Path;
@@ -21,7 +21,7 @@ fn packed_in_air(engine: EngineChoice) -> Summary {
 
 fn settles_before_the_gate_opens(engine: EngineChoice) {
     let s = packed_in_air(engine);
-    let settle = s.stages.iter().find(|st| st.kind == "Settle").expect("a settle stage");
+    let settle = s.stages.iter().find(|st| st.kind == StageKind::Settle).expect("a settle stage");
     assert!(settle.completed, "{engine:?}: {}", settle.ended_by);
     // The lowest beads start 18 mm above the floor: sqrt(2 h / g) = 61 ms of free fall before
     // anything can rest on anything, and the top of the loose column falls 0.15 m.
@@ -34,7 +34,7 @@ fn settles_before_the_gate_opens(engine: EngineChoice) {
     // falling one with a wide margin either way.
     assert!(b.solid_fraction > 0.5, "{engine:?}: solid fraction {} ({b:?})", b.solid_fraction);
     assert!((b.kg_per_m3 / b.solid_fraction - 2500.0).abs() < 1e-9, "{engine:?}: density {b:?}");
-    let discharge = s.stages.iter().find(|st| st.kind == "Discharge").expect("a discharge stage");
+    let discharge = s.stages.iter().find(|st| st.kind == StageKind::Discharge).expect("a discharge stage");
     assert_eq!(discharge.start_time, settle.end_time);
     assert!(discharge.completed, "{engine:?}: {}", discharge.ended_by);
 }
