@@ -17,7 +17,7 @@ use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
 /// Version of the checkpoint format; bump it whenever a saved type changes.
-pub const FORMAT_VERSION: u32 = 2;
+pub const FORMAT_VERSION: u32 = 3;
 /// First bytes of every checkpoint file.
 pub const MAGIC: &[u8; 8] = b"HDEMCKPT";
 /// Checkpoints kept in a run's folder (older ones are deleted after a new one is in place).
