@@ -314,7 +314,7 @@ pub fn print_text(r: &CheckReport) {
         "estimate   at most {:.3} s simulated, {:.3e} steps, {:.3e} particle-steps; memory ~{:.0} MB; ~{:.0} s on one thread (~{:.1} h)",
         e.simulated_time_s, e.steps, e.particle_steps, e.memory_bytes / 1e6, e.run_time_s_one_thread, e.run_time_s_one_thread / 3600.0
     );
-    println!("{}", checkpoint_line(r.checkpoint_every_s, e.run_time_s_one_thread));
+    println!("{}", checkpoint_line(r.checkpoint_every_s, r.checkpoint_wall_s, e.run_time_s_one_thread));
     for w in &r.warnings {
         println!("warning    {w}");
     }
@@ -322,8 +322,7 @@ pub fn print_text(r: &CheckReport) {
 
 /// What `run` will checkpoint: by simulated time if the scene asks, and by wall time unless
 /// `--no-auto-checkpoint`.
-fn checkpoint_line(every_s: Option<f64>, estimate_s: f64) -> String {
-    let wall = crate::run::AUTO_CHECKPOINT_WALL_S;
+fn checkpoint_line(every_s: Option<f64>, wall: f64, estimate_s: f64) -> String {
     let sim = every_s.map_or(String::new(), |e| format!("every {e} s simulated (output.checkpoint_every) and "));
     let note = if estimate_s > wall {
         format!(

@@ -423,8 +423,7 @@ impl Runner<'_> {
             _ => {}
         }
         let m = self.frame.total_mass_kg();
-        let ke_m = if m > 0.0 { self.frame.kinetic_energy_j() / m } else { 0.0 };
-        if self.engine.time_s() - *last_out > STALL_TIMEOUT_S && ke_m < 1e-6 {
+        if self.engine.time_s() - *last_out > STALL_TIMEOUT_S && self.frame_ke_per_kg() < 1e-6 {
             return Ok(Some((
                 false,
                 format!(

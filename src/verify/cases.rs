@@ -222,13 +222,7 @@ pub fn energy_gas() -> Check {
     let d = 0.005;
     let r = 0.5 * d;
     let l = 0.05;
-    let walls = vec![WallSpec::Box {
-        name: "box".into(),
-        material: "wall".into(),
-        min: [0.0; 3],
-        max: [l; 3],
-        open_top: false,
-    }];
+    let walls = vec![closed_box(l)];
     let s = scene(SOFT, STEEL, d, Coeffs::ELASTIC, walls, [0.0; 3], TimeStep::RayleighFraction(0.1));
     let mut ps = vec![];
     let mut seed = 7u64;

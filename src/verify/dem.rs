@@ -4,7 +4,7 @@
 //! Hertz contact duration of a vertex, incline stick and slide, momentum of a pair, no rocking,
 //! a bed at rest, an elastic hull gas). Tolerances are justified where they are set.
 
-use super::harness::{floor, particle, scene, Coeffs, SOFT, STEEL};
+use super::harness::{closed_box, floor, particle, scene, Coeffs, SOFT, STEEL};
 use super::hulls::builtin_shape;
 use super::Check;
 use crate::engine::rapier::dem::DemEngine;
@@ -442,13 +442,7 @@ pub fn hull_bed_at_rest() -> Vec<Check> {
 /// the manifold's changes of feature can move it.
 pub fn hull_gas() -> Check {
     let l = 0.06;
-    let walls = vec![WallSpec::Box {
-        name: "box".into(),
-        material: "wall".into(),
-        min: [0.0; 3],
-        max: [l; 3],
-        open_top: false,
-    }];
+    let walls = vec![closed_box(l)];
     let coke = builtin_shape("coke-a");
     let base = scene(SOFT, STEEL, D, Coeffs::ELASTIC, walls, [0.0; 3], TimeStep::RayleighFraction(0.05));
     let dt = base.dt_s;

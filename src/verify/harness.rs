@@ -92,6 +92,11 @@ pub fn floor() -> WallSpec {
     WallSpec::Plane { name: "floor".into(), material: "wall".into(), point: [0.0; 3], normal: [0.0, 0.0, 1.0] }
 }
 
+/// A closed cube of side `l` (m) from the origin, of the wall material.
+pub fn closed_box(l: f64) -> WallSpec {
+    WallSpec::Box { name: "box".into(), material: "wall".into(), min: [0.0; 3], max: [l; 3], open_top: false }
+}
+
 /// A particle of class 0.
 pub fn particle(x: Vec3, v: Vec3, w: Vec3) -> NewParticle {
     NewParticle {

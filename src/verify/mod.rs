@@ -40,33 +40,25 @@ impl Check {
     /// A check on the relative error.
     pub fn rel(name: String, unit: &'static str, expected: f64, measured: f64, tolerance: f64) -> Check {
         let error = ((measured - expected) / expected).abs();
-        Check {
-            name,
-            unit,
-            expected,
-            measured,
-            error,
-            tolerance,
-            relative: true,
-            pass: error <= tolerance,
-            failure: None,
-        }
+        Check::measured(name, unit, (expected, measured), error, tolerance, true)
     }
 
     /// A check on the absolute error.
     pub fn abs(name: String, unit: &'static str, expected: f64, measured: f64, tolerance: f64) -> Check {
         let error = (measured - expected).abs();
-        Check {
-            name,
-            unit,
-            expected,
-            measured,
-            error,
-            tolerance,
-            relative: false,
-            pass: error <= tolerance,
-            failure: None,
-        }
+        Check::measured(name, unit, (expected, measured), error, tolerance, false)
+    }
+
+    /// A measured check: it passes when `error` is within `tolerance`.
+    fn measured(
+        name: String,
+        unit: &'static str,
+        (expected, measured): (f64, f64),
+        error: f64,
+        tolerance: f64,
+        relative: bool,
+    ) -> Check {
+        Check { name, unit, expected, measured, error, tolerance, relative, pass: error <= tolerance, failure: None }
     }
 
     /// A check whose run failed: it fails, with the reason.

@@ -165,7 +165,7 @@ fn scaled(b: ColliderBuilder, k: f64) -> Option<ColliderBuilder> {
     Some(ColliderBuilder::new(shape).position(at))
 }
 
-fn build_class(c: &crate::scene::Class, k: f64) -> Result<(DClass, SharedShape), EngineError> {
+fn build_class(c: &crate::scene::Class, k: f64) -> Result<DClass, EngineError> {
     let shape = super::class_shape(c)?;
     let ball = matches!(c.shape, ClassShape::Sphere);
     let density = c.mass_kg / (std::f64::consts::PI * c.diameter_m.powi(3) / 6.0);
@@ -179,29 +179,25 @@ fn build_class(c: &crate::scene::Class, k: f64) -> Result<(DClass, SharedShape),
         Inertia { moments_kg_m2: V3::new(pi.x, pi.y, pi.z), axes }
     };
     // The same shape, in detection coordinates.
-    let detect = match (&c.shape, ball) {
-        (_, true) => SharedShape::ball(c.radius_m() * k),
-        (_, false) => {
-            let p = shape.as_convex_polyhedron().cloned().and_then(|p| p.scaled(DVec3::splat(k)));
-            SharedShape::new(p.ok_or_else(|| EngineError::Unsupported {
-                engine: "rapier",
-                what: format!("class \"{}\": its hull could not be scaled for detection", c.name),
-            })?)
-        }
+    let detect = if ball {
+        SharedShape::ball(c.radius_m() * k)
+    } else {
+        let p = shape.as_convex_polyhedron().cloned().and_then(|p| p.scaled(DVec3::splat(k)));
+        SharedShape::new(p.ok_or_else(|| EngineError::Unsupported {
+            engine: "rapier",
+            what: format!("class \"{}\": its hull could not be scaled for detection", c.name),
+        })?)
     };
-    Ok((
-        DClass {
-            faces: manifolds::face_normals(&*shape),
-            shape: detect.clone(),
-            ball,
-            material: c.material as u16,
-            radius_m: c.radius_m(),
-            mass_kg: c.mass_kg,
-            inertia,
-            ball_inertia_kg_m2,
-        },
-        detect,
-    ))
+    Ok(DClass {
+        faces: manifolds::face_normals(&*shape),
+        shape: detect,
+        ball,
+        material: c.material as u16,
+        radius_m: c.radius_m(),
+        mass_kg: c.mass_kg,
+        inertia,
+        ball_inertia_kg_m2,
+    })
 }
 
 impl DemEngine {
@@ -211,8 +207,7 @@ impl DemEngine {
         let none = Law { e_star: 0.0, g_star: 0.0, damp: 0.0, mu: 0.0, mu_r: 0.0, rolling: RollingModel::None };
         let law = |a: u16, b: usize| scene.pair(a as usize, b).map_or(none, Law::from_pair);
         let scale = 1.0 / scene.min_diameter_m();
-        let classes =
-            scene.classes.iter().map(|c| build_class(c, scale).map(|b| b.0)).collect::<Result<Vec<_>, _>>()?;
+        let classes = scene.classes.iter().map(|c| build_class(c, scale)).collect::<Result<Vec<_>, _>>()?;
         let mut pair_consts = vec![];
         for a in &classes {
             for b in &classes {
