@@ -243,7 +243,14 @@ impl DemEngine {
     /// contacts' histories of the last step are returned for [`DemEngine::hull_wall_pass`].
     #[allow(clippy::type_complexity)]
     fn pair_pass(&mut self, dt: f64) -> ((usize, Worst), Vec<WallManifold>, HashMap<PairKey, History>) {
-        let pairs: Vec<&ContactPair> = self.world.narrow_phase.contact_pairs().collect();
+        // Summed in the order of the pairs' collider handles, not the narrow phase's order: that
+        // order follows the broad phase's history, which a restored world does not repeat.
+        let mut pairs: Vec<&ContactPair> = self.world.narrow_phase.contact_pairs().collect();
+        let order = |h: ColliderHandle| h.into_raw_parts();
+        pairs.sort_unstable_by_key(|p| {
+            let (a, b) = (order(p.collider1), order(p.collider2));
+            (a.min(b), a.max(b))
+        });
         let out: Vec<Contribution> = pairs.par_iter().map(|pair| self.contribution(pair, dt)).collect();
         let mut next: HashMap<PairKey, History> = HashMap::with_capacity(self.history.len());
         let (mut count, mut worst, mut on_walls) = (0, Worst::default(), vec![]);
