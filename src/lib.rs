@@ -8,17 +8,15 @@
 //! - [`geometry`]: analytic walls; [`insert`]: packed fills and pour streams;
 //! - [`engine`]: the engine trait, the sphere engine and the rapier (polyhedral) engine;
 //! - [`run`]: stages and the run driver; [`measure`]: segregation and flow; [`output`]: files;
-//! - [`compare`]: one scene over shapes and engines, side by side;
-//! - [`tradeoff`]: the speed knobs (dt, stiffness, engine, hull resolution) against their error;
+//! - [`study`]: sweeps of many runs (on this machine or a Slurm cluster): `compare` over shapes
+//!   and engines with seeds, `tradeoff` of the speed knobs, the benchmarks;
 //! - [`cli`]: the `hopper-dem` command line.
 #![warn(missing_docs)]
 #![deny(bare_trait_objects)]
 // Scene errors carry the file text for their snippet; they are built once, on the cold path.
 #![allow(clippy::result_large_err)]
 
-pub mod bench;
 pub mod cli;
-pub mod compare;
 pub mod engine;
 pub mod geometry;
 pub mod insert;
@@ -28,6 +26,6 @@ pub mod output;
 pub mod run;
 pub mod scene;
 pub mod shape;
-pub mod tradeoff;
+pub mod study;
 pub mod units;
 pub mod verify;

@@ -3,6 +3,7 @@
 
 pub mod check;
 pub mod report;
+pub mod study;
 
 use clap::{Parser, Subcommand};
 use miette::IntoDiagnostic;
@@ -100,52 +101,17 @@ pub enum Command {
         #[arg(long)]
         in_process: bool,
     },
-    /// Run one scene per shape and engine variant and print the figures side by side.
-    Compare {
-        /// Scene file (RON).
-        scene: PathBuf,
-        /// Shapes: `sphere`, a shipped shape (coke-a, coke-b, coke-c, cube, octahedron) or a
-        /// shape file, for every class, or per class as `large=coke-a+medium=cube`.
-        #[arg(long, value_delimiter = ',', required = true)]
-        shapes: Vec<String>,
-        /// Engines (default: sphere for spheres, rapier for hulls), e.g. `sphere,rapier`.
-        #[arg(long, value_delimiter = ',')]
-        engines: Vec<String>,
-        /// Output folder (default: out/compare-<scene name>).
-        #[arg(long)]
-        out: Option<PathBuf>,
-        /// Variants run at once (default: 1; each gets cores / jobs threads).
-        #[arg(long, default_value_t = 1)]
-        jobs: usize,
-        /// Scale the charge (total_mass or counts) by this factor, e.g. 0.1 for a quick look.
-        #[arg(long, default_value_t = 1.0)]
-        mass_scale: f64,
-        /// Seeds per variant (the scene's seed, +1, ...): the table gives means, 95% intervals
-        /// and verdicts over them.
-        #[arg(long, default_value_t = 3)]
-        seeds: usize,
-    },
+    /// Run one scene per shape and engine variant and seed, and print the figures side by side
+    /// (here with --jobs, or as a Slurm job array with --slurm).
+    Compare(study::CompareArgs),
     /// Sweep the speed knobs (dt, stiffness, engine, hull resolution) each alone from the most
     /// accurate setting and print each variant's cost and error.
-    Tradeoff {
-        /// Scene file (RON).
-        scene: PathBuf,
-        /// Output folder (default: out/tradeoff-<scene name>).
-        #[arg(long)]
-        out: Option<PathBuf>,
-        /// Variants run at once (default: as many as there are cores; each gets cores / jobs threads).
-        #[arg(long)]
-        jobs: Option<usize>,
-        /// Scale the charge (total_mass or counts) by this factor, e.g. 0.05 for a quick sweep.
-        #[arg(long, default_value_t = 1.0)]
-        mass_scale: f64,
-        /// Knobs to sweep (default: all): dt, stiffness, engine, hull, contact.
-        #[arg(long, value_delimiter = ',')]
-        only: Vec<String>,
-        /// Seeds of the reference (the scene's, +1, ...): the reseeded references are the
-        /// noise floor, the seed scatter of every error measure.
-        #[arg(long, default_value_t = 2)]
-        seeds: usize,
+    Tradeoff(study::TradeoffArgs),
+    /// Follow, run and collect a sweep folder (what compare and tradeoff write).
+    Sweep {
+        /// `run-task`, `run`, `status` or `collect`.
+        #[command(subcommand)]
+        what: study::SweepCmd,
     },
     /// Make a coke-like shape, or print a shape's figures.
     Shapes {
@@ -243,14 +209,13 @@ fn run(cli: Cli) -> miette::Result<ExitCode> {
         Command::Resume { dir, checkpoint, threads, quiet, stop_at, no_auto_checkpoint } => {
             resume_cmd(dir, checkpoint, threads, quiet, stop_at, no_auto_checkpoint)
         }
-        Command::Bench { threads, steps, json, only, in_process } => bench_cmd(threads, steps, json, only, in_process),
+        Command::Bench { threads, steps, json, only, in_process } => {
+            study::bench_cmd(threads, steps, json, only, in_process)
+        }
         Command::Shapes { what } => shapes_cmd(what),
-        Command::Compare { scene, shapes, engines, out, jobs, mass_scale, seeds } => {
-            compare_cmd(scene, shapes, engines, out, jobs, mass_scale, seeds)
-        }
-        Command::Tradeoff { scene, out, jobs, mass_scale, only, seeds } => {
-            tradeoff_cmd(scene, out, jobs, mass_scale, only, seeds)
-        }
+        Command::Compare(a) => study::compare_cmd(a),
+        Command::Tradeoff(a) => study::tradeoff_cmd(a),
+        Command::Sweep { what } => study::sweep_cmd(what),
         Command::Verify { json, only } => {
             if let Some(bad) = only.iter().find(|g| !crate::verify::GROUPS.contains(&g.as_str())) {
                 return Err(miette::miette!(
@@ -279,7 +244,7 @@ fn run(cli: Cli) -> miette::Result<ExitCode> {
 
 /// Ctrl-C and SIGTERM: the first asks the run for a checkpoint at the next step boundary,
 /// the second exits at once (the last checkpoint is whole: it was renamed into place).
-fn install_interrupt_handler() {
+pub(crate) fn install_interrupt_handler() {
     use std::sync::atomic::Ordering;
     let _ = ctrlc::set_handler(|| {
         if crate::run::INTERRUPT.swap(true, Ordering::SeqCst) {
@@ -406,72 +371,6 @@ fn resume_cmd(
     finish_run(&s, &dir, result)
 }
 
-/// Runs the shape and engine variants side by side (`compare`).
-fn compare_cmd(
-    scene: PathBuf,
-    shapes: Vec<String>,
-    engines: Vec<String>,
-    out: Option<PathBuf>,
-    jobs: usize,
-    mass_scale: f64,
-    seeds: usize,
-) -> miette::Result<ExitCode> {
-    if !(mass_scale.is_finite() && mass_scale > 0.0) {
-        return Err(miette::miette!("--mass-scale {mass_scale}: must be a positive number"));
-    }
-    if seeds == 0 {
-        return Err(miette::miette!("--seeds 0: give at least 1 (3 or more for confidence intervals and verdicts)"));
-    }
-    let s = crate::scene::load(&scene)?;
-    let vs = crate::compare::variants(&shapes, &engines).map_err(|e| miette::miette!("{e}"))?;
-    let dir = out.unwrap_or_else(|| PathBuf::from("out").join(format!("compare-{}", s.file.name)));
-    crate::output::prepare_dir(&dir).into_diagnostic()?;
-    install_interrupt_handler();
-    let (rows, sums) =
-        crate::compare::compare(&s, &vs, &dir, mass_scale, jobs, seeds).map_err(|e| miette::miette!("{e}"))?;
-    let json = serde_json::to_vec_pretty(&rows).into_diagnostic()?;
-    crate::output::write_atomic(&dir.join("compare.json"), &json).into_diagnostic()?;
-    let csv = crate::compare::csv(&rows).map_err(|e| miette::miette!("compare.csv: {e}"))?;
-    crate::output::write_atomic(&dir.join("compare.csv"), csv.as_bytes()).into_diagnostic()?;
-    crate::compare::write_overlays(&dir, &rows, &sums).map_err(|e| miette::miette!("{e}"))?;
-    print!("{}", crate::compare::table(&rows));
-    println!("outputs in {} (compare.json, compare.csv, compare_discharge.png, compare_radial.png)", dir.display());
-    let failed = rows.iter().map(|r| r.failures().len()).sum::<usize>();
-    if failed > 0 {
-        eprintln!("{failed} run(s) failed (see the table); rerunning the same command retries them");
-        return Ok(ExitCode::from(1));
-    }
-    Ok(ExitCode::SUCCESS)
-}
-
-/// Sweeps the speed knobs (`tradeoff`).
-fn tradeoff_cmd(
-    scene: PathBuf,
-    out: Option<PathBuf>,
-    jobs: Option<usize>,
-    mass_scale: f64,
-    only: Vec<String>,
-    seeds: usize,
-) -> miette::Result<ExitCode> {
-    if !(mass_scale.is_finite() && mass_scale > 0.0) {
-        return Err(miette::miette!("--mass-scale {mass_scale}: must be a positive number"));
-    }
-    let s = crate::scene::load(&scene)?;
-    let dir = out.unwrap_or_else(|| PathBuf::from("out").join(format!("tradeoff-{}", s.file.name)));
-    crate::output::prepare_dir(&dir).into_diagnostic()?;
-    let vs = crate::tradeoff::variants(&s, &dir, mass_scale, &only, seeds).map_err(|e| miette::miette!("{e}"))?;
-    let cores = std::thread::available_parallelism().map_or(2, |n| n.get());
-    install_interrupt_handler();
-    let rows = crate::tradeoff::tradeoff(&vs, &dir, jobs.unwrap_or(cores)).map_err(|e| miette::miette!("{e}"))?;
-    let json = serde_json::to_vec_pretty(&rows).into_diagnostic()?;
-    crate::output::write_atomic(&dir.join("tradeoff.json"), &json).into_diagnostic()?;
-    crate::output::write_atomic(&dir.join("tradeoff.csv"), crate::tradeoff::csv(&rows).as_bytes()).into_diagnostic()?;
-    crate::tradeoff::write_picture(&dir, &rows).map_err(|e| miette::miette!("{e}"))?;
-    print!("{}", crate::tradeoff::table(&rows));
-    println!("outputs in {} (tradeoff.json, tradeoff.csv, tradeoff.png)", dir.display());
-    Ok(if rows.iter().any(|r| r.error.is_some()) { ExitCode::FAILURE } else { ExitCode::SUCCESS })
-}
-
 fn shapes_cmd(what: ShapesCmd) -> miette::Result<ExitCode> {
     use crate::shape::gen;
     match what {
@@ -507,60 +406,4 @@ fn shapes_cmd(what: ShapesCmd) -> miette::Result<ExitCode> {
             Ok(ExitCode::SUCCESS)
         }
     }
-}
-
-fn bench_cmd(
-    threads: Vec<usize>,
-    steps: u64,
-    json: bool,
-    only: Vec<String>,
-    in_process: bool,
-) -> miette::Result<ExitCode> {
-    use crate::bench;
-    let threads = if threads.is_empty() { vec![1, 2] } else { threads };
-    let beds: Vec<String> = if only.is_empty() { bench::BEDS.iter().map(|s| s.to_string()).collect() } else { only };
-    let mut results = vec![];
-    for bed in &beds {
-        if let Err(why) = bench::bed_scene(bed) {
-            eprintln!("skipped: {why}");
-            continue;
-        }
-        for &t in &threads {
-            let r = if in_process {
-                bench::run_bed(bed, t, steps).map_err(|e| miette::miette!("{e}"))?
-            } else {
-                // One child per bed and thread count, so each peak-memory figure is its own.
-                let exe = std::env::current_exe().into_diagnostic()?;
-                let out = std::process::Command::new(exe)
-                    .args([
-                        "bench",
-                        "--in-process",
-                        "--json",
-                        "--only",
-                        bed,
-                        "--threads",
-                        &t.to_string(),
-                        "--steps",
-                        &steps.to_string(),
-                    ])
-                    .output()
-                    .into_diagnostic()?;
-                if !out.status.success() {
-                    return Err(miette::miette!("bench {bed} failed: {}", String::from_utf8_lossy(&out.stderr)));
-                }
-                let v: serde_json::Value = serde_json::from_slice(&out.stdout).into_diagnostic()?;
-                serde_json::from_value(v["benchmarks"][0].clone()).into_diagnostic()?
-            };
-            if !json {
-                eprintln!("{}: {} threads, {:.3e} particle-steps/s", r.name, r.threads, r.particle_steps_per_second);
-            }
-            results.push(r);
-        }
-    }
-    if json {
-        println!("{}", serde_json::json!({ "benchmarks": results }));
-    } else {
-        bench::print_table(&results);
-    }
-    Ok(ExitCode::SUCCESS)
 }

@@ -7,10 +7,10 @@
 //! per second and peak memory) and the compare table of the reduced hopper. No test asserts a
 //! time.
 
-use hopper_dem::bench;
-use hopper_dem::compare::{self, Variant};
 use hopper_dem::output::summary::Summary;
 use hopper_dem::scene::{self, schema::EngineChoice};
+use hopper_dem::study::bench;
+use hopper_dem::study::compare::{self, Variant};
 use std::path::Path;
 
 fn reduced() -> scene::Scene {

@@ -110,6 +110,38 @@ fn rapier_dem_bed_resumed_ends_bit_identical_to_the_straight_run() {
     assert_eq!(fingerprint(&straight), fingerprint(&resumed));
 }
 
+/// The particles held by the newest checkpoint of `dir`, as text (equal text is equal bits).
+fn checkpoint_frame(s: &Scene, dir: &Path) -> String {
+    let (c, _) = checkpoint::load_latest(dir).unwrap_or_else(|e| panic!("{e}"));
+    let mut engine = hopper_dem::engine::build(s).unwrap_or_else(|e| panic!("{e}"));
+    engine.restore(&c.engine_state).unwrap_or_else(|e| panic!("{e}"));
+    let mut f = hopper_dem::engine::Frame::default();
+    engine.frame(&mut f);
+    assert!(f.len() > 100, "{} particles", f.len());
+    format!("t = {} step {}\n{}", c.time_s, c.steps, serde_json::to_string(&f).unwrap())
+}
+
+/// The DEM law on rapier resumed in the middle of a pour, before the first contact: the
+/// contacts found after the restore are summed in handle order, not in the order the restored
+/// broad phase finds them, so the run goes on bit for bit (0.12 s later, well into the heap's
+/// collisions, where a last-bit difference has grown to the third digit).
+#[test]
+fn rapier_dem_pour_resumed_before_the_first_contact_goes_on_bit_identical() {
+    let base = load("hopper-small.ron");
+    let cubes = hopper_dem::study::compare::Variant {
+        label: "cube@rapier".into(),
+        shapes: vec![("*".into(), "cube".into())],
+        engine: hopper_dem::scene::schema::EngineChoice::Rapier,
+    };
+    let shapes = fresh_dir("ckpt-rapier-pour-shapes");
+    let s = hopper_dem::study::compare::variant_scene(&base, &cubes, &shapes, 0.05).unwrap_or_else(|e| panic!("{e}"));
+    let (a, b) = (fresh_dir("ckpt-rapier-pour-straight"), fresh_dir("ckpt-rapier-pour-resumed"));
+    expect_interrupted(one_thread(|| run(&s, &opts(Some(&a), None, Some(0.15)))));
+    expect_interrupted(one_thread(|| run(&s, &opts(Some(&b), None, Some(0.03)))));
+    expect_interrupted(resume_latest(&b, Some(0.15)));
+    assert_eq!(checkpoint_frame(&s, &a), checkpoint_frame(&s, &b));
+}
+
 #[test]
 fn bad_checkpoints_are_refused_with_the_reason_and_the_older_one_offered() {
     let s = load("small-bed.ron");

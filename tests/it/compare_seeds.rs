@@ -4,8 +4,8 @@
 //! against the first, compare.csv carries every seed's value, and a comparison run twice gives
 //! exactly the same figures (each run is on one thread, and both engines are deterministic).
 
-use hopper_dem::compare::{self, Row, FIGURES};
 use hopper_dem::measure::stats;
+use hopper_dem::study::compare::{self, Row, FIGURES};
 use std::path::Path;
 
 fn small_hopper() -> hopper_dem::scene::Scene {

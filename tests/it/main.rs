@@ -20,5 +20,7 @@ mod proptest_scenes;
 mod rapier_hopper;
 mod scene_files;
 mod settle;
+mod slurm;
+mod sweep;
 mod verification_scenes;
 mod vtk_frames;

@@ -132,13 +132,13 @@ fn a_ball_bounces_and_slides_on_a_mesh_floor_as_on_the_analytic_plane_on_both_en
 /// Fines' discharge curve of a run, and its mass balance checked.
 fn discharge_of(path: &Path, seed_offset: u64) -> hopper_dem::measure::Discharge {
     let base = scene::load(path).unwrap_or_else(|e| panic!("{e}"));
-    let v = hopper_dem::compare::Variant {
+    let v = hopper_dem::study::compare::Variant {
         label: "small".into(),
         shapes: vec![("*".into(), "sphere".into())],
         engine: hopper_dem::scene::schema::EngineChoice::Sphere,
     };
     let root = Path::new(env!("CARGO_TARGET_TMPDIR")).join("mesh-hopper");
-    let mut s = hopper_dem::compare::variant_scene(&base, &v, &root, 0.05).unwrap();
+    let mut s = hopper_dem::study::compare::variant_scene(&base, &v, &root, 0.05).unwrap();
     if seed_offset > 0 {
         let mut f = s.file.clone();
         f.seed += seed_offset;
@@ -156,7 +156,7 @@ fn the_mesh_hopper_discharges_as_the_analytic_one_within_the_seed_scatter() {
     let a = discharge_of(&analytic, 0);
     let b = discharge_of(&analytic, 1);
     let m = discharge_of(&root().join("scenes/pw-hopper-reduced-stl.ron"), 0);
-    let rms = |x, y| (0..3).map(|c| hopper_dem::compare::curve_rms(x, y, c)).sum::<f64>() / 3.0;
+    let rms = |x, y| (0..3).map(|c| hopper_dem::study::compare::curve_rms(x, y, c)).sum::<f64>() / 3.0;
     let (mesh_vs, seed_vs) = (rms(&a, &m), rms(&a, &b));
     eprintln!("discharge RMS: mesh vs analytic {mesh_vs:.4}, analytic seed 1 vs seed 2 {seed_vs:.4}");
     // At 5% of the charge (921 particles, 20 samples of 46) a flowing charge is chaotic: the

@@ -97,8 +97,7 @@ impl Row {
     }
 }
 
-/// A finished seed (its summary and folder) or why it failed.
-pub type Outcome = Result<(Summary, PathBuf), String>;
+use crate::study::status::Outcome;
 
 /// The figures of one summary, the RMS left for later.
 fn figures_of(s: &Summary) -> Vec<f64> {

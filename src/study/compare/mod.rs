@@ -21,22 +21,22 @@ pub mod report;
 pub use figures::{Row, FIGURES};
 pub use report::{csv, table, write_overlays};
 
+use super::status::{self, Outcome};
+use super::sweep::{self, Manifest, Study, Sweep};
 use crate::output::summary::Summary;
 use crate::scene::schema::{ContactModel, EngineChoice, SceneFile, ShapeSpec, TimeStep};
 use crate::scene::{self, Scene};
+use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
-use std::sync::Mutex;
 
 /// dt of a rapier variant as a fraction of that engine's geometric limit.
 pub const RAPIER_DT_FRACTION: f64 = 0.5;
-
-use figures::Outcome;
 
 /// The shipped shapes, by name.
 pub const BUILTIN_SHAPES: [&str; 5] = ["coke-a", "coke-b", "coke-c", "cube", "octahedron"];
 
 /// One variant to run.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Variant {
     /// Label, e.g. `coke-a@rapier`.
     pub label: String,
@@ -142,23 +142,9 @@ pub fn variant_scene(base: &Scene, v: &Variant, dir: &Path, mass_scale: f64) -> 
     Ok(s)
 }
 
-/// Runs seed `seed` of one variant into `dir` (or reads its summary if it finished before).
-fn run_variant(base: &Scene, v: &Variant, seed: u64, dirs: (&Path, &Path), mass_scale: f64, threads: usize) -> Outcome {
-    let (root, dir) = dirs;
-    let label = format!("{} seed {seed}", v.label);
-    if let Some(done) = finished(&label, dir) {
-        return Ok((done, dir.to_path_buf()));
-    }
-    crate::output::prepare_dir(dir).map_err(|e| e.to_string())?;
-    let mut seeded = base.clone();
-    seeded.file.seed = seed;
-    let s = variant_scene(&seeded, v, root, mass_scale)?;
-    run_in(&label, &s, dir, threads)
-}
-
-/// The folder of seed `seed` of a variant under the comparison's root.
-pub fn seed_dir(root: &Path, label: &str, seed: u64) -> PathBuf {
-    root.join(folder(label)).join(format!("seed-{seed}"))
+/// The folder of seed `seed` of a variant, relative to the comparison's root.
+pub fn seed_dir(label: &str, seed: u64) -> PathBuf {
+    PathBuf::from(folder(label)).join(format!("seed-{seed}"))
 }
 
 /// The folder name of a variant label.
@@ -166,62 +152,48 @@ pub fn folder(label: &str) -> String {
     label.replace(['/', '=', ' '], "_")
 }
 
-/// The summary of a variant that finished before, if any (then it is not rerun).
-pub fn finished(label: &str, dir: &Path) -> Option<Summary> {
-    let s = std::fs::read(dir.join("summary.json")).ok().and_then(|b| serde_json::from_slice::<Summary>(&b).ok())?;
-    eprintln!("{label}: finished before, not rerun ({})", dir.display());
-    Some(s)
-}
-
-/// Runs (or resumes, from its own checkpoints) one scene into `dir` on `threads` workers and
-/// writes its outputs there.
-pub fn run_in(label: &str, s: &Scene, dir: &Path, threads: usize) -> Result<(Summary, PathBuf), String> {
-    crate::output::prepare_dir(dir).map_err(|e| e.to_string())?;
-    eprintln!("{label}: started ({} engine, dt {:.3e} s, {threads} threads)", s.engine.name(), s.dt_s);
-    let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().map_err(|e| e.to_string())?;
-    let opts = crate::run::RunOptions { quiet: true, run_dir: Some(dir.to_path_buf()), ..Default::default() };
-    let out = pool.install(|| crate::run::run_or_resume(s, &opts)).map_err(|e| format!("{label}: {e}"))?;
-    crate::output::write_run(dir, &out.summary, &out.samples).map_err(|e| e.to_string())?;
-    let feed = crate::measure::feed_fractions(s);
-    crate::output::write_pictures(dir, &out.summary, &out.samples, &feed).map_err(|e| e.to_string())?;
-    eprintln!(
-        "{label}: done in {:.1} s, {} particles, segregation index {}",
-        out.summary.wall_time,
-        out.summary.n_particles,
-        out.summary.segregation_index.map_or("-".into(), |x| format!("{x:.4}"))
-    );
-    Ok((out.summary, dir.to_path_buf()))
-}
-
-/// Runs `n` jobs, `jobs` at a time, each on cores / jobs threads; `f(i, threads)` runs job i.
-pub fn run_parallel<T: Send>(n: usize, jobs: usize, f: impl Fn(usize, usize) -> T + Sync) -> Vec<Option<T>> {
-    let jobs = jobs.clamp(1, n.max(1));
-    let cores = std::thread::available_parallelism().map_or(2, |n| n.get());
-    let threads = (cores / jobs).max(1);
-    let results: Mutex<Vec<Option<T>>> = Mutex::new((0..n).map(|_| None).collect());
-    let next = Mutex::new(0usize);
-    std::thread::scope(|sc| {
-        for _ in 0..jobs {
-            sc.spawn(|| loop {
-                let i = {
-                    let mut k = next.lock().unwrap_or_else(|e| e.into_inner());
-                    let i = *k;
-                    *k += 1;
-                    i
-                };
-                if i >= n {
-                    break;
-                }
-                let r = f(i, threads);
-                results.lock().unwrap_or_else(|e| e.into_inner())[i] = Some(r);
-            });
+/// The sweep of a comparison: every variant with `seeds` seeds (the scene's seed, +1, ...),
+/// task `i` being variant `i / seeds`, seed `i % seeds`. Shipped shapes are written into
+/// `root/shapes/`.
+pub fn sweep(base: &Scene, vs: &[Variant], root: &Path, mass_scale: f64, seeds: usize) -> Result<Sweep, String> {
+    if seeds == 0 {
+        return Err("--seeds 0: a comparison needs at least one seed per variant".into());
+    }
+    let seed_list: Vec<u64> = (0..seeds as u64).map(|k| base.file.seed + k).collect();
+    let mut tasks = vec![];
+    for v in vs {
+        for &seed in &seed_list {
+            let mut seeded = base.clone();
+            seeded.file.seed = seed;
+            let s = variant_scene(&seeded, v, root, mass_scale)?;
+            tasks.push((format!("{} seed {seed}", v.label), seed_dir(&v.label, seed), s));
         }
-    });
-    results.into_inner().unwrap_or_else(|e| e.into_inner())
+    }
+    let study = Study::Compare { variants: vs.to_vec(), seeds: seed_list, mass_scale };
+    Ok(Sweep::new(&base.path, study, tasks))
 }
 
-/// Runs every variant with `seeds` seeds (the scene's seed, +1, ...), `jobs` runs at a time,
-/// and returns the rows and, per variant, the summaries of the seeds that finished.
+/// The rows and, per variant, the summaries of the seeds that finished, from the tasks'
+/// outcomes (see [`crate::study::status::outcomes`]).
+pub fn collect(root: &Path, m: &Manifest, done: Vec<Outcome>) -> Result<(Vec<Row>, Vec<Vec<Summary>>), String> {
+    let Study::Compare { variants: vs, seeds, .. } = &m.study else {
+        return Err(format!("{}: the sweep is a {}, not a comparison", root.display(), m.study.describe()));
+    };
+    let n = seeds.len();
+    let dirs: Vec<Vec<PathBuf>> =
+        (0..vs.len()).map(|i| (0..n).map(|k| root.join(&m.tasks[i * n + k].dir)).collect()).collect();
+    let mut by_variant: Vec<Vec<Outcome>> = vs.iter().map(|_| Vec::with_capacity(n)).collect();
+    for (j, d) in done.into_iter().enumerate() {
+        by_variant[j / n].push(d);
+    }
+    let rows = figures::rows(vs, seeds, &by_variant, &dirs);
+    let sums = by_variant.into_iter().map(|d| d.into_iter().filter_map(|x| x.ok().map(|x| x.0)).collect()).collect();
+    Ok((rows, sums))
+}
+
+/// Runs a comparison on this machine, `jobs` runs at a time (finished runs are read back,
+/// interrupted ones resume), and returns the rows and, per variant, the summaries of the
+/// seeds that finished.
 pub fn compare(
     base: &Scene,
     vs: &[Variant],
@@ -230,29 +202,17 @@ pub fn compare(
     jobs: usize,
     seeds: usize,
 ) -> Result<(Vec<Row>, Vec<Vec<Summary>>), String> {
-    if seeds == 0 {
-        return Err("--seeds 0: a comparison needs at least one seed per variant".into());
-    }
-    let seed_list: Vec<u64> = (0..seeds as u64).map(|k| base.file.seed + k).collect();
-    let dirs: Vec<Vec<PathBuf>> =
-        vs.iter().map(|v| seed_list.iter().map(|&k| seed_dir(root, &v.label, k)).collect()).collect();
-    let n = vs.len() * seeds;
-    let results = run_parallel(n, jobs, |j, threads| {
-        let (i, k) = (j / seeds, j % seeds);
-        run_variant(base, &vs[i], seed_list[k], (root, &dirs[i][k]), mass_scale, threads)
-    });
-    let mut done: Vec<Vec<Outcome>> = vs.iter().map(|_| Vec::with_capacity(seeds)).collect();
-    for (j, r) in results.into_iter().enumerate() {
-        let (i, k) = (j / seeds, j % seeds);
-        done[i].push(r.unwrap_or_else(|| Err(format!("{} seed {}: not run", vs[i].label, seed_list[k]))));
-    }
-    if done.iter().flatten().all(|d| d.is_err()) {
-        let why: Vec<String> = done.into_iter().flatten().filter_map(|d| d.err()).collect();
+    let sw = sweep(base, vs, root, mass_scale, seeds)?;
+    sw.write(root).map_err(|e| e.to_string())?;
+    let m = &sw.manifest;
+    sweep::run_local(root, m, jobs, None);
+    let states = status::states(root, m, &None);
+    let done = status::outcomes(root, m, &states);
+    if done.iter().all(|d| d.is_err()) {
+        let why: Vec<String> = done.into_iter().filter_map(|d| d.err()).collect();
         return Err(format!("every run failed:\n{}", why.join("\n")));
     }
-    let rows = figures::rows(vs, &seed_list, &done, &dirs);
-    let sums = done.into_iter().map(|d| d.into_iter().filter_map(|x| x.ok().map(|x| x.0)).collect()).collect();
-    Ok((rows, sums))
+    collect(root, m, done)
 }
 
 /// Class `c`'s mass fraction of discharge curve `d` at discharged fraction `x` (linear

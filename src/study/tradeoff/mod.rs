@@ -18,12 +18,17 @@
 //! is chaotic, so any change gives another realisation, and errors at the floor are chance. A
 //! variant is marked Pareto when no variant of its family is both cheaper and more accurate.
 
-use crate::compare::{self, curve_rms, folder, run_in, run_parallel};
-use crate::output::summary::Summary;
+pub mod report;
+
+pub use report::{csv, mark_pareto, table, write_picture};
+
+use super::status::{self, Outcome};
+use super::sweep::{Manifest, Study, Sweep};
 use crate::scene::schema::{ContactModel, EngineChoice, SceneFile, TimeStep};
 use crate::scene::{self, Scene};
 use crate::shape::{gen, ShapeFile};
-use serde::Serialize;
+use crate::study::compare::{self, curve_rms, folder};
+use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
 /// Knob families, as `--only` names them.
@@ -35,16 +40,76 @@ pub const STIFFNESS_FACTORS: [f64; 2] = [0.1, 0.01];
 /// Hull resolutions, vertices (the first is the hull family's reference).
 pub const HULL_VERTICES: [usize; 4] = [64, 32, 16, 8];
 
+/// A family of variants, each measured against the family's reference (its first member).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Family {
+    /// Spheres: dt, stiffness and engine against spheres at dt 0.05 T_R.
+    Sphere,
+    /// Hulls: resolutions against the 64-vertex hull.
+    Hull,
+    /// Contact model: Rapier's solver against the DEM law on coke-a hulls.
+    Contact,
+}
+
+/// The knob a variant turns.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Knob {
+    /// The family's reference.
+    Reference,
+    /// The sphere reference with another seed: the scatter of the measures.
+    Noise,
+    /// Time step.
+    Dt,
+    /// Shear modulus.
+    Stiffness,
+    /// Engine.
+    Engine,
+    /// Hull resolution.
+    Hull,
+    /// Contact model.
+    Contact,
+}
+
+macro_rules! named {
+    ($t:ty { $($v:ident => $n:literal),* }) => {
+        impl $t {
+            /// The name, as in the files.
+            pub fn name(self) -> &'static str {
+                match self { $(Self::$v => $n),* }
+            }
+        }
+        impl std::fmt::Display for $t {
+            fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+                f.pad(self.name())
+            }
+        }
+    };
+}
+named!(Family { Sphere => "sphere", Hull => "hull", Contact => "contact" });
+named!(Knob { Reference => "reference", Noise => "noise", Dt => "dt", Stiffness => "stiffness", Engine => "engine", Hull => "hull", Contact => "contact" });
+
+/// What a variant is, as the sweep manifest keeps it: what its row needs besides its summary.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct KnobMeta {
+    /// Label, e.g. `dt 0.2 T_R`.
+    pub label: String,
+    /// Family.
+    pub family: Family,
+    /// Knob.
+    pub knob: Knob,
+    /// Engine that runs it.
+    pub engine: String,
+    /// Time step, s.
+    pub dt_s: f64,
+}
+
 /// One variant to run.
 #[derive(Debug, Clone)]
 pub struct Knobbed {
-    /// Label, e.g. `dt 0.2 T_R`.
-    pub label: String,
-    /// Family: `sphere`, `hull` or `contact`.
-    pub family: &'static str,
-    /// Knob: `reference`, `noise` (the reference with another seed), `dt`, `stiffness`,
-    /// `engine` or `hull`.
-    pub knob: &'static str,
+    /// What it is.
+    pub meta: KnobMeta,
     /// The scene to run.
     pub scene: Scene,
 }
@@ -54,11 +119,10 @@ pub struct Knobbed {
 pub struct TradeRow {
     /// Variant label.
     pub variant: String,
-    /// Family (`sphere`: vs the sphere reference; `hull`: vs the 64-vertex hull; `contact`: the
-    /// solver model vs the DEM law on coke-a hulls).
-    pub family: String,
+    /// Family.
+    pub family: Family,
     /// Knob swept (`noise`: the reference with another seed, the scatter of the measures).
-    pub knob: String,
+    pub knob: Knob,
     /// Engine that ran.
     pub engine: String,
     /// Time step, s.
@@ -117,21 +181,22 @@ pub fn variants(
     let s0 = compare::variant_scene(base, &spheres, root, mass_scale)?;
     let load = |f: SceneFile| scene::from_file(&base.path, f).map_err(|e| e.to_string());
     let mut out = vec![];
-    let mut push = |label: String, family: &'static str, knob: &'static str, scene: Scene| {
-        out.push(Knobbed { label, family, knob, scene })
+    let mut push = |label: String, family: Family, knob: Knob, scene: Scene| {
+        let meta = KnobMeta { label, family, knob, engine: scene.engine.name().to_string(), dt_s: scene.dt_s };
+        out.push(Knobbed { meta, scene })
     };
     let reference = load(with_dt(s0.file.clone(), DT_FRACTIONS[0]))?;
-    push(format!("reference: dt {} T_R", DT_FRACTIONS[0]), "sphere", "reference", reference);
+    push(format!("reference: dt {} T_R", DT_FRACTIONS[0]), Family::Sphere, Knob::Reference, reference);
     // The reference again with seeds + 1 ... + (seeds - 1): the seed scatter of the error
     // measures. Errors below it are differences a user cannot tell from chance.
     for k in 1..seeds as u64 {
         let mut reseeded = with_dt(s0.file.clone(), DT_FRACTIONS[0]);
         reseeded.seed = reseeded.seed.wrapping_add(k);
-        push(format!("noise floor: seed + {k}"), "sphere", "noise", load(reseeded)?);
+        push(format!("noise floor: seed + {k}"), Family::Sphere, Knob::Noise, load(reseeded)?);
     }
     if on("dt") {
         for &x in &DT_FRACTIONS[1..] {
-            push(format!("dt {x} T_R"), "sphere", "dt", load(with_dt(s0.file.clone(), x))?);
+            push(format!("dt {x} T_R"), Family::Sphere, Knob::Dt, load(with_dt(s0.file.clone(), x))?);
         }
     }
     if on("stiffness") {
@@ -143,12 +208,17 @@ pub fn variants(
                     m.shear_modulus *= k;
                 }
             }
-            push(format!("G x{k}"), "sphere", "stiffness", load(f)?);
+            push(format!("G x{k}"), Family::Sphere, Knob::Stiffness, load(f)?);
         }
     }
     if on("engine") {
         let balls = compare::Variant { engine: EngineChoice::Rapier, ..spheres.clone() };
-        push("spheres on rapier".into(), "sphere", "engine", compare::variant_scene(base, &balls, root, mass_scale)?);
+        push(
+            "spheres on rapier".into(),
+            Family::Sphere,
+            Knob::Engine,
+            compare::variant_scene(base, &balls, root, mass_scale)?,
+        );
     }
     if on("hull") {
         for (n, file) in HULL_VERTICES.iter().zip(hull_family(root)?) {
@@ -157,8 +227,13 @@ pub fn variants(
                 shapes: vec![("*".into(), file.display().to_string())],
                 engine: EngineChoice::Rapier,
             };
-            let knob = if *n == HULL_VERTICES[0] { "reference" } else { "hull" };
-            push(format!("hull {n} vertices"), "hull", knob, compare::variant_scene(base, &hulls, root, mass_scale)?);
+            let knob = if *n == HULL_VERTICES[0] { Knob::Reference } else { Knob::Hull };
+            push(
+                format!("hull {n} vertices"),
+                Family::Hull,
+                knob,
+                compare::variant_scene(base, &hulls, root, mass_scale)?,
+            );
         }
     }
     if on("contact") {
@@ -170,11 +245,11 @@ pub fn variants(
             engine: EngineChoice::Rapier,
         };
         let dem = compare::variant_scene(base, &hulls, root, mass_scale)?;
-        push("coke-a, DEM law".into(), "contact", "reference", dem);
+        push("coke-a, DEM law".into(), Family::Contact, Knob::Reference, dem);
         let mut solver_base = base.clone();
         solver_base.file.contact = ContactModel::Solver;
         let solver = compare::variant_scene(&solver_base, &hulls, root, mass_scale)?;
-        push("coke-a, Rapier solver".into(), "contact", "contact", solver);
+        push("coke-a, Rapier solver".into(), Family::Contact, Knob::Contact, solver);
     }
     Ok(out)
 }
@@ -228,28 +303,45 @@ pub fn farthest_points(pts: &[[f64; 3]], n: usize) -> Vec<[f64; 3]> {
     chosen.into_iter().map(|i| pts[i]).collect()
 }
 
-/// Runs the variants `jobs` at a time (finished ones are read back, interrupted ones resume)
-/// and returns the rows.
-pub fn tradeoff(vs: &[Knobbed], root: &Path, jobs: usize) -> Result<Vec<TradeRow>, String> {
-    let done = run_parallel(vs.len(), jobs, |i, threads| {
-        let dir = root.join(folder(&vs[i].label));
-        match compare::finished(&vs[i].label, &dir) {
-            Some(s) => Ok((s, dir)),
-            None => run_in(&vs[i].label, &vs[i].scene, &dir, threads),
-        }
-    });
-    let done: Vec<Result<(Summary, PathBuf), String>> =
-        done.into_iter().map(|d| d.unwrap_or_else(|| Err("not run".into()))).collect();
+/// The sweep of a tradeoff: one task per variant, in its own folder.
+pub fn sweep(base: &Scene, vs: Vec<Knobbed>, mass_scale: f64) -> Sweep {
+    let knobs = vs.iter().map(|v| v.meta.clone()).collect();
+    let tasks = vs.into_iter().map(|v| (v.meta.label.clone(), PathBuf::from(folder(&v.meta.label)), v.scene)).collect();
+    Sweep::new(&base.path, Study::Tradeoff { knobs, mass_scale }, tasks)
+}
+
+/// The rows from the tasks' outcomes (see [`crate::study::status::outcomes`]).
+pub fn collect(root: &Path, m: &Manifest, done: &[Outcome]) -> Result<Vec<TradeRow>, String> {
+    let Study::Tradeoff { knobs, .. } = &m.study else {
+        return Err(format!("{}: the sweep is a {}, not a tradeoff", root.display(), m.study.describe()));
+    };
+    Ok(rows(knobs, done, root))
+}
+
+/// Runs a tradeoff on this machine, `jobs` variants at a time (finished ones are read back,
+/// interrupted ones resume), and returns the rows.
+pub fn tradeoff(
+    base: &Scene,
+    vs: Vec<Knobbed>,
+    mass_scale: f64,
+    root: &Path,
+    jobs: usize,
+) -> Result<Vec<TradeRow>, String> {
+    let sw = sweep(base, vs, mass_scale);
+    sw.write(root).map_err(|e| e.to_string())?;
+    let m = &sw.manifest;
+    crate::study::sweep::run_local(root, m, jobs, None);
+    let done = status::outcomes(root, m, &status::states(root, m, &None));
     if done.iter().all(|d| d.is_err()) {
         let why: Vec<String> = done.into_iter().filter_map(|d| d.err()).collect();
         return Err(format!("every variant failed:\n{}", why.join("\n")));
     }
-    Ok(rows(vs, &done, root))
+    collect(root, m, &done)
 }
 
-fn rows(vs: &[Knobbed], done: &[Result<(Summary, PathBuf), String>], root: &Path) -> Vec<TradeRow> {
+fn rows(vs: &[KnobMeta], done: &[Outcome], root: &Path) -> Vec<TradeRow> {
     // Each family's reference is its first member.
-    let reference = |family: &str| {
+    let reference = |family: Family| {
         vs.iter().zip(done).find(|(v, _)| v.family == family).and_then(|(_, d)| d.as_ref().ok().map(|d| &d.0))
     };
     let mut rows: Vec<TradeRow> = vs
@@ -258,10 +350,10 @@ fn rows(vs: &[Knobbed], done: &[Result<(Summary, PathBuf), String>], root: &Path
         .map(|(v, d)| {
             let mut row = TradeRow {
                 variant: v.label.clone(),
-                family: v.family.to_string(),
-                knob: v.knob.to_string(),
-                engine: v.scene.engine.name().to_string(),
-                dt_s: v.scene.dt_s,
+                family: v.family,
+                knob: v.knob,
+                engine: v.engine.clone(),
+                dt_s: v.dt_s,
                 particles: 0,
                 wall_time_s: 0.0,
                 particle_steps_per_second: 0.0,
@@ -309,169 +401,15 @@ fn rows(vs: &[Knobbed], done: &[Result<(Summary, PathBuf), String>], root: &Path
     rows
 }
 
-/// Marks the rows that no row of the same family beats on both wall time and discharge RMS
-/// (the noise-floor row is a measure of scatter, not a setting: never marked, never counted).
-pub fn mark_pareto(rows: &mut [TradeRow]) {
-    let pts: Vec<Option<(f64, f64, String)>> = rows
-        .iter()
-        .map(|r| {
-            r.discharge_rms
-                .filter(|_| r.error.is_none() && r.knob != "noise")
-                .map(|e| (r.wall_time_s, e, r.family.clone()))
-        })
-        .collect();
-    for (i, r) in rows.iter_mut().enumerate() {
-        let Some((t, e, fam)) = &pts[i] else { continue };
-        r.pareto = !pts.iter().enumerate().any(|(j, p)| {
-            p.as_ref().is_some_and(|(t2, e2, f2)| j != i && f2 == fam && t2 <= t && e2 <= e && (t2 < t || e2 < e))
-        });
-    }
-}
-
-/// The table as text.
-pub fn table(rows: &[TradeRow]) -> String {
-    let opt = |x: Option<f64>, p: usize| x.map_or("-".to_string(), |v| format!("{v:.p$}"));
-    let mut s = format!(
-        "{:<24} {:>6} {:>7} {:>10} {:>9} {:>9} {:>10} {:>7} {:>9} {:>9} {:>8} {:>8}  {}\n",
-        "variant",
-        "family",
-        "engine",
-        "dt s",
-        "particles",
-        "wall s",
-        "p-steps/s",
-        "seg idx",
-        "rate kg/s",
-        "disch RMS",
-        "d seg",
-        "d rate",
-        "pareto"
-    );
-    for r in rows {
-        if let Some(e) = &r.error {
-            s += &format!("{:<24} {:>6} {:>7} FAILED: {}\n", r.variant, r.family, r.engine, e.replace('\n', " "));
-            continue;
-        }
-        s += &format!(
-            "{:<24} {:>6} {:>7} {:>10.3e} {:>9} {:>9.1} {:>10.3e} {:>7} {:>9} {:>9} {:>8} {:>8}  {}\n",
-            r.variant,
-            r.family,
-            r.engine,
-            r.dt_s,
-            r.particles,
-            r.wall_time_s,
-            r.particle_steps_per_second,
-            opt(r.segregation_index, 4),
-            opt(r.discharge_rate_kg_per_s, 4),
-            opt(r.discharge_rms, 4),
-            opt(r.segregation_diff, 4),
-            r.rate_rel_diff.map_or("-".into(), |x| format!("{:.1}%", 100.0 * x)),
-            if r.pareto { "*" } else { "" }
-        );
-    }
-    s
-}
-
-/// `tradeoff.csv`.
-pub fn csv(rows: &[TradeRow]) -> String {
-    let opt = |x: Option<f64>| x.map_or(String::new(), |v| format!("{v:.6e}"));
-    let mut s = String::from("variant,family,engine,dt_s,particles,wall_time_s,particle_steps_per_second,segregation_index,discharge_rate_kg_per_s,discharge_rms,segregation_diff,rate_rel_diff,pareto,error\n");
-    for r in rows {
-        s += &format!(
-            "\"{}\",{},{},{:.6e},{},{:.3},{:.6e},{},{},{},{},{},{},\"{}\"\n",
-            r.variant,
-            r.family,
-            r.engine,
-            r.dt_s,
-            r.particles,
-            r.wall_time_s,
-            r.particle_steps_per_second,
-            opt(r.segregation_index),
-            opt(r.discharge_rate_kg_per_s),
-            opt(r.discharge_rms),
-            opt(r.segregation_diff),
-            opt(r.rate_rel_diff),
-            r.pareto,
-            r.error.as_deref().unwrap_or("").replace('"', "'").replace('\n', " ")
-        );
-    }
-    s
-}
-
-/// The cost-versus-error picture (`tradeoff.svg` / `.png`): one point per variant, wall time
-/// (log scale) against discharge-curve RMS, Pareto variants starred and each family's Pareto
-/// front dashed.
-pub fn write_picture(dir: &Path, rows: &[TradeRow]) -> Result<(), String> {
-    use crate::output::plot::{write, Chart, Series};
-    let ok: Vec<&TradeRow> =
-        rows.iter().filter(|r| r.error.is_none() && r.discharge_rms.is_some() && r.wall_time_s > 0.0).collect();
-    let (noise, ok): (Vec<&TradeRow>, Vec<&TradeRow>) = ok.into_iter().partition(|r| r.knob == "noise");
-    let xs: Vec<f64> = ok.iter().map(|r| r.wall_time_s.log10()).collect();
-    let (x0, x1) =
-        (xs.iter().copied().fold(f64::INFINITY, f64::min), xs.iter().copied().fold(f64::NEG_INFINITY, f64::max));
-    let mut series: Vec<Series> = ok
-        .iter()
-        .enumerate()
-        .map(|(k, r)| Series {
-            label: format!("{}{}", r.variant, if r.pareto { " *" } else { "" }),
-            x: vec![r.wall_time_s.log10()],
-            y: vec![r.discharge_rms.unwrap_or(f64::NAN)],
-            dashed: false,
-            color: Some(k),
-            band: None,
-        })
-        .collect();
-    for fam in ["sphere", "hull", "contact"] {
-        let mut front: Vec<(f64, f64)> = ok
-            .iter()
-            .filter(|r| r.pareto && r.family == fam)
-            .map(|r| (r.wall_time_s.log10(), r.discharge_rms.unwrap_or(f64::NAN)))
-            .collect();
-        front.sort_by(|a, b| a.0.total_cmp(&b.0));
-        if front.len() > 1 {
-            series.push(Series {
-                label: format!("Pareto front ({fam})"),
-                x: front.iter().map(|p| p.0).collect(),
-                y: front.iter().map(|p| p.1).collect(),
-                dashed: true,
-                color: Some(if fam == "sphere" { 0 } else { 1 }),
-                band: None,
-            });
-        }
-    }
-    // The noise floor as a level (the mean over the reseeded references): errors near it are
-    // chance.
-    let floor: Vec<f64> = noise.iter().filter_map(|r| r.discharge_rms).collect();
-    if x1 > x0 && !floor.is_empty() {
-        let e = floor.iter().sum::<f64>() / floor.len() as f64;
-        series.push(Series {
-            label: format!("noise floor ({} reseeds)", floor.len()),
-            x: vec![x0, x1],
-            y: vec![e, e],
-            dashed: true,
-            color: Some(7),
-            band: None,
-        });
-    }
-    let chart = Chart {
-        title: "what accuracy costs: error against the family's reference".into(),
-        x_label: "wall time, log10 of s".into(),
-        y_label: "discharge-curve RMS difference (-)".into(),
-        series,
-        y_range: None,
-    };
-    write(&chart, dir, "tradeoff").map_err(|e| e.to_string())
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
 
-    fn row(label: &str, family: &str, t: f64, e: f64) -> TradeRow {
+    fn row(label: &str, family: Family, t: f64, e: f64) -> TradeRow {
         TradeRow {
             variant: label.into(),
-            family: family.into(),
-            knob: if label == "noise" { "noise".into() } else { "dt".into() },
+            family,
+            knob: if label == "noise" { Knob::Noise } else { Knob::Dt },
             engine: "sphere".into(),
             dt_s: 1e-5,
             particles: 1,
@@ -491,12 +429,12 @@ mod tests {
     #[test]
     fn pareto_marks_only_rows_no_other_row_of_the_family_beats_on_both() {
         let mut r = vec![
-            row("ref", "sphere", 100.0, 0.0),
-            row("fast-good", "sphere", 10.0, 0.01),
-            row("slow-bad", "sphere", 50.0, 0.05),
-            row("fastest-worst", "sphere", 5.0, 0.2),
-            row("hull", "hull", 500.0, 0.3),
-            row("noise", "sphere", 1.0, 0.001),
+            row("ref", Family::Sphere, 100.0, 0.0),
+            row("fast-good", Family::Sphere, 10.0, 0.01),
+            row("slow-bad", Family::Sphere, 50.0, 0.05),
+            row("fastest-worst", Family::Sphere, 5.0, 0.2),
+            row("hull", Family::Hull, 500.0, 0.3),
+            row("noise", Family::Sphere, 1.0, 0.001),
         ];
         mark_pareto(&mut r);
         let marked: Vec<&str> = r.iter().filter(|r| r.pareto).map(|r| r.variant.as_str()).collect();
