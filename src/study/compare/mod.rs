@@ -11,7 +11,8 @@
 //! per step at the scene's largest speed); at the full limit the contact spring is capped at
 //! 1/(8 dt) and a coarse coke-a hull landing on a fine one on the gate of the reduced hopper
 //! drove it 0.5 d deep. Every variant runs with `--seeds K` seeds (the scene's seed, +1, ...),
-//! each into its own folder `<variant>/seed-<seed>/`; a run whose `summary.json` exists is not
+//! each into its own folder `<variant>/seed-<seed>/`, as the tasks of a sweep
+//! ([`crate::study::sweep`], run here or on Slurm); a run whose `summary.json` exists is not
 //! rerun and an interrupted one resumes from its checkpoints. [`figures`] turns the runs into
 //! means, intervals and verdicts; [`report`] prints and draws them.
 
