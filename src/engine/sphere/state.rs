@@ -5,55 +5,96 @@ use crate::engine::wall_contact::WallHistory;
 use crate::engine::{Frame, NewParticle, ParticleId};
 use serde::{Deserialize, Serialize};
 
-/// All particles.
-#[derive(Debug, Clone, Default, Serialize, Deserialize)]
-pub struct Particles {
-    pub id: Vec<ParticleId>,
-    pub class: Vec<u16>,
-    pub material: Vec<u16>,
+/// Defines [`Particles`] from its one list of columns, and every operation that touches each
+/// column alike: reserving, removing, permuting, the byte count and the length check. A new
+/// column is one line here (and its value in [`Particles::push`]).
+macro_rules! particle_columns {
+    ($( $(#[$doc:meta])* $name:ident: $ty:ty, )*) => {
+        /// All particles.
+        #[derive(Debug, Clone, Default, Serialize, Deserialize)]
+        pub struct Particles {
+            $( $(#[$doc])* pub $name: Vec<$ty>, )*
+        }
+
+        impl Particles {
+            /// Reserves room for exactly `k` more particles (no doubling slack: memory is per
+            /// particle).
+            pub fn reserve(&mut self, k: usize) {
+                $( self.$name.reserve_exact(k); )*
+            }
+
+            /// Keeps the rows `map` keeps, in order.
+            fn keep_rows(&mut self, map: &[Option<u32>]) {
+                $( keep(&mut self.$name, map); )*
+            }
+
+            /// Reorders every column: `order[new] = old`.
+            fn permute_rows(&mut self, order: &[u32]) {
+                $( apply(&mut self.$name, order); )*
+            }
+
+            /// Bytes held (every column's capacity).
+            pub fn bytes(&self) -> usize {
+                0 $( + self.$name.capacity() * std::mem::size_of::<$ty>() )*
+            }
+
+            /// Every column has one row per particle.
+            fn rows_agree(&self) -> bool {
+                let n = self.id.len();
+                true $( && self.$name.len() == n )*
+            }
+        }
+    };
+}
+
+particle_columns! {
+    /// Ids.
+    id: ParticleId,
+    /// Class indices.
+    class: u16,
+    /// Material indices.
+    material: u16,
     /// Centres, m.
-    pub x: Vec<V3>,
+    x: V3,
     /// Velocities, m/s.
-    pub v: Vec<V3>,
+    v: V3,
     /// Angular velocities, rad/s.
-    pub w: Vec<V3>,
+    w: V3,
     /// Orientations (w, x, y, z).
-    pub q: Vec<[f64; 4]>,
+    q: [f64; 4],
     /// Forces of the last evaluation, N.
-    pub f: Vec<V3>,
+    f: V3,
     /// Torques of the last evaluation, N·m.
-    pub t: Vec<V3>,
+    t: V3,
     /// Radii, m.
-    pub r: Vec<f64>,
+    r: f64,
     /// Masses, kg.
-    pub m: Vec<f64>,
+    m: f64,
     /// Centres at the last list rebuild, m.
-    pub x_build: Vec<V3>,
+    x_build: V3,
     /// Wall-contact history.
-    pub wall_hist: Vec<WallHistory>,
+    wall_hist: WallHistory,
+}
+
+fn keep<T: Copy>(v: &mut Vec<T>, map: &[Option<u32>]) {
+    let mut k = 0;
+    for i in 0..v.len() {
+        if map[i].is_some() {
+            v[k] = v[i];
+            k += 1;
+        }
+    }
+    v.truncate(k);
+}
+
+fn apply<T: Copy>(v: &mut Vec<T>, order: &[u32]) {
+    *v = order.iter().map(|&o| v[o as usize]).collect();
 }
 
 impl Particles {
     /// Number of particles.
     pub fn len(&self) -> usize {
         self.id.len()
-    }
-
-    /// Reserves room for exactly `k` more particles (no doubling slack: memory is per particle).
-    pub fn reserve(&mut self, k: usize) {
-        self.id.reserve_exact(k);
-        self.class.reserve_exact(k);
-        self.material.reserve_exact(k);
-        self.x.reserve_exact(k);
-        self.v.reserve_exact(k);
-        self.w.reserve_exact(k);
-        self.q.reserve_exact(k);
-        self.f.reserve_exact(k);
-        self.t.reserve_exact(k);
-        self.r.reserve_exact(k);
-        self.m.reserve_exact(k);
-        self.x_build.reserve_exact(k);
-        self.wall_hist.reserve_exact(k);
     }
 
     /// Appends one particle.
@@ -74,6 +115,7 @@ impl Particles {
         self.m.push(mass_kg);
         self.x_build.push(v3(np.position_m));
         self.wall_hist.push(WallHistory::default());
+        debug_assert!(self.rows_agree(), "push missed a column");
     }
 
     /// Removes the given ids, keeping order; returns `map[old] = Some(new)` or `None`.
@@ -89,56 +131,13 @@ impl Particles {
                 next += 1;
             }
         }
-        fn keep<T: Copy>(v: &mut Vec<T>, map: &[Option<u32>]) {
-            let mut k = 0;
-            for i in 0..v.len() {
-                if map[i].is_some() {
-                    v[k] = v[i];
-                    k += 1;
-                }
-            }
-            v.truncate(k);
-        }
-        keep(&mut self.id, &map);
-        keep(&mut self.class, &map);
-        keep(&mut self.material, &map);
-        keep(&mut self.x, &map);
-        keep(&mut self.v, &map);
-        keep(&mut self.w, &map);
-        keep(&mut self.q, &map);
-        keep(&mut self.f, &map);
-        keep(&mut self.t, &map);
-        keep(&mut self.r, &map);
-        keep(&mut self.m, &map);
-        keep(&mut self.x_build, &map);
-        keep(&mut self.wall_hist, &map);
+        self.keep_rows(&map);
         map
     }
 
     /// Reorders the particles: `order[new] = old`.
     pub fn permute(&mut self, order: &[u32]) {
-        fn apply<T: Copy>(v: &mut Vec<T>, order: &[u32]) {
-            *v = order.iter().map(|&o| v[o as usize]).collect();
-        }
-        apply(&mut self.id, order);
-        apply(&mut self.class, order);
-        apply(&mut self.material, order);
-        apply(&mut self.x, order);
-        apply(&mut self.v, order);
-        apply(&mut self.w, order);
-        apply(&mut self.q, order);
-        apply(&mut self.f, order);
-        apply(&mut self.t, order);
-        apply(&mut self.r, order);
-        apply(&mut self.m, order);
-        apply(&mut self.x_build, order);
-        apply(&mut self.wall_hist, order);
-    }
-
-    /// Bytes held.
-    pub fn bytes(&self) -> usize {
-        let n = self.id.capacity();
-        n * (8 + 2 + 2 + 24 * 6 + 32 + 8 * 2) + self.wall_hist.capacity() * std::mem::size_of::<WallHistory>()
+        self.permute_rows(order);
     }
 
     /// Copies the state into an engine-neutral frame.
