@@ -31,56 +31,9 @@ pub enum Command {
         json: bool,
     },
     /// Run a scene: fill, settle, discharge, and write the summary and curves.
-    Run {
-        /// Scene file (RON).
-        scene: PathBuf,
-        /// Output folder (default: out/<scene name>).
-        #[arg(long)]
-        out: Option<PathBuf>,
-        /// Worker threads (default: all cores).
-        #[arg(long)]
-        threads: Option<usize>,
-        /// No progress lines.
-        #[arg(long)]
-        quiet: bool,
-        /// Write ParaView frames to DIR/vtk (also `output: (vtk: true)` in the scene).
-        #[arg(long)]
-        vtk: bool,
-        /// Write a checkpoint every S seconds of simulated time into DIR/checkpoints
-        /// (overrides `output.checkpoint_every`).
-        #[arg(long, value_name = "S")]
-        checkpoint_every: Option<f64>,
-        /// Stop at simulated time T as if interrupted (a checkpoint is written; `resume` goes on).
-        #[arg(long, value_name = "T")]
-        stop_at: Option<f64>,
-        /// Start again even if DIR holds checkpoints of an earlier run (they are deleted).
-        #[arg(long)]
-        fresh: bool,
-        /// Do not checkpoint every 10 minutes of wall time (the default, so that a long run
-        /// killed by accident loses at most 10 minutes; a shorter run writes none).
-        #[arg(long)]
-        no_auto_checkpoint: bool,
-    },
+    Run(RunArgs),
     /// Continue an interrupted run from the newest checkpoint in DIR/checkpoints.
-    Resume {
-        /// The run's output folder.
-        dir: PathBuf,
-        /// Resume from this checkpoint file instead of the newest.
-        #[arg(long)]
-        checkpoint: Option<PathBuf>,
-        /// Worker threads (default: all cores).
-        #[arg(long)]
-        threads: Option<usize>,
-        /// No progress lines.
-        #[arg(long)]
-        quiet: bool,
-        /// Stop at simulated time T as if interrupted.
-        #[arg(long, value_name = "T")]
-        stop_at: Option<f64>,
-        /// Do not checkpoint every 10 minutes of wall time.
-        #[arg(long)]
-        no_auto_checkpoint: bool,
-    },
+    Resume(ResumeArgs),
     /// Time the benchmark beds (settled 10,000-particle beds, the flowing 20,000-sphere bin) and
     /// print particle-steps/s.
     Bench {
@@ -128,6 +81,61 @@ pub enum Command {
         #[arg(long, value_delimiter = ',')]
         only: Vec<String>,
     },
+}
+
+/// `run`'s arguments.
+#[derive(Debug, clap::Args)]
+pub struct RunArgs {
+    /// Scene file (RON).
+    pub scene: PathBuf,
+    /// Output folder (default: out/<scene name>).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Worker threads (default: all cores).
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// No progress lines.
+    #[arg(long)]
+    pub quiet: bool,
+    /// Write ParaView frames to DIR/vtk (also `output: (vtk: true)` in the scene).
+    #[arg(long)]
+    pub vtk: bool,
+    /// Write a checkpoint every S seconds of simulated time into DIR/checkpoints
+    /// (overrides `output.checkpoint_every`).
+    #[arg(long, value_name = "S")]
+    pub checkpoint_every: Option<f64>,
+    /// Stop at simulated time T as if interrupted (a checkpoint is written; `resume` goes on).
+    #[arg(long, value_name = "T")]
+    pub stop_at: Option<f64>,
+    /// Start again even if DIR holds checkpoints of an earlier run (they are deleted).
+    #[arg(long)]
+    pub fresh: bool,
+    /// Do not checkpoint every 10 minutes of wall time (the default, so that a long run
+    /// killed by accident loses at most 10 minutes; a shorter run writes none).
+    #[arg(long)]
+    pub no_auto_checkpoint: bool,
+}
+
+/// `resume`'s arguments.
+#[derive(Debug, clap::Args)]
+pub struct ResumeArgs {
+    /// The run's output folder.
+    pub dir: PathBuf,
+    /// Resume from this checkpoint file instead of the newest.
+    #[arg(long)]
+    pub checkpoint: Option<PathBuf>,
+    /// Worker threads (default: all cores).
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// No progress lines.
+    #[arg(long)]
+    pub quiet: bool,
+    /// Stop at simulated time T as if interrupted.
+    #[arg(long, value_name = "T")]
+    pub stop_at: Option<f64>,
+    /// Do not checkpoint every 10 minutes of wall time.
+    #[arg(long)]
+    pub no_auto_checkpoint: bool,
 }
 
 /// `hopper-dem shapes` subcommands.
@@ -203,12 +211,8 @@ fn run(cli: Cli) -> miette::Result<ExitCode> {
             }
             Ok(ExitCode::SUCCESS)
         }
-        Command::Run { scene, out, threads, quiet, vtk, checkpoint_every, stop_at, fresh, no_auto_checkpoint } => {
-            run_cmd(scene, out, threads, quiet, vtk, checkpoint_every, stop_at, fresh, no_auto_checkpoint)
-        }
-        Command::Resume { dir, checkpoint, threads, quiet, stop_at, no_auto_checkpoint } => {
-            resume_cmd(dir, checkpoint, threads, quiet, stop_at, no_auto_checkpoint)
-        }
+        Command::Run(a) => run_cmd(a),
+        Command::Resume(a) => resume_cmd(a),
         Command::Bench { threads, steps, json, only, in_process } => {
             study::bench_cmd(threads, steps, json, only, in_process)
         }
@@ -287,18 +291,8 @@ fn finish_run(
 }
 
 /// Runs a scene into its output folder (`run`).
-#[allow(clippy::too_many_arguments)]
-fn run_cmd(
-    scene: PathBuf,
-    out: Option<PathBuf>,
-    threads: Option<usize>,
-    quiet: bool,
-    vtk: bool,
-    checkpoint_every: Option<f64>,
-    stop_at: Option<f64>,
-    fresh: bool,
-    no_auto_checkpoint: bool,
-) -> miette::Result<ExitCode> {
+fn run_cmd(a: RunArgs) -> miette::Result<ExitCode> {
+    let RunArgs { scene, out, threads, quiet, vtk, checkpoint_every, stop_at, fresh, no_auto_checkpoint } = a;
     let s = crate::scene::load(&scene)?;
     for w in &s.warnings {
         eprintln!("warning: {}: {w}", scene.display());
@@ -340,14 +334,8 @@ fn auto_checkpoint(off: bool) -> Option<f64> {
 }
 
 /// Continues a run from a checkpoint (`resume`).
-fn resume_cmd(
-    dir: PathBuf,
-    checkpoint: Option<PathBuf>,
-    threads: Option<usize>,
-    quiet: bool,
-    stop_at: Option<f64>,
-    no_auto_checkpoint: bool,
-) -> miette::Result<ExitCode> {
+fn resume_cmd(a: ResumeArgs) -> miette::Result<ExitCode> {
+    let ResumeArgs { dir, checkpoint, threads, quiet, stop_at, no_auto_checkpoint } = a;
     use crate::run::checkpoint as ck;
     let (c, from) = match checkpoint {
         Some(p) => (ck::load(&p).map_err(|why| miette::miette!("{}: {why}", p.display()))?, p),
@@ -360,7 +348,7 @@ fn resume_cmd(
     eprintln!("resuming {} from {} (t = {:.4} s, step {})", s.file.name, from.display(), c.time_s, c.steps);
     let opts = crate::run::RunOptions {
         quiet,
-        vtk_dir: c.runner.vtk.is_some().then(|| dir.join("vtk")),
+        vtk_dir: c.vtk.is_some().then(|| dir.join("vtk")),
         run_dir: Some(dir.clone()),
         checkpoint_every_s: None,
         stop_at_s: stop_at,
