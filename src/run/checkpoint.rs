@@ -14,10 +14,11 @@ use crate::output::vtk::VtkState;
 use crate::output::OutputError;
 use rand_pcg::Pcg64;
 use serde::{Deserialize, Serialize};
+use std::borrow::Cow;
 use std::path::{Path, PathBuf};
 
 /// Version of the checkpoint format; bump it whenever a saved type changes.
-pub const FORMAT_VERSION: u32 = 3;
+pub const FORMAT_VERSION: u32 = 4;
 /// First bytes of every checkpoint file.
 pub const MAGIC: &[u8; 8] = b"HDEMCKPT";
 /// Checkpoints kept in a run's folder (older ones are deleted after a new one is in place).
@@ -26,36 +27,78 @@ pub const KEEP: usize = 2;
 pub const SUBDIR: &str = "checkpoints";
 const HEADER: usize = 8 + 4 + 8 + 4;
 
-/// Everything of the runner that is not rebuilt from the scene.
+/// What a run has done so far: the runner holds it as it is ([`Runner`]'s `st`), a checkpoint
+/// serialises a reference to it and a resume puts it back whole.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct RunnerState {
+    /// The random stream of insertion.
     pub(crate) rng: Pcg64,
-    pub(crate) removed_walls: Vec<bool>,
+    /// Index of the stage running.
     pub(crate) stage: usize,
-    pub(crate) cursor: Option<Cursor>,
+    /// Records of the finished stages.
     pub(crate) records: Vec<StageRecord>,
+    /// The time series so far.
     pub(crate) samples: Vec<Sample>,
+    /// Particles out through the capture plane.
     pub(crate) discharged: Vec<DischargeRecord>,
+    /// Particles that left the walls' reach.
     pub(crate) escaped: Vec<DischargeRecord>,
+    /// Particles and mass inserted, kg.
     pub(crate) inserted: (usize, f64),
+    /// Placements refused for want of room.
     pub(crate) rejected: usize,
+    /// Largest overlap over the smaller diameter seen.
     pub(crate) max_overlap_ratio: f64,
+    /// Particle-steps taken.
     pub(crate) particle_steps: f64,
+    /// Simulated time of the next sample, s.
     pub(crate) next_sample_s: f64,
+    /// Simulated time of the next scheduled checkpoint, s.
     pub(crate) next_checkpoint_s: f64,
+    /// Lowest kinetic + potential energy and largest kinetic energy since the last input, J.
     pub(crate) energy_ref: Option<(f64, f64)>,
+    /// Radial profile after the (last) fill.
     pub(crate) radial_after_fill: Option<Radial>,
+    /// Radial profile after the last settle.
     pub(crate) radial_after_settle: Option<Radial>,
+    /// Bulk density after the last settle.
     pub(crate) bulk_density: Option<crate::measure::BulkDensity>,
+    /// The engine's figures of the last step.
     pub(crate) last_stats: StepStats,
+    /// Simulated time at the running stage's start, s.
     pub(crate) stage_t0_s: f64,
-    pub(crate) wall_time_s: f64,
-    pub(crate) vtk: Option<VtkState>,
 }
 
-/// One checkpoint: the scene as run, the runner and the engine.
+impl RunnerState {
+    /// A run that has not started, with its random stream.
+    pub(crate) fn new(rng: Pcg64) -> RunnerState {
+        RunnerState {
+            rng,
+            stage: 0,
+            records: vec![],
+            samples: vec![],
+            discharged: vec![],
+            escaped: vec![],
+            inserted: (0, 0.0),
+            rejected: 0,
+            max_overlap_ratio: 0.0,
+            particle_steps: 0.0,
+            next_sample_s: 0.0,
+            next_checkpoint_s: 0.0,
+            energy_ref: None,
+            radial_after_fill: None,
+            radial_after_settle: None,
+            bulk_density: None,
+            last_stats: Default::default(),
+            stage_t0_s: 0.0,
+        }
+    }
+}
+
+/// One checkpoint: the scene as run, the runner and the engine. Written with the runner's
+/// state borrowed (`Cow::Borrowed`), read back owned.
 #[derive(Debug, Clone, Serialize, Deserialize)]
-pub struct Checkpoint {
+pub struct Checkpoint<'a> {
     /// Where the scene was read from (anchors its relative paths, such as shape files).
     pub scene_path: PathBuf,
     /// The scene as run, RON (a compare variant is a changed copy of a file).
@@ -66,8 +109,16 @@ pub struct Checkpoint {
     pub time_s: f64,
     /// Engine steps taken.
     pub steps: u64,
-    /// The runner.
-    pub runner: RunnerState,
+    /// What the run has done so far.
+    pub runner: Cow<'a, RunnerState>,
+    /// Where the running stage stands.
+    pub cursor: Option<Cursor>,
+    /// Walls removed so far (a discharge's gate), by scene index.
+    pub removed_walls: Vec<bool>,
+    /// Wall time of the run up to the checkpoint, s.
+    pub wall_time_s: f64,
+    /// The ParaView writer's state, when the run writes frames.
+    pub vtk: Option<VtkState>,
     /// The engine's [`crate::engine::Engine::snapshot`].
     pub engine_state: Vec<u8>,
 }
@@ -115,7 +166,7 @@ pub fn encode(c: &Checkpoint) -> Result<Vec<u8>, String> {
 
 /// Reads a checkpoint back; says what is wrong with a file that is not one whole checkpoint of
 /// this format version.
-pub fn decode(bytes: &[u8]) -> Result<Checkpoint, String> {
+pub fn decode(bytes: &[u8]) -> Result<Checkpoint<'static>, String> {
     if bytes.len() < HEADER || &bytes[..8] != MAGIC {
         return Err("not a hopper-dem checkpoint (no HDEMCKPT header)".into());
     }
@@ -149,14 +200,14 @@ pub fn list(run_dir: &Path) -> Vec<PathBuf> {
 }
 
 /// Reads one checkpoint file.
-pub fn load(path: &Path) -> Result<Checkpoint, String> {
+pub fn load(path: &Path) -> Result<Checkpoint<'static>, String> {
     let bytes = std::fs::read(path).map_err(|e| format!("cannot read: {e}"))?;
     decode(&bytes)
 }
 
 /// Reads the newest checkpoint of a run folder; if it is unusable, says so and names the
 /// newest older one that reads fine.
-pub fn load_latest(run_dir: &Path) -> Result<(Checkpoint, PathBuf), CheckpointError> {
+pub fn load_latest(run_dir: &Path) -> Result<(Checkpoint<'static>, PathBuf), CheckpointError> {
     let files = list(run_dir);
     let Some(newest) = files.first() else { return Err(CheckpointError::None(run_dir.to_path_buf())) };
     match load(newest) {
@@ -188,61 +239,17 @@ pub fn write(run_dir: &Path, c: &Checkpoint) -> Result<PathBuf, OutputError> {
 }
 
 impl Runner<'_> {
-    /// The runner's side of a checkpoint.
-    pub(crate) fn state(&self, c: &stages::Cursor) -> RunnerState {
-        RunnerState {
-            rng: self.rng.clone(),
-            removed_walls: self.walls.iter().map(Option::is_none).collect(),
-            stage: self.stage,
-            cursor: Some(c.clone()),
-            records: self.records.clone(),
-            samples: self.samples.clone(),
-            discharged: self.discharged.clone(),
-            escaped: self.escaped.clone(),
-            inserted: self.inserted,
-            rejected: self.rejected,
-            max_overlap_ratio: self.max_overlap_ratio,
-            particle_steps: self.particle_steps,
-            next_sample_s: self.next_sample_s,
-            next_checkpoint_s: self.next_checkpoint_s,
-            energy_ref: self.energy_ref,
-            radial_after_fill: self.radial_after_fill.clone(),
-            radial_after_settle: self.radial_after_settle.clone(),
-            bulk_density: self.bulk_density,
-            last_stats: self.last_stats,
-            stage_t0_s: self.stage_t0_s,
-            wall_time_s: self.wall_time_s(),
-            vtk: self.vtk.as_ref().map(|w| w.state()),
-        }
-    }
-
-    pub(crate) fn restore_state(&mut self, s: RunnerState) {
-        self.rng = s.rng;
-        for (w, gone) in self.walls.iter_mut().zip(&s.removed_walls) {
+    /// Puts a checkpoint's runner state back (the engine's is restored by the caller).
+    pub(crate) fn restore_state(&mut self, c: Checkpoint<'static>) {
+        self.st = c.runner.into_owned();
+        self.cursor = c.cursor;
+        for (w, gone) in self.walls.iter_mut().zip(&c.removed_walls) {
             if *gone {
                 *w = None;
             }
         }
-        self.stage = s.stage;
-        self.cursor = s.cursor;
-        self.records = s.records;
-        self.samples = s.samples;
-        self.discharged = s.discharged;
-        self.escaped = s.escaped;
-        self.inserted = s.inserted;
-        self.rejected = s.rejected;
-        self.max_overlap_ratio = s.max_overlap_ratio;
-        self.particle_steps = s.particle_steps;
-        self.next_sample_s = s.next_sample_s;
-        self.next_checkpoint_s = s.next_checkpoint_s;
-        self.energy_ref = s.energy_ref;
-        self.radial_after_fill = s.radial_after_fill;
-        self.radial_after_settle = s.radial_after_settle;
-        self.bulk_density = s.bulk_density;
-        self.last_stats = s.last_stats;
-        self.stage_t0_s = s.stage_t0_s;
-        self.wall_time_before_s = s.wall_time_s;
-        if let (Some(w), Some(v)) = (self.vtk.as_mut(), s.vtk) {
+        self.wall_time_before_s = c.wall_time_s;
+        if let (Some(w), Some(v)) = (self.vtk.as_mut(), c.vtk) {
             w.restore(v);
         }
     }
@@ -258,7 +265,11 @@ impl Runner<'_> {
             engine: self.engine.name().to_string(),
             time_s: self.engine.time_s(),
             steps: self.engine.steps(),
-            runner: self.state(c),
+            runner: Cow::Borrowed(&self.st),
+            cursor: Some(c.clone()),
+            removed_walls: self.walls.iter().map(Option::is_none).collect(),
+            wall_time_s: self.wall_time_s(),
+            vtk: self.vtk.as_ref().map(|w| w.state()),
             engine_state: self.engine.snapshot()?,
         };
         self.last_checkpoint = Some(write(&dir, &ckpt)?);

@@ -72,8 +72,8 @@ impl Runner<'_> {
     pub(crate) fn check_energy(&mut self) -> Result<(), RunError> {
         let e = self.mechanical_energy_j();
         let ke = self.frame.kinetic_energy_j();
-        let Some((e_min, ke_max)) = self.energy_ref else {
-            self.energy_ref = Some((e, ke));
+        let Some((e_min, ke_max)) = self.st.energy_ref else {
+            self.st.energy_ref = Some((e, ke));
             return Ok(());
         };
         let g = self.scene.file.gravity_m_per_s2();
@@ -81,12 +81,12 @@ impl Runner<'_> {
         if e - e_min > allowance.max(1e-6 * e_min.abs()) {
             return Err(RunError::EnergyGrowth {
                 time_s: self.engine.time_s(),
-                stage: self.stage,
+                stage: self.st.stage,
                 growth_j: e - e_min,
                 reference_j: e_min,
             });
         }
-        self.energy_ref = Some((e_min.min(e), ke_max.max(ke)));
+        self.st.energy_ref = Some((e_min.min(e), ke_max.max(ke)));
         Ok(())
     }
 
@@ -120,19 +120,19 @@ impl Runner<'_> {
                 mass_kg: self.frame.mass_kg[i],
             };
             if discharging && !outside {
-                self.discharged.push(rec);
+                self.st.discharged.push(rec);
             } else {
-                self.escaped.push(rec);
+                self.st.escaped.push(rec);
                 first_escape.get_or_insert((self.frame.id[i].0, x));
             }
         }
         if let Some((particle, position_m)) = first_escape.filter(|_| self.scene.fail_on_escape()) {
-            return Err(RunError::Escaped { time_s: self.frame.time_s, stage: self.stage, particle, position_m });
+            return Err(RunError::Escaped { time_s: self.frame.time_s, stage: self.st.stage, particle, position_m });
         }
         if !ids.is_empty() {
             self.engine.remove(&ids);
             self.engine.frame(&mut self.frame);
-            self.energy_ref = None;
+            self.st.energy_ref = None;
         }
         Ok(())
     }

@@ -9,8 +9,8 @@ mod stages;
 
 use crate::engine::{self, Engine, EngineError, Frame};
 use crate::geometry::Wall;
-use crate::measure::{self, DischargeRecord};
-use crate::output::summary::{MassBalance, ParticleState, Stability, StageKind, StageRecord, Summary};
+use crate::measure;
+use crate::output::summary::{MassBalance, ParticleState, Stability, StageKind, Summary};
 use crate::scene::schema::StageSpec;
 use crate::scene::Scene;
 use rand::SeedableRng;
@@ -135,35 +135,18 @@ pub struct Runner<'a> {
     pub(crate) scene: &'a Scene,
     pub(crate) engine: Box<dyn Engine>,
     pub(crate) frame: Frame,
-    pub(crate) rng: Pcg64,
+    /// What the run has done so far, as a checkpoint holds it.
+    pub(crate) st: checkpoint::RunnerState,
     pub(crate) walls: Vec<Option<Wall>>,
     pub(crate) dt_s: f64,
-    pub(crate) stage: usize,
-    pub(crate) records: Vec<StageRecord>,
-    pub(crate) samples: Vec<Sample>,
-    pub(crate) discharged: Vec<DischargeRecord>,
-    pub(crate) escaped: Vec<DischargeRecord>,
-    pub(crate) inserted: (usize, f64),
-    pub(crate) rejected: usize,
-    pub(crate) max_overlap_ratio: f64,
-    pub(crate) particle_steps: f64,
-    pub(crate) next_sample_s: f64,
     pub(crate) sample_every_s: f64,
-    /// Lowest kinetic + potential energy and largest kinetic energy since the last input, J.
-    pub(crate) energy_ref: Option<(f64, f64)>,
-    pub(crate) radial_after_fill: Option<measure::Radial>,
-    pub(crate) radial_after_settle: Option<measure::Radial>,
-    pub(crate) bulk_density: Option<crate::measure::BulkDensity>,
-    pub(crate) last_stats: crate::engine::StepStats,
     pub(crate) started: Instant,
     /// When the last checkpoint was written (or this leg started), for `checkpoint_wall_s`.
     pub(crate) checkpoint_clock: Instant,
     pub(crate) progress: progress::Progress,
-    pub(crate) stage_t0_s: f64,
     pub(crate) cursor: Option<stages::Cursor>,
     pub(crate) vtk: Option<crate::output::vtk::VtkWriter>,
     pub(crate) opts: RunOptions,
-    pub(crate) next_checkpoint_s: f64,
     /// Wall time of the run's earlier legs (before a resume), s.
     pub(crate) wall_time_before_s: f64,
     /// The last checkpoint written or resumed from.
@@ -227,7 +210,7 @@ pub fn run_or_resume(scene: &Scene, opts: &RunOptions) -> Result<Outcome, RunErr
 /// [`checkpoint::Checkpoint::scene_ron`]).
 pub fn resume(
     scene: &Scene,
-    ckpt: checkpoint::Checkpoint,
+    ckpt: checkpoint::Checkpoint<'static>,
     from: PathBuf,
     opts: &RunOptions,
 ) -> Result<(Outcome, Box<dyn Engine>), RunError> {
@@ -241,7 +224,7 @@ pub fn resume(
     engine.restore(&ckpt.engine_state)?;
     let mut r = Runner::new(scene, engine, opts.clone());
     r.open_vtk()?;
-    r.restore_state(ckpt.runner);
+    r.restore_state(ckpt);
     r.resumed_from = Some(from.clone());
     r.last_checkpoint = Some(from);
     r.drive()
@@ -262,7 +245,7 @@ impl Runner<'_> {
             self.progress.finish();
             // What was measured up to the failure stays (an interruption has its checkpoint).
             if let (Some(dir), false) = (&self.opts.run_dir, matches!(e, RunError::Interrupted { .. })) {
-                let _ = crate::output::write_timeseries(&dir.join("timeseries-until-failure.csv"), &self.samples);
+                let _ = crate::output::write_timeseries(&dir.join("timeseries-until-failure.csv"), &self.st.samples);
             }
             return Err(e);
         }
@@ -272,27 +255,27 @@ impl Runner<'_> {
         }
         self.progress.finish();
         let summary = self.summary();
-        Ok((Outcome { summary, samples: self.samples, frame: self.frame }, self.engine))
+        Ok((Outcome { summary, samples: self.st.samples, frame: self.frame }, self.engine))
     }
 
     fn stages_to_end(&mut self) -> Result<(), RunError> {
         let n_stages = self.scene.file.stages.len();
-        while self.stage < n_stages {
+        while self.st.stage < n_stages {
             let mut c = match self.cursor.take() {
                 Some(c) => c,
                 None => {
-                    self.stage_t0_s = self.engine.time_s();
-                    self.begin_stage(self.stage)?
+                    self.st.stage_t0_s = self.engine.time_s();
+                    self.begin_stage(self.st.stage)?
                 }
             };
             loop {
                 if let Some(rec) = self.tick(&mut c)? {
-                    self.records.push(rec);
+                    self.st.records.push(rec);
                     break;
                 }
                 self.between_steps(&c)?;
             }
-            self.stage += 1;
+            self.st.stage += 1;
         }
         Ok(())
     }
@@ -302,15 +285,15 @@ impl Runner<'_> {
         let t = self.engine.time_s();
         let stop = INTERRUPT.load(Ordering::Relaxed) || self.opts.stop_at_s.is_some_and(|s| t >= s);
         let every = self.opts.checkpoint_every_s.or(self.scene.file.output.checkpoint_every);
-        let due = every.is_some_and(|_| t + 1e-12 >= self.next_checkpoint_s);
+        let due = every.is_some_and(|_| t + 1e-12 >= self.st.next_checkpoint_s);
         let wall_due = self.opts.run_dir.is_some()
             && self.opts.checkpoint_wall_s.is_some_and(|w| self.checkpoint_clock.elapsed().as_secs_f64() >= w);
         if !(due || wall_due || stop) {
             return Ok(());
         }
         if let Some(e) = every.filter(|e| *e > 0.0) {
-            while self.next_checkpoint_s <= t + 1e-12 {
-                self.next_checkpoint_s += e;
+            while self.st.next_checkpoint_s <= t + 1e-12 {
+                self.st.next_checkpoint_s += e;
             }
         }
         if self.opts.run_dir.is_some() {
@@ -343,33 +326,16 @@ impl<'a> Runner<'a> {
             scene,
             engine,
             frame: Frame::default(),
-            rng: Pcg64::seed_from_u64(scene.file.seed),
+            st: checkpoint::RunnerState::new(Pcg64::seed_from_u64(scene.file.seed)),
             walls: scene.file.walls.iter().map(Wall::from_spec).collect(),
             dt_s: scene.dt_s,
-            stage: 0,
-            records: vec![],
-            samples: vec![],
-            discharged: vec![],
-            escaped: vec![],
-            inserted: (0, 0.0),
-            rejected: 0,
-            max_overlap_ratio: 0.0,
-            particle_steps: 0.0,
-            next_sample_s: 0.0,
             sample_every_s,
-            energy_ref: None,
-            radial_after_fill: None,
-            radial_after_settle: None,
-            bulk_density: None,
-            last_stats: Default::default(),
             progress: progress::Progress::new(quiet),
             started: Instant::now(),
             checkpoint_clock: Instant::now(),
-            stage_t0_s: 0.0,
             vtk: None,
             cursor: None,
             opts,
-            next_checkpoint_s: 0.0,
             wall_time_before_s: 0.0,
             last_checkpoint: None,
             resumed_from: None,
@@ -418,22 +384,22 @@ impl<'a> Runner<'a> {
         }
         let rep = self.engine.insert(batch);
         let mass: f64 = batch.iter().map(|p| self.scene.classes[p.class as usize].mass_kg).sum();
-        self.inserted.0 += rep.placed;
-        self.inserted.1 += mass;
-        self.rejected += rep.rejected;
-        self.energy_ref = None;
+        self.st.inserted.0 += rep.placed;
+        self.st.inserted.1 += mass;
+        self.st.rejected += rep.rejected;
+        self.st.energy_ref = None;
     }
 
     /// One step, with bookkeeping.
     pub(crate) fn step(&mut self) -> Result<(), RunError> {
         let n = self.engine.len();
         let stats = self.engine.step(self.dt_s)?;
-        self.particle_steps += n as f64;
-        self.max_overlap_ratio = self.max_overlap_ratio.max(stats.max_overlap_ratio);
-        self.last_stats = stats;
-        if self.engine.time_s() + 1e-12 >= self.next_sample_s {
+        self.st.particle_steps += n as f64;
+        self.st.max_overlap_ratio = self.st.max_overlap_ratio.max(stats.max_overlap_ratio);
+        self.st.last_stats = stats;
+        if self.engine.time_s() + 1e-12 >= self.st.next_sample_s {
             self.sample();
-            self.next_sample_s += self.sample_every_s;
+            self.st.next_sample_s += self.sample_every_s;
         }
         if self.vtk.as_ref().is_some_and(|w| w.due(self.engine.time_s())) {
             self.write_frame()?;
@@ -446,35 +412,35 @@ impl<'a> Runner<'a> {
         self.engine.frame(&mut self.frame);
         let row = Sample {
             time_s: self.engine.time_s(),
-            stage: self.stage,
+            stage: self.st.stage,
             particles: self.frame.len(),
             in_bin_mass_kg: self.frame.total_mass_kg(),
-            discharged_mass_kg: self.discharged.iter().map(|d| d.mass_kg).fold(0.0, |a, b| a + b),
+            discharged_mass_kg: self.st.discharged.iter().map(|d| d.mass_kg).fold(0.0, |a, b| a + b),
             kinetic_energy_j: self.frame.kinetic_energy_j(),
-            max_overlap_ratio: self.last_stats.max_overlap_ratio,
-            contacts: self.last_stats.contacts,
+            max_overlap_ratio: self.st.last_stats.max_overlap_ratio,
+            contacts: self.st.last_stats.contacts,
         };
-        self.samples.push(row);
+        self.st.samples.push(row);
         self.progress();
     }
 
     fn progress(&mut self) {
-        let Some(row) = self.samples.last() else { return };
+        let Some(row) = self.st.samples.last() else { return };
         let st = &self.scene.file.stages[row.stage];
-        let elapsed = row.time_s - self.stage_t0_s;
+        let elapsed = row.time_s - self.st.stage_t0_s;
         let fraction = match st {
             StageSpec::Fill { .. } => {
                 let total: f64 = self.scene.classes.iter().map(|c| c.fill_count as f64 * c.mass_kg).sum();
                 if total > 0.0 {
-                    self.inserted.1 / total
+                    self.st.inserted.1 / total
                 } else {
                     1.0
                 }
             }
             StageSpec::Settle { max_time, .. } => elapsed / max_time,
             StageSpec::Discharge { .. } => {
-                if self.inserted.1 > 0.0 {
-                    row.discharged_mass_kg / self.inserted.1
+                if self.st.inserted.1 > 0.0 {
+                    row.discharged_mass_kg / self.st.inserted.1
                 } else {
                     1.0
                 }
@@ -499,49 +465,51 @@ impl<'a> Runner<'a> {
         let placed = !s.file.particles.is_empty();
         let classes: Vec<String> = s.classes.iter().map(|c| c.name.clone()).collect();
         let discharge =
-            measure::discharge_curve(&self.discharged, s.classes.len(), s.file.measure.discharge_samples, &classes);
+            measure::discharge_curve(&self.st.discharged, s.classes.len(), s.file.measure.discharge_samples, &classes);
         let feed = measure::feed_fractions(s);
         let segregation_index = discharge.as_ref().map(|d| measure::segregation_index(d, &feed));
         let m = &s.file.measure;
-        let flow = measure::flow_continuity(&self.discharged, self.dt_s, m.stall_threshold, m.rate_window).map(|f| {
-            let stopped = self
-                .records
-                .iter()
-                .any(|r| r.kind == StageKind::Discharge && r.ended_by.starts_with(stages::FLOW_STOPPED));
-            measure::Flow { flow_stopped: stopped, ..f }
-        });
-        let escaped_mass: f64 = self.escaped.iter().map(|d| d.mass_kg).fold(0.0, |a, b| a + b);
+        let flow =
+            measure::flow_continuity(&self.st.discharged, self.dt_s, m.stall_threshold, m.rate_window).map(|f| {
+                let stopped = self
+                    .st
+                    .records
+                    .iter()
+                    .any(|r| r.kind == StageKind::Discharge && r.ended_by.starts_with(stages::FLOW_STOPPED));
+                measure::Flow { flow_stopped: stopped, ..f }
+            });
+        let escaped_mass: f64 = self.st.escaped.iter().map(|d| d.mass_kg).fold(0.0, |a, b| a + b);
         Summary {
             scene: s.file.name.clone(),
             engine: self.engine.name().to_string(),
-            n_particles: self.inserted.0,
+            n_particles: self.st.inserted.0,
             steps: self.engine.steps(),
             dt: self.dt_s,
             simulated_time: self.engine.time_s(),
             wall_time,
-            particle_steps_per_second: self.particle_steps / wall_time.max(1e-9),
+            particle_steps_per_second: self.st.particle_steps / wall_time.max(1e-9),
             resumed_from: self.resumed_from.as_ref().map(|p| p.display().to_string()),
-            stages: self.records.clone(),
-            radial: self.radial_after_fill.clone(),
-            radial_after_settle: self.radial_after_settle.clone(),
+            stages: self.st.records.clone(),
+            radial: self.st.radial_after_fill.clone(),
+            radial_after_settle: self.st.radial_after_settle.clone(),
             discharge,
             segregation_index,
             discharge_rate: flow,
             mass_balance: MassBalance {
-                inserted_kg: self.inserted.1,
+                inserted_kg: self.st.inserted.1,
                 in_bin_kg: self.frame.total_mass_kg(),
-                discharged_kg: self.discharged.iter().map(|d| d.mass_kg).fold(0.0, |a, b| a + b),
+                discharged_kg: self.st.discharged.iter().map(|d| d.mass_kg).fold(0.0, |a, b| a + b),
                 escaped_kg: escaped_mass,
-                inserted: self.inserted.0,
+                inserted: self.st.inserted.0,
                 in_bin: self.frame.len(),
-                discharged: self.discharged.len(),
-                escaped: self.escaped.len(),
-                rejected: self.rejected,
+                discharged: self.st.discharged.len(),
+                escaped: self.st.escaped.len(),
+                rejected: self.st.rejected,
             },
-            bulk_density: self.bulk_density,
+            bulk_density: self.st.bulk_density,
             stability: Stability {
-                max_overlap_ratio: self.max_overlap_ratio,
-                escaped: self.escaped.len(),
+                max_overlap_ratio: self.st.max_overlap_ratio,
+                escaped: self.st.escaped.len(),
                 final_kinetic_energy_j: self.frame.kinetic_energy_j(),
             },
             // Listed by id, which is placement order (the engine may renumber internally).

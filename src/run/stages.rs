@@ -126,7 +126,7 @@ impl Runner<'_> {
             k,
             t0_s: self.engine.time_s(),
             s0: self.engine.steps(),
-            n0: (self.inserted.0, self.rejected),
+            n0: (self.st.inserted.0, self.st.rejected),
             s: 0,
             phase: Phase::Run { n: 0 },
         };
@@ -134,7 +134,7 @@ impl Runner<'_> {
             StageSpec::Run { time } => Phase::Run { n: (time / self.dt_s).round() as u64 },
             StageSpec::Fill { source: FillSource::Packed { region }, .. } => {
                 let rejected = self.packed_fill(region.clone());
-                let placed = self.inserted.0 - c.n0.0;
+                let placed = self.st.inserted.0 - c.n0.0;
                 Phase::Done {
                     completed: rejected == 0,
                     ended_by: format!("packed {placed} particles, {rejected} found no room"),
@@ -168,9 +168,9 @@ impl Runner<'_> {
                         self.walls[i] = None;
                     }
                 }
-                self.energy_ref = None;
+                self.st.energy_ref = None;
                 self.engine.frame(&mut self.frame);
-                let charge_kg = self.frame.total_mass_kg() + self.discharged.iter().map(|d| d.mass_kg).sum::<f64>();
+                let charge_kg = self.frame.total_mass_kg() + self.st.discharged.iter().map(|d| d.mass_kg).sum::<f64>();
                 Phase::Discharge { charge_kg, last_out_s: c.t0_s }
             }
         };
@@ -193,9 +193,9 @@ impl Runner<'_> {
             .map(|(i, c)| (i as u16, c.bounding_radius_m(), c.fill_count))
             .collect();
         let walls = self.active_walls();
-        let (batch, rejected) = insert::packed(&region, &todo, &mut occ, &walls, &mut self.rng);
+        let (batch, rejected) = insert::packed(&region, &todo, &mut occ, &walls, &mut self.st.rng);
         self.insert(&batch);
-        self.rejected += rejected;
+        self.st.rejected += rejected;
         self.after_fill();
         rejected
     }
@@ -238,7 +238,7 @@ impl Runner<'_> {
                 if c.s % *event_steps == 0 {
                     self.engine.frame(&mut self.frame);
                     let walls = self.active_walls();
-                    let batch = pour.event(t, &self.frame, &walls, &mut self.rng);
+                    let batch = pour.event(t, &self.frame, &walls, &mut self.st.rng);
                     self.insert(&batch);
                 }
                 self.step()?;
@@ -306,8 +306,8 @@ impl Runner<'_> {
             steps: self.engine.steps() - c.s0,
             completed,
             ended_by,
-            inserted: self.inserted.0 - c.n0.0,
-            rejected: self.rejected - c.n0.1,
+            inserted: self.st.inserted.0 - c.n0.0,
+            rejected: self.st.rejected - c.n0.1,
         }
     }
 
@@ -329,7 +329,7 @@ impl Runner<'_> {
 
     fn after_fill(&mut self) {
         self.engine.frame(&mut self.frame);
-        self.radial_after_fill = self.radial_now();
+        self.st.radial_after_fill = self.radial_now();
     }
 
     /// The settle stage's check: captures, the energy guard, and the kinetic energy per unit
@@ -354,7 +354,7 @@ impl Runner<'_> {
     /// The pour's record once its stream has landed; particles never inserted count as rejected.
     fn end_pour(&mut self, pour: &Pour) -> (bool, String) {
         let left = pour.remaining() as usize;
-        self.rejected += left;
+        self.st.rejected += left;
         let msg = format!(
             "poured {:.4} kg in {} events ({} placements deferred for room){}",
             pour.inserted_mass_kg(),
@@ -368,8 +368,8 @@ impl Runner<'_> {
 
     fn end_settle(&mut self, ke_m: f64, limit: f64, max_time: f64, t: f64) -> (bool, String) {
         self.engine.frame(&mut self.frame);
-        self.bulk_density = measure::bulk_density(&self.frame).or(self.bulk_density.take());
-        self.radial_after_settle = self.radial_now();
+        self.st.bulk_density = measure::bulk_density(&self.frame).or(self.st.bulk_density.take());
+        self.st.radial_after_settle = self.radial_now();
         if ke_m < limit {
             (true, format!("kinetic energy {ke_m:.3e} J/kg below {limit:.3e} after {t:.4} s"))
         } else {
@@ -406,12 +406,12 @@ impl Runner<'_> {
             return Ok(None);
         }
         self.engine.frame(&mut self.frame);
-        let before = self.discharged.len();
+        let before = self.st.discharged.len();
         self.capture(self.capture_z(capture_below), true)?;
-        if self.discharged.len() > before {
+        if self.st.discharged.len() > before {
             *last_out = self.engine.time_s();
         }
-        let out: f64 = self.discharged.iter().map(|d| d.mass_kg).sum();
+        let out: f64 = self.st.discharged.iter().map(|d| d.mass_kg).sum();
         let elapsed = self.engine.time_s() - t0;
         match until {
             DischargeUntil::Empty if self.engine.is_empty() => {
