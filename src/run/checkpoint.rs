@@ -152,15 +152,17 @@ fn older_hint(older: &Option<(PathBuf, f64)>) -> String {
     }
 }
 
-/// Serialises a checkpoint with its header.
+/// Serialises a checkpoint with its header, into one buffer (the payload is not copied).
 pub fn encode(c: &Checkpoint) -> Result<Vec<u8>, String> {
-    let payload = postcard::to_stdvec(c).map_err(|e| e.to_string())?;
-    let mut out = Vec::with_capacity(HEADER + payload.len());
+    let mut out = Vec::with_capacity(HEADER + c.engine_state.len() + 4096);
     out.extend_from_slice(MAGIC);
     out.extend_from_slice(&FORMAT_VERSION.to_le_bytes());
-    out.extend_from_slice(&(payload.len() as u64).to_le_bytes());
-    out.extend_from_slice(&crc32fast::hash(&payload).to_le_bytes());
-    out.extend_from_slice(&payload);
+    out.extend_from_slice(&[0; 12]);
+    let mut out = postcard::to_extend(c, out).map_err(|e| e.to_string())?;
+    let len = (out.len() - HEADER) as u64;
+    let crc = crc32fast::hash(&out[HEADER..]);
+    out[12..20].copy_from_slice(&len.to_le_bytes());
+    out[20..24].copy_from_slice(&crc.to_le_bytes());
     Ok(out)
 }
 

@@ -21,6 +21,7 @@ use crate::geometry::Wall;
 use crate::scene::schema::RollingModel;
 use crate::scene::Scene;
 use state::Particles;
+use std::borrow::Cow;
 
 /// f64 3-vector.
 pub type V3 = nalgebra::Vector3<f64>;
@@ -45,15 +46,15 @@ struct EngineWall {
 /// The dynamic state of a [`SphereEngine`] (what a checkpoint holds; the rest comes from the
 /// scene).
 #[derive(serde::Serialize, serde::Deserialize)]
-struct Snapshot {
-    p: Particles,
-    lists: PairLists,
+struct Snapshot<'a> {
+    p: Cow<'a, Particles>,
+    lists: Cow<'a, PairLists>,
     walls_active: Vec<bool>,
     rebuild_needed: bool,
     time_s: f64,
     steps: u64,
     next_id: u64,
-    wall_force: Vec<V3>,
+    wall_force: Cow<'a, [V3]>,
     rebuilds: u64,
 }
 
@@ -267,14 +268,15 @@ impl Engine for SphereEngine {
 
     fn snapshot(&self) -> Result<Vec<u8>, EngineError> {
         let snap = Snapshot {
-            p: self.p.clone(),
-            lists: self.lists.clone(),
+            // Borrowed: a checkpoint of a large charge does not copy its particles and pairs.
+            p: Cow::Borrowed(&self.p),
+            lists: Cow::Borrowed(&self.lists),
             walls_active: self.walls.iter().map(|w| w.active).collect(),
             rebuild_needed: self.rebuild_needed,
             time_s: self.time_s,
             steps: self.steps,
             next_id: self.next_id,
-            wall_force: self.wall_force.clone(),
+            wall_force: Cow::Borrowed(&self.wall_force),
             rebuilds: self.rebuilds,
         };
         postcard::to_stdvec(&snap).map_err(|e| EngineError::Snapshot { engine: "sphere", what: e.to_string() })
@@ -293,13 +295,13 @@ impl Engine for SphereEngine {
             w.active = *a;
         }
         self.reaction = vec![Reaction::default(); s.lists.len()];
-        self.p = s.p;
-        self.lists = s.lists;
+        self.p = s.p.into_owned();
+        self.lists = s.lists.into_owned();
         self.rebuild_needed = s.rebuild_needed;
         self.time_s = s.time_s;
         self.steps = s.steps;
         self.next_id = s.next_id;
-        self.wall_force = s.wall_force;
+        self.wall_force = s.wall_force.into_owned();
         self.rebuilds = s.rebuilds;
         self.mark_near_walls();
         Ok(())
