@@ -62,7 +62,11 @@ pub struct Difference {
     pub verdict: String,
 }
 
-/// Welch's two-sided t-test of `a` (variant) against `b` (reference), with Hedges' g.
+/// Relative difference of two means below which they are equal (round-off), -.
+pub const ROUNDOFF_REL: f64 = 1e-9;
+
+/// Welch's two-sided t-test of `a` (variant) against `b` (reference), with Hedges' g; means
+/// equal to [`ROUNDOFF_REL`] are no difference.
 pub fn welch(a: &Sample, b: &Sample) -> Difference {
     let test = "Welch t-test (two-sided)".to_string();
     let difference = a.mean - b.mean;
@@ -74,7 +78,12 @@ pub fn welch(a: &Sample, b: &Sample) -> Difference {
     let (va, vb) = (a.sd * a.sd / na, b.sd * b.sd / nb);
     let pooled = (((na - 1.0) * a.sd * a.sd + (nb - 1.0) * b.sd * b.sd) / (na + nb - 2.0)).sqrt();
     let correction = 1.0 - 3.0 / (4.0 * (na + nb) - 9.0);
-    let (t, df, p, effect_size) = if va + vb == 0.0 {
+    let scale = a.mean.abs().max(b.mean.abs());
+    let (t, df, p, effect_size) = if difference.abs() <= ROUNDOFF_REL * scale {
+        // Equal but for round-off (the same charge mass summed in another order): no difference,
+        // however small the scatter; Welch's t would call 1e-18 kg apart at zero spread "differs".
+        (0.0, na + nb - 2.0, 1.0, 0.0)
+    } else if va + vb == 0.0 {
         // No scatter on either side (e.g. a deterministic figure): equal or certainly different.
         let p = if difference == 0.0 { 1.0 } else { 0.0 };
         (if difference == 0.0 { 0.0 } else { difference.signum() * f64::INFINITY }, na + nb - 2.0, p, f64::NAN)
@@ -91,6 +100,21 @@ pub fn welch(a: &Sample, b: &Sample) -> Difference {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn means_equal_but_for_round_off_do_not_differ() {
+        // The mean avalanche of runs without a stall is the charge, summed in different orders.
+        // Apart by 1e-14 relative, spread 2e-15: Welch's t alone would say "differs" (t ~ 6).
+        let x = 0.009;
+        let a = sample(&[x, x * (1.0 + 2e-15), x * (1.0 + 4e-15)]);
+        let b = sample(&[x * (1.0 - 8e-15), x * (1.0 - 6e-15), x * (1.0 - 10e-15)]);
+        assert!(a.mean != b.mean && a.sd > 0.0 && b.sd > 0.0);
+        let d = welch(&a, &b);
+        assert_eq!((d.p, d.verdict.as_str()), (1.0, "within scatter"), "{d:?}");
+        // A real difference at small scatter still differs.
+        let c = sample(&[0.0093, 0.00931, 0.00932]);
+        assert_eq!(welch(&c, &b).verdict, "differs");
+    }
 
     #[test]
     fn t_quantiles_are_the_textbook_ones() {
