@@ -173,16 +173,12 @@ pub fn submit(root: &Path, script: &Path, indices: &[usize]) -> Result<String, S
         });
     }
     let mut subs = submissions(root);
-    subs.push(Submission { job_id: job_id.clone(), indices: indices.to_vec(), unix_s: now() });
+    subs.push(Submission { job_id: job_id.clone(), indices: indices.to_vec(), unix_s: super::sweep::now_unix_s() });
     let p = root.join(SUBMISSIONS);
     let json = serde_json::to_vec_pretty(&subs).unwrap_or_default();
     crate::output::write_atomic(&p, &json)
         .map_err(|e| SlurmError::Io { what: p.display().to_string(), reason: e.to_string() })?;
     Ok(job_id)
-}
-
-fn now() -> f64 {
-    std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0.0, |d| d.as_secs_f64())
 }
 
 /// The sweep's tasks in the Slurm queue, by task index: `None` when the sweep was never

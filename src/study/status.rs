@@ -117,14 +117,16 @@ pub fn task_state(root: &Path, m: &Manifest, index: usize, queue: &Queue) -> Tas
         return TaskState::Running { at: format!("Slurm job {} on {} ({})", e.job, e.reason, e.state.to_lowercase()) };
     }
     let rec = read_record(&dir);
-    let checkpoints = crate::run::checkpoint::list(&dir).len();
+    let checkpoints = || crate::run::checkpoint::list(&dir).len();
     let Some(last) = rec.attempts.last() else { return TaskState::Missing };
     match &last.ended {
         Some(e) if e.kind == EndKind::Failed => TaskState::Failed {
             message: e.message.clone(),
             log_tail: tail(&log_path(root, index, "err"), LOG_TAIL_LINES),
         },
-        Some(e) if e.kind == EndKind::Interrupted => TaskState::Interrupted { why: e.message.clone(), checkpoints },
+        Some(e) if e.kind == EndKind::Interrupted => {
+            TaskState::Interrupted { why: e.message.clone(), checkpoints: checkpoints() }
+        }
         Some(_) => TaskState::Failed {
             message: "its record says finished but summary.json is missing (deleted?); running it again redoes it"
                 .into(),
@@ -148,7 +150,7 @@ pub fn task_state(root: &Path, m: &Manifest, index: usize, queue: &Queue) -> Tas
             } else {
                 TaskState::Interrupted {
                     why: "it stopped without recording an end (killed: SIGKILL, out of memory, a lost node?)".into(),
-                    checkpoints,
+                    checkpoints: checkpoints(),
                 }
             }
         }

@@ -92,6 +92,9 @@ pub enum SweepError {
         /// Why.
         reason: String,
     },
+    /// A file could not be written (its path and the reason).
+    #[error(transparent)]
+    Write(#[from] crate::output::OutputError),
     /// A study could not build its variants or rows.
     #[error("{0}")]
     Study(String),
@@ -225,13 +228,11 @@ impl Sweep {
             let dir = root.join(&t.dir);
             std::fs::create_dir_all(&dir).map_err(io(&dir))?;
             let p = dir.join(TASK_SCENE);
-            crate::output::write_atomic(&p, scene_ron(s).as_bytes())
-                .map_err(|e| SweepError::Io { path: p.clone(), source: std::io::Error::other(e.to_string()) })?;
+            crate::output::write_atomic(&p, scene_ron(s).as_bytes())?;
         }
         let p = root.join(MANIFEST_FILE);
         let json = serde_json::to_vec_pretty(m).map_err(|e| SweepError::Study(e.to_string()))?;
-        crate::output::write_atomic(&p, &json)
-            .map_err(|e| SweepError::Io { path: p, source: std::io::Error::other(e.to_string()) })
+        Ok(crate::output::write_atomic(&p, &json)?)
     }
 }
 
@@ -325,7 +326,8 @@ pub struct TaskRecord {
     pub attempts: Vec<Attempt>,
 }
 
-fn now_unix_s() -> f64 {
+/// Seconds since the Unix epoch.
+pub(crate) fn now_unix_s() -> f64 {
     std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0.0, |d| d.as_secs_f64())
 }
 
@@ -348,8 +350,7 @@ fn write_record(dir: &Path, r: &TaskRecord) -> Result<(), SweepError> {
     std::fs::create_dir_all(dir).map_err(io(dir))?;
     let p = dir.join(TASK_RECORD);
     let json = serde_json::to_vec_pretty(r).map_err(|e| SweepError::Study(e.to_string()))?;
-    crate::output::write_atomic(&p, &json)
-        .map_err(|e| SweepError::Io { path: p, source: std::io::Error::other(e.to_string()) })
+    Ok(crate::output::write_atomic(&p, &json)?)
 }
 
 /// The summary of a finished task, if it finished.
@@ -480,4 +481,18 @@ pub fn run_parallel<T: Send>(
 pub fn run_local(root: &Path, m: &Manifest, jobs: usize, threads: Option<usize>) -> Vec<Option<RunFailure>> {
     let results = run_parallel(m.tasks.len(), jobs, threads, |i, threads| run_task(root, m, i, threads).err());
     results.into_iter().map(|r| r.unwrap_or_else(|| Some(RunFailure::Failed("not run".into())))).collect()
+}
+
+/// Writes the sweep into `root`, runs every unfinished task here (`jobs` at a time) and returns
+/// each task's outcome; an error when every `what` (run, variant) failed.
+pub fn run_here(sw: &Sweep, root: &Path, jobs: usize, what: &str) -> Result<Vec<super::status::Outcome>, String> {
+    sw.write(root).map_err(|e| e.to_string())?;
+    let m = &sw.manifest;
+    run_local(root, m, jobs, None);
+    let done = super::status::outcomes(root, m, &super::status::states(root, m, &None));
+    if done.iter().all(|d| d.is_err()) {
+        let why: Vec<String> = done.into_iter().filter_map(|d| d.err()).collect();
+        return Err(format!("every {what} failed:\n{}", why.join("\n")));
+    }
+    Ok(done)
 }

@@ -22,7 +22,7 @@ pub mod report;
 pub use figures::{Row, FIGURES};
 pub use report::{csv, table, write_overlays};
 
-use super::status::{self, Outcome};
+use super::status::Outcome;
 use super::sweep::{self, Manifest, Study, Sweep};
 use crate::output::summary::Summary;
 use crate::scene::schema::{ContactModel, EngineChoice, SceneFile, ShapeSpec, TimeStep};
@@ -204,15 +204,8 @@ pub fn compare(
     seeds: usize,
 ) -> Result<(Vec<Row>, Vec<Vec<Summary>>), String> {
     let sw = sweep(base, vs, root, mass_scale, seeds)?;
-    sw.write(root).map_err(|e| e.to_string())?;
+    let done = sweep::run_here(&sw, root, jobs, "run")?;
     let m = &sw.manifest;
-    sweep::run_local(root, m, jobs, None);
-    let states = status::states(root, m, &None);
-    let done = status::outcomes(root, m, &states);
-    if done.iter().all(|d| d.is_err()) {
-        let why: Vec<String> = done.into_iter().filter_map(|d| d.err()).collect();
-        return Err(format!("every run failed:\n{}", why.join("\n")));
-    }
     collect(root, m, done)
 }
 

@@ -22,7 +22,7 @@ pub mod report;
 
 pub use report::{csv, mark_pareto, table, write_picture};
 
-use super::status::{self, Outcome};
+use super::status::Outcome;
 use super::sweep::{Manifest, Study, Sweep};
 use crate::scene::schema::{ContactModel, EngineChoice, SceneFile, TimeStep};
 use crate::scene::{self, Scene};
@@ -328,14 +328,8 @@ pub fn tradeoff(
     jobs: usize,
 ) -> Result<Vec<TradeRow>, String> {
     let sw = sweep(base, vs, mass_scale);
-    sw.write(root).map_err(|e| e.to_string())?;
+    let done = crate::study::sweep::run_here(&sw, root, jobs, "variant")?;
     let m = &sw.manifest;
-    crate::study::sweep::run_local(root, m, jobs, None);
-    let done = status::outcomes(root, m, &status::states(root, m, &None));
-    if done.iter().all(|d| d.is_err()) {
-        let why: Vec<String> = done.into_iter().filter_map(|d| d.err()).collect();
-        return Err(format!("every variant failed:\n{}", why.join("\n")));
-    }
     collect(root, m, &done)
 }
 
