@@ -1,14 +1,28 @@
-//! The narrow phase's query dispatcher: parry's own, except that every contact manifold is
-//! rebuilt from the current poses at every step.
+//! The narrow phase's query dispatcher: parry's own, with manifold reuse bounded by the gap
+//! error it may cause.
 //!
 //! Parry reuses a polyhedral manifold (keeps its points, updates their gaps) while each point
-//! moved less than 1e-3 of a length unit and the normal turned less than 1°. Those thresholds
-//! assume bodies of about a unit: at the millimetre scale a grain can slide a whole millimetre
-//! on a frozen manifold, so a vertex that approaches the other body is added only once it is
-//! already deep. Detection runs at unit scale ([`super::DemEngine::scale`]), where the
-//! thresholds fit, and marking each manifold as deformed before the update turns the reuse off
-//! altogether, so every gap is this step's; the old points are still used to match the new
-//! ones.
+//! slid less than 1e-3 length units and the normal turned less than 1°. Those bounds assume a
+//! solver that corrects a missed point in the next step; under an explicit force law a point
+//! that should have appeared is a force that jumps when it does. Reuse here is bounded so that
+//! no gap the law sees is off by more than [`GAP_ERROR`] of a length unit (detection runs at
+//! one unit per smallest diameter, [`super::DemEngine::scale`]):
+//! - The gaps of a kept point are recomputed by the law from the current poses along the
+//!   current face normal ([`super::manifolds`]). A vertex's gap to a face plane is then exact
+//!   however far the point slid, since any point of the plane gives the same distance; an edge
+//!   crossing's gap is off by its slide times the angle between the faces, below the slide.
+//! - The slide of every point is held below [`GAP_ERROR`], so the points that clipping would add
+//!   or drop (a vertex crossing the other face's outline, an edge crossing moving along its edge)
+//!   are at most that far from where they would appear.
+//! - The normal may tilt by at most [`GAP_ERROR`] / (twice the largest bounding radius of a
+//!   hull): a tilt turns one body's vertices relative to the other's about the contact, and a
+//!   vertex outside the manifold that becomes the deepest point comes down by at most its lever
+//!   (below a diameter) times the tilt.
+//! - A point that changes between touching and apart rebuilds the manifold (parry's own rule).
+//!
+//! Only pairs of polyhedra (hulls and box walls) are reused. A ball's contact point moves with
+//! every roll, and composite shapes (mesh walls) keep a manifold per triangle: both are rebuilt
+//! from the current poses every step.
 
 use rapier3d_f64::geometry::{ContactData, ContactManifoldData};
 use rapier3d_f64::parry::math::{Pose, Real, Vector};
@@ -19,12 +33,35 @@ use rapier3d_f64::parry::query::{
 };
 use rapier3d_f64::parry::shape::Shape;
 
-/// Parry's default dispatcher with manifold reuse turned off.
-pub struct FreshManifolds;
+/// Largest gap error that manifold reuse may cause, detection units.
+pub const GAP_ERROR: f64 = 1.0e-5;
+
+/// Parry's default dispatcher with manifold reuse bounded by [`GAP_ERROR`].
+#[derive(Debug, Clone, Copy)]
+pub struct CoherentManifolds {
+    /// Cosine of the largest tilt of the normal over which a manifold is reused.
+    cos_tilt: Real,
+    /// Square of the largest slide of a point over which a manifold is reused, units².
+    slide_sq: Real,
+}
+
+impl CoherentManifolds {
+    /// The dispatcher for hulls of at most `max_radius` (bounding radius, detection units).
+    pub fn new(max_radius: Real) -> CoherentManifolds {
+        let tilt = GAP_ERROR / (2.0 * max_radius.max(GAP_ERROR));
+        CoherentManifolds { cos_tilt: tilt.cos(), slide_sq: GAP_ERROR * GAP_ERROR }
+    }
+}
+
+/// Whether parry builds this pair's manifold from polygonal features (hulls, boxes), the pairs
+/// whose manifolds may be reused.
+fn polyhedral(g: &dyn Shape) -> bool {
+    g.as_composite_shape().is_none() && g.as_ball().is_none() && g.as_polygonal_feature_map().is_some()
+}
 
 type Manifold = ContactManifold<ContactManifoldData, ContactData>;
 
-impl PersistentQueryDispatcher<ContactManifoldData, ContactData> for FreshManifolds {
+impl PersistentQueryDispatcher<ContactManifoldData, ContactData> for CoherentManifolds {
     fn contact_manifolds(
         &self,
         pos12: &Pose,
@@ -34,6 +71,11 @@ impl PersistentQueryDispatcher<ContactManifoldData, ContactData> for FreshManifo
         manifolds: &mut Vec<Manifold>,
         workspace: &mut Option<ContactManifoldsWorkspace>,
     ) -> Result<(), Unsupported> {
+        if let [m] = &mut manifolds[..] {
+            if polyhedral(g1) && polyhedral(g2) && m.try_update_contacts_eps(pos12, self.cos_tilt, self.slide_sq) {
+                return Ok(());
+            }
+        }
         manifolds.iter_mut().for_each(|m| m.mark_shapes_deformed());
         DefaultQueryDispatcher.contact_manifolds(pos12, g1, g2, prediction, manifolds, workspace)
     }
@@ -61,7 +103,7 @@ impl PersistentQueryDispatcher<ContactManifoldData, ContactData> for FreshManifo
     }
 }
 
-impl QueryDispatcher for FreshManifolds {
+impl QueryDispatcher for CoherentManifolds {
     fn intersection_test(
         &self,
         pos12: &Pose,

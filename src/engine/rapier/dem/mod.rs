@@ -5,8 +5,9 @@
 //! # What runs where
 //! - Detection: every particle is a collider without a rigid body; after each drift the
 //!   colliders take the particles' poses and Rapier's `CollisionPipeline` runs the broad phase
-//!   (BVH) and the narrow phase (parry manifolds) on them. Manifolds are therefore computed
-//!   from the current poses: every point's gap is this step's, never a step stale. No hook is
+//!   (BVH) and the narrow phase (parry manifolds) on them. Every point's gap is measured from
+//!   the current poses, never a step stale; a manifold's points are kept from step to step
+//!   only while that changes no gap by more than [`dispatcher::GAP_ERROR`]. No hook is
 //!   installed, and no Rapier solver or integrator runs.
 //! - Ball-ball pairs skip the polyhedral law: the broad phase finds them, the sphere kernel
 //!   ([`crate::material::contact::evaluate`]) computes them from the centres, as on the sphere
@@ -133,6 +134,8 @@ pub struct DemEngine {
     prediction: f64,
     /// Detection coordinates per metre (1 / the smallest diameter).
     pub scale: f64,
+    /// The narrow phase's dispatcher (kept to set it again on a restored world).
+    dispatcher: dispatcher::CoherentManifolds,
     time_s: f64,
     steps: u64,
     next_id: u64,
@@ -224,7 +227,9 @@ impl DemEngine {
         }
         let g = scene.file.gravity;
         let mut world = PhysicsWorld::new();
-        world.narrow_phase.set_query_dispatcher(dispatcher::FreshManifolds);
+        let max_radius = classes.iter().map(|c| c.shape.compute_local_bounding_sphere().radius).fold(0.0, f64::max);
+        let dispatch = dispatcher::CoherentManifolds::new(max_radius);
+        world.narrow_phase.set_query_dispatcher(dispatch);
         let mut engine = DemEngine {
             world,
             n_class: classes.len(),
@@ -236,10 +241,11 @@ impl DemEngine {
             n_mat,
             history: HashMap::new(),
             gravity: V3::new(g[0], g[1], g[2]),
-            // Manifolds are recomputed from the current poses every step, so pairs only need to
-            // be found before they touch: a tenth of the smallest diameter (detection units).
+            // Gaps are measured from the current poses every step, so pairs only need to be
+            // found before they touch: a tenth of the smallest diameter (detection units).
             prediction: 0.1,
             scale,
+            dispatcher: dispatch,
             time_s: 0.0,
             steps: 0,
             next_id: 0,
@@ -483,7 +489,7 @@ impl Engine for DemEngine {
         }
         self.world = world;
         // The dispatcher is not part of the state.
-        self.world.narrow_phase.set_query_dispatcher(dispatcher::FreshManifolds);
+        self.world.narrow_phase.set_query_dispatcher(self.dispatcher);
         self.p = p;
         self.history = hist.into_iter().collect();
         for ((w, a), ps) in self.walls.iter_mut().zip(active).zip(pieces) {
