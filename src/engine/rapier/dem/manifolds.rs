@@ -2,7 +2,7 @@
 //!
 //! Parry builds a convex pair's manifold by clipping the two touching features against each
 //! other, with the normal of its penetration search (GJK/EPA), and appends that search's
-//! witness point (feature id UNKNOWN). Two corrections make the law see the geometry:
+//! witness point (feature id UNKNOWN). Three corrections make the law see the geometry:
 //! - The search's normal is accurate only to its tolerance: for an edge on a face it came out
 //!   0.16° off the face normal, which pushes a symmetric landing sideways and spins it. When
 //!   the normal is within [`SNAP_COS`] of a face normal of either body, that face normal is
@@ -12,6 +12,12 @@
 //!   crossing. It is kept only when it is deeper than every clipped point by more than
 //!   [`WITNESS_MARGIN`]; kept whenever it was deeper at all (round-off), a vertex would count
 //!   twice on some steps and once on others.
+//! - Parry clips one face of each body, the one best aligned with the normal. A hull rocking on
+//!   a plate touches with vertices of two neighbouring faces, and the one not clipped was left
+//!   out until it became the deepest: the force then jumped (single elastic impacts of coke-a
+//!   on a plate gained or lost up to 9% of their energy). When the normal is a face normal,
+//!   every vertex of the other hull that lies within that face and below its plane is a point
+//!   of the manifold ([`complete`]), at most as deep as the manifold's deepest point.
 
 use crate::material::contact::V3;
 use crate::material::manifold::Point;
@@ -64,8 +70,9 @@ pub fn penetrating_points(
     if !m.points.iter().any(|pt| pt.dist < 0.0) || !n.is_finite() || n.length_squared() == 0.0 {
         return None;
     }
-    n = snap(n, &p1, &p2, b1, b2, m);
-    let mut known_deepest = 0.0f64;
+    let owner;
+    (n, owner) = snap(n, &p1, &p2, b1, b2, m);
+    let mut bound = 0.0f64;
     let mut witness = None;
     for pt in &m.points {
         let (a, b) = (p1 * pt.local_p1, p2 * pt.local_p2);
@@ -73,6 +80,7 @@ pub fn penetrating_points(
         if gap >= 0.0 {
             continue;
         }
+        bound = bound.max(-gap);
         // The witness point (unknown features) is one per manifold: it keeps its spring by a
         // key of its own.
         let features = if pt.fid1 == PackedFeatureId::UNKNOWN && pt.fid2 == PackedFeatureId::UNKNOWN {
@@ -84,33 +92,102 @@ pub fn penetrating_points(
         if pt.fid1 == PackedFeatureId::UNKNOWN && pt.fid2 == PackedFeatureId::UNKNOWN {
             witness = Some(point);
         } else {
-            known_deepest = known_deepest.max(-gap);
             out.push((pt.fid1, pt.fid2, point));
         }
     }
+    match owner {
+        Some(Owner::First) if m.subshape_pos1().is_none() && m.subshape_pos2().is_none() => {
+            complete(&p2, b2.shape, &p1, b1.shape, -n, unit, bound, false, out)
+        }
+        Some(Owner::Second) if m.subshape_pos1().is_none() && m.subshape_pos2().is_none() => {
+            complete(&p1, b1.shape, &p2, b2.shape, n, unit, bound, true, out)
+        }
+        _ => {}
+    }
+    let known_deepest = out.iter().map(|p| p.2.overlap_m).fold(0.0, f64::max);
     if let Some(w) = witness.filter(|w| w.overlap_m > known_deepest * (1.0 + WITNESS_MARGIN)) {
         out.push((PackedFeatureId::UNKNOWN, PackedFeatureId::UNKNOWN, w));
     }
     (!out.is_empty()).then_some(n)
 }
 
-/// The face normal of either body nearest to `n` if within [`SNAP_COS`], else `n`.
-fn snap(n: DVec3, p1: &Pose, p2: &Pose, b1: &Body, b2: &Body, m: &ContactManifold) -> DVec3 {
+/// Which body's face the manifold normal was snapped to.
+#[derive(Clone, Copy, PartialEq, Debug)]
+enum Owner {
+    First,
+    Second,
+}
+
+/// Adds the vertices of hull `a` (pose `pa`) that penetrate the face of `b` (pose `pb`) whose
+/// outward normal is `-n_ab` (world; `n_ab` points from a to b), lie within that face, and are
+/// missing from `out`, at most `bound` deep (m): parry clips one face of each body, so a vertex
+/// of a neighbouring face of `a` that reaches the face is not in its manifold. `a_first`: a is
+/// the manifold's first body (fixes the order of the feature key).
+#[allow(clippy::too_many_arguments)]
+fn complete(
+    pa: &Pose,
+    a: &dyn Shape,
+    pb: &Pose,
+    b: &dyn Shape,
+    n_ab: DVec3,
+    unit: f64,
+    bound: f64,
+    a_first: bool,
+    out: &mut Vec<(PackedFeatureId, PackedFeatureId, Point)>,
+) {
+    let (Some(hull), Some((pfm, _))) = (a.as_convex_polyhedron(), b.as_polygonal_feature_map()) else {
+        return;
+    };
+    let outward = -n_ab;
+    let nl = pb.rotation.inverse() * outward;
+    let mut face = rapier3d_f64::parry::shape::PolygonalFeature::default();
+    pfm.local_support_feature(nl, &mut face);
+    if face.num_vertices < 3 {
+        return;
+    }
+    let fv = &face.vertices[..face.num_vertices];
+    let limit = bound * (1.0 + WITNESS_MARGIN) / unit;
+    let to_b = pb.inverse() * *pa;
+    for (k, v) in hull.points().iter().enumerate() {
+        let vid = PackedFeatureId::vertex(k as u32);
+        let (f1, f2) = if a_first { (vid, face.fid) } else { (face.fid, vid) };
+        let wl = to_b * *v;
+        let gap = (wl - fv[0]).dot(nl);
+        let listed =
+            |(x, y, _): &(PackedFeatureId, PackedFeatureId, Point)| if a_first { *x == vid } else { *y == vid };
+        if gap >= 0.0 || -gap > limit || out.iter().any(listed) {
+            continue;
+        }
+        let side = |i: usize| (fv[(i + 1) % fv.len()] - fv[i]).cross(wl - fv[i]).dot(nl);
+        let s0 = side(0);
+        if (1..fv.len()).any(|i| side(i) * s0 < 0.0) {
+            continue;
+        }
+        let at = *pb * (wl - nl * (0.5 * gap));
+        let features = (f1.0 as u64) << 32 | f2.0 as u64;
+        out.push((f1, f2, Point { at: to_v3(at * unit), overlap_m: -gap * unit, features }));
+    }
+}
+
+/// The face normal of either body nearest to `n` if within [`SNAP_COS`], and the body it is a
+/// face of; else `n`.
+fn snap(n: DVec3, p1: &Pose, p2: &Pose, b1: &Body, b2: &Body, m: &ContactManifold) -> (DVec3, Option<Owner>) {
     let n = n.normalize();
     let mut best = (SNAP_COS, n);
-    // A face of body 1 faces along n; a face of body 2 along -n.
-    for f in b1.faces {
-        let w = p1.rotation * *f;
-        let c = w.dot(n);
-        if c > best.0 {
-            best = (c, w);
+    let mut owner = None;
+    // A face of body 1 faces along n; a face of body 2 along -n. Compared in each body's frame
+    // (one rotation of n instead of one per face), the winner turned to the world.
+    for (body, pose, sign, who) in [(b1, p1, 1.0, Owner::First), (b2, p2, -1.0, Owner::Second)] {
+        let local = pose.rotation.inverse() * (sign * n);
+        let mut top: Option<(f64, &DVec3)> = None;
+        for f in body.faces {
+            let c = f.dot(local);
+            if c > top.map_or(best.0, |t| t.0) {
+                top = Some((c, f));
+            }
         }
-    }
-    for f in b2.faces {
-        let w = p2.rotation * *f;
-        let c = -w.dot(n);
-        if c > best.0 {
-            best = (c, -w);
+        if let Some((c, f)) = top {
+            (best, owner) = ((c, sign * (pose.rotation * *f)), Some(who));
         }
     }
     // A mesh triangle is two-sided: either of its normals.
@@ -120,12 +197,12 @@ fn snap(n: DVec3, p1: &Pose, p2: &Pose, b1: &Body, b2: &Body, m: &ContactManifol
             for s in [1.0, -1.0] {
                 let c = sign * s * w.dot(n);
                 if c > best.0 {
-                    best = (c, sign * s * w);
+                    (best, owner) = ((c, sign * s * w), None);
                 }
             }
         }
     }
-    best.1
+    (best.1, owner)
 }
 
 /// nalgebra vector of a glam one.
