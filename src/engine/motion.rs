@@ -65,6 +65,14 @@ pub fn angular_momentum(w: &V3, q: &[f64; 4], inertia: &Inertia) -> V3 {
     r.transform_vector(&r.inverse_transform_vector(w).component_mul(&inertia.moments_kg_m2))
 }
 
+/// Inverse inertia tensor (world frame, 1/(kg m²)) of a rigid body at orientation `q`: R I⁻¹ Rᵀ.
+#[inline]
+pub fn inverse_inertia(q: &[f64; 4], inertia: &Inertia) -> nalgebra::Matrix3<f64> {
+    let body = nalgebra::UnitQuaternion::new_unchecked(nalgebra::Quaternion::new(q[0], q[1], q[2], q[3]));
+    let r = (body * inertia.axes).to_rotation_matrix().into_inner();
+    r * nalgebra::Matrix3::from_diagonal(&inertia.moments_kg_m2.map(|m| 1.0 / m)) * r.transpose()
+}
+
 /// Turns a rigid body of angular momentum `l` (world frame, constant over the drift) by one
 /// step `dt`, and returns its angular velocity at the new orientation. The turn uses ω at the
 /// orientation half a step on (explicit midpoint), so that it is second order in ω dt like the

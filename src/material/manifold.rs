@@ -7,28 +7,37 @@
 //! δ_k > 0, measured from the bodies' current poses. The pair's constants are those of two
 //! spheres of the bodies' equivalent-volume radii: R* = R_i R_j / (R_i + R_j), m* = m_i m_j /
 //! (m_i + m_j) ([`super::contact::PairConst`]).
-//! - The normal force is the sphere law at the deepest overlap δ = max δ_k (the penetration
-//!   depth of the two convex bodies): F = max(0, 4/3 E* √R* δ^{3/2} + γ δ̇), S_n = 2 E* √(R* δ),
-//!   γ = -2 √(5/6) β √(S_n m*), with δ̇ the weighted approach speed of the points.
-//! - It is shared among the points with weights w_k = (δ_k / δ)^[`WEIGHT_EXPONENT`] / Σ, each
-//!   share applied at its point along -n on i.
+//! - The overlaps combine into one, their P-norm δ = (Σ δ_k^P)^{1/P} with P =
+//!   [`NORM_EXPONENT`], and the elastic energy is the sphere law's at that overlap: U = 8/15 E*
+//!   √R* δ^{5/2}. The law is the gradient of U: point k carries F_H(δ) s_k along -n on i, with
+//!   F_H(δ) = 4/3 E* √R* δ^{3/2} and its share s_k = ∂δ/∂δ_k = (δ_k / δ)^{P-1}.
+//! - The dashpot acts on the same coordinate: γ δ̇ s_k at point k, δ̇ = Σ s_k δ̇_k, γ = -2 √(5/6)
+//!   β √(S_n m_eff), S_n = 2 E* √(R* δ), and m_eff the mass the contact moves along δ:
+//!   1/m_eff = (Σ s_k)² (1/m_i + 1/m_j) + l_iᵀ I_i⁻¹ l_i + l_jᵀ I_j⁻¹ l_j, l = Σ s_k r_k × n.
+//!   The sum F_H + γ δ̇ is cut at zero (no pull).
 //!
 //! Why this form:
-//! - One point (a vertex on a face, or two balls) is exactly the sphere law.
-//! - The penetration depth of two convex bodies is a continuous function of their poses, so the
-//!   total force does not jump when the manifold gains or loses points, whatever the points
-//!   parry reports (it adds clipped edge crossings at non-zero depth when a contact's incident
-//!   feature turns from a vertex to a face). A law summing a Hertz force per point jumped
-//!   there.
-//! - The elastic force is the gradient of 8/15 E* √R* δ^{5/2} when it acts at the deepest
-//!   point; the weights put it there as soon as one point is clearly the deepest (a point at
-//!   half the depth gets 6% of a deepest one's share), and at the centre of a face that lands
-//!   flat, where all depths are equal, so a symmetric landing rebounds straight. Where the
-//!   weights move the point of application (a manifold whose points parry changes mid-contact)
-//!   the law is not exactly conservative: an elastic coke-a gas in a box ends 0.5 s 5% off its
-//!   energy (`tests/it/analytic_contacts.rs`, ignored).
-//! - Restitution depends on β alone for this law (it is scale-free, see [`super::normal`]): a
-//!   face, an edge or a vertex landing rebounds at the input e.
+//! - One point (a vertex on a face, or two balls) is exactly the sphere law: δ = δ_1, s_1 = 1,
+//!   and for two balls the lever r × n is zero, so m_eff = m*.
+//! - The elastic force is a gradient, so an elastic contact returns the energy it stored
+//!   whenever its points' overlaps are continuous functions of the poses: a hull rocking on a
+//!   plate between two vertices, which any law sharing one force by other weights makes gain
+//!   or lose energy (single elastic coke-a impacts on a plate were off by up to 12% with
+//!   normalised fourth-power weights; with this law 0.49% at worst and 4e-5 on average,
+//!   `hopper-dem verify --only dem-impacts`).
+//! - A point entering at zero overlap changes nothing (its share is zero), so the force does
+//!   not jump when a vertex reaches a face. A point parry adds at non-zero overlap (an edge
+//!   crossing when the clipped faces change) raises δ by (δ_k / δ)^P / P of itself: the large
+//!   exponent keeps that small unless the new point is nearly the deepest, and those jumps are
+//!   what still moves the energy of an elastic hull gas, by under 1% in 0.5 s
+//!   (`hopper-dem verify --only dem-gas`).
+//! - Equal overlaps carry equal shares, so a face that lands flat is pushed at the centre of
+//!   its points and rebounds straight. N points at one overlap act as one at N^{1/P} times it:
+//!   a face on a face is N^{5/(2P)} times stiffer than a vertex at the same overlap (1.11 for
+//!   four points), as a flat contact is.
+//! - m_eff makes δ a one-degree-of-freedom Hertz oscillator with the sphere law's damping
+//!   ratio, so restitution depends on β alone (see [`super::normal`]): a face, an edge or a
+//!   vertex landing rebounds at the input e, off-centre ones included.
 //!
 use super::contact::{PairConst, V3};
 use super::{rolling, tangential};
@@ -45,8 +54,12 @@ pub struct Point {
     pub features: u64,
 }
 
-/// Exponent of the weights that share a manifold's normal force among its points.
-pub const WEIGHT_EXPONENT: i32 = 4;
+/// Exponent P of the norm that combines a manifold's overlaps: large enough that a point
+/// parry adds below the deepest overlap barely moves the total (at 90% of it, by 1e-3 of it),
+/// small enough that the shares of two near-equal points change over many steps (by e over a
+/// 3% difference of overlap). Measured: P = 8 and 16 let an elastic hull gas drift 1-4% in
+/// 0.5 s, P = 24 gained 0.6% on average over five seeds, P = 32 -0.2%.
+pub const NORM_EXPONENT: i32 = 32;
 
 /// Points of one manifold that keep a tangential spring (a face on a face has 4 to 8; a
 /// further point gets its force with a fresh spring each step).
@@ -63,12 +76,22 @@ pub struct Motion {
     pub w: V3,
     /// Equivalent-volume radius, m: the lever arm of rolling resistance (0 for a wall).
     pub radius_m: f64,
+    /// 1 / mass, 1/kg (0 for a wall).
+    pub inv_mass: f64,
+    /// Inverse inertia tensor, world frame, 1/(kg m²) (0 for a wall).
+    pub inv_inertia: nalgebra::Matrix3<f64>,
 }
 
 impl Motion {
     /// A fixed wall: at rest, no lever arm.
-    pub const WALL: Motion =
-        Motion { x: V3::new(0.0, 0.0, 0.0), v: V3::new(0.0, 0.0, 0.0), w: V3::new(0.0, 0.0, 0.0), radius_m: 0.0 };
+    pub const WALL: Motion = Motion {
+        x: V3::new(0.0, 0.0, 0.0),
+        v: V3::new(0.0, 0.0, 0.0),
+        w: V3::new(0.0, 0.0, 0.0),
+        radius_m: 0.0,
+        inv_mass: 0.0,
+        inv_inertia: nalgebra::Matrix3::new(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0),
+    };
 
     /// Velocity of the material point at `p`, m/s.
     #[inline]
@@ -113,21 +136,35 @@ pub fn evaluate(
     dt: f64,
 ) -> ManifoldOut {
     let deepest = points.iter().map(|p| p.overlap_m).fold(0.0, f64::max);
-    let weight = |p: &Point| (p.overlap_m / deepest).powi(WEIGHT_EXPONENT);
-    let sum_w: f64 = points.iter().map(weight).sum();
+    // The P-norm, scaled by the deepest overlap so that no power under- or overflows.
+    let norm: f64 = points.iter().map(|p| (p.overlap_m / deepest).powi(NORM_EXPONENT)).sum();
+    let overlap = deepest * norm.powf(1.0 / NORM_EXPONENT as f64);
+    let share = |p: &Point| (p.overlap_m / overlap).powi(NORM_EXPONENT - 1);
     let rel = |p: &Point| i.velocity_at(&p.at) - j.velocity_at(&p.at);
-    let vn: f64 = points.iter().map(|p| weight(p) / sum_w * rel(p).dot(&n)).sum();
-    let s = deepest.sqrt();
+    let (mut sum_s, mut vn, mut li, mut lj) = (0.0, 0.0, V3::zeros(), V3::zeros());
+    for p in points {
+        let sk = share(p);
+        sum_s += sk;
+        vn += sk * rel(p).dot(&n);
+        li += (p.at - i.x).cross(&n) * sk;
+        lj += (p.at - j.x).cross(&n) * sk;
+    }
+    let inv_star = i.inv_mass + j.inv_mass;
+    let inv_eff = sum_s * sum_s * inv_star + li.dot(&(i.inv_inertia * li)) + lj.dot(&(j.inv_inertia * lj));
+    // γ with m_eff instead of m*: √(m_eff / m*) = √(1/m* / (1/m_eff)).
+    let damping = pc.cn * (inv_star / inv_eff).sqrt();
+    let s = overlap.sqrt();
     let q = s.sqrt();
-    let raw = pc.kn * deepest * s + pc.cn * q * vn;
-    let fn_total = if raw > 0.0 { raw } else { 0.0 };
+    let raw = pc.kn * overlap * s + damping * q * vn;
+    let per_share = if raw > 0.0 { raw } else { 0.0 };
+    let fn_total = per_share * sum_s;
     let mut f = V3::zeros();
     let (mut ti, mut tj) = (V3::zeros(), V3::zeros());
     let old = *h;
     let mut slot = 0;
     h.features = [0; SPRINGS];
     for p in points {
-        let w = weight(p) / sum_w;
+        let w = share(p) / sum_s;
         let v_rel = rel(p);
         let fk = w * fn_total;
         // This point's spring, found by its features.
@@ -185,6 +222,12 @@ mod tests {
         Law { e_star: 1.3e7, g_star: 5.1e6, damp: 0.8, mu: 0.5, mu_r: 0.2, rolling }
     }
 
+    /// A ball of radius `r` (m) and mass `m` (kg) at `x` moving at `v`, turning at `w`.
+    fn ball(x: V3, v: V3, w: V3, r: f64, m: f64) -> Motion {
+        let inv_inertia = nalgebra::Matrix3::identity() / (0.4 * m * r * r);
+        Motion { x, v, w, radius_m: r, inv_mass: 1.0 / m, inv_inertia }
+    }
+
     /// One point between two balls is the sphere kernel: same force and torques to round-off
     /// (the two differ only in the order of a few additions and in the lever arm, here taken
     /// at the same point), for every rolling model and in slip; the spring is found by its
@@ -220,8 +263,8 @@ mod tests {
                 let mut h = History { theta: [1e-4, 0.0, -2e-4], ..Default::default() };
                 (h.features[0], h.xi[0]) = (7, xi0);
                 let pts = [Point { at, overlap_m: overlap, features: 7 }];
-                let mi = Motion { x: xi_c, v: vi, w: wi, radius_m: ri };
-                let mj = Motion { x: xj_c, v: vj, w: wj, radius_m: rj };
+                let mi = ball(xi_c, vi, wi, ri, 1.4e-5);
+                let mj = ball(xj_c, vj, wj, rj, 6.5e-5);
                 let m = evaluate(&pc, n, &pts, &mi, &mj, &mut h, 1e-6);
                 let close = |a: V3, b: V3| (a - b).norm() <= 1e-12 * b.norm().max(1e-30);
                 assert!(close(m.f, k.f), "{rolling:?}: {} vs {}", m.f, k.f);
@@ -232,23 +275,66 @@ mod tests {
         }
     }
 
-    /// Four points at one depth are one contact at their centre: the sphere law's force at
-    /// that depth, straight along the normal, no torque.
+    /// Four points at one depth push straight through their centre, with no torque, as one
+    /// point at 4^{1/P} times their overlap: Σ s_k = 4^{1/P}, and the lever terms of m_eff
+    /// cancel, so the dashpot is the sphere law's at that overlap over Σ s_k.
     #[test]
-    fn equal_points_are_one_contact_at_their_centre() {
+    fn equal_points_push_straight_through_their_centre() {
         let pc = PairConst::new(&law(RollingModel::None), 5e-3, 1e-3, f64::INFINITY, f64::INFINITY);
         let n = V3::new(0.0, 0.0, -1.0);
-        let i = Motion { x: V3::zeros(), v: V3::new(0.0, 0.0, -0.5), w: V3::zeros(), radius_m: 5e-3 };
+        let i = ball(V3::zeros(), V3::new(0.0, 0.0, -0.5), V3::zeros(), 5e-3, 1e-3);
         let d = 1e-5;
         let pts: Vec<Point> = [(1.0, 1.0), (-1.0, 1.0), (-1.0, -1.0), (1.0, -1.0)]
             .iter()
             .map(|(x, y)| Point { at: V3::new(x * 3e-3, y * 3e-3, -5e-3), overlap_m: d, features: 1 })
             .collect();
         let m = evaluate(&pc, n, &pts, &i, &Motion::WALL, &mut History::default(), 1e-6);
-        let want = pc.kn * d * d.sqrt() + pc.cn * d.sqrt().sqrt() * 0.5;
+        let sum_s = 4f64.powf(1.0 / NORM_EXPONENT as f64);
+        let o = d * sum_s;
+        let want = sum_s * (pc.kn * o * o.sqrt() + pc.cn / sum_s * o.sqrt().sqrt() * 0.5 * sum_s);
         assert!((m.normal_n - want).abs() < 1e-12 * want, "{} vs {want}", m.normal_n);
         assert!(m.ti.norm() < 1e-12 * m.normal_n * 3e-3, "torque {}", m.ti);
         assert!((m.f - V3::new(0.0, 0.0, want)).norm() < 1e-12 * want);
+    }
+
+    /// The elastic force and torque are the gradient of U = 8/15 E* √R* δ^{5/2}: three vertices
+    /// of a body below a plane within 1% of one overlap (so that all three carry shares), the
+    /// body moved up and turned about x, compared with central
+    /// differences of U (step 1e-9 m and 1e-7 rad: the differences' error, of order step², is
+    /// below 1e-8 of the force).
+    #[test]
+    fn elastic_force_is_the_gradient_of_its_energy() {
+        let mut l = law(RollingModel::None);
+        l.damp = 0.0;
+        let pc = PairConst::new(&l, 5e-3, 1e-3, f64::INFINITY, f64::INFINITY);
+        let verts =
+            [V3::new(2e-3, 1e-3, -4.0e-3), V3::new(-1e-3, 2.5e-3, -4.0002e-3), V3::new(0.5e-3, -3e-3, -3.99995e-3)];
+        let n = V3::new(0.0, 0.0, -1.0);
+        // The body's centre at height z (m), turned by a about x; the plane is z = -4e-3 + 2e-5.
+        let points = |z: f64, a: f64| -> Vec<Point> {
+            let rot = nalgebra::Rotation3::from_axis_angle(&V3::x_axis(), a);
+            verts
+                .iter()
+                .enumerate()
+                .map(|(k, v)| (k, V3::new(0.0, 0.0, z) + rot * v))
+                .filter(|(_, p)| p.z < -4e-3 + 2e-5)
+                .map(|(k, p)| Point { at: p, overlap_m: -4e-3 + 2e-5 - p.z, features: k as u64 + 1 })
+                .collect()
+        };
+        let energy = |z: f64, a: f64| {
+            let pts = points(z, a);
+            let d = pts.iter().map(|p| p.overlap_m.powi(NORM_EXPONENT)).sum::<f64>().powf(1.0 / NORM_EXPONENT as f64);
+            0.4 * pc.kn * d.powf(2.5)
+        };
+        let pts = points(0.0, 0.0);
+        assert_eq!(pts.len(), 3);
+        let i = ball(V3::zeros(), V3::zeros(), V3::zeros(), 5e-3, 1e-3);
+        let m = evaluate(&pc, n, &pts, &i, &Motion::WALL, &mut History::default(), 1e-6);
+        let (hz, ha) = (1e-9, 1e-7);
+        let fz = -(energy(hz, 0.0) - energy(-hz, 0.0)) / (2.0 * hz);
+        let tx = -(energy(0.0, ha) - energy(0.0, -ha)) / (2.0 * ha);
+        assert!((m.f.z - fz).abs() < 1e-6 * fz.abs(), "force {} vs {fz}", m.f.z);
+        assert!((m.ti.x - tx).abs() < 1e-6 * m.f.z * 3e-3, "torque {} vs {tx}", m.ti.x);
     }
 
     /// A point that enters the manifold at zero overlap adds nothing: the total is continuous.
@@ -256,7 +342,7 @@ mod tests {
     fn a_new_point_at_zero_overlap_changes_nothing() {
         let pc = PairConst::new(&law(RollingModel::Cdt), 5e-3, 1e-3, f64::INFINITY, f64::INFINITY);
         let n = V3::new(0.0, 0.0, -1.0);
-        let i = Motion { x: V3::zeros(), v: V3::new(0.01, 0.0, -0.2), w: V3::new(1.0, 2.0, 0.0), radius_m: 5e-3 };
+        let i = ball(V3::zeros(), V3::new(0.01, 0.0, -0.2), V3::new(1.0, 2.0, 0.0), 5e-3, 1e-3);
         let p0 = Point { at: V3::new(1e-3, 0.0, -5e-3), overlap_m: 2e-5, features: 1 };
         let one = evaluate(&pc, n, &[p0], &i, &Motion::WALL, &mut History::default(), 1e-6);
         let p1 = Point { at: V3::new(-2e-3, 1e-3, -5e-3), overlap_m: 1e-24, features: 2 };

@@ -4,7 +4,7 @@
 
 use super::manifolds::{penetrating_points, to_v3, Body};
 use super::{pose, DemEngine, PairKey, WALL_BIT};
-use crate::engine::motion::{angular_velocity, drift_rotation, integrate_orientation};
+use crate::engine::motion::{angular_velocity, drift_rotation, integrate_orientation, inverse_inertia};
 use crate::engine::wall_contact::ball_on_walls;
 use crate::engine::{EngineError, StepStats};
 use crate::geometry::WallHit;
@@ -291,7 +291,14 @@ impl DemEngine {
 
     fn motion(&self, k: usize) -> Motion {
         let c = &self.classes[self.p.class[k] as usize];
-        Motion { x: self.p.x[k], v: self.p.v[k], w: self.p.w[k], radius_m: c.radius_m }
+        Motion {
+            x: self.p.x[k],
+            v: self.p.v[k],
+            w: self.p.w[k],
+            radius_m: c.radius_m,
+            inv_mass: 1.0 / c.mass_kg,
+            inv_inertia: inverse_inertia(&self.p.q[k], &c.inertia),
+        }
     }
 
     #[allow(clippy::too_many_arguments)]
