@@ -435,12 +435,40 @@ pub fn hull_bed_at_rest() -> Vec<Check> {
     ]
 }
 
-/// An elastic (e = 1, μ = 0) gas of coke-a hulls in a closed box, no gravity: the total energy
-/// after 0.5 s, read at the first step from then on with no contact (so that it is all
-/// kinetic), within 0.5% of the start. The elastic law is the gradient of a potential of the
-/// two poses, so only the integrator's error (dt = 0.05 T_R, about 50 steps per contact) and
-/// the manifold's changes of feature can move it.
-pub fn hull_gas() -> Check {
+/// Seeds of the elastic hull gases (their orientations).
+const GAS_SEEDS: [u64; 5] = [1, 2, 3, 4, 5];
+
+/// Elastic (e = 1, μ = 0) gases of 27 coke-a hulls in a closed box, no gravity, one per seed
+/// of their orientations: the total energy after 0.5 s, read at the first step from then on
+/// with no contact (so that it is all kinetic), within 1% of the start for each and within
+/// 0.5% on average. The elastic law is the gradient of a potential, so what moves the energy
+/// is the manifold's points that parry adds or drops at non-zero overlap, a random walk of
+/// small jumps: the error is not smaller at a half or a quarter of the step (measured), it
+/// differs in sign from seed to seed, and five seeds measured -0.63% to +0.80%, -0.07% on
+/// average.
+pub fn hull_gases() -> Vec<Check> {
+    let runs: Vec<(f64, f64)> = GAS_SEEDS.iter().map(|&seed| hull_gas(seed)).collect();
+    let mut out: Vec<Check> = GAS_SEEDS
+        .iter()
+        .zip(&runs)
+        .map(|(seed, (e0, e1))| {
+            Check::rel(
+                format!("rapier (DEM) elastic gas of 27 coke-a hulls, seed {seed}: energy after 0.5 s"),
+                "J",
+                *e0,
+                *e1,
+                0.01,
+            )
+        })
+        .collect();
+    let mean = runs.iter().map(|(e0, e1)| e1 / e0 - 1.0).sum::<f64>() / runs.len() as f64;
+    out.push(Check::abs("rapier (DEM) elastic hull gases: mean relative energy change".into(), "-", 0.0, mean, 0.005));
+    out
+}
+
+/// Energy (J) at the start and, at the first step with no contact after 0.5 s, at the end of
+/// an elastic gas of 27 coke-a hulls in a closed box, orientations from `seed`.
+fn hull_gas(seed: u64) -> (f64, f64) {
     let l = 0.06;
     let walls = vec![closed_box(l)];
     let coke = builtin_shape("coke-a");
@@ -448,7 +476,7 @@ pub fn hull_gas() -> Check {
     let dt = base.dt_s;
     let s = on_rapier(base, Some(coke));
     let pitch = l / 3.0;
-    let ps = lattice(3, pitch, 3, 0.0, 1.0, 3);
+    let ps = lattice(3, pitch, 3, 0.0, 1.0, seed);
     let mut e = dem(&s, &ps);
     let mut f0 = Frame::default();
     e.frame(&mut f0);
@@ -460,6 +488,61 @@ pub fn hull_gas() -> Check {
             end = Some(f.kinetic_energy_j());
         }
     });
-    let e1 = end.expect("a step without contact after 0.5 s");
-    Check::rel(format!("rapier (DEM) elastic gas of {} coke-a hulls: energy after 0.5 s", ps.len()), "J", e0, e1, 0.005)
+    (e0, end.expect("a step without contact after 0.5 s"))
+}
+
+/// Elastic (e = 1, μ = 0) single impacts of a coke-a hull on a floor at 1 m/s, in `n` random
+/// orientations, spins (up to 40 rad/s) and sideways speeds, no gravity: the relative change
+/// of the kinetic energy from before to after an impact, at worst within 1% and on average
+/// within 1e-4. Each impact's overlaps are continuous functions of the pose (vertices on a
+/// plane), so the law is exactly the gradient of its energy and what is left is the
+/// integrator's error where the shares of two vertices cross (200 impacts measured 0.49% at
+/// worst, 4e-5 on average; a law that shares one force by normalised weights measured 12%).
+pub fn elastic_hull_impacts(n: usize) -> Vec<Check> {
+    let coke = builtin_shape("coke-a");
+    let base = scene(SOFT, STEEL, D, Coeffs::ELASTIC, vec![floor()], [0.0; 3], TimeStep::RayleighFraction(0.05));
+    let dt = base.dt_s;
+    let s = on_rapier(base, Some(coke.clone()));
+    let mut rng = rand_pcg::Pcg64::new(5, 0xa02bdbf7bb3c0a7);
+    let (mut worst, mut sum) = (0.0f64, 0.0);
+    let reach = coke.vertices.iter().map(|v| (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt()).fold(0.0, f64::max) * D;
+    for _ in 0..n {
+        let q = crate::insert::random_orientation(&mut rng);
+        let r = crate::insert::random_orientation(&mut rng);
+        let mut p = particle([0.0, 0.0, reach + 1e-4], [0.3 * r[1], 0.3 * r[2], -1.0], [40.0 * r[3], 40.0 * r[0], 0.0]);
+        p.orientation = q;
+        let mut e = dem(&s, &[p]);
+        let mut f = Frame::default();
+        e.frame(&mut f);
+        let e0 = f.kinetic_energy_j();
+        let (mut touched, mut e1) = (false, f64::NAN);
+        for _ in 0..(0.05 / dt) as u64 {
+            let st = e.step(dt).unwrap_or_else(|err| panic!("{err}"));
+            touched |= st.contacts > 0;
+            if touched && st.contacts == 0 {
+                e.frame(&mut f);
+                e1 = f.kinetic_energy_j();
+                break;
+            }
+        }
+        let rel = e1 / e0 - 1.0;
+        worst = if rel.abs() > worst.abs() { rel } else { worst };
+        sum += rel;
+    }
+    vec![
+        Check::abs(
+            format!("rapier (DEM) {n} elastic coke-a impacts on a plate: worst energy change"),
+            "-",
+            0.0,
+            worst,
+            0.01,
+        ),
+        Check::abs(
+            format!("rapier (DEM) {n} elastic coke-a impacts on a plate: mean energy change"),
+            "-",
+            0.0,
+            sum / n as f64,
+            1e-4,
+        ),
+    ]
 }

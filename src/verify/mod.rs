@@ -79,7 +79,7 @@ impl Check {
 }
 
 /// Names of the case groups, in table order.
-pub const GROUPS: [&str; 17] = [
+pub const GROUPS: [&str; 19] = [
     "hertz",
     "restitution",
     "oblique",
@@ -97,6 +97,8 @@ pub const GROUPS: [&str; 17] = [
     "dem-contact",
     "dem-incline",
     "dem-rest",
+    "dem-gas",
+    "dem-impacts",
 ];
 
 /// Runs one group of cases.
@@ -144,6 +146,8 @@ pub fn group(name: &str) -> Vec<Check> {
         }
         "dem-incline" => vec![dem::incline(20.0, 0.5), dem::incline(35.0, 0.5), dem::incline(10.0, 0.1)],
         "dem-rest" => dem::no_rocking(),
+        "dem-gas" => dem::hull_gases(),
+        "dem-impacts" => dem::elastic_hull_impacts(200),
         _ => vec![],
     }
 }

@@ -153,20 +153,21 @@ fn assert_check(c: verify::Check) {
     );
 }
 
-/// Open in issue #15: parry's manifold switches a contact's incident feature from a vertex to a
-/// face mid-contact and adds clipped edge crossings at non-zero depth, which moves where the
-/// force acts, so the law is not the gradient of a potential there. Measured: +5.4% energy in
-/// 0.5 s (the issue asks 0.5%).
 #[test]
-#[ignore = "open (#15): the polyhedral law gains energy in an elastic hull gas"]
 fn rapier_dem_law_elastic_hull_gas_keeps_its_energy() {
-    assert_check(verify::dem::hull_gas());
+    assert_group("dem-gas");
 }
 
-/// Open in issue #15, same cause as the hull gas: a bed of 144 coke-a hulls still moves after
-/// 0.4 s (KE / m 1.3e-5 J/kg).
 #[test]
-#[ignore = "open (#15): a coke-a hull bed on the DEM law does not come to rest"]
+fn rapier_dem_law_elastic_hull_impacts_keep_their_energy() {
+    assert_group("dem-impacts");
+}
+
+/// Open in issue #15: a bed of 144 coke-a hulls is nearly at rest after 0.4 s (KE / m 7.9e-9
+/// J/kg, peak over the next 0.1 s 8.5e-9), but one hull still creeps 11.9 µm in that 0.1 s
+/// (the check allows 10 µm).
+#[test]
+#[ignore = "open (#15): a coke-a hull bed on the DEM law still creeps"]
 fn rapier_dem_law_hull_bed_comes_to_rest() {
     for c in verify::dem::hull_bed_at_rest() {
         assert_check(c);
