@@ -172,7 +172,14 @@ pub fn report(s: &Scene) -> CheckReport {
         (EngineKind::Sphere, _) => format!("{law} (the sphere engine's only law)"),
         (EngineKind::Rapier, ContactModel::Dem) => format!(
             "DEM law (`contact: Dem`, the default): {law}, the sphere engine's, on Rapier's broad phase; ball pairs and balls on walls from the centres and the analytic walls{}; explicit, so dt is bound by the Rayleigh step as well as by the travel limit",
-            if any_hull { ", hulls on parry's contact manifolds (force at the deepest overlap, shared among the points)" } else { "" }
+            if any_hull {
+                format!(
+                    ", hulls on parry's contact manifolds (the sphere law's energy at the {}-norm of the points' overlaps, the force its gradient)",
+                    crate::material::manifold::NORM_EXPONENT
+                )
+            } else {
+                String::new()
+            }
         ),
         (EngineKind::Rapier, ContactModel::Solver) => format!(
             "Rapier constraint solver (`contact: Solver`: fast, approximate; no Hertzian stiffness or contact duration, no tangential history); each pair's friction and restitution {}; contact spring {:.0} Hz (walls x{}), damping ratio {} (from the Hertz contact time of the smallest class); {} solver iterations; stable at steps set by the travel limit alone",

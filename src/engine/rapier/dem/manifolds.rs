@@ -13,11 +13,10 @@
 //!   [`WITNESS_MARGIN`]; kept whenever it was deeper at all (round-off), a vertex would count
 //!   twice on some steps and once on others.
 //! - Parry clips one face of each body, the one best aligned with the normal. A hull rocking on
-//!   a plate touches with vertices of two neighbouring faces, and the one not clipped was left
-//!   out until it became the deepest: the force then jumped (single elastic impacts of coke-a
-//!   on a plate gained or lost up to 9% of their energy). When the normal is a face normal,
-//!   every vertex of the other hull that lies within that face and below its plane is a point
-//!   of the manifold ([`complete`]), at most as deep as the manifold's deepest point.
+//!   a plate touches with vertices of two neighbouring faces; the one not clipped would be
+//!   missing until it became the deepest, and then enter at non-zero overlap. When the normal
+//!   is a face normal, every vertex of the other hull that lies within that face and below its
+//!   plane is a point of the manifold ([`complete`]), at most as deep as its deepest point.
 
 use crate::material::contact::V3;
 use crate::material::manifold::Point;
@@ -95,12 +94,13 @@ pub fn penetrating_points(
             out.push((pt.fid1, pt.fid2, point));
         }
     }
+    // Without sub-shapes p1 and p2 are the bodies' poses.
     match owner {
         Some(Owner::First) if m.subshape_pos1().is_none() && m.subshape_pos2().is_none() => {
-            complete(&p2, b2.shape, &p1, b1.shape, -n, unit, bound, false, out)
+            complete(b2, b1, -n, unit, bound, false, out)
         }
         Some(Owner::Second) if m.subshape_pos1().is_none() && m.subshape_pos2().is_none() => {
-            complete(&p1, b1.shape, &p2, b2.shape, n, unit, bound, true, out)
+            complete(b1, b2, n, unit, bound, true, out)
         }
         _ => {}
     }
@@ -118,26 +118,25 @@ enum Owner {
     Second,
 }
 
-/// Adds the vertices of hull `a` (pose `pa`) that penetrate the face of `b` (pose `pb`) whose
-/// outward normal is `-n_ab` (world; `n_ab` points from a to b), lie within that face, and are
-/// missing from `out`, at most `bound` deep (m): parry clips one face of each body, so a vertex
-/// of a neighbouring face of `a` that reaches the face is not in its manifold. `a_first`: a is
-/// the manifold's first body (fixes the order of the feature key).
-#[allow(clippy::too_many_arguments)]
+/// Adds the vertices of hull `a` that penetrate the face of `b` whose outward normal is `-n_ab`
+/// (world; `n_ab` points from a to b), lie within that face, and are missing from `out`, at
+/// most `bound` deep (m; a vertex deeper than the manifold's deepest point is on the far side of
+/// the face, not touching it): parry clips one face of each body, so a vertex of a neighbouring
+/// face of `a` that reaches the face is not in its manifold. `a_first`: a is the manifold's
+/// first body (fixes the order of the feature key).
 fn complete(
-    pa: &Pose,
-    a: &dyn Shape,
-    pb: &Pose,
-    b: &dyn Shape,
+    a: &Body,
+    b: &Body,
     n_ab: DVec3,
     unit: f64,
     bound: f64,
     a_first: bool,
     out: &mut Vec<(PackedFeatureId, PackedFeatureId, Point)>,
 ) {
-    let (Some(hull), Some((pfm, _))) = (a.as_convex_polyhedron(), b.as_polygonal_feature_map()) else {
+    let (Some(hull), Some((pfm, _))) = (a.shape.as_convex_polyhedron(), b.shape.as_polygonal_feature_map()) else {
         return;
     };
+    let (pa, pb) = (&a.pose, &b.pose);
     let outward = -n_ab;
     let nl = pb.rotation.inverse() * outward;
     let mut face = rapier3d_f64::parry::shape::PolygonalFeature::default();
