@@ -447,13 +447,13 @@ const GAS_SEEDS: [u64; 5] = [1, 2, 3, 4, 5];
 /// differs in sign from seed to seed, and five seeds measured -0.63% to +0.80%, -0.07% on
 /// average.
 pub fn hull_gases() -> Vec<Check> {
-    let runs: Vec<(f64, f64)> = GAS_SEEDS.iter().map(|&seed| hull_gas(seed)).collect();
+    let runs: Vec<(usize, f64, f64)> = GAS_SEEDS.iter().map(|&seed| hull_gas(seed)).collect();
     let mut out: Vec<Check> = GAS_SEEDS
         .iter()
         .zip(&runs)
-        .map(|(seed, (e0, e1))| {
+        .map(|(seed, (n, e0, e1))| {
             Check::rel(
-                format!("rapier (DEM) elastic gas of 27 coke-a hulls, seed {seed}: energy after 0.5 s"),
+                format!("rapier (DEM) elastic gas of {n} coke-a hulls, seed {seed}: energy after 0.5 s"),
                 "J",
                 *e0,
                 *e1,
@@ -461,14 +461,15 @@ pub fn hull_gases() -> Vec<Check> {
             )
         })
         .collect();
-    let mean = runs.iter().map(|(e0, e1)| e1 / e0 - 1.0).sum::<f64>() / runs.len() as f64;
+    let mean = runs.iter().map(|(_, e0, e1)| e1 / e0 - 1.0).sum::<f64>() / runs.len() as f64;
     out.push(Check::abs("rapier (DEM) elastic hull gases: mean relative energy change".into(), "-", 0.0, mean, 0.005));
     out
 }
 
-/// Energy (J) at the start and, at the first step with no contact after 0.5 s, at the end of
-/// an elastic gas of 27 coke-a hulls in a closed box, orientations from `seed`.
-fn hull_gas(seed: u64) -> (f64, f64) {
+/// The number of hulls, and the energy (J) at the start and, at the first step with no contact
+/// after 0.5 s, at the end of an elastic gas of coke-a hulls in a closed box, orientations from
+/// `seed`.
+fn hull_gas(seed: u64) -> (usize, f64, f64) {
     let l = 0.06;
     let walls = vec![closed_box(l)];
     let coke = builtin_shape("coke-a");
@@ -488,7 +489,7 @@ fn hull_gas(seed: u64) -> (f64, f64) {
             end = Some(f.kinetic_energy_j());
         }
     });
-    (e0, end.expect("a step without contact after 0.5 s"))
+    (ps.len(), e0, end.expect("a step without contact after 0.5 s"))
 }
 
 /// Elastic (e = 1, μ = 0) single impacts of a coke-a hull on a floor at 1 m/s, in `n` random
@@ -505,7 +506,7 @@ pub fn elastic_hull_impacts(n: usize) -> Vec<Check> {
     let s = on_rapier(base, Some(coke.clone()));
     let mut rng = rand_pcg::Pcg64::new(5, 0xa02bdbf7bb3c0a7);
     let (mut worst, mut sum) = (0.0f64, 0.0);
-    let reach = coke.vertices.iter().map(|v| (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt()).fold(0.0, f64::max) * D;
+    let reach = circumradius(&coke);
     for _ in 0..n {
         let q = crate::insert::random_orientation(&mut rng);
         let r = crate::insert::random_orientation(&mut rng);

@@ -54,9 +54,9 @@ impl CoherentManifolds {
 }
 
 /// Whether parry builds this pair's manifold from polygonal features (hulls, boxes), the pairs
-/// whose manifolds may be reused.
+/// whose manifolds may be reused: balls and composite shapes are not polygonal feature maps.
 fn polyhedral(g: &dyn Shape) -> bool {
-    g.as_composite_shape().is_none() && g.as_ball().is_none() && g.as_polygonal_feature_map().is_some()
+    g.as_polygonal_feature_map().is_some()
 }
 
 type Manifold = ContactManifold<ContactManifoldData, ContactData>;

@@ -94,15 +94,12 @@ pub fn penetrating_points(
             out.push((pt.fid1, pt.fid2, point));
         }
     }
-    // Without sub-shapes p1 and p2 are the bodies' poses.
-    match owner {
-        Some(Owner::First) if m.subshape_pos1().is_none() && m.subshape_pos2().is_none() => {
-            complete(b2, b1, -n, unit, bound, false, out)
-        }
-        Some(Owner::Second) if m.subshape_pos1().is_none() && m.subshape_pos2().is_none() => {
-            complete(b1, b2, n, unit, bound, true, out)
-        }
-        _ => {}
+    // Only whole bodies are completed: without sub-shapes p1 and p2 are the bodies' poses.
+    let whole = m.subshape_pos1().is_none() && m.subshape_pos2().is_none();
+    match owner.filter(|_| whole) {
+        Some(Owner::First) => complete(b2, b1, -n, unit, bound, false, out),
+        Some(Owner::Second) => complete(b1, b2, n, unit, bound, true, out),
+        None => {}
     }
     let known_deepest = out.iter().map(|p| p.2.overlap_m).fold(0.0, f64::max);
     if let Some(w) = witness.filter(|w| w.overlap_m > known_deepest * (1.0 + WITNESS_MARGIN)) {
