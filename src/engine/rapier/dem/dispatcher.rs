@@ -18,6 +18,12 @@
 //!   hull): a tilt turns one body's vertices relative to the other's about the contact, and a
 //!   vertex outside the manifold that becomes the deepest point comes down by at most its lever
 //!   (below a diameter) times the tilt.
+//! - Except when the normal is, at the current poses, within [`super::manifolds::SNAP_COS`] of a
+//!   face normal of either body: the law then takes that face's current normal and adds every
+//!   vertex of the other body that reaches the face, from the current poses, every step
+//!   ([`super::manifolds`]), so no vertex can be missing; the owner's own vertices all lie
+//!   behind its face plane. Such a manifold may tilt by [`FACE_TILT`], a twentieth of the snap
+//!   tolerance, so that the face it snaps to is the one a rebuild would snap to.
 //! - A point that changes between touching and apart rebuilds the manifold (parry's own rule).
 //!
 //! Only pairs of polyhedra (hulls and box walls) are reused. A ball's contact point moves with
@@ -33,14 +39,22 @@ use rapier3d_f64::parry::query::{
 };
 use rapier3d_f64::parry::shape::Shape;
 
+use super::manifolds::SNAP_COS;
+
 /// Largest gap error that manifold reuse may cause, detection units.
 pub const GAP_ERROR: f64 = 1.0e-5;
+
+/// Largest tilt over which a manifold whose normal is a face normal is reused, rad (the snap
+/// tolerance is 1°, 1.7e-2 rad).
+pub const FACE_TILT: f64 = 1.0e-3;
 
 /// Parry's default dispatcher with manifold reuse bounded by [`GAP_ERROR`].
 #[derive(Debug, Clone, Copy)]
 pub struct CoherentManifolds {
     /// Cosine of the largest tilt of the normal over which a manifold is reused.
     cos_tilt: Real,
+    /// The same for a manifold whose normal is a face normal ([`FACE_TILT`]).
+    cos_face_tilt: Real,
     /// Square of the largest slide of a point over which a manifold is reused, units².
     slide_sq: Real,
 }
@@ -49,7 +63,7 @@ impl CoherentManifolds {
     /// The dispatcher for hulls of at most `max_radius` (bounding radius, detection units).
     pub fn new(max_radius: Real) -> CoherentManifolds {
         let tilt = GAP_ERROR / (2.0 * max_radius.max(GAP_ERROR));
-        CoherentManifolds { cos_tilt: tilt.cos(), slide_sq: GAP_ERROR * GAP_ERROR }
+        CoherentManifolds { cos_tilt: tilt.cos(), cos_face_tilt: FACE_TILT.cos(), slide_sq: GAP_ERROR * GAP_ERROR }
     }
 }
 
@@ -61,6 +75,61 @@ fn polyhedral(g: &dyn Shape) -> bool {
 
 type Manifold = ContactManifold<ContactManifoldData, ContactData>;
 
+/// Whether the manifold's normal is, at the relative pose `pos12`, within the snap tolerance of
+/// a face normal of either shape (the law then snaps it to that face and completes its points).
+fn face_aligned(m: &Manifold, pos12: &Pose, g1: &dyn Shape, g2: &dyn Shape) -> bool {
+    if m.points.is_empty() {
+        return false;
+    }
+    // local_n1 is outward from shape 1 in its frame; outward from shape 2 is its opposite.
+    let n2 = pos12.rotation.inverse() * -m.local_n1;
+    aligned(g1, m.local_n1) || aligned(g2, n2)
+}
+
+/// Whether the unit vector `n` (shape frame) is within the snap tolerance of a face normal.
+fn aligned(g: &dyn Shape, n: Vector) -> bool {
+    if let Some(p) = g.as_convex_polyhedron() {
+        p.faces().iter().any(|f| f.normal.dot(n) > SNAP_COS)
+    } else {
+        g.as_cuboid().is_some() && n.abs().max_element() > SNAP_COS
+    }
+}
+
+/// Marks the second pose of a separation record (a finite value no sub-shape pose has as its
+/// third coordinate, since sub-shape poses are never stored for two convex shapes).
+const APART: Real = -1.0e300;
+
+/// Records in an empty manifold of two convex shapes how far apart they are: their distance
+/// `d` (GJK), the relative pose it was measured at, and the reach `r` of shape 2 about its
+/// origin. Parry keeps sub-shape poses only for composite shapes, so the manifold's sub-shape
+/// slot is free to hold the record, as (pos12, (d, r, [`APART`])).
+fn remember_separation(m: &mut Manifold, pos12: &Pose, g1: &dyn Shape, g2: &dyn Shape) {
+    let Ok(d) = DefaultQueryDispatcher.distance(pos12, g1, g2).map(|s| s.distance) else { return };
+    let b = g2.compute_local_bounding_sphere();
+    let reach = b.center.length() + b.radius;
+    if d.is_finite() && reach.is_finite() {
+        m.set_subshape_pos1(Some(*pos12));
+        m.set_subshape_pos2(Some(Pose::from_translation(Vector::new(d, reach, APART))));
+    }
+}
+
+/// Whether the pair recorded apart by [`remember_separation`] is still farther apart than
+/// `prediction`: no point of shape 2 moved (in shape 1's frame) by more than |Δt| + 2 sin(θ/2) r
+/// since, θ the relative turn, so their distance is at least d minus that.
+fn still_apart(m: &Manifold, pos12: &Pose, prediction: Real) -> bool {
+    let (Some(then), Some(record)) = (m.subshape_pos1(), m.subshape_pos2()) else {
+        return false;
+    };
+    if record.translation.z != APART || !m.points.is_empty() {
+        return false;
+    }
+    let (d, reach) = (record.translation.x, record.translation.y);
+    let turn = then.rotation.inverse() * pos12.rotation;
+    let chord = 2.0 * Vector::new(turn.x, turn.y, turn.z).length();
+    let moved = (pos12.translation - then.translation).length() + chord * reach;
+    d - moved > prediction * (1.0 + 1.0e-9)
+}
+
 impl PersistentQueryDispatcher<ContactManifoldData, ContactData> for CoherentManifolds {
     fn contact_manifolds(
         &self,
@@ -71,13 +140,30 @@ impl PersistentQueryDispatcher<ContactManifoldData, ContactData> for CoherentMan
         manifolds: &mut Vec<Manifold>,
         workspace: &mut Option<ContactManifoldsWorkspace>,
     ) -> Result<(), Unsupported> {
-        if let [m] = &mut manifolds[..] {
-            if polyhedral(g1) && polyhedral(g2) && m.try_update_contacts_eps(pos12, self.cos_tilt, self.slide_sq) {
+        let convex = polyhedral(g1) && polyhedral(g2);
+        if let ([m], true) = (&mut manifolds[..], convex) {
+            if still_apart(m, pos12, prediction) {
+                return Ok(());
+            }
+            // The face test only where the strict tilt bound alone would rebuild.
+            let tilt_cos = -m.local_n1.dot(pos12.rotation * m.local_n2);
+            let face = tilt_cos < self.cos_tilt && face_aligned(m, pos12, g1, g2);
+            let cos = if face { self.cos_face_tilt } else { self.cos_tilt };
+            if m.try_update_contacts_eps(pos12, cos, self.slide_sq) {
                 return Ok(());
             }
         }
-        manifolds.iter_mut().for_each(|m| m.mark_shapes_deformed());
-        DefaultQueryDispatcher.contact_manifolds(pos12, g1, g2, prediction, manifolds, workspace)
+        manifolds.iter_mut().for_each(|m| {
+            m.mark_shapes_deformed();
+            m.subshape_poses = None;
+        });
+        DefaultQueryDispatcher.contact_manifolds(pos12, g1, g2, prediction, manifolds, workspace)?;
+        if let ([m], true) = (&mut manifolds[..], convex) {
+            if m.points.is_empty() {
+                remember_separation(m, pos12, g1, g2);
+            }
+        }
+        Ok(())
     }
 
     fn contact_manifold_convex_convex(
