@@ -3,7 +3,7 @@
 //! closing half kick and the stability checks.
 
 use super::manifolds::{penetrating_points, to_v3, Body};
-use super::{pose, DemEngine, PairKey, WALL_BIT};
+use super::{pose, DemEngine, Histories, PairKey, WALL_BIT};
 use crate::engine::motion::{angular_velocity, drift_rotation, integrate_orientation, inverse_inertia};
 use crate::engine::wall_contact::ball_on_walls;
 use crate::engine::{EngineError, StepStats};
@@ -13,7 +13,6 @@ use crate::material::manifold::{self, History, Motion, Point};
 use rapier3d_f64::parry::shape::PackedFeatureId;
 use rapier3d_f64::prelude::*;
 use rayon::prelude::*;
-use std::collections::HashMap;
 
 /// Overlap over the smaller equivalent diameter above which a step is refused.
 pub const MAX_OVERLAP_RATIO: f64 = 0.5;
@@ -165,6 +164,12 @@ impl DemEngine {
     /// All contact forces into `p.f`, `p.t` (gravity included) and the walls' loads; returns the
     /// contact count and the deepest contact.
     fn forces(&mut self, dt: f64) -> (usize, Worst) {
+        let (classes, p) = (&self.classes, &self.p);
+        self.inv_inertia.resize(p.id.len(), nalgebra::Matrix3::zeros());
+        self.inv_inertia
+            .par_iter_mut()
+            .zip(p.q.par_iter().zip(p.class.par_iter()))
+            .for_each(|(m, (q, c))| *m = inverse_inertia(q, &classes[*c as usize].inertia));
         let (mut contacts, mut worst) = self.ball_wall_pass(dt);
         let (pairs, hulls_on_walls, wall_history) = self.pair_pass(dt);
         contacts += pairs.0;
@@ -242,17 +247,23 @@ impl DemEngine {
     /// The history keeps the pairs met this step; hulls' manifolds with wall pieces and the wall
     /// contacts' histories of the last step are returned for [`DemEngine::hull_wall_pass`].
     #[allow(clippy::type_complexity)]
-    fn pair_pass(&mut self, dt: f64) -> ((usize, Worst), Vec<WallManifold>, HashMap<PairKey, History>) {
+    fn pair_pass(&mut self, dt: f64) -> ((usize, Worst), Vec<WallManifold>, Histories) {
         // Summed in the order of the pairs' collider handles, not the narrow phase's order: that
         // order follows the broad phase's history, which a restored world does not repeat.
-        let mut pairs: Vec<&ContactPair> = self.world.narrow_phase.contact_pairs().collect();
+        // A pair without a point within the prediction distance contributes nothing.
+        let mut pairs: Vec<&ContactPair> = self
+            .world
+            .narrow_phase
+            .contact_pairs()
+            .filter(|p| p.manifolds().iter().any(|m| !m.points.is_empty()))
+            .collect();
         let order = |h: ColliderHandle| h.into_raw_parts();
         pairs.sort_unstable_by_key(|p| {
             let (a, b) = (order(p.collider1), order(p.collider2));
             (a.min(b), a.max(b))
         });
         let out: Vec<Contribution> = pairs.par_iter().map(|pair| self.contribution(pair, dt)).collect();
-        let mut next: HashMap<PairKey, History> = HashMap::with_capacity(self.history.len());
+        let mut next = Histories::with_capacity_and_hasher(self.history.len(), Default::default());
         let (mut count, mut worst, mut on_walls) = (0, Worst::default(), vec![]);
         let p = &mut self.p;
         for c in out {
@@ -297,7 +308,7 @@ impl DemEngine {
             w: self.p.w[k],
             radius_m: c.radius_m,
             inv_mass: 1.0 / c.mass_kg,
-            inv_inertia: inverse_inertia(&self.p.q[k], &c.inertia),
+            inv_inertia: self.inv_inertia[k],
         }
     }
 
@@ -411,12 +422,7 @@ impl DemEngine {
     /// Hulls against wall pieces, in (particle, wall, piece) order, each with its history of the
     /// last step from `last`. Where a hull touches two pieces of one wall at a seam, a vertex
     /// seen in both keeps only its deeper point.
-    fn hull_wall_pass(
-        &mut self,
-        mut ms: Vec<WallManifold>,
-        last: &HashMap<PairKey, History>,
-        dt: f64,
-    ) -> (usize, Worst) {
+    fn hull_wall_pass(&mut self, mut ms: Vec<WallManifold>, last: &Histories, dt: f64) -> (usize, Worst) {
         ms.sort_by_key(|m| (m.slot, m.wall, m.piece));
         let mut start = 0;
         while start < ms.len() {

@@ -8,7 +8,9 @@
 //!   (BVH) and the narrow phase (parry manifolds) on them. Every point's gap is measured from
 //!   the current poses, never a step stale; a manifold's points are kept from step to step
 //!   only while that changes no gap by more than [`dispatcher::GAP_ERROR`]. No hook is
-//!   installed, and no Rapier solver or integrator runs.
+//!   installed, and no Rapier solver or integrator runs: the narrow phase computes manifolds
+//!   only (`set_detection_only`, no solver contacts). Pairs recorded apart are not searched
+//!   again until their relative motion could have closed the gap ([`dispatcher`]).
 //! - Ball-ball pairs skip the polyhedral law: the broad phase finds them, the sphere kernel
 //!   ([`crate::material::contact::evaluate`]) computes them from the centres, as on the sphere
 //!   engine. Balls meet walls through the analytic walls and the shared
@@ -65,6 +67,10 @@ const WALLS: Group = Group::GROUP_3;
 /// Key of a contact's history: the two particle ids, or a particle id and
 /// `u64::MAX - (wall << 32 | piece)` for a hull's contact with a wall piece.
 pub(crate) type PairKey = (u64, u64);
+
+/// Contact histories by pair. The keys are integers the process does not choose, so a fixed
+/// seed is safe, and nothing iterates the map in its own order (snapshots sort it).
+pub(crate) type Histories = HashMap<PairKey, History, foldhash::fast::FixedState>;
 
 /// Per-class data.
 #[derive(Debug, Clone)]
@@ -128,7 +134,10 @@ pub struct DemEngine {
     wall_consts: Vec<PairConst>,
     n_class: usize,
     n_mat: usize,
-    history: HashMap<PairKey, History>,
+    history: Histories,
+    /// Inverse inertia tensors at this step's orientations, world frame (filled by the force
+    /// pass, not part of the state).
+    inv_inertia: Vec<nalgebra::Matrix3<f64>>,
     gravity: V3,
     /// Prediction distance of detection, in detection units.
     prediction: f64,
@@ -230,6 +239,7 @@ impl DemEngine {
         let max_radius = classes.iter().map(|c| c.shape.compute_local_bounding_sphere().radius).fold(0.0, f64::max);
         let dispatch = dispatcher::CoherentManifolds::new(max_radius);
         world.narrow_phase.set_query_dispatcher(dispatch);
+        world.narrow_phase.set_detection_only(true);
         let mut engine = DemEngine {
             world,
             n_class: classes.len(),
@@ -239,7 +249,8 @@ impl DemEngine {
             pair_consts,
             wall_consts,
             n_mat,
-            history: HashMap::new(),
+            history: Histories::default(),
+            inv_inertia: vec![],
             gravity: V3::new(g[0], g[1], g[2]),
             // Gaps are measured from the current poses every step, so pairs only need to be
             // found before they touch: a tenth of the smallest diameter (detection units).
@@ -488,8 +499,9 @@ impl Engine for DemEngine {
             return Err(bad("particle classes or colliders do not fit the scene".into()));
         }
         self.world = world;
-        // The dispatcher is not part of the state.
+        // The dispatcher and the detection-only switch are not part of the state.
         self.world.narrow_phase.set_query_dispatcher(self.dispatcher);
+        self.world.narrow_phase.set_detection_only(true);
         self.p = p;
         self.history = hist.into_iter().collect();
         for ((w, a), ps) in self.walls.iter_mut().zip(active).zip(pieces) {
