@@ -18,13 +18,12 @@
 //!   hull): a tilt turns one body's vertices relative to the other's about the contact, and a
 //!   vertex outside the manifold that becomes the deepest point comes down by at most its lever
 //!   (below a diameter) times the tilt.
-//! - Except when the normal is, at the current poses, within [`super::manifolds::SNAP_COS`] of a
-//!   face normal of either body: the law then takes that face's current normal and adds every
-//!   vertex of the other body that reaches the face, from the current poses, every step
-//!   ([`super::manifolds`]), so no vertex can be missing; the owner's own vertices all lie
-//!   behind its face plane. Such a manifold may tilt by [`FACE_TILT`], a twentieth of the snap
-//!   tolerance, so that the face it snaps to is the one a rebuild would snap to.
 //! - A point that changes between touching and apart rebuilds the manifold (parry's own rule).
+//!
+//! A pair of polyhedra whose manifold came out empty (farther apart than the prediction
+//! distance, though their boxes overlap: half the pairs of a bed) keeps its GJK distance and
+//! is not searched again while its relative motion since could not have closed that gap
+//! ([`still_apart`]); the manifold it would have got is the same empty one.
 //!
 //! Only pairs of polyhedra (hulls and box walls) are reused. A ball's contact point moves with
 //! every roll, and composite shapes (mesh walls) keep a manifold per triangle: both are rebuilt
@@ -39,22 +38,14 @@ use rapier3d_f64::parry::query::{
 };
 use rapier3d_f64::parry::shape::Shape;
 
-use super::manifolds::SNAP_COS;
-
 /// Largest gap error that manifold reuse may cause, detection units.
 pub const GAP_ERROR: f64 = 1.0e-5;
-
-/// Largest tilt over which a manifold whose normal is a face normal is reused, rad (the snap
-/// tolerance is 1°, 1.7e-2 rad).
-pub const FACE_TILT: f64 = 1.0e-3;
 
 /// Parry's default dispatcher with manifold reuse bounded by [`GAP_ERROR`].
 #[derive(Debug, Clone, Copy)]
 pub struct CoherentManifolds {
     /// Cosine of the largest tilt of the normal over which a manifold is reused.
     cos_tilt: Real,
-    /// The same for a manifold whose normal is a face normal ([`FACE_TILT`]).
-    cos_face_tilt: Real,
     /// Square of the largest slide of a point over which a manifold is reused, units².
     slide_sq: Real,
 }
@@ -63,7 +54,7 @@ impl CoherentManifolds {
     /// The dispatcher for hulls of at most `max_radius` (bounding radius, detection units).
     pub fn new(max_radius: Real) -> CoherentManifolds {
         let tilt = GAP_ERROR / (2.0 * max_radius.max(GAP_ERROR));
-        CoherentManifolds { cos_tilt: tilt.cos(), cos_face_tilt: FACE_TILT.cos(), slide_sq: GAP_ERROR * GAP_ERROR }
+        CoherentManifolds { cos_tilt: tilt.cos(), slide_sq: GAP_ERROR * GAP_ERROR }
     }
 }
 
@@ -74,26 +65,6 @@ fn polyhedral(g: &dyn Shape) -> bool {
 }
 
 type Manifold = ContactManifold<ContactManifoldData, ContactData>;
-
-/// Whether the manifold's normal is, at the relative pose `pos12`, within the snap tolerance of
-/// a face normal of either shape (the law then snaps it to that face and completes its points).
-fn face_aligned(m: &Manifold, pos12: &Pose, g1: &dyn Shape, g2: &dyn Shape) -> bool {
-    if m.points.is_empty() {
-        return false;
-    }
-    // local_n1 is outward from shape 1 in its frame; outward from shape 2 is its opposite.
-    let n2 = pos12.rotation.inverse() * -m.local_n1;
-    aligned(g1, m.local_n1) || aligned(g2, n2)
-}
-
-/// Whether the unit vector `n` (shape frame) is within the snap tolerance of a face normal.
-fn aligned(g: &dyn Shape, n: Vector) -> bool {
-    if let Some(p) = g.as_convex_polyhedron() {
-        p.faces().iter().any(|f| f.normal.dot(n) > SNAP_COS)
-    } else {
-        g.as_cuboid().is_some() && n.abs().max_element() > SNAP_COS
-    }
-}
 
 /// Marks the second pose of a separation record (a finite value no sub-shape pose has as its
 /// third coordinate, since sub-shape poses are never stored for two convex shapes).
@@ -145,18 +116,17 @@ impl PersistentQueryDispatcher<ContactManifoldData, ContactData> for CoherentMan
             if still_apart(m, pos12, prediction) {
                 return Ok(());
             }
-            // The face test only where the strict tilt bound alone would rebuild.
-            let tilt_cos = -m.local_n1.dot(pos12.rotation * m.local_n2);
-            let face = tilt_cos < self.cos_tilt && face_aligned(m, pos12, g1, g2);
-            let cos = if face { self.cos_face_tilt } else { self.cos_tilt };
-            if m.try_update_contacts_eps(pos12, cos, self.slide_sq) {
+            if m.try_update_contacts_eps(pos12, self.cos_tilt, self.slide_sq) {
                 return Ok(());
             }
         }
-        manifolds.iter_mut().for_each(|m| {
+        for m in manifolds.iter_mut() {
             m.mark_shapes_deformed();
-            m.subshape_poses = None;
-        });
+            if convex {
+                // A separation record is not a sub-shape pose (parry sets those for composites).
+                m.subshape_poses = None;
+            }
+        }
         DefaultQueryDispatcher.contact_manifolds(pos12, g1, g2, prediction, manifolds, workspace)?;
         if let ([m], true) = (&mut manifolds[..], convex) {
             if m.points.is_empty() {
