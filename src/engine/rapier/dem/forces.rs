@@ -257,11 +257,20 @@ impl DemEngine {
             .contact_pairs()
             .filter(|p| p.manifolds().iter().any(|m| !m.points.is_empty()))
             .collect();
-        let order = |h: ColliderHandle| h.into_raw_parts();
-        pairs.sort_unstable_by_key(|p| {
-            let (a, b) = (order(p.collider1), order(p.collider2));
-            (a.min(b), a.max(b))
-        });
+        // Packed (index, generation), so that the sort compares plain integers.
+        let order = |h: ColliderHandle| {
+            let (index, generation) = h.into_raw_parts();
+            (index as u64) << 32 | generation as u64
+        };
+        let mut keyed: Vec<((u64, u64), &ContactPair)> = pairs
+            .drain(..)
+            .map(|p| {
+                let (a, b) = (order(p.collider1), order(p.collider2));
+                ((a.min(b), a.max(b)), p)
+            })
+            .collect();
+        keyed.sort_unstable_by_key(|k| k.0);
+        pairs.extend(keyed.into_iter().map(|k| k.1));
         let out: Vec<Contribution> = pairs.par_iter().map(|pair| self.contribution(pair, dt)).collect();
         let mut next = Histories::with_capacity_and_hasher(self.history.len(), Default::default());
         let (mut count, mut worst, mut on_walls) = (0, Worst::default(), vec![]);

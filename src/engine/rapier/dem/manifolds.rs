@@ -97,8 +97,8 @@ pub fn penetrating_points(
     // Only whole bodies are completed: without sub-shapes p1 and p2 are the bodies' poses.
     let whole = m.subshape_pos1().is_none() && m.subshape_pos2().is_none();
     match owner.filter(|_| whole) {
-        Some(Owner::First) => complete(b2, b1, -n, unit, bound, false, out),
-        Some(Owner::Second) => complete(b1, b2, n, unit, bound, true, out),
+        Some((Owner::First, k)) => complete(b2, b1, FaceOf { k, outward: n }, unit, bound, false, out),
+        Some((Owner::Second, k)) => complete(b1, b2, FaceOf { k, outward: -n }, unit, bound, true, out),
         None => {}
     }
     let known_deepest = out.iter().map(|p| p.2.overlap_m).fold(0.0, f64::max);
@@ -108,6 +108,22 @@ pub fn penetrating_points(
     (!out.is_empty()).then_some(n)
 }
 
+/// Face `k` of `p` as parry's support feature gives it (its first four vertices).
+fn polyhedron_face(
+    p: &rapier3d_f64::parry::shape::ConvexPolyhedron,
+    k: usize,
+    out: &mut rapier3d_f64::parry::shape::PolygonalFeature,
+) {
+    let f = &p.faces()[k];
+    let first = f.first_vertex_or_edge as usize;
+    let count = (f.num_vertices_or_edges as usize).min(4);
+    for (i, vid) in p.vertices_adj_to_face()[first..first + count].iter().enumerate() {
+        out.vertices[i] = p.points()[*vid as usize];
+    }
+    out.fid = PackedFeatureId::face(k as u32);
+    out.num_vertices = count;
+}
+
 /// Which body's face the manifold normal was snapped to.
 #[derive(Clone, Copy, PartialEq, Debug)]
 enum Owner {
@@ -115,16 +131,21 @@ enum Owner {
     Second,
 }
 
-/// Adds the vertices of hull `a` that penetrate the face of `b` whose outward normal is `-n_ab`
-/// (world; `n_ab` points from a to b), lie within that face, and are missing from `out`, at
-/// most `bound` deep (m; a vertex deeper than the manifold's deepest point is on the far side of
-/// the face, not touching it): parry clips one face of each body, so a vertex of a neighbouring
-/// face of `a` that reaches the face is not in its manifold. `a_first`: a is the manifold's
-/// first body (fixes the order of the feature key).
+/// A face of a body: its index among the body's faces and its outward normal, world frame.
+struct FaceOf {
+    k: usize,
+    outward: DVec3,
+}
+
+/// Adds the vertices of hull `a` that penetrate face `face_of` of `b`, lie within that face, and
+/// are missing from `out`, at most `bound` deep (m; a vertex deeper than the manifold's deepest
+/// point is on the far side of the face, not touching it): parry clips one face of each body, so
+/// a vertex of a neighbouring face of `a` that reaches the face is not in its manifold.
+/// `a_first`: a is the manifold's first body (fixes the order of the feature key).
 fn complete(
     a: &Body,
     b: &Body,
-    n_ab: DVec3,
+    face_of: FaceOf,
     unit: f64,
     bound: f64,
     a_first: bool,
@@ -134,10 +155,14 @@ fn complete(
         return;
     };
     let (pa, pb) = (&a.pose, &b.pose);
-    let outward = -n_ab;
+    let outward = face_of.outward;
     let nl = pb.rotation.inverse() * outward;
     let mut face = rapier3d_f64::parry::shape::PolygonalFeature::default();
-    pfm.local_support_feature(nl, &mut face);
+    match b.shape.as_convex_polyhedron() {
+        // The face snap chose: the one parry's support feature along it would find, unsearched.
+        Some(p) if face_of.k < p.faces().len() => polyhedron_face(p, face_of.k, &mut face),
+        _ => pfm.local_support_feature(nl, &mut face),
+    }
     if face.num_vertices < 3 {
         return;
     }
@@ -165,9 +190,9 @@ fn complete(
     }
 }
 
-/// The face normal of either body nearest to `n` if within [`SNAP_COS`], and the body it is a
-/// face of; else `n`.
-fn snap(n: DVec3, p1: &Pose, p2: &Pose, b1: &Body, b2: &Body, m: &ContactManifold) -> (DVec3, Option<Owner>) {
+/// The face normal of either body nearest to `n` if within [`SNAP_COS`], with the body it is a
+/// face of and its index in that body's faces; else `n`.
+fn snap(n: DVec3, p1: &Pose, p2: &Pose, b1: &Body, b2: &Body, m: &ContactManifold) -> (DVec3, Option<(Owner, usize)>) {
     let n = n.normalize();
     let mut best = (SNAP_COS, n);
     let mut owner = None;
@@ -175,15 +200,15 @@ fn snap(n: DVec3, p1: &Pose, p2: &Pose, b1: &Body, b2: &Body, m: &ContactManifol
     // (one rotation of n instead of one per face), the winner turned to the world.
     for (body, pose, sign, who) in [(b1, p1, 1.0, Owner::First), (b2, p2, -1.0, Owner::Second)] {
         let local = pose.rotation.inverse() * (sign * n);
-        let mut top: Option<(f64, &DVec3)> = None;
-        for f in body.faces {
+        let mut top: Option<(f64, usize)> = None;
+        for (k, f) in body.faces.iter().enumerate() {
             let c = f.dot(local);
             if c > top.map_or(best.0, |t| t.0) {
-                top = Some((c, f));
+                top = Some((c, k));
             }
         }
-        if let Some((c, f)) = top {
-            (best, owner) = ((c, sign * (pose.rotation * *f)), Some(who));
+        if let Some((c, k)) = top {
+            (best, owner) = ((c, sign * (pose.rotation * body.faces[k])), Some((who, k)));
         }
     }
     // A mesh triangle is two-sided: either of its normals.
