@@ -230,3 +230,49 @@ impl QueryDispatcher for CoherentManifolds {
         )
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rapier3d_f64::glamx::DQuat;
+    use rapier3d_f64::parry::shape::ConvexPolyhedron;
+
+    fn cube() -> ConvexPolyhedron {
+        let c: Vec<Vector> = (0..8)
+            .map(|k| Vector::new((k & 1) as Real, ((k >> 1) & 1) as Real, ((k >> 2) & 1) as Real) - Vector::splat(0.5))
+            .collect();
+        ConvexPolyhedron::from_convex_hull(&c).expect("a cube's hull")
+    }
+
+    /// Two unit cubes approaching along x while the second turns: whether or not the dispatcher
+    /// searches a pair it recorded apart, its manifold has points exactly when parry's own has
+    /// (nothing within the prediction distance is ever skipped), and it does skip.
+    #[test]
+    fn a_pair_recorded_apart_is_searched_again_before_it_can_touch() {
+        let (a, b) = (cube(), cube());
+        let d = CoherentManifolds::new(1.0);
+        let prediction = 0.1;
+        let mut ms: Vec<Manifold> = vec![];
+        let mut ws = None;
+        let (mut skipped, mut touching) = (0, 0);
+        for k in 0..400 {
+            // From a gap of 0.6 to an overlap of 0.2, turning up to 0.4 rad about z.
+            let x = 1.6 - 0.002 * k as f64;
+            let pos12 = Pose::from_parts(Vector::new(x, 0.05, 0.0), DQuat::from_rotation_z(0.001 * k as f64));
+            let before = ms.first().and_then(|m| m.subshape_pos1().copied());
+            d.contact_manifolds(&pos12, &a, &b, prediction, &mut ms, &mut ws).expect("convex pair");
+            let mut fresh: Vec<Manifold> = vec![];
+            DefaultQueryDispatcher.contact_manifolds(&pos12, &a, &b, prediction, &mut fresh, &mut None).unwrap();
+            let has = |v: &Vec<Manifold>| v.iter().any(|m| !m.points.is_empty());
+            assert_eq!(has(&ms), has(&fresh), "step {k}, x = {x}");
+            touching += has(&ms) as u32;
+            // A skipped step leaves the record of an earlier pose in place.
+            let after = ms.first().and_then(|m| m.subshape_pos1().copied());
+            skipped += (before.is_some() && after == before && !has(&ms)) as u32;
+        }
+        // The gap closes by 0.002 per step and the turn adds at most 0.001 * reach: a record of
+        // a gap g lasts about (g - 0.1) / 0.003 steps, so most apart steps are skipped.
+        assert!(skipped > 100, "only {skipped} steps skipped");
+        assert!(touching > 100, "only {touching} steps touching");
+    }
+}

@@ -455,11 +455,29 @@ impl Engine for DemEngine {
     }
 
     fn memory_bytes(&self) -> usize {
-        let per = std::mem::size_of::<Collider>() + 11 * 24 + std::mem::size_of::<WallHistory>() + 16;
-        let pairs = self.world.narrow_phase.contact_pairs().count();
-        self.p.id.len() * per
-            + self.history.len() * (std::mem::size_of::<(PairKey, History)>() + 8)
-            + pairs * (std::mem::size_of::<ContactPair>() + 4 * 128)
+        use std::mem::size_of;
+        let per = size_of::<Collider>() + 11 * 24 + size_of::<WallHistory>() + 16;
+        // Every narrow-phase pair as held: the pair, its manifolds, their points and solver
+        // contacts, and a separation record's boxed poses.
+        let pairs: usize = self
+            .world
+            .narrow_phase
+            .contact_pairs()
+            .map(|pair| {
+                size_of::<ContactPair>()
+                    + pair
+                        .manifolds()
+                        .iter()
+                        .map(|m| {
+                            size_of::<ContactManifold>()
+                                + m.points.capacity() * size_of::<TrackedContact<ContactData>>()
+                                + m.data.solver_contacts.capacity() * size_of::<SolverContact>()
+                                + m.subshape_poses.as_ref().map_or(0, |_| 2 * size_of::<Option<Pose>>())
+                        })
+                        .sum::<usize>()
+            })
+            .sum();
+        self.p.id.len() * per + self.history.len() * (size_of::<(PairKey, History)>() + 8) + pairs
     }
 
     fn snapshot(&self) -> Result<Vec<u8>, EngineError> {
