@@ -250,27 +250,24 @@ impl DemEngine {
     fn pair_pass(&mut self, dt: f64) -> ((usize, Worst), Vec<WallManifold>, Histories) {
         // Summed in the order of the pairs' collider handles, not the narrow phase's order: that
         // order follows the broad phase's history, which a restored world does not repeat.
-        // A pair without a point within the prediction distance contributes nothing.
-        let mut pairs: Vec<&ContactPair> = self
-            .world
-            .narrow_phase
-            .contact_pairs()
-            .filter(|p| p.manifolds().iter().any(|m| !m.points.is_empty()))
-            .collect();
-        // Packed (index, generation), so that the sort compares plain integers.
+        // A pair without a point within the prediction distance contributes nothing. The key
+        // packs each handle's (index, generation), so the sort compares plain integers.
         let order = |h: ColliderHandle| {
             let (index, generation) = h.into_raw_parts();
             (index as u64) << 32 | generation as u64
         };
-        let mut keyed: Vec<((u64, u64), &ContactPair)> = pairs
-            .drain(..)
+        let mut keyed: Vec<((u64, u64), &ContactPair)> = self
+            .world
+            .narrow_phase
+            .contact_pairs()
+            .filter(|p| p.manifolds().iter().any(|m| !m.points.is_empty()))
             .map(|p| {
                 let (a, b) = (order(p.collider1), order(p.collider2));
                 ((a.min(b), a.max(b)), p)
             })
             .collect();
         keyed.sort_unstable_by_key(|k| k.0);
-        pairs.extend(keyed.into_iter().map(|k| k.1));
+        let pairs: Vec<&ContactPair> = keyed.into_iter().map(|k| k.1).collect();
         let out: Vec<Contribution> = pairs.par_iter().map(|pair| self.contribution(pair, dt)).collect();
         let mut next = Histories::with_capacity_and_hasher(self.history.len(), Default::default());
         let (mut count, mut worst, mut on_walls) = (0, Worst::default(), vec![]);
