@@ -23,7 +23,10 @@
 //! A pair of polyhedra whose manifold came out empty (farther apart than the prediction
 //! distance, though their boxes overlap: half the pairs of a bed) keeps its GJK distance and
 //! is not searched again while its relative motion since could not have closed that gap
-//! ([`still_apart`]); the manifold it would have got is the same empty one.
+//! ([`still_apart`]); the manifold it would have got is the same empty one. The search
+//! direction parry caches in an empty manifold is older when the pair is searched again, so a
+//! new contact's normal can differ within GJK's tolerance from searching at every step: a
+//! flowing charge is another realisation, a bed at rest stays bit-identical.
 //!
 //! Only pairs of polyhedra (hulls and box walls) are reused. A ball's contact point moves with
 //! every roll, and composite shapes (mesh walls) keep a manifold per triangle: both are rebuilt
