@@ -161,6 +161,13 @@ fn pose(x: &V3, q: &[f64; 4], k: f64) -> Pose {
     Pose::from_parts(gv(x) * k, DQuat::from_xyzw(q[1], q[2], q[3], q[0]))
 }
 
+/// The narrow phase's settings that are not saved with the world: the reusing dispatcher and
+/// manifolds-only updates (set on a new world and again on a restored one).
+fn detection_settings(world: &mut PhysicsWorld, dispatcher: dispatcher::CoherentManifolds) {
+    world.narrow_phase.set_query_dispatcher(dispatcher);
+    world.narrow_phase.set_detection_only(true);
+}
+
 /// A collider builder's shape and position scaled by `k` (walls are built in metres).
 fn scaled(b: ColliderBuilder, k: f64) -> Option<ColliderBuilder> {
     let sh = &b.shape;
@@ -238,8 +245,7 @@ impl DemEngine {
         let mut world = PhysicsWorld::new();
         let max_radius = classes.iter().map(|c| c.shape.compute_local_bounding_sphere().radius).fold(0.0, f64::max);
         let dispatch = dispatcher::CoherentManifolds::new(max_radius);
-        world.narrow_phase.set_query_dispatcher(dispatch);
-        world.narrow_phase.set_detection_only(true);
+        detection_settings(&mut world, dispatch);
         let mut engine = DemEngine {
             world,
             n_class: classes.len(),
@@ -459,23 +465,17 @@ impl Engine for DemEngine {
         let per = size_of::<Collider>() + 11 * 24 + size_of::<WallHistory>() + 16;
         // Every narrow-phase pair as held: the pair, its manifolds, their points and solver
         // contacts, and a separation record's boxed poses.
+        let manifold = |m: &ContactManifold| {
+            size_of::<ContactManifold>()
+                + m.points.capacity() * size_of::<TrackedContact<ContactData>>()
+                + m.data.solver_contacts.capacity() * size_of::<SolverContact>()
+                + m.subshape_poses.as_ref().map_or(0, |_| 2 * size_of::<Option<Pose>>())
+        };
         let pairs: usize = self
             .world
             .narrow_phase
             .contact_pairs()
-            .map(|pair| {
-                size_of::<ContactPair>()
-                    + pair
-                        .manifolds()
-                        .iter()
-                        .map(|m| {
-                            size_of::<ContactManifold>()
-                                + m.points.capacity() * size_of::<TrackedContact<ContactData>>()
-                                + m.data.solver_contacts.capacity() * size_of::<SolverContact>()
-                                + m.subshape_poses.as_ref().map_or(0, |_| 2 * size_of::<Option<Pose>>())
-                        })
-                        .sum::<usize>()
-            })
+            .map(|pair| size_of::<ContactPair>() + pair.manifolds().iter().map(manifold).sum::<usize>())
             .sum();
         self.p.id.len() * per + self.history.len() * (size_of::<(PairKey, History)>() + 8) + pairs
     }
@@ -518,8 +518,7 @@ impl Engine for DemEngine {
         }
         self.world = world;
         // The dispatcher and the detection-only switch are not part of the state.
-        self.world.narrow_phase.set_query_dispatcher(self.dispatcher);
-        self.world.narrow_phase.set_detection_only(true);
+        detection_settings(&mut self.world, self.dispatcher);
         self.p = p;
         self.history = hist.into_iter().collect();
         for ((w, a), ps) in self.walls.iter_mut().zip(active).zip(pieces) {
