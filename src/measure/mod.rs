@@ -59,7 +59,7 @@ pub struct Flow {
     pub mean: f64,
     /// Coefficient of variation of the rate over 20 equal time bins in that window.
     pub cv: f64,
-    /// Longest interval with no particle discharged, between the first and the last, s.
+    /// Longest interval with no particle discharged within the stall window, s.
     pub longest_stall_s: f64,
     /// Mass discharged, kg.
     pub mass_kg: f64,
@@ -75,16 +75,20 @@ pub struct Flow {
     /// An interval with no exit longer than this is a stall, s.
     #[serde(default)]
     pub stall_threshold_s: f64,
-    /// Number of stalls between the first and the last exit.
+    /// Duration of the stall window, s: from the first exit to the one that brings the
+    /// discharged mass to [`STALL_WINDOW_FRACTION`] of the total.
+    #[serde(default)]
+    pub stall_window_s: f64,
+    /// Number of stalls in the stall window.
     #[serde(default)]
     pub stalls: usize,
     /// Their total duration, s.
     #[serde(default)]
     pub stall_total_s: f64,
-    /// Fraction of the discharge's duration the orifice was blocked (in a stall).
+    /// Fraction of the stall window the orifice was blocked (in a stall).
     #[serde(default)]
     pub blocked_fraction: f64,
-    /// Mean mass discharged between two stalls, kg: the avalanche size of intermittent silo
+    /// Mean mass discharged between two stalls in the stall window, kg: the avalanche size of intermittent silo
     /// flow (Zuriguel et al., Phys. Rev. E 71, 051303, 2005, count grains between clogs).
     #[serde(default)]
     pub mean_avalanche_kg: f64,
@@ -95,6 +99,12 @@ pub struct Flow {
 }
 
 pub use crate::scene::schema::{RATE_WINDOW_S, STALL_THRESHOLD_S};
+
+/// Stalls are counted until this fraction of the discharged mass is out. A gap is a blocked
+/// orifice only while the hopper still holds a charge above it: the last 5% is the heel running
+/// off the cone, where a single grain rolling round the cone for a second after the rest has
+/// gone (seen in the reduced hopper) would otherwise count as the orifice blocked for that long.
+pub const STALL_WINDOW_FRACTION: f64 = 0.95;
 
 /// Feed mass fraction of each class (from fill counts, else from placed particles).
 pub fn feed_fractions(s: &Scene) -> Vec<f64> {
@@ -221,10 +231,12 @@ pub fn flow_continuity(records: &[DischargeRecord], dt_s: f64, stall_threshold_s
     let cv = binned_cv(&steady, t20, span, 20);
     let windows = (span / window_s).floor() as usize;
     let cv_windows = (windows >= 2).then(|| binned_cv(&steady, t20, windows as f64 * window_s, windows));
-    let gaps: Vec<f64> = recs.windows(2).map(|w| w[1].time_s - w[0].time_s).collect();
+    let (window, window_mass) = stall_window(&recs, total);
+    let gaps: Vec<f64> = window.windows(2).map(|w| w[1].time_s - w[0].time_s).collect();
     let longest_stall_s = gaps.iter().copied().fold(0.0, f64::max);
     let stalled: Vec<f64> = gaps.iter().copied().filter(|&g| g > stall_threshold_s).collect();
     let duration_s = recs[recs.len() - 1].time_s - recs[0].time_s;
+    let stall_window_s = window[window.len() - 1].time_s - window[0].time_s;
     let stall_total_s = stalled.iter().fold(0.0, |a, g| a + g);
     Some(Flow {
         mean,
@@ -235,12 +247,26 @@ pub fn flow_continuity(records: &[DischargeRecord], dt_s: f64, stall_threshold_s
         window_s,
         cv_windows,
         stall_threshold_s,
+        stall_window_s,
         stalls: stalled.len(),
         stall_total_s,
-        blocked_fraction: if duration_s > 0.0 { stall_total_s / duration_s } else { 0.0 },
-        mean_avalanche_kg: total / (stalled.len() + 1) as f64,
+        blocked_fraction: if stall_window_s > 0.0 { stall_total_s / stall_window_s } else { 0.0 },
+        mean_avalanche_kg: window_mass / (stalled.len() + 1) as f64,
         flow_stopped: false,
     })
+}
+
+/// The time-ordered records up to the one that brings the discharged mass to
+/// [`STALL_WINDOW_FRACTION`] of `total` (at least two), and the mass they carry, kg.
+fn stall_window(recs: &[DischargeRecord], total: f64) -> (&[DischargeRecord], f64) {
+    let mut cum = 0.0;
+    for (i, r) in recs.iter().enumerate() {
+        cum += r.mass_kg;
+        if cum >= STALL_WINDOW_FRACTION * total && i >= 1 {
+            return (&recs[..=i], cum);
+        }
+    }
+    (recs, cum)
 }
 
 /// Coefficient of variation of the mass in `nb` equal bins of `span` seconds from `t0`
@@ -331,8 +357,9 @@ mod tests {
         assert!((segregation_index(&d, &[0.5, 0.5]) - 0.5).abs() < 1e-12);
         let f = flow_continuity(&recs, 1e-3, STALL_THRESHOLD_S, 10.0).unwrap();
         assert!((f.mean - 1.0).abs() < 0.05 && f.longest_stall_s == 1.0);
-        // One exit a second: every gap is a stall of 1 s at a 20 ms threshold.
-        assert_eq!((f.stalls, f.stall_total_s), (99, 99.0));
+        // One exit a second: every gap up to the 95th kilogram is a stall of 1 s at a 20 ms
+        // threshold.
+        assert_eq!((f.stalls, f.stall_total_s, f.stall_window_s), (94, 94.0, 94.0));
         assert!((f.blocked_fraction - 1.0).abs() < 1e-12 && (f.mean_avalanche_kg - 1.0).abs() < 1e-12);
     }
 
@@ -351,8 +378,10 @@ mod tests {
         let f = flow_continuity(&recs, 1e-5, STALL_THRESHOLD_S, RATE_WINDOW_S).unwrap();
         assert_eq!(f.stalls, 1);
         assert!((f.stall_total_s - 0.101).abs() < 1e-9 && (f.longest_stall_s - 0.101).abs() < 1e-9, "{f:?}");
-        assert!((f.blocked_fraction - 0.101 / f.duration_s).abs() < 1e-12);
-        assert!((f.mean_avalanche_kg - 0.3).abs() < 1e-12);
+        // The window ends at the 570th gram, 0.569 + 0.115 s after the first.
+        assert!((f.stall_window_s - 0.684).abs() < 1e-9, "{f:?}");
+        assert!((f.blocked_fraction - 0.101 / 0.684).abs() < 1e-9);
+        assert!((f.mean_avalanche_kg - 0.285).abs() < 1e-12);
         // The 20-80% window (0.12 to 0.60 s) holds the 100 ms gap: two of its 50 ms windows are
         // (nearly) empty, so the rate varies over windows; steady flow would give 0.
         assert!(f.cv_windows.unwrap() > 0.3, "{f:?}");
@@ -361,5 +390,23 @@ mod tests {
         let g = flow_continuity(&steady, 1e-5, STALL_THRESHOLD_S, RATE_WINDOW_S).unwrap();
         assert_eq!(g.stalls, 0);
         assert!(g.cv_windows.unwrap() < 0.05, "{g:?}");
+    }
+
+    #[test]
+    fn a_grain_that_leaves_after_the_heel_is_not_a_blocked_orifice() {
+        // 600 g out in steady flow, then one last grain a second later (rolling round the cone).
+        let mut recs: Vec<DischargeRecord> =
+            (0..600).map(|k| DischargeRecord { time_s: k as f64 * 1e-3, class: 0, mass_kg: 1e-3 }).collect();
+        recs.push(DischargeRecord { time_s: 1.6, class: 0, mass_kg: 1e-3 });
+        let f = flow_continuity(&recs, 1e-5, STALL_THRESHOLD_S, RATE_WINDOW_S).unwrap();
+        assert_eq!((f.stalls, f.blocked_fraction), (0, 0.0), "{f:?}");
+        assert!(f.longest_stall_s < 1.1e-3 && (f.duration_s - 1.6).abs() < 1e-12, "{f:?}");
+        // A stall inside the window still counts: the same flow with 50 ms of nothing midway.
+        for r in recs.iter_mut().skip(300) {
+            r.time_s += 0.05;
+        }
+        let g = flow_continuity(&recs, 1e-5, STALL_THRESHOLD_S, RATE_WINDOW_S).unwrap();
+        assert_eq!(g.stalls, 1, "{g:?}");
+        assert!((g.longest_stall_s - 0.051).abs() < 1e-9, "{g:?}");
     }
 }
