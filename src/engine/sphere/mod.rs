@@ -7,7 +7,7 @@
 //! therefore bit-identical for any thread count, and from run to run.
 
 mod lanes;
-mod neighbors;
+pub(crate) mod neighbors;
 mod pairs;
 mod simd;
 mod state;

@@ -164,6 +164,7 @@ impl DemEngine {
     /// All contact forces into `p.f`, `p.t` (gravity included) and the walls' loads; returns the
     /// contact count and the deepest contact.
     fn forces(&mut self, dt: f64) -> (usize, Worst) {
+        self.balls.refresh(&self.p, &self.classes);
         let (classes, p) = (&self.classes, &self.p);
         self.inv_inertia.resize(p.id.len(), nalgebra::Matrix3::zeros());
         self.inv_inertia
@@ -268,11 +269,17 @@ impl DemEngine {
             .collect();
         keyed.sort_unstable_by_key(|k| k.0);
         let pairs: Vec<&ContactPair> = keyed.into_iter().map(|k| k.1).collect();
+        // Ball pairs first, in (owner, partner) order, then the narrow phase's.
+        let balls = &self.balls;
+        let touching: Vec<Contribution> = (0..balls.balls())
+            .into_par_iter()
+            .flat_map_iter(|b| balls.owned_by(b).filter_map(|(i, j)| self.ball_pair(i, j, dt)))
+            .collect();
         let out: Vec<Contribution> = pairs.par_iter().map(|pair| self.contribution(pair, dt)).collect();
         let mut next = Histories::with_capacity_and_hasher(self.history.len(), Default::default());
         let (mut count, mut worst, mut on_walls) = (0, Worst::default(), vec![]);
         let p = &mut self.p;
-        for c in out {
+        for c in touching.into_iter().chain(out) {
             match c {
                 Contribution::None => {}
                 Contribution::Pair { i, j, c, key, hist, ratio } => {
@@ -333,35 +340,15 @@ impl DemEngine {
             return Contribution::None;
         }
         let (ci, cj) = (&self.classes[p.class[i] as usize], &self.classes[p.class[j] as usize]);
+        if ci.ball && cj.ball {
+            // Found by the balls' own lists (a restored world of an older build may still hold
+            // the pair; it must not count twice).
+            return Contribution::None;
+        }
         let pc = &self.pair_consts[p.class[i] as usize * self.n_class + p.class[j] as usize];
         let key = (p.id[i].0, p.id[j].0);
         let mut hist = self.history.get(&key).copied().unwrap_or_default();
         let d_min = 2.0 * ci.radius_m.min(cj.radius_m);
-        if ci.ball && cj.ball {
-            // The sphere engine's contact, from the centres.
-            let (ri, rj) = (ci.radius_m, cj.radius_m);
-            let d = p.x[j] - p.x[i];
-            let rs = ri + rj;
-            if d.norm_squared() >= rs * rs {
-                return Contribution::None;
-            }
-            let dist = d.norm_squared().sqrt();
-            let overlap = rs - dist;
-            let other = Other { v: p.v[j], w: p.w[j], lever: rj };
-            let c = evaluate(
-                pc,
-                d * (1.0 / dist),
-                overlap,
-                p.v[i],
-                p.w[i],
-                ri,
-                &other,
-                &mut hist.xi[0],
-                &mut hist.theta,
-                dt,
-            );
-            return Contribution::Pair { i, j, c, key, hist, ratio: overlap / d_min };
-        }
         // Convex shapes: one manifold at most.
         let Some(m) = pair.manifolds().first() else {
             return Contribution::None;
@@ -377,6 +364,28 @@ impl DemEngine {
         let out = manifold::evaluate(pc, to_v3(n), &points, &self.motion(i), &self.motion(j), &mut hist, dt);
         let c = ContactOut { f: out.f, ti: out.ti, tj: out.tj };
         Contribution::Pair { i, j, c, key, hist, ratio: deepest / d_min }
+    }
+
+    /// The contact of balls `i` (the owner) and `j`, the sphere engine's from the centres, if
+    /// they touch.
+    fn ball_pair(&self, i: usize, j: usize, dt: f64) -> Option<Contribution> {
+        let p = &self.p;
+        let (ci, cj) = (&self.classes[p.class[i] as usize], &self.classes[p.class[j] as usize]);
+        let (ri, rj) = (ci.radius_m, cj.radius_m);
+        let d = p.x[j] - p.x[i];
+        let rs = ri + rj;
+        if d.norm_squared() >= rs * rs {
+            return None;
+        }
+        let pc = &self.pair_consts[p.class[i] as usize * self.n_class + p.class[j] as usize];
+        let key = (p.id[i].0, p.id[j].0);
+        let mut hist = self.history.get(&key).copied().unwrap_or_default();
+        let dist = d.norm_squared().sqrt();
+        let overlap = rs - dist;
+        let other = Other { v: p.v[j], w: p.w[j], lever: rj };
+        let (xi, theta) = (&mut hist.xi[0], &mut hist.theta);
+        let c = evaluate(pc, d * (1.0 / dist), overlap, p.v[i], p.w[i], ri, &other, xi, theta, dt);
+        Some(Contribution::Pair { i, j, c, key, hist, ratio: overlap / (2.0 * ri.min(rj)) })
     }
 
     /// The manifolds of hull `i` (collider `ci`) with a piece of wall `w` (collider `cw`);

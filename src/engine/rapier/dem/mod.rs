@@ -37,6 +37,7 @@
 //! Contacts are summed in the narrow phase's pair order after a parallel evaluation, so a run
 //! is bit-identical for any thread count and after a restore.
 
+mod balls;
 mod dispatcher;
 mod forces;
 mod manifolds;
@@ -58,8 +59,7 @@ use std::collections::HashMap;
 /// Collider user data bit that marks a wall piece (else the data is the particle's slot).
 const WALL_BIT: u128 = 1 << 100;
 /// Collision groups: balls, hulls and walls. Walls meet hulls only (balls meet the analytic
-/// walls). Ball pairs stay in the groups because the broad phase drops filtered pairs, but
-/// their force comes from the centres, not from parry's manifold.
+/// walls), and balls meet hulls only (ball pairs are found by [`balls::BallPairs`]).
 const BALLS: Group = Group::GROUP_1;
 const HULLS: Group = Group::GROUP_2;
 const WALLS: Group = Group::GROUP_3;
@@ -135,6 +135,8 @@ pub struct DemEngine {
     n_class: usize,
     n_mat: usize,
     history: Histories,
+    /// The balls' own Verlet lists (ball pairs never reach Rapier).
+    balls: balls::BallPairs,
     /// Inverse inertia tensors at this step's orientations, world frame (filled by the force
     /// pass, not part of the state).
     inv_inertia: Vec<nalgebra::Matrix3<f64>>,
@@ -166,6 +168,15 @@ fn pose(x: &V3, q: &[f64; 4], k: f64) -> Pose {
 fn detection_settings(world: &mut PhysicsWorld, dispatcher: dispatcher::CoherentManifolds) {
     world.narrow_phase.set_query_dispatcher(dispatcher);
     world.narrow_phase.set_detection_only(true);
+}
+
+/// A particle collider's groups: a ball meets hulls, a hull meets every particle and the walls.
+fn particle_groups(ball: bool) -> InteractionGroups {
+    if ball {
+        InteractionGroups::new(BALLS, HULLS, InteractionTestMode::And)
+    } else {
+        InteractionGroups::new(HULLS, BALLS | HULLS | WALLS, InteractionTestMode::And)
+    }
 }
 
 /// A collider builder's shape and position scaled by `k` (walls are built in metres).
@@ -256,6 +267,7 @@ impl DemEngine {
             wall_consts,
             n_mat,
             history: Histories::default(),
+            balls: balls::BallPairs::new(scene.skin_m()),
             inv_inertia: vec![],
             gravity: V3::new(g[0], g[1], g[2]),
             // Gaps are measured from the current poses every step, so pairs only need to be
@@ -321,6 +333,7 @@ impl Engine for DemEngine {
 
     fn insert(&mut self, batch: &[NewParticle]) -> InsertReport {
         let mut rep = InsertReport::default();
+        self.balls.invalidate();
         for np in batch {
             let finite = np.pose_is_finite();
             let Some(c) = self.classes.get(np.class as usize).filter(|_| finite) else {
@@ -331,11 +344,7 @@ impl Engine for DemEngine {
             let q = if n > 0.0 { np.orientation.map(|c| c / n) } else { [1.0, 0.0, 0.0, 0.0] };
             let v3 = |a: &[f64; 3]| V3::new(a[0], a[1], a[2]);
             let x = v3(&np.position_m);
-            let groups = if c.ball {
-                InteractionGroups::new(BALLS, BALLS | HULLS, InteractionTestMode::And)
-            } else {
-                InteractionGroups::new(HULLS, BALLS | HULLS | WALLS, InteractionTestMode::And)
-            };
+            let groups = particle_groups(c.ball);
             let slot = self.p.id.len();
             let col = ColliderBuilder::new(c.shape.clone())
                 .position(pose(&x, &q, self.scale))
@@ -367,6 +376,7 @@ impl Engine for DemEngine {
         if ids.is_empty() {
             return;
         }
+        self.balls.invalidate();
         let gone: std::collections::HashSet<ParticleId> = ids.iter().copied().collect();
         let keep: Vec<bool> = self.p.id.iter().map(|i| !gone.contains(i)).collect();
         let w = &mut self.world;
@@ -477,7 +487,7 @@ impl Engine for DemEngine {
             .contact_pairs()
             .map(|pair| size_of::<ContactPair>() + pair.manifolds().iter().map(manifold).sum::<usize>())
             .sum();
-        self.p.id.len() * per + self.history.len() * (size_of::<(PairKey, History)>() + 8) + pairs
+        self.p.id.len() * per + self.history.len() * (size_of::<(PairKey, History)>() + 8) + pairs + self.balls.bytes()
     }
 
     fn snapshot(&self) -> Result<Vec<u8>, EngineError> {
@@ -519,7 +529,14 @@ impl Engine for DemEngine {
         self.world = world;
         // The dispatcher and the detection-only switch are not part of the state.
         detection_settings(&mut self.world, self.dispatcher);
+        // The groups of this build: a world saved by an older one still let balls pair in Rapier.
+        for (h, c) in p.collider.iter().zip(&p.class) {
+            if let Some(col) = self.world.colliders.get_mut(*h) {
+                col.set_collision_groups(particle_groups(self.classes[*c as usize].ball));
+            }
+        }
         self.p = p;
+        self.balls.invalidate();
         self.history = hist.into_iter().collect();
         for ((w, a), ps) in self.walls.iter_mut().zip(active).zip(pieces) {
             w.active = a;
