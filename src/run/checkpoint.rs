@@ -17,8 +17,9 @@ use serde::{Deserialize, Serialize};
 use std::borrow::Cow;
 use std::path::{Path, PathBuf};
 
-/// Version of the checkpoint format; bump it whenever a saved type changes.
-pub const FORMAT_VERSION: u32 = 4;
+/// Version of the checkpoint format; bump it whenever a saved type or the meaning of a saved
+/// value changes (5: the rapier engine keys a ball pair's history by its owner first).
+pub const FORMAT_VERSION: u32 = 5;
 /// First bytes of every checkpoint file.
 pub const MAGIC: &[u8; 8] = b"HDEMCKPT";
 /// Checkpoints kept in a run's folder (older ones are deleted after a new one is in place).

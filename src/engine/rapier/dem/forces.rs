@@ -341,8 +341,7 @@ impl DemEngine {
         }
         let (ci, cj) = (&self.classes[p.class[i] as usize], &self.classes[p.class[j] as usize]);
         if ci.ball && cj.ball {
-            // Found by the balls' own lists (a restored world of an older build may still hold
-            // the pair; it must not count twice).
+            // Ball pairs are the balls' own lists' (the collision groups keep them out of Rapier).
             return Contribution::None;
         }
         let pc = &self.pair_consts[p.class[i] as usize * self.n_class + p.class[j] as usize];

@@ -11,9 +11,9 @@
 //!   installed, and no Rapier solver or integrator runs: the narrow phase computes manifolds
 //!   only (`set_detection_only`, no solver contacts). Pairs recorded apart are not searched
 //!   again until their relative motion could have closed the gap ([`dispatcher`]).
-//! - Ball-ball pairs skip the polyhedral law: the broad phase finds them, the sphere kernel
-//!   ([`crate::material::contact::evaluate`]) computes them from the centres, as on the sphere
-//!   engine. Balls meet walls through the analytic walls and the shared
+//! - Ball-ball pairs never reach Rapier: the balls' own Verlet lists find them ([`balls`]), and
+//!   the sphere kernel ([`crate::material::contact::evaluate`]) computes them from the centres,
+//!   as on the sphere engine. Balls meet walls through the analytic walls and the shared
 //!   [`crate::engine::wall_contact::ball_on_walls`]; collision groups keep walls' colliders
 //!   away from balls.
 //! - Pairs with a hull (hull-hull, hull-ball, hull-wall) go through parry's manifolds and the
@@ -529,12 +529,6 @@ impl Engine for DemEngine {
         self.world = world;
         // The dispatcher and the detection-only switch are not part of the state.
         detection_settings(&mut self.world, self.dispatcher);
-        // The groups of this build: a world saved by an older one still let balls pair in Rapier.
-        for (h, c) in p.collider.iter().zip(&p.class) {
-            if let Some(col) = self.world.colliders.get_mut(*h) {
-                col.set_collision_groups(particle_groups(self.classes[*c as usize].ball));
-            }
-        }
         self.p = p;
         self.balls.invalidate();
         self.history = hist.into_iter().collect();
