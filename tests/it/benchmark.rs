@@ -143,20 +143,21 @@ fn compare_table_of_the_reduced_hopper() {
     }
 }
 
-/// The shape study of the reduced hopper (issue #16): spheres on both engines, the three coke
-/// shapes, and coke with the fines kept as spheres, 3 seeds each, at 5% of the charge. Prints the
-/// table with intervals and verdicts. Hours on 2 cores at the DEM law's hull speed (about
-/// 3.6e4 body-steps/s): `cargo test --release --test it benchmark::shape_study -- --ignored
-/// --nocapture`; the runs resume from their folders when interrupted.
+/// The shape study of the reduced hopper in the README (issue #16): spheres on both engines,
+/// the three coke shapes, and coke with the fines kept as spheres, 3 seeds each, at 10% of the
+/// charge (1,840 particles), the largest charge the study fits in 2 hours on 2 cores. Prints
+/// the table with intervals and verdicts. About 70 minutes on 2 cores:
+/// `cargo test --release --test it benchmark::shape_study -- --ignored --nocapture`; the runs
+/// resume from their folders when interrupted.
 #[test]
-#[ignore = "shape study of the reduced hopper: hours; run with --ignored --nocapture"]
+#[ignore = "shape study of the reduced hopper: about 70 minutes; run with --ignored --nocapture"]
 fn shape_study_of_the_reduced_hopper() {
     let root = Path::new(env!("CARGO_TARGET_TMPDIR")).join("benchmark-shape-study");
     let shapes: Vec<String> =
         ["sphere", "coke-a", "coke-b", "coke-c", "medium=coke-a+large=coke-a"].iter().map(|s| s.to_string()).collect();
     let vs = compare::variants(&shapes, &["sphere".into(), "rapier".into()]).unwrap();
     assert_eq!(vs.len(), 6, "{vs:?}");
-    let (rows, _) = compare::compare(&reduced(), &vs, &root, 0.05, 2, 3).unwrap_or_else(|e| panic!("{e}"));
+    let (rows, _) = compare::compare(&reduced(), &vs, &root, 0.10, 2, 3).unwrap_or_else(|e| panic!("{e}"));
     print!("{}", compare::table(&rows));
     for r in &rows {
         assert!(r.failures().is_empty(), "{}: {:?}", r.variant, r.failures());
