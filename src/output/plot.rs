@@ -101,12 +101,16 @@ pub fn svg(c: &Chart) -> String {
     let (pw, ph) = (W - LEFT - RIGHT, H - TOP - BOTTOM);
     let px = |x: f64| LEFT + (x - x0) / (x1 - x0) * pw;
     let py = |y: f64| TOP + (1.0 - (y - y0) / (y1 - y0)) * ph;
+    // The legend sits right of the plot: the picture widens for long labels (13 px DejaVu Sans
+    // is at most 8 px a character) instead of cutting them.
+    let longest = c.series.iter().map(|s| s.label.chars().count()).max().unwrap_or(0) as f64;
+    let w = W.max(LEFT + pw + 14.0 + 32.0 + 8.0 * longest + 8.0).ceil();
     let mut o = String::new();
     let _ = write!(
         o,
-        r#"<svg xmlns="http://www.w3.org/2000/svg" width="{W}" height="{H}" viewBox="0 0 {W} {H}" font-family="DejaVu Sans" font-size="13">"#
+        r#"<svg xmlns="http://www.w3.org/2000/svg" width="{w}" height="{H}" viewBox="0 0 {w} {H}" font-family="DejaVu Sans" font-size="13">"#
     );
-    let _ = write!(o, r#"<rect width="{W}" height="{H}" fill="white"/>"#);
+    let _ = write!(o, r#"<rect width="{w}" height="{H}" fill="white"/>"#);
     let _ = write!(
         o,
         r#"<text x="{}" y="26" font-size="16" text-anchor="middle">{}</text>"#,
@@ -210,4 +214,35 @@ pub fn write(c: &Chart, dir: &Path, stem: &str) -> Result<(), OutputError> {
     write_atomic(&dir.join(format!("{stem}.svg")), text.as_bytes())?;
     let bytes = png(&text).map_err(|reason| OutputError::Write { path: dir.join(format!("{stem}.png")), reason })?;
     write_atomic(&dir.join(format!("{stem}.png")), &bytes)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn chart(label: &str) -> Chart {
+        let series = vec![Series {
+            label: label.into(),
+            x: vec![0.0, 1.0],
+            y: vec![0.0, 1.0],
+            dashed: false,
+            color: None,
+            band: None,
+        }];
+        Chart { series, ..Default::default() }
+    }
+
+    fn width(svg: &str) -> f64 {
+        let at = svg.find("width=\"").expect("a width") + 7;
+        svg[at..].split('"').next().and_then(|w| w.parse().ok()).expect("a number")
+    }
+
+    #[test]
+    fn the_picture_widens_for_a_long_legend_label_instead_of_cutting_it() {
+        assert_eq!(width(&svg(&chart("sphere@rapier"))), W);
+        let long = "medium=coke-a+large=coke-a@rapier";
+        let w = width(&svg(&chart(long)));
+        // The label starts 46 px right of the plot and needs up to 8 px a character.
+        assert!(w >= W - RIGHT + 46.0 + 8.0 * long.len() as f64, "{w}");
+    }
 }
