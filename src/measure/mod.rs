@@ -208,23 +208,9 @@ pub fn flow_continuity(records: &[DischargeRecord], dt_s: f64, stall_threshold_s
     let mut recs = records.to_vec();
     recs.sort_by(|a, b| a.time_s.total_cmp(&b.time_s));
     let total: f64 = recs.iter().map(|r| r.mass_kg).sum();
-    let mut cum = 0.0;
-    let (mut t20, mut t80) = (recs[0].time_s, recs[recs.len() - 1].time_s);
-    let (mut m20, mut m80) = (0.0, total);
-    let mut found20 = false;
-    for r in &recs {
-        cum += r.mass_kg;
-        if !found20 && cum >= 0.2 * total {
-            t20 = r.time_s;
-            m20 = cum;
-            found20 = true;
-        }
-        if cum >= 0.8 * total {
-            t80 = r.time_s;
-            m80 = cum;
-            break;
-        }
-    }
+    let (t20, m20) = first_reaching(&recs, 0.2 * total).map_or((recs[0].time_s, 0.0), |(i, m)| (recs[i].time_s, m));
+    let (t80, m80) =
+        first_reaching(&recs, 0.8 * total).map_or((recs[recs.len() - 1].time_s, total), |(i, m)| (recs[i].time_s, m));
     let span = (t80 - t20).max(dt_s);
     let mean = (m80 - m20) / span;
     let steady: Vec<&DischargeRecord> = recs.iter().filter(|r| r.time_s > t20 && r.time_s <= t80).collect();
@@ -256,17 +242,24 @@ pub fn flow_continuity(records: &[DischargeRecord], dt_s: f64, stall_threshold_s
     })
 }
 
+/// The first of the time-ordered records at which the discharged mass reaches `mass_kg`, and
+/// the mass out by then, kg.
+fn first_reaching(recs: &[DischargeRecord], mass_kg: f64) -> Option<(usize, f64)> {
+    let mut cum = 0.0;
+    recs.iter()
+        .position(|r| {
+            cum += r.mass_kg;
+            cum >= mass_kg
+        })
+        .map(|i| (i, cum))
+}
+
 /// The time-ordered records up to the one that brings the discharged mass to
 /// [`STALL_WINDOW_FRACTION`] of `total` (at least two), and the mass they carry, kg.
 fn stall_window(recs: &[DischargeRecord], total: f64) -> (&[DischargeRecord], f64) {
-    let mut cum = 0.0;
-    for (i, r) in recs.iter().enumerate() {
-        cum += r.mass_kg;
-        if cum >= STALL_WINDOW_FRACTION * total && i >= 1 {
-            return (&recs[..=i], cum);
-        }
-    }
-    (recs, cum)
+    let last = first_reaching(recs, STALL_WINDOW_FRACTION * total).map_or(recs.len() - 1, |(i, _)| i.max(1));
+    let window = &recs[..=last];
+    (window, window.iter().map(|r| r.mass_kg).sum())
 }
 
 /// Coefficient of variation of the mass in `nb` equal bins of `span` seconds from `t0`

@@ -14,6 +14,10 @@ const LEFT: f64 = 80.0;
 const RIGHT: f64 = 190.0;
 const TOP: f64 = 46.0;
 const BOTTOM: f64 = 62.0;
+/// Legend: its line starts this far right of the plot, px.
+const LEGEND_GAP: f64 = 14.0;
+/// Legend: its text starts this far right of the line's start, px (the line is 26 px long).
+const LEGEND_TEXT: f64 = 32.0;
 const COLORS: [&str; 8] = ["#1f77b4", "#d62728", "#2ca02c", "#ff7f0e", "#9467bd", "#8c564b", "#e377c2", "#17becf"];
 
 /// One curve.
@@ -104,7 +108,7 @@ pub fn svg(c: &Chart) -> String {
     // The legend sits right of the plot: the picture widens for long labels (13 px DejaVu Sans
     // is at most 8 px a character) instead of cutting them.
     let longest = c.series.iter().map(|s| s.label.chars().count()).max().unwrap_or(0) as f64;
-    let w = W.max(LEFT + pw + 14.0 + 32.0 + 8.0 * longest + 8.0).ceil();
+    let w = W.max(LEFT + pw + LEGEND_GAP + LEGEND_TEXT + 8.0 * longest + 8.0).ceil();
     let mut o = String::new();
     let _ = write!(
         o,
@@ -182,12 +186,12 @@ pub fn svg(c: &Chart) -> String {
             }
         }
         let ly = TOP + 16.0 + 22.0 * k as f64;
-        let lx = LEFT + pw + 14.0;
+        let lx = LEFT + pw + LEGEND_GAP;
         let _ = write!(
             o,
             r#"<line x1="{lx}" y1="{ly}" x2="{}" y2="{ly}" stroke="{color}" stroke-width="2"{dash}/><text x="{}" y="{}">{}</text>"#,
             lx + 26.0,
-            lx + 32.0,
+            lx + LEGEND_TEXT,
             ly + 4.0,
             esc(&s.label)
         );
@@ -242,7 +246,7 @@ mod tests {
         assert_eq!(width(&svg(&chart("sphere@rapier"))), W);
         let long = "medium=coke-a+large=coke-a@rapier";
         let w = width(&svg(&chart(long)));
-        // The label starts 46 px right of the plot and needs up to 8 px a character.
-        assert!(w >= W - RIGHT + 46.0 + 8.0 * long.len() as f64, "{w}");
+        // The label needs up to 8 px a character from where it starts.
+        assert!(w >= W - RIGHT + LEGEND_GAP + LEGEND_TEXT + 8.0 * long.len() as f64, "{w}");
     }
 }
