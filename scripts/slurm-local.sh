@@ -89,21 +89,42 @@ PartitionName=debug Nodes=$node Default=YES MaxTime=INFINITE State=UP
 CONF
 }
 
+# Daemons of an earlier cluster in this folder that no longer answers (a test run killed midway)
+# are stopped, and its saved state and spool are removed: the jobs recovered from them would hold
+# the node (allocated or mixed, never idle) for a sweep that no longer exists.
+clear_stale() {
+  stop
+  for _ in $(seq 50); do
+    pgrep -f -- "-f $CONF" >/dev/null || break
+    sleep 0.1
+  done
+  pkill -KILL -f -- "-f $CONF" 2>/dev/null || true
+  rm -rf "$DIR/state" "$DIR/spool"
+}
+
 start() {
   if answers; then echo "SLURM_CONF=$CONF"; return; fi
   install
   start_munge
+  clear_stale
   write_conf
   /usr/sbin/slurmctld -f "$CONF"
   /usr/sbin/slurmd -f "$CONF" -N "$(hostname -s)"
-  for _ in $(seq 100); do
+  # slurmd registers within seconds; 60 s leaves room for a loaded machine.
+  local deadline=$((SECONDS + 60))
+  while [ $SECONDS -lt $deadline ]; do
     if [ "$(timeout 5 sinfo -h -o %T 2>/dev/null | head -1)" = idle ]; then
       echo "SLURM_CONF=$CONF"
       return
     fi
     sleep 0.2
   done
-  echo "slurm-local.sh: the node did not come up idle; logs in $DIR/log" >&2
+  {
+    echo "slurm-local.sh: the node did not come up idle within 60 s; logs in $DIR/log"
+    echo "node state: $(timeout 5 sinfo -h -N -o '%N %T reason=%E' 2>&1 | head -3)"
+    echo "last lines of slurmd.log:"
+    tail -5 "$DIR/log/slurmd.log" 2>/dev/null
+  } >&2
   exit 5
 }
 
