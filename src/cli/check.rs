@@ -304,6 +304,13 @@ pub fn print_text(r: &CheckReport) {
             "no particle may travel more than 0.2 of the smallest radius per step at the scene's largest speed"
         }
     );
+    if let Some(c) = &r.limit.stiffest {
+        let st = &c.stability;
+        println!(
+            "stiffest   {} (lever factors {:.2}, {:.2}), head-on at {:.2} m/s: omega dt = {:.3} against the explicit limit {:.3} (ratio {:.2}; 1 at dt = {:.4e} s)",
+            c.between, c.lever_factors[0], c.lever_factors[1], r.limit.max_speed_m_per_s, st.omega_dt, st.limit, st.ratio, c.dt_for_limit_s
+        );
+    }
     for p in &r.pairs {
         println!(
             "pair       {}-{}: E* = {:.3e} Pa, e = {}, beta = {:.4} (linear formula {:.4}), mu = {}, mu_r = {}",

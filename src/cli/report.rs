@@ -66,4 +66,5 @@ pub fn print_shape(i: &crate::shape::gen::ShapeInfo) {
     let m = i.inertia_over_m_d2;
     println!("  principal I / (m d^2)  {:.5}, {:.5}, {:.5} (sphere: 0.1)", m[0], m[1], m[2]);
     println!("  circumradius / d       {:.4}", i.circumradius_over_d);
+    println!("  lever factor           {:.3} (max m/m_eff of a vertex contact; a ball: 1)", i.lever_factor);
 }

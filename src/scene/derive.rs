@@ -5,7 +5,7 @@ use super::diagnostics::{Problem, SceneError};
 use super::schema::*;
 use super::validate::Checker;
 use super::{resolve_relative, Class, ClassShape, Scene};
-use crate::material::timestep::{rayleigh_step_s, shear_modulus_for_step_pa};
+use crate::material::timestep::{normal_stability, rayleigh_step_s, shear_modulus_for_step_pa, NormalStability};
 use crate::material::{Material, PairLaw};
 use std::path::Path;
 use std::sync::Arc;
@@ -45,6 +45,23 @@ pub struct StepLimit {
     pub rayleigh_class: String,
     /// Largest speed the scene can produce (free fall over its height plus inlet speeds), m/s.
     pub max_speed_m_per_s: f64,
+    /// The normal contact nearest to its explicit stability limit at dt (the DEM law only).
+    pub stiffest: Option<StiffestContact>,
+}
+
+/// The contact of a scene whose normal vibration is nearest to growing at the scene's step:
+/// two classes, or a class and a wall material, meeting head-on at the scene's largest speed
+/// with their lightest effective masses ([`normal_stability`]).
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct StiffestContact {
+    /// Which bodies: "class small on material plexiglass", "classes small and large".
+    pub between: String,
+    /// Lever factors of the two sides ([`crate::shape::lever`]; 1 for a ball or a wall).
+    pub lever_factors: [f64; 2],
+    /// Its stability figures at dt.
+    pub stability: NormalStability,
+    /// The step at which its ratio would be 1, s.
+    pub dt_for_limit_s: f64,
 }
 
 /// Fraction of the smallest radius a particle may travel in one step on the rapier engine.
@@ -80,7 +97,7 @@ pub fn derive(path: &Path, file: SceneFile, mut c: Checker) -> Result<Scene, Sce
     }
     let classes = derive_classes(path, &file, &materials, &mut c);
     let (engine, engine_reason) = choose_engine(&file, &classes, &mut c);
-    let limit = step_limit(&file, &classes, &materials, engine);
+    let mut limit = step_limit(&file, &classes, &materials, engine);
     check_contact_model(&mut c, &file, engine);
     let dt_s = match file.dt {
         TimeStep::Fixed(dt) => dt,
@@ -88,6 +105,10 @@ pub fn derive(path: &Path, file: SceneFile, mut c: Checker) -> Result<Scene, Sce
     };
     check_step(&mut c, &classes, &materials, &limit, dt_s);
     let explicit = engine == EngineKind::Sphere || file.contact == ContactModel::Dem;
+    if explicit {
+        limit.stiffest = stiffest_contact(&file, &classes, &pairs, nm, &mid, limit.max_speed_m_per_s, dt_s);
+        warn_unstable_contact(&mut c, &limit, dt_s);
+    }
     let ratio = dt_s / limit.rayleigh_s;
     if explicit && limit.rule == "geometric" && ratio > RAYLEIGH_WARN_FRACTION {
         c.warnings.push(
@@ -265,7 +286,72 @@ fn step_limit(f: &SceneFile, classes: &[Class], materials: &[(String, Material)]
         (EngineKind::Rapier, ContactModel::Dem) if rayleigh_s <= travel_s => ("rayleigh", rayleigh_s),
         (EngineKind::Rapier, _) => ("geometric", travel_s),
     };
-    StepLimit { rule, max_dt_s, rayleigh_s, rayleigh_class, max_speed_m_per_s: max_speed }
+    StepLimit { rule, max_dt_s, rayleigh_s, rayleigh_class, max_speed_m_per_s: max_speed, stiffest: None }
+}
+
+/// Of every pair of classes and every class on every wall material that has a pair law, the
+/// contact with the largest stability ratio at `dt_s` and `speed` (m/s).
+fn stiffest_contact(
+    f: &SceneFile,
+    classes: &[Class],
+    pairs: &[Option<PairLaw>],
+    nm: usize,
+    mid: &dyn Fn(&str) -> usize,
+    speed: f64,
+    dt_s: f64,
+) -> Option<StiffestContact> {
+    let kappa = |c: &Class| match &c.shape {
+        ClassShape::Sphere => 1.0,
+        ClassShape::Hull(h) => crate::shape::lever::lever_factor(h),
+    };
+    let kappas: Vec<f64> = classes.iter().map(kappa).collect();
+    let mut walls: Vec<usize> = f.walls.iter().map(|w| mid(w.material())).collect();
+    walls.sort_unstable();
+    walls.dedup();
+    let mut best: Option<StiffestContact> = None;
+    let mut consider = |between: String, law: &PairLaw, a: (&Class, f64), b: Option<(&Class, f64)>| {
+        let (rj, mj, kj) = b.map_or((f64::INFINITY, f64::INFINITY, 1.0), |(c, k)| (c.radius_m(), c.mass_kg, k));
+        let s = normal_stability(law, a.0.radius_m(), a.0.mass_kg, a.1, rj, mj, kj, speed, dt_s);
+        if best.as_ref().is_none_or(|b| s.ratio > b.stability.ratio) {
+            let dt_for_limit_s = dt_s / s.ratio;
+            best = Some(StiffestContact { between, lever_factors: [a.1, kj], stability: s, dt_for_limit_s });
+        }
+    };
+    for (i, a) in classes.iter().enumerate() {
+        for (j, b) in classes.iter().enumerate().skip(i) {
+            if let Some(law) = &pairs[a.material * nm + b.material] {
+                let between = if i == j {
+                    format!("class {} on itself", a.name)
+                } else {
+                    format!("classes {} and {}", a.name, b.name)
+                };
+                consider(between, law, (a, kappas[i]), Some((b, kappas[j])));
+            }
+        }
+        for &w in &walls {
+            if let Some(law) = &pairs[a.material * nm + w] {
+                let wall_material = f.materials.keys().nth(w).map_or("?", |k| k.as_str());
+                consider(format!("class {} on wall material {wall_material}", a.name), law, (a, kappas[i]), None);
+            }
+        }
+    }
+    best
+}
+
+/// A warning when the stiffest normal contact would vibrate with growing amplitude.
+fn warn_unstable_contact(c: &mut Checker, lim: &StepLimit, dt_s: f64) {
+    let Some(s) = &lim.stiffest else { return };
+    if s.stability.ratio <= 1.0 {
+        return;
+    }
+    let st = &s.stability;
+    c.warnings.push(
+        Problem::new("dt", format!(
+            "dt = {dt_s:.3e} s leaves the stiffest normal contact ({}, lever factors {:.2} and {:.2}, head-on at {:.2} m/s: peak overlap {:.2e} m) at {:.2} times the explicit stability limit (omega dt = {:.3} against {:.3}); such a contact held under load vibrates with growing amplitude until the run stops on its overlap",
+            s.between, s.lever_factors[0], s.lever_factors[1], lim.max_speed_m_per_s, st.peak_overlap_m, st.ratio, st.omega_dt, st.limit
+        ))
+        .help(format!("dt <= {:.3e} s ({:.3} T_R) keeps it at the limit; a hull's vertex contact moves less mass than a ball's (its lever factor, `hopper-dem shapes info`), so hulls need smaller steps than spheres of the same size", s.dt_for_limit_s, s.dt_for_limit_s / lim.rayleigh_s)),
+    );
 }
 
 fn check_step(c: &mut Checker, classes: &[Class], materials: &[(String, Material)], lim: &StepLimit, dt: f64) {

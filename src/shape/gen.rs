@@ -48,6 +48,8 @@ pub struct ShapeInfo {
     pub inertia_over_m_d2: [f64; 3],
     /// Largest centroid-to-vertex distance over d_v (bounding-sphere radius).
     pub circumradius_over_d: f64,
+    /// Lever factor κ = max m/m_eff of a vertex contact ([`super::lever`]), dimensionless.
+    pub lever_factor: f64,
 }
 
 /// Computes the figures of a hull.
@@ -98,6 +100,7 @@ pub fn info(h: &Hull) -> ShapeInfo {
         flatness: extents[2] / extents[1],
         inertia_over_m_d2: inertia,
         circumradius_over_d: h.circumradius() / d,
+        lever_factor: super::lever::lever_factor(h),
     }
 }
 

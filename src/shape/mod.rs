@@ -6,6 +6,7 @@
 //! it and its mass is ρ π d³/6 whatever the shape. The hull is recomputed with parry.
 
 pub mod gen;
+pub mod lever;
 
 use parry3d_f64::math::Vector;
 use serde::{Deserialize, Serialize};

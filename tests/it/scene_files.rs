@@ -81,6 +81,31 @@ fn step_near_the_limit_warns() {
 }
 
 #[test]
+fn a_step_above_the_stiffest_vertex_contacts_limit_warns_with_the_step_that_is_not() {
+    // The reduced hopper at 0.2 T_R: a 3 mm ball on the plexiglass at the scene's 3.38 m/s
+    // peaks at ω dt = 0.476 against the scheme's 1.070 (e = 0.2); a coke-c vertex moves 1/8.54
+    // of the mass (its lever factor), so √8.54 times that: 1.30 times the limit, which a
+    // 0.154 T_R step brings to 1. The figures are those of `hopper-dem check` to its printed
+    // digits (a change of the law's constants, the scene or the lever factor shows here).
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/pw-hopper-reduced.ron");
+    let text = std::fs::read_to_string(&path).unwrap();
+    let stable = |s: &scene::Scene| !s.warnings.iter().any(|w| w.path == "dt" && w.message.contains("stability limit"));
+    let spheres = scene::load_str(&path, &text).unwrap();
+    assert!(stable(&spheres), "{:?}", spheres.warnings);
+    let st = spheres.limit.stiffest.as_ref().unwrap();
+    assert!((st.stability.omega_dt - 0.476).abs() < 5e-4 && st.lever_factors == [1.0, 1.0], "{st:?}");
+    let hulls = text.replace("shape: Sphere", r#"shape: Hull("../shapes/coke-c.ron")"#);
+    let s = scene::load_str(&path, &hulls).unwrap();
+    let w = s.warnings.iter().find(|w| w.path == "dt" && w.message.contains("stability limit")).expect("no warning");
+    for part in ["class small on wall material plexiglass", "lever factors 8.54 and 1.00", "at 1.30 times"] {
+        assert!(w.message.contains(part), "lacks {part:?}: {}", w.message);
+    }
+    assert!(w.help.as_deref().unwrap_or("").contains("(0.154 T_R)"), "{:?}", w.help);
+    let smaller = scene::load_str(&path, &hulls.replace("RayleighFraction(0.2)", "RayleighFraction(0.15)")).unwrap();
+    assert!(stable(&smaller), "{:?}", smaller.warnings);
+}
+
+#[test]
 fn outlet_narrower_than_a_class_warns() {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/pw-hopper-reduced.ron");
     let text = std::fs::read_to_string(&path).unwrap();

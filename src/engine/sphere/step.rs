@@ -151,7 +151,7 @@ impl SphereEngine {
             return Err(unstable(
                 s.max_at,
                 format!("overlap of {:.2} diameters (limit {MAX_OVERLAP_RATIO}) {}", s.max_ratio, self.partner(s.max_with)),
-                "contacts too soft for the impact speeds (raise shear_modulus) or dt too large (lower dt), or particles inserted overlapping",
+                "contacts too soft for the impact speeds (raise shear_modulus), or dt above the stiffest contact's stability limit (lower dt: `hopper-dem check` warns and gives the step), or particles inserted overlapping",
             ));
         }
         Ok(())

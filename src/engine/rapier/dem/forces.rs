@@ -495,7 +495,7 @@ impl DemEngine {
             return Err(unstable(
                 worst.at,
                 format!("overlap {:.3} of the smaller diameter (limit {MAX_OVERLAP_RATIO}) {with}", worst.ratio),
-                "contacts too soft for the impact speeds (raise shear_modulus) or dt too large (lower dt), or particles inserted overlapping",
+                "contacts too soft for the impact speeds (raise shear_modulus), or dt above the stiffest contact's stability limit (lower dt: `hopper-dem check` warns and gives the step), or particles inserted overlapping",
             ));
         }
         Ok(())
