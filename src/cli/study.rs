@@ -68,6 +68,11 @@ pub struct CompareArgs {
     /// and verdicts over them.
     #[arg(long, default_value_t = 3)]
     pub seeds: usize,
+    /// Keep each variant's step even where its stiffest contact is above the explicit
+    /// stability limit (by default all DEM-law variants run at the one step that keeps every
+    /// variant within it; `hopper-dem check` gives each scene's).
+    #[arg(long)]
+    pub keep_dt: bool,
     /// Where the runs go.
     #[command(flatten)]
     pub backend: Backend,
@@ -167,7 +172,11 @@ pub fn compare_cmd(a: CompareArgs) -> miette::Result<ExitCode> {
     let vs = compare::variants(&a.shapes, &engines).map_err(|e| miette::miette!("{e}"))?;
     let dir = a.out.unwrap_or_else(|| PathBuf::from("out").join(format!("compare-{}", s.file.name)));
     crate::output::prepare_dir(&dir).into_diagnostic()?;
-    let sw = compare::sweep(&s, &vs, &dir, a.mass_scale, a.seeds).map_err(|e| miette::miette!("{e}"))?;
+    let (sw, note) =
+        compare::sweep(&s, &vs, &dir, a.mass_scale, a.seeds, a.keep_dt).map_err(|e| miette::miette!("{e}"))?;
+    if let Some(n) = note {
+        eprintln!("note: {n}");
+    }
     execute(&dir, sw, &a.backend, 1)
 }
 

@@ -26,7 +26,7 @@ use super::status::Outcome;
 use super::sweep::{self, Manifest, Study, Sweep};
 use crate::output::summary::Summary;
 use crate::scene::schema::{ContactModel, EngineChoice, SceneFile, ShapeSpec, TimeStep};
-use crate::scene::{self, Scene};
+use crate::scene::{self, EngineKind, Scene};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
@@ -155,8 +155,17 @@ pub fn folder(label: &str) -> String {
 
 /// The sweep of a comparison: every variant with `seeds` seeds (the scene's seed, +1, ...),
 /// task `i` being variant `i / seeds`, seed `i % seeds`. Shipped shapes are written into
-/// `root/shapes/`.
-pub fn sweep(base: &Scene, vs: &[Variant], root: &Path, mass_scale: f64, seeds: usize) -> Result<Sweep, String> {
+/// `root/shapes/`. Unless `keep_dt`, the DEM-law variants run at one step that keeps every
+/// variant's stiffest contact within its stability limit ([`stable_step`]); the note says
+/// when that lowered a step.
+pub fn sweep(
+    base: &Scene,
+    vs: &[Variant],
+    root: &Path,
+    mass_scale: f64,
+    seeds: usize,
+    keep_dt: bool,
+) -> Result<(Sweep, Option<String>), String> {
     if seeds == 0 {
         return Err("--seeds 0: a comparison needs at least one seed per variant".into());
     }
@@ -170,8 +179,50 @@ pub fn sweep(base: &Scene, vs: &[Variant], root: &Path, mass_scale: f64, seeds: 
             tasks.push((format!("{} seed {seed}", v.label), seed_dir(&v.label, seed), s));
         }
     }
+    let mut note = None;
+    if !keep_dt {
+        if let Some((dt, why)) = stable_step(tasks.iter().map(|t| (t.0.as_str(), &t.2))) {
+            for t in tasks.iter_mut().filter(|t| explicit(&t.2) && t.2.dt_s > dt) {
+                let mut f = t.2.file.clone();
+                f.dt = TimeStep::Fixed(dt);
+                t.2 = scene::from_file(&base.path, f).map_err(|e| e.to_string())?;
+            }
+            note = Some(why);
+        }
+    }
     let study = Study::Compare { variants: vs.to_vec(), seeds: seed_list, mass_scale };
-    Ok(Sweep::new(&base.path, study, tasks))
+    Ok((Sweep::new(&base.path, study, tasks), note))
+}
+
+/// Whether a scene runs the explicit DEM law (the sphere engine, or the rapier engine's `Dem`).
+fn explicit(s: &Scene) -> bool {
+    s.engine == EngineKind::Sphere || s.file.contact == ContactModel::Dem
+}
+
+/// The step at which every explicit variant's stiffest normal contact is within its stability
+/// limit, when some variant's step is above it, with the reason; `None` when every step is
+/// already within. One step for all, not one per variant, so that a shape's effect is not
+/// confounded with a step's.
+pub fn stable_step<'a>(scenes: impl Iterator<Item = (&'a str, &'a Scene)>) -> Option<(f64, String)> {
+    let mut worst: Option<(f64, &str, &Scene)> = None;
+    let mut top = 0.0f64;
+    for (label, s) in scenes.filter(|(_, s)| explicit(s)) {
+        top = top.max(s.dt_s);
+        if let Some(st) = &s.limit.stiffest {
+            let dt = s.dt_s.min(st.dt_for_limit_s);
+            if worst.is_none_or(|(w, ..)| dt < w) {
+                worst = Some((dt, label, s));
+            }
+        }
+    }
+    let (dt, label, s) = worst?;
+    let st = s.limit.stiffest.as_ref()?;
+    (dt < top).then(|| {
+        (dt, format!(
+            "dt lowered from {top:.4e} s to {dt:.4e} s ({:.3} T_R) for every DEM-law variant: at {top:.4e} s the stiffest contact of {} ({}, lever factor {:.2}) is at {:.2} times the explicit stability limit (`--keep-dt` keeps the scene's step)",
+            dt / s.limit.rayleigh_s, label, st.between, st.lever_factors[0].max(st.lever_factors[1]), st.stability.ratio * top / s.dt_s
+        ))
+    })
 }
 
 /// The rows and, per variant, the summaries of the seeds that finished, from the tasks'
@@ -203,7 +254,7 @@ pub fn compare(
     jobs: usize,
     seeds: usize,
 ) -> Result<(Vec<Row>, Vec<Vec<Summary>>), String> {
-    let sw = sweep(base, vs, root, mass_scale, seeds)?;
+    let (sw, _) = sweep(base, vs, root, mass_scale, seeds, false)?;
     let done = sweep::run_here(&sw, root, jobs, "run")?;
     let m = &sw.manifest;
     collect(root, m, done)
@@ -289,6 +340,36 @@ mod tests {
         assert_eq!(s.dt_s, RAPIER_DT_FRACTION * s.limit.max_dt_s);
         assert!((s.file.total_mass.unwrap() - 0.5 * base.file.total_mass.unwrap()).abs() < 1e-15);
         assert!(variant_scene(&base, &variants(&strings(&["huge=cube"]), &[]).unwrap()[0], &dir, 1.0).is_err());
+        let _ = std::fs::remove_dir_all(dir);
+    }
+
+    #[test]
+    fn one_step_keeps_every_variant_within_its_stability_limit() {
+        // The reduced hopper at 0.2 T_R: coke-c's vertex contact on the plexiglass is at 1.30
+        // times its limit (check's figures), coke-a's at 0.98 and the spheres' at 0.45.
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/pw-hopper-reduced.ron");
+        let base = scene::load(&path).unwrap();
+        let dir = std::env::temp_dir().join(format!("hopper-dem-compare-step-{}", std::process::id()));
+        let vs = variants(&strings(&["sphere", "coke-a", "coke-c"]), &strings(&["sphere", "rapier"])).unwrap();
+        let labels: Vec<&str> = vs.iter().map(|v| v.label.as_str()).collect();
+        assert_eq!(labels, ["sphere@sphere", "sphere@rapier", "coke-a@rapier", "coke-c@rapier"]);
+        let (sw, note) = sweep(&base, &vs[..3], &dir, 0.01, 1, false).unwrap();
+        assert!(note.is_none(), "spheres and coke-a need no smaller step: {note:?}");
+        assert!(sw.scenes.iter().all(|s| s.dt_s == base.dt_s));
+        let (sw, note) = sweep(&base, &vs, &dir, 0.01, 1, false).unwrap();
+        let note = note.expect("coke-c needs a smaller step");
+        assert!(note.contains("coke-c@rapier") && note.contains("1.30 times") && note.contains("0.154 T_R"), "{note}");
+        // Every variant at the one step, which puts coke-c at its limit.
+        let dt = sw.scenes[3].dt_s;
+        assert!(
+            sw.scenes.iter().all(|s| s.dt_s == dt) && dt < base.dt_s,
+            "{:?}",
+            sw.scenes.iter().map(|s| s.dt_s).collect::<Vec<_>>()
+        );
+        let ratio = sw.scenes[3].limit.stiffest.as_ref().unwrap().stability.ratio;
+        assert!((ratio - 1.0).abs() < 1e-9, "{ratio}");
+        let (kept, note) = sweep(&base, &vs, &dir, 0.01, 1, true).unwrap();
+        assert!(note.is_none() && kept.scenes.iter().all(|s| s.dt_s == base.dt_s));
         let _ = std::fs::remove_dir_all(dir);
     }
 }
