@@ -200,6 +200,12 @@ pub trait Engine: Send {
     /// The whole dynamic state (particles, contact history, walls present, clocks) as bytes,
     /// for a checkpoint. Stepping on from [`Engine::restore`] of it is bit-identical.
     fn snapshot(&self) -> Result<Vec<u8>, EngineError>;
+    /// Writes [`Engine::snapshot`]'s bytes into `out`; an engine that can serialise in place
+    /// overrides it, so that a checkpoint of a large charge holds no copy of its state.
+    fn write_snapshot(&self, out: &mut dyn std::io::Write) -> Result<(), EngineError> {
+        let bytes = self.snapshot()?;
+        out.write_all(&bytes).map_err(|e| EngineError::Snapshot { engine: self.name(), what: e.to_string() })
+    }
     /// Replaces the dynamic state by a [`Engine::snapshot`] of an engine built from the same
     /// scene.
     fn restore(&mut self, bytes: &[u8]) -> Result<(), EngineError>;

@@ -2,8 +2,11 @@
 //! stream) in a versioned, checksummed file, written atomically, the last two kept.
 //!
 //! File layout: the 8 bytes `HDEMCKPT`, the format version (u32, little-endian), the payload
-//! length (u64) and its CRC-32 (u32), then the payload (postcard). A file whose magic,
-//! version, length or checksum does not match is refused, never loaded in part.
+//! length (u64) and its CRC-32 (u32), then the payload: the checkpoint's fields (postcard),
+//! then the engine's snapshot to the end. The snapshot is streamed into the file by
+//! [`crate::engine::Engine::write_snapshot`], so writing a checkpoint holds no copy of the
+//! engine's state. A file whose magic, version, length or checksum does not match is refused,
+//! never loaded in part.
 
 use super::stages::{self, Cursor};
 use super::{RunError, Runner, Sample};
@@ -15,11 +18,12 @@ use crate::output::OutputError;
 use rand_pcg::Pcg64;
 use serde::{Deserialize, Serialize};
 use std::borrow::Cow;
+use std::io::{Seek, SeekFrom, Write};
 use std::path::{Path, PathBuf};
 
 /// Version of the checkpoint format; bump it whenever a saved type or the meaning of a saved
-/// value changes (5: the rapier engine keys a ball pair's history by its owner first).
-pub const FORMAT_VERSION: u32 = 5;
+/// value changes (6: the engine's snapshot follows the other fields instead of being one).
+pub const FORMAT_VERSION: u32 = 6;
 /// First bytes of every checkpoint file.
 pub const MAGIC: &[u8; 8] = b"HDEMCKPT";
 /// Checkpoints kept in a run's folder (older ones are deleted after a new one is in place).
@@ -120,7 +124,9 @@ pub struct Checkpoint<'a> {
     pub wall_time_s: f64,
     /// The ParaView writer's state, when the run writes frames.
     pub vtk: Option<VtkState>,
-    /// The engine's [`crate::engine::Engine::snapshot`].
+    /// The engine's [`crate::engine::Engine::snapshot`]: in the file, the bytes after the other
+    /// fields (empty when writing: [`write`] streams the engine's).
+    #[serde(skip)]
     pub engine_state: Vec<u8>,
 }
 
@@ -153,23 +159,79 @@ fn older_hint(older: &Option<(PathBuf, f64)>) -> String {
     }
 }
 
-/// Serialises a checkpoint with its header, into one buffer (the payload is not copied).
+/// Serialises a checkpoint with its header and its `engine_state` into one buffer (what
+/// [`write`] streams into a file).
 pub fn encode(c: &Checkpoint) -> Result<Vec<u8>, String> {
-    let mut out = Vec::with_capacity(HEADER + c.engine_state.len() + 4096);
-    out.extend_from_slice(MAGIC);
-    out.extend_from_slice(&FORMAT_VERSION.to_le_bytes());
-    out.extend_from_slice(&[0; 12]);
-    let mut out = postcard::to_extend(c, out).map_err(|e| e.to_string())?;
-    let len = (out.len() - HEADER) as u64;
-    let crc = crc32fast::hash(&out[HEADER..]);
-    out[12..20].copy_from_slice(&len.to_le_bytes());
-    out[20..24].copy_from_slice(&crc.to_le_bytes());
-    Ok(out)
+    let mut out = std::io::Cursor::new(vec![]);
+    encode_into(&mut out, c, &mut |w| w.write_all(&c.engine_state).map_err(|e| e.to_string()))
+        .map_err(|e| e.to_string())?;
+    Ok(out.into_inner())
+}
+
+/// Counts and checksums what passes through it.
+struct Summed<W: Write> {
+    inner: W,
+    crc: crc32fast::Hasher,
+    len: u64,
+}
+
+impl<W: Write> Write for Summed<W> {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        let n = self.inner.write(buf)?;
+        self.crc.update(&buf[..n]);
+        self.len += n as u64;
+        Ok(n)
+    }
+    fn flush(&mut self) -> std::io::Result<()> {
+        self.inner.flush()
+    }
+}
+
+/// Writes the header, `c`'s fields and then what `state` writes (the engine's snapshot) into
+/// `f`, and fills in the header's length and checksum.
+fn encode_into<F: Write + Seek>(
+    f: &mut F,
+    c: &Checkpoint,
+    state: &mut dyn FnMut(&mut dyn Write) -> Result<(), String>,
+) -> std::io::Result<()> {
+    let other = |e: String| std::io::Error::other(e);
+    let mut head = Vec::with_capacity(HEADER);
+    head.extend_from_slice(MAGIC);
+    head.extend_from_slice(&FORMAT_VERSION.to_le_bytes());
+    head.extend_from_slice(&[0; 12]);
+    f.write_all(&head)?;
+    let (len, crc) = {
+        let mut w = Summed { inner: std::io::BufWriter::new(&mut *f), crc: crc32fast::Hasher::new(), len: 0 };
+        postcard::to_io(c, &mut w).map_err(|e| other(e.to_string()))?;
+        state(&mut w).map_err(other)?;
+        w.flush()?;
+        (w.len, w.crc.finalize())
+    };
+    f.seek(SeekFrom::Start(12))?;
+    f.write_all(&len.to_le_bytes())?;
+    f.write_all(&crc.to_le_bytes())?;
+    f.seek(SeekFrom::End(0))?;
+    Ok(())
 }
 
 /// Reads a checkpoint back; says what is wrong with a file that is not one whole checkpoint of
 /// this format version.
 pub fn decode(bytes: &[u8]) -> Result<Checkpoint<'static>, String> {
+    let (mut c, head) = decode_head(bytes)?;
+    c.engine_state = bytes[head..].to_vec();
+    Ok(c)
+}
+
+/// [`decode`] of a buffer it may keep: the engine's state is the buffer's tail, not a copy.
+fn decode_owned(mut bytes: Vec<u8>) -> Result<Checkpoint<'static>, String> {
+    let (mut c, head) = decode_head(&bytes)?;
+    bytes.drain(..head);
+    c.engine_state = bytes;
+    Ok(c)
+}
+
+/// The checked fields before the engine's state, and where that state starts in `bytes`.
+fn decode_head(bytes: &[u8]) -> Result<(Checkpoint<'static>, usize), String> {
     if bytes.len() < HEADER || &bytes[..8] != MAGIC {
         return Err("not a hopper-dem checkpoint (no HDEMCKPT header)".into());
     }
@@ -188,7 +250,8 @@ pub fn decode(bytes: &[u8]) -> Result<Checkpoint<'static>, String> {
     if crc32fast::hash(payload) != crc {
         return Err("corrupt: checksum mismatch".into());
     }
-    postcard::from_bytes(payload).map_err(|e| format!("corrupt: {e}"))
+    let (c, rest) = postcard::take_from_bytes::<Checkpoint<'static>>(payload).map_err(|e| format!("corrupt: {e}"))?;
+    Ok((c, bytes.len() - rest.len()))
 }
 
 /// The checkpoint files of a run folder, newest first.
@@ -205,7 +268,7 @@ pub fn list(run_dir: &Path) -> Vec<PathBuf> {
 /// Reads one checkpoint file.
 pub fn load(path: &Path) -> Result<Checkpoint<'static>, String> {
     let bytes = std::fs::read(path).map_err(|e| format!("cannot read: {e}"))?;
-    decode(&bytes)
+    decode_owned(bytes)
 }
 
 /// Reads the newest checkpoint of a run folder; if it is unusable, says so and names the
@@ -222,15 +285,29 @@ pub fn load_latest(run_dir: &Path) -> Result<(Checkpoint<'static>, PathBuf), Che
     }
 }
 
-/// Writes a checkpoint into `run_dir/checkpoints` atomically and deletes all but the newest
-/// [`KEEP`]. Returns its path.
-pub fn write(run_dir: &Path, c: &Checkpoint) -> Result<PathBuf, OutputError> {
+/// Writes a checkpoint into `run_dir/checkpoints` atomically, with the engine's state written
+/// by `state` (streamed, not copied), and deletes all but the newest [`KEEP`]. Returns its path.
+pub fn write(
+    run_dir: &Path,
+    c: &Checkpoint,
+    state: &mut dyn FnMut(&mut dyn Write) -> Result<(), String>,
+) -> Result<PathBuf, OutputError> {
     let dir = run_dir.join(SUBDIR);
     let fail = |p: &Path, e: String| OutputError::Write { path: p.to_path_buf(), reason: e };
     std::fs::create_dir_all(&dir).map_err(|e| fail(&dir, e.to_string()))?;
     let path = dir.join(format!("step-{:014}.ckpt", c.steps));
-    let bytes = encode(c).map_err(|e| fail(&path, e))?;
-    crate::output::write_atomic(&path, &bytes)?;
+    let tmp = path.with_extension("ckpt.tmp");
+    let result = (|| {
+        let mut f = std::fs::File::create(&tmp)?;
+        encode_into(&mut f, c, state)?;
+        f.sync_all()?;
+        drop(f);
+        std::fs::rename(&tmp, &path)
+    })();
+    if let Err(e) = result {
+        let _ = std::fs::remove_file(&tmp);
+        return Err(fail(&path, e.to_string()));
+    }
     // The rename is durable only once the folder is synced.
     if let Ok(d) = std::fs::File::open(&dir) {
         let _ = d.sync_all();
@@ -273,9 +350,53 @@ impl Runner<'_> {
             removed_walls: self.walls.iter().map(Option::is_none).collect(),
             wall_time_s: self.wall_time_s(),
             vtk: self.vtk.as_ref().map(|w| w.state()),
-            engine_state: self.engine.snapshot()?,
+            engine_state: vec![],
         };
-        self.last_checkpoint = Some(write(&dir, &ckpt)?);
+        let engine = &*self.engine;
+        let mut state = |w: &mut dyn Write| engine.write_snapshot(w).map_err(|e| e.to_string());
+        self.last_checkpoint = Some(write(&dir, &ckpt, &mut state)?);
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::SeedableRng;
+
+    fn sample(state: Vec<u8>) -> Checkpoint<'static> {
+        Checkpoint {
+            scene_path: PathBuf::from("scene.ron"),
+            scene_ron: "Scene()".into(),
+            engine: "sphere".into(),
+            time_s: 0.25,
+            steps: 1234,
+            runner: Cow::Owned(RunnerState::new(Pcg64::seed_from_u64(7))),
+            cursor: None,
+            removed_walls: vec![false, true],
+            wall_time_s: 3.5,
+            vtk: None,
+            engine_state: state,
+        }
+    }
+
+    #[test]
+    fn a_streamed_checkpoint_is_the_encoded_one_and_reads_back_whole() {
+        let state: Vec<u8> = (0..100_000u32).map(|i| (i * 7 % 251) as u8).collect();
+        let c = sample(state.clone());
+        let dir = std::env::temp_dir().join(format!("hopper-dem-ckpt-unit-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        let mut stream = |w: &mut dyn Write| w.write_all(&state).map_err(|e| e.to_string());
+        let path = write(&dir, &sample(vec![]), &mut stream).unwrap();
+        let bytes = std::fs::read(&path).unwrap();
+        assert_eq!(bytes, encode(&c).unwrap());
+        let back = load(&path).unwrap();
+        assert_eq!((back.engine_state, back.steps, back.removed_walls), (state, 1234, vec![false, true]));
+        // One flipped bit of the engine's state is caught by the checksum.
+        let mut bad = bytes.clone();
+        let last = bad.len() - 1;
+        bad[last] ^= 1;
+        assert!(decode(&bad).unwrap_err().contains("checksum"));
+        let _ = std::fs::remove_dir_all(dir);
     }
 }

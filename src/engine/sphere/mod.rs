@@ -267,6 +267,12 @@ impl Engine for SphereEngine {
     }
 
     fn snapshot(&self) -> Result<Vec<u8>, EngineError> {
+        let mut out = vec![];
+        self.write_snapshot(&mut out)?;
+        Ok(out)
+    }
+
+    fn write_snapshot(&self, out: &mut dyn std::io::Write) -> Result<(), EngineError> {
         let snap = Snapshot {
             // Borrowed: a checkpoint of a large charge does not copy its particles and pairs.
             p: Cow::Borrowed(&self.p),
@@ -279,7 +285,9 @@ impl Engine for SphereEngine {
             wall_force: Cow::Borrowed(&self.wall_force),
             rebuilds: self.rebuilds,
         };
-        postcard::to_stdvec(&snap).map_err(|e| EngineError::Snapshot { engine: "sphere", what: e.to_string() })
+        postcard::to_io(&snap, out)
+            .map(|_| ())
+            .map_err(|e| EngineError::Snapshot { engine: "sphere", what: e.to_string() })
     }
 
     fn restore(&mut self, bytes: &[u8]) -> Result<(), EngineError> {
