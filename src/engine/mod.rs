@@ -211,6 +211,10 @@ pub trait Engine: Send {
     fn restore(&mut self, bytes: &[u8]) -> Result<(), EngineError>;
 }
 
+/// Overlap over the smaller (equivalent) diameter above which every engine refuses a step as
+/// unstable, rather than run on into nonsense.
+pub const MAX_OVERLAP_RATIO: f64 = 0.5;
+
 /// Builds the engine a scene asks for.
 pub fn build(scene: &Scene) -> Result<Box<dyn Engine>, EngineError> {
     match scene.engine {

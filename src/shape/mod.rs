@@ -68,6 +68,23 @@ impl Hull {
     }
 }
 
+/// The shapes shipped in `shapes/`, by name, their files embedded so that `verify`, `bench` and
+/// `compare` run from any folder.
+pub const SHIPPED: [(&str, &str); 5] = [
+    ("coke-a", include_str!("../../shapes/coke-a.ron")),
+    ("coke-b", include_str!("../../shapes/coke-b.ron")),
+    ("coke-c", include_str!("../../shapes/coke-c.ron")),
+    ("cube", include_str!("../../shapes/cube.ron")),
+    ("octahedron", include_str!("../../shapes/octahedron.ron")),
+];
+
+/// A shipped shape's checked hull, or `None` for a name not in [`SHIPPED`].
+pub fn shipped(name: &str) -> Option<std::sync::Arc<Hull>> {
+    let text = SHIPPED.iter().find(|(n, _)| *n == name)?.1;
+    let f: ShapeFile = crate::scene::ron_options().from_str(text).expect("shipped shape parses");
+    Some(std::sync::Arc::new(hull_from_points(&f.name, &f.vertices).expect("shipped shape is a solid")))
+}
+
 /// Why a shape file cannot be used.
 #[derive(Debug, thiserror::Error, PartialEq)]
 pub enum ShapeError {
@@ -248,5 +265,15 @@ mod tests {
         // A point on a face is on the surface, not inside: accepted.
         let on_face = [[0.0; 3], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [0.2, 0.2, 0.0]];
         assert!(hull_from_points("on-face", &on_face).is_ok());
+    }
+
+    #[test]
+    fn every_shipped_shape_loads_under_its_own_name() {
+        for (name, _) in SHIPPED {
+            let h = shipped(name).unwrap();
+            assert_eq!(h.name, name);
+            assert!((h.equivalent_diameter() - 1.0).abs() < 1e-6, "{name}: {}", h.equivalent_diameter());
+        }
+        assert!(shipped("coke-z").is_none());
     }
 }

@@ -11,7 +11,7 @@ use crate::material::normal::{hertz_contact_duration_s, hertz_peak_overlap_m};
 use crate::material::Material;
 use crate::scene::schema::{MaterialSpec, RollingModel, TimeStep, WallSpec};
 
-const G: f64 = 9.81;
+const G: f64 = crate::units::GRAVITY_M_PER_S2;
 
 fn mat(m: &MaterialSpec) -> Material {
     Material { density_kg_per_m3: m.density, shear_modulus_pa: m.shear_modulus, poisson: m.poisson }

@@ -18,7 +18,7 @@ use crate::scene::{ClassShape, EngineKind, Scene};
 use crate::shape::Hull;
 use std::sync::Arc;
 
-const G: f64 = 9.81;
+const G: f64 = crate::units::GRAVITY_M_PER_S2;
 /// Diameter of the verification hulls, m.
 const D: f64 = 0.01;
 

@@ -9,27 +9,18 @@ use crate::engine::rapier::RapierEngine;
 use crate::engine::{Engine, Frame, NewParticle};
 use crate::scene::schema::{EngineChoice, MaterialSpec, RollingModel, TimeStep, WallSpec};
 use crate::scene::{ClassShape, Scene};
-use crate::shape::{hull_from_points, Hull, ShapeFile};
+use crate::shape::Hull;
 use std::sync::Arc;
 
-const G: f64 = 9.81;
+const G: f64 = crate::units::GRAVITY_M_PER_S2;
 /// Diameter of the verification hulls, m.
 const D: f64 = 0.01;
 /// Step of the verification runs, s: a 1 m/s hull moves 1% of its diameter per step.
 const DT: f64 = 1.0e-4;
 
-/// A shipped shape, embedded so that `verify` runs from any folder.
+/// A shipped shape ([`crate::shape::SHIPPED`]); the names used here are all shipped.
 pub fn builtin_shape(name: &str) -> Arc<Hull> {
-    let text = match name {
-        "cube" => include_str!("../../shapes/cube.ron"),
-        "coke-a" => include_str!("../../shapes/coke-a.ron"),
-        "coke-b" => include_str!("../../shapes/coke-b.ron"),
-        "coke-c" => include_str!("../../shapes/coke-c.ron"),
-        "octahedron" => include_str!("../../shapes/octahedron.ron"),
-        _ => panic!("no built-in shape {name}"),
-    };
-    let f: ShapeFile = crate::scene::ron_options().from_str(text).expect("shipped shape parses");
-    Arc::new(hull_from_points(&f.name, &f.vertices).expect("shipped shape is a solid"))
+    crate::shape::shipped(name).unwrap_or_else(|| panic!("no shipped shape {name}"))
 }
 
 /// A one-class scene on the rapier engine with class 0 of `shape` (None: a Rapier ball).

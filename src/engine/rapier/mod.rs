@@ -72,8 +72,7 @@ pub const STATIC_STIFFNESS_FACTOR: f64 = 4.0;
 pub const DAMPING_RATIO: f64 = 1.0;
 /// Largest speed at which the solver pushes overlapping bodies apart, m/s.
 pub const CORRECTIVE_SPEED_M_PER_S: f64 = 0.3;
-/// Overlap above which a step is refused, as a fraction of the smaller equivalent diameter.
-pub const MAX_OVERLAP_RATIO: f64 = 0.5;
+use super::MAX_OVERLAP_RATIO;
 
 /// Per-class data: the collider shape, its mass properties, the material.
 struct RClass {

@@ -11,8 +11,7 @@ use crate::geometry::WallHit;
 use crate::material::contact::ContactOut;
 use rayon::prelude::*;
 
-/// Overlap over diameter above which a run is stopped as unstable.
-pub const MAX_OVERLAP_RATIO: f64 = 0.5;
+use crate::engine::MAX_OVERLAP_RATIO;
 
 /// Particles are re-sorted in space every this many list rebuilds (and after insertions).
 pub const SORT_EVERY: u64 = 10;

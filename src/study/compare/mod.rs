@@ -33,9 +33,6 @@ use std::path::{Path, PathBuf};
 /// dt of a rapier variant as a fraction of that engine's geometric limit.
 pub const RAPIER_DT_FRACTION: f64 = 0.5;
 
-/// The shipped shapes, by name.
-pub const BUILTIN_SHAPES: [&str; 5] = ["coke-a", "coke-b", "coke-c", "cube", "octahedron"];
-
 /// One variant to run.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Variant {
@@ -88,8 +85,7 @@ pub fn variants(shapes: &[String], engines: &[String]) -> Result<Vec<Variant>, S
 
 /// Where a shape name points: a shipped shape (written into `dir/shapes/`), or a file.
 pub fn shape_file(name: &str, dir: &Path) -> Result<PathBuf, String> {
-    if BUILTIN_SHAPES.contains(&name) {
-        let h = crate::verify::hulls::builtin_shape(name);
+    if let Some(h) = crate::shape::shipped(name) {
         let f = crate::shape::ShapeFile {
             name: h.name.clone(),
             vertices: h.vertices.clone(),
@@ -104,7 +100,10 @@ pub fn shape_file(name: &str, dir: &Path) -> Result<PathBuf, String> {
     if p.exists() {
         return std::fs::canonicalize(&p).map_err(|e| format!("{}: {e}", p.display()));
     }
-    Err(format!("no shape {name:?}: use sphere, one of {}, or a shape file", BUILTIN_SHAPES.join(", ")))
+    Err(format!(
+        "no shape {name:?}: use sphere, one of {}, or a shape file",
+        crate::shape::SHIPPED.map(|(n, _)| n).join(", ")
+    ))
 }
 
 /// The scene of a variant: shapes substituted, engine set, dt chosen, mass scaled.

@@ -6,16 +6,13 @@ use super::manifolds::{penetrating_points, to_v3, Body};
 use super::{pose, DemEngine, Histories, PairKey, WALL_BIT};
 use crate::engine::motion::{angular_velocity, drift_rotation, integrate_orientation, inverse_inertia};
 use crate::engine::wall_contact::ball_on_walls;
-use crate::engine::{EngineError, StepStats};
+use crate::engine::{EngineError, StepStats, MAX_OVERLAP_RATIO};
 use crate::geometry::WallHit;
 use crate::material::contact::{evaluate, ContactOut, Other, V3};
 use crate::material::manifold::{self, History, Motion, Point};
 use rapier3d_f64::parry::shape::PackedFeatureId;
 use rapier3d_f64::prelude::*;
 use rayon::prelude::*;
-
-/// Overlap over the smaller equivalent diameter above which a step is refused.
-pub const MAX_OVERLAP_RATIO: f64 = 0.5;
 
 /// Particles per block of the parallel ball-wall pass.
 const BLOCK: usize = 256;
