@@ -54,7 +54,7 @@ pub struct StepLimit {
 /// with their lightest effective masses ([`normal_stability`]).
 #[derive(Debug, Clone, serde::Serialize)]
 pub struct StiffestContact {
-    /// Which bodies: "class small on material plexiglass", "classes small and large".
+    /// Which bodies: "class small on wall material plexiglass", "classes small and large".
     pub between: String,
     /// Lever factors of the two sides ([`crate::shape::lever`]; 1 for a ball or a wall).
     pub lever_factors: [f64; 2],
