@@ -145,12 +145,13 @@ fn compare_table_of_the_reduced_hopper() {
 
 /// The shape study of the reduced hopper in the README (issue #16): spheres on both engines,
 /// the three coke shapes, and coke with the fines kept as spheres, 3 seeds each, at 10% of the
-/// charge (1,840 particles), the largest charge the study fits in 2 hours on 2 cores. Prints
-/// the table with intervals and verdicts. About 70 minutes on 2 cores:
+/// charge (1,840 particles), the largest charge the study fits in 2 hours on 2 cores, every
+/// variant at the step `compare` picks for coke-c (0.154 T_R). Prints the table with intervals
+/// and verdicts; no run may fail. About 80 minutes on 2 cores:
 /// `cargo test --release --test it benchmark::shape_study -- --ignored --nocapture`; the runs
 /// resume from their folders when interrupted.
 #[test]
-#[ignore = "shape study of the reduced hopper: about 70 minutes; run with --ignored --nocapture"]
+#[ignore = "shape study of the reduced hopper: about 80 minutes; run with --ignored --nocapture"]
 fn shape_study_of_the_reduced_hopper() {
     let root = Path::new(env!("CARGO_TARGET_TMPDIR")).join("benchmark-shape-study");
     let shapes: Vec<String> =
