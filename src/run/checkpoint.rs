@@ -296,18 +296,8 @@ pub fn write(
     let fail = |p: &Path, e: String| OutputError::Write { path: p.to_path_buf(), reason: e };
     std::fs::create_dir_all(&dir).map_err(|e| fail(&dir, e.to_string()))?;
     let path = dir.join(format!("step-{:014}.ckpt", c.steps));
-    let tmp = path.with_extension("ckpt.tmp");
-    let result = (|| {
-        let mut f = std::fs::File::create(&tmp)?;
-        encode_into(&mut f, c, state)?;
-        f.sync_all()?;
-        drop(f);
-        std::fs::rename(&tmp, &path)
-    })();
-    if let Err(e) = result {
-        let _ = std::fs::remove_file(&tmp);
-        return Err(fail(&path, e.to_string()));
-    }
+    crate::output::write_via(&path.with_extension("ckpt.tmp"), &path, |f| encode_into(f, c, state))
+        .map_err(|e| fail(&path, e.to_string()))?;
     // The rename is durable only once the folder is synced.
     if let Ok(d) = std::fs::File::open(&dir) {
         let _ = d.sync_all();

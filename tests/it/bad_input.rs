@@ -43,6 +43,7 @@ fn a_checkpoint_that_cannot_be_written_stops_the_run_with_the_path() {
 
 #[test]
 fn a_write_that_fails_half_way_leaves_no_file_under_either_name() {
+    use std::io::Write;
     let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join("write-fails");
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).unwrap();

@@ -25,6 +25,7 @@ pub use report::{csv, table, write_overlays};
 use super::status::Outcome;
 use super::sweep::{self, Manifest, Study, Sweep};
 use crate::output::summary::Summary;
+use crate::scene::derive::StiffestContact;
 use crate::scene::schema::{ContactModel, EngineChoice, SceneFile, ShapeSpec, TimeStep};
 use crate::scene::{self, EngineKind, Scene};
 use serde::{Deserialize, Serialize};
@@ -203,19 +204,18 @@ fn explicit(s: &Scene) -> bool {
 /// already within. One step for all, not one per variant, so that a shape's effect is not
 /// confounded with a step's.
 pub fn stable_step<'a>(scenes: impl Iterator<Item = (&'a str, &'a Scene)>) -> Option<(f64, String)> {
-    let mut worst: Option<(f64, &str, &Scene)> = None;
+    let mut worst: Option<(f64, &str, &Scene, &StiffestContact)> = None;
     let mut top = 0.0f64;
     for (label, s) in scenes.filter(|(_, s)| explicit(s)) {
         top = top.max(s.dt_s);
         if let Some(st) = &s.limit.stiffest {
             let dt = s.dt_s.min(st.dt_for_limit_s);
             if worst.is_none_or(|(w, ..)| dt < w) {
-                worst = Some((dt, label, s));
+                worst = Some((dt, label, s, st));
             }
         }
     }
-    let (dt, label, s) = worst?;
-    let st = s.limit.stiffest.as_ref()?;
+    let (dt, label, s, st) = worst?;
     (dt < top).then(|| {
         (dt, format!(
             "dt lowered from {top:.4e} s to {dt:.4e} s ({:.3} T_R) for every DEM-law variant: at {top:.4e} s the stiffest contact of {} ({}, lever factor {:.2}) is at {:.2} times the explicit stability limit (`--keep-dt` keeps the scene's step)",
