@@ -30,6 +30,22 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), OutputError> {
     write_via(&tmp, path, |f| f.write_all(bytes)).map_err(err)
 }
 
+/// Writes `path` atomically as [`write_atomic`] does, with `fill` streaming the content through
+/// a buffer: for files (ParaView frames) too large to build in memory first.
+pub fn write_streamed(
+    path: &Path,
+    fill: impl FnOnce(&mut std::io::BufWriter<&mut std::fs::File>) -> std::io::Result<()>,
+) -> Result<(), OutputError> {
+    let err = |e: std::io::Error| OutputError::Write { path: path.to_path_buf(), reason: e.to_string() };
+    let tmp = path.with_extension(format!("{}.tmp", path.extension().and_then(|e| e.to_str()).unwrap_or("")));
+    write_via(&tmp, path, |f| {
+        let mut w = std::io::BufWriter::with_capacity(1 << 16, f);
+        fill(&mut w)?;
+        w.flush()
+    })
+    .map_err(err)
+}
+
 /// Writes through `fill` into `tmp`, syncs and renames it to `path`; on any failure (a full
 /// disk, say) removes `tmp`, so no partial file is left under either name.
 pub fn write_via(

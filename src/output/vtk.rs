@@ -13,12 +13,12 @@
 //! are rewritten atomically after every frame, so an interrupted run leaves a series ParaView
 //! opens. Arrays are binary (base64 of little-endian raw values with a UInt64 byte count).
 
-use super::{write_atomic, OutputError};
+use super::{write_atomic, write_streamed, OutputError};
 use crate::engine::Frame;
 use crate::geometry::{Wall, V3};
 use crate::scene::{ClassShape, Scene};
-use base64::Engine as _;
 use std::fmt::Write as _;
+use std::io::{self, Write};
 use std::path::{Path, PathBuf};
 
 /// A hull's vertices (centred, scaled to its class diameter, m) and triangles.
@@ -122,19 +122,19 @@ impl VtkWriter {
         let k = self.count;
         let t = frame.time_s;
         let name = format!("particles_{k:05}.vtu");
-        write_atomic(&self.dir.join(&name), particles_vtu(frame).as_bytes())?;
+        write_streamed(&self.dir.join(&name), |w| particles_vtu(frame, w))?;
         self.particles.push((t, name));
         write_atomic(&self.dir.join("particles.pvd"), pvd(&self.particles).as_bytes())?;
         if self.hulls.iter().any(Option::is_some) {
             let name = format!("hulls_{k:05}.vtu");
-            write_atomic(&self.dir.join(&name), self.hulls_vtu(frame).as_bytes())?;
+            write_streamed(&self.dir.join(&name), |w| self.hulls_vtu(frame, w))?;
             self.hull_frames.push((t, name));
             write_atomic(&self.dir.join("hulls.pvd"), pvd(&self.hull_frames).as_bytes())?;
         }
         let present: Vec<bool> = walls.iter().map(Option::is_some).collect();
         if self.last_walls.as_ref() != Some(&present) {
             let name = format!("walls_{k:05}.vtu");
-            write_atomic(&self.dir.join(&name), walls_vtu(walls, span_m).as_bytes())?;
+            write_streamed(&self.dir.join(&name), |w| walls_vtu(walls, span_m, w))?;
             self.wall_frames.push((t, name));
             write_atomic(&self.dir.join("walls.pvd"), pvd(&self.wall_frames).as_bytes())?;
             self.last_walls = Some(present);
@@ -146,7 +146,8 @@ impl VtkWriter {
         Ok(())
     }
 
-    fn hulls_vtu(&self, f: &Frame) -> String {
+    /// Writes every hull particle of `f` as its polyhedron.
+    fn hulls_vtu<W: Write>(&self, f: &Frame, w: &mut W) -> io::Result<()> {
         let (mut pts, mut tris, mut ids, mut classes) = (vec![], vec![], vec![], vec![]);
         for i in 0..f.len() {
             let Some((verts, faces)) = self.hulls.get(f.class[i] as usize).and_then(|h| h.as_ref()) else { continue };
@@ -162,75 +163,112 @@ impl VtkWriter {
             }
         }
         let cell_data = [("id", 1, ids), ("class", 1, classes)];
-        triangles_vtu(&pts, &tris, &cell_data)
+        triangles_vtu(w, &pts, &tris, &cell_data)
     }
 }
 
-fn b64<T: Copy>(values: &[T], to_le: impl Fn(T) -> Vec<u8>) -> String {
-    let mut raw = Vec::with_capacity(8 + std::mem::size_of_val(values));
-    let bytes: Vec<u8> = values.iter().flat_map(|v| to_le(*v)).collect();
-    raw.extend_from_slice(&(bytes.len() as u64).to_le_bytes());
-    raw.extend_from_slice(&bytes);
-    base64::engine::general_purpose::STANDARD.encode(raw)
+/// Writes one binary array: the UInt64 byte count, then the values as little-endian bytes,
+/// base64-encoded as one stream straight into `w` (a frame is never held in memory whole).
+fn binary<W: Write>(w: &mut W, n_bytes: usize, bytes: impl Iterator<Item = [u8; 8]>, width: usize) -> io::Result<()> {
+    let mut enc = base64::write::EncoderWriter::new(w, &base64::engine::general_purpose::STANDARD);
+    enc.write_all(&(n_bytes as u64).to_le_bytes())?;
+    let mut buf = Vec::with_capacity(4096);
+    for b in bytes {
+        buf.extend_from_slice(&b[..width]);
+        if buf.len() >= 4096 - 8 {
+            enc.write_all(&buf)?;
+            buf.clear();
+        }
+    }
+    enc.write_all(&buf)?;
+    enc.finish()?;
+    Ok(())
 }
 
-fn f64_array(name: &str, comps: usize, v: &[f64]) -> String {
-    format!(
-        "<DataArray type=\"Float64\" Name=\"{name}\" NumberOfComponents=\"{comps}\" format=\"binary\">{}</DataArray>\n",
-        b64(v, |x| x.to_le_bytes().to_vec())
-    )
+/// Writes a `Float64` data array of `n` values with `comps` components each.
+fn f64_array<W: Write>(w: &mut W, name: &str, comps: usize, n: usize, v: impl Iterator<Item = f64>) -> io::Result<()> {
+    write!(w, "<DataArray type=\"Float64\" Name=\"{name}\" NumberOfComponents=\"{comps}\" format=\"binary\">")?;
+    binary(w, 8 * n, v.map(f64::to_le_bytes), 8)?;
+    w.write_all(b"</DataArray>\n")
 }
 
-fn cells(conn: &[i64], offsets: &[i64], vtk_type: u8) -> String {
-    let types = vec![vtk_type; offsets.len()];
-    format!(
-        "<Cells>\n<DataArray type=\"Int64\" Name=\"connectivity\" format=\"binary\">{}</DataArray>\n<DataArray type=\"Int64\" Name=\"offsets\" format=\"binary\">{}</DataArray>\n<DataArray type=\"UInt8\" Name=\"types\" format=\"binary\">{}</DataArray>\n</Cells>\n",
-        b64(conn, |x| x.to_le_bytes().to_vec()),
-        b64(offsets, |x| x.to_le_bytes().to_vec()),
-        b64(&types, |x| vec![x])
-    )
+/// Writes the `Cells` block of `n_cells` cells of one VTK type, with connectivity `conn` (of
+/// `n_conn` point indices) and cell `offsets`.
+fn cells<W: Write>(
+    w: &mut W,
+    n_cells: usize,
+    (n_conn, conn): (usize, impl Iterator<Item = i64>),
+    offsets: impl Iterator<Item = i64>,
+    vtk_type: u8,
+) -> io::Result<()> {
+    w.write_all(b"<Cells>\n<DataArray type=\"Int64\" Name=\"connectivity\" format=\"binary\">")?;
+    binary(w, 8 * n_conn, conn.map(i64::to_le_bytes), 8)?;
+    w.write_all(b"</DataArray>\n<DataArray type=\"Int64\" Name=\"offsets\" format=\"binary\">")?;
+    binary(w, 8 * n_cells, offsets.map(i64::to_le_bytes), 8)?;
+    w.write_all(b"</DataArray>\n<DataArray type=\"UInt8\" Name=\"types\" format=\"binary\">")?;
+    binary(w, n_cells, std::iter::repeat_n([vtk_type, 0, 0, 0, 0, 0, 0, 0], n_cells), 1)?;
+    w.write_all(b"</DataArray>\n</Cells>\n")
 }
 
-fn grid(n_points: usize, n_cells: usize, points: &[f64], body: &str) -> String {
-    format!(
-        "<?xml version=\"1.0\"?>\n<VTKFile type=\"UnstructuredGrid\" version=\"1.0\" byte_order=\"LittleEndian\" header_type=\"UInt64\">\n<UnstructuredGrid>\n<Piece NumberOfPoints=\"{n_points}\" NumberOfCells=\"{n_cells}\">\n<Points>\n{}</Points>\n{body}</Piece>\n</UnstructuredGrid>\n</VTKFile>\n",
-        f64_array("Points", 3, points)
-    )
+/// Writes the file's head and its `Points` (`n_points` centres, m).
+fn grid_head<W: Write>(
+    w: &mut W,
+    n_points: usize,
+    n_cells: usize,
+    points: impl Iterator<Item = f64>,
+) -> io::Result<()> {
+    write!(
+        w,
+        "<?xml version=\"1.0\"?>\n<VTKFile type=\"UnstructuredGrid\" version=\"1.0\" byte_order=\"LittleEndian\" header_type=\"UInt64\">\n<UnstructuredGrid>\n<Piece NumberOfPoints=\"{n_points}\" NumberOfCells=\"{n_cells}\">\n<Points>\n"
+    )?;
+    f64_array(w, "Points", 3, 3 * n_points, points)?;
+    w.write_all(b"</Points>\n")
 }
 
-/// The particles of a frame as vertex cells with their fields.
-pub fn particles_vtu(f: &Frame) -> String {
+/// Writes the file's tail, after the piece's data and cells.
+fn grid_tail<W: Write>(w: &mut W) -> io::Result<()> {
+    w.write_all(b"</Piece>\n</UnstructuredGrid>\n</VTKFile>\n")
+}
+
+/// Writes the particles of a frame as vertex cells with their fields.
+pub fn particles_vtu<W: Write>(f: &Frame, w: &mut W) -> io::Result<()> {
+    fn flat3(v: &[[f64; 3]]) -> impl Iterator<Item = f64> + '_ {
+        v.iter().flatten().copied()
+    }
     let n = f.len();
-    let flat3 = |v: &[[f64; 3]]| v.iter().flatten().copied().collect::<Vec<f64>>();
-    let mut pd = String::from("<PointData Scalars=\"diameter\" Vectors=\"velocity\">\n");
-    pd += &f64_array("id", 1, &f.id.iter().map(|i| i.0 as f64).collect::<Vec<_>>());
-    pd += &f64_array("class", 1, &f.class.iter().map(|&c| c as f64).collect::<Vec<_>>());
-    pd += &f64_array("diameter", 1, &f.radius_m.iter().map(|r| 2.0 * r).collect::<Vec<_>>());
-    pd += &f64_array("velocity", 3, &flat3(&f.velocity_m_per_s));
-    pd += &f64_array("angular_velocity", 3, &flat3(&f.angular_velocity_rad_per_s));
-    pd += &f64_array("orientation", 4, &f.orientation.iter().flatten().copied().collect::<Vec<_>>());
-    pd += "</PointData>\n";
-    let conn: Vec<i64> = (0..n as i64).collect();
-    let offsets: Vec<i64> = (1..=n as i64).collect();
-    pd += &cells(&conn, &offsets, 1);
-    grid(n, n, &flat3(&f.position_m), &pd)
+    grid_head(w, n, n, flat3(&f.position_m))?;
+    w.write_all(b"<PointData Scalars=\"diameter\" Vectors=\"velocity\">\n")?;
+    f64_array(w, "id", 1, n, f.id.iter().map(|i| i.0 as f64))?;
+    f64_array(w, "class", 1, n, f.class.iter().map(|&c| c as f64))?;
+    f64_array(w, "diameter", 1, n, f.radius_m.iter().map(|r| 2.0 * r))?;
+    f64_array(w, "velocity", 3, 3 * n, flat3(&f.velocity_m_per_s))?;
+    f64_array(w, "angular_velocity", 3, 3 * n, flat3(&f.angular_velocity_rad_per_s))?;
+    f64_array(w, "orientation", 4, 4 * n, f.orientation.iter().flatten().copied())?;
+    w.write_all(b"</PointData>\n")?;
+    cells(w, n, (n, 0..n as i64), 1..=n as i64, 1)?;
+    grid_tail(w)
 }
 
-fn triangles_vtu(pts: &[V3], tris: &[[u32; 3]], cell_data: &[(&str, usize, Vec<f64>)]) -> String {
-    let mut body = String::from("<CellData>\n");
+/// Writes triangles over `pts` with per-triangle `cell_data` (name, components, values).
+fn triangles_vtu<W: Write>(
+    w: &mut W,
+    pts: &[V3],
+    tris: &[[u32; 3]],
+    cell_data: &[(&str, usize, Vec<f64>)],
+) -> io::Result<()> {
+    grid_head(w, pts.len(), tris.len(), pts.iter().flat_map(|p| [p.x, p.y, p.z]))?;
+    w.write_all(b"<CellData>\n")?;
     for (name, comps, v) in cell_data {
-        body += &f64_array(name, *comps, v);
+        f64_array(w, name, *comps, v.len(), v.iter().copied())?;
     }
-    body += "</CellData>\n";
-    let conn: Vec<i64> = tris.iter().flatten().map(|&i| i as i64).collect();
-    let offsets: Vec<i64> = (1..=tris.len() as i64).map(|k| 3 * k).collect();
-    body += &cells(&conn, &offsets, 5);
-    let flat: Vec<f64> = pts.iter().flat_map(|p| [p.x, p.y, p.z]).collect();
-    grid(pts.len(), tris.len(), &flat, &body)
+    w.write_all(b"</CellData>\n")?;
+    let conn = tris.iter().flatten().map(|&i| i as i64);
+    cells(w, tris.len(), (3 * tris.len(), conn), (1..=tris.len() as i64).map(|k| 3 * k), 5)?;
+    grid_tail(w)
 }
 
-/// The present walls as triangle surfaces (`span_m`: the side of a drawn plane).
-pub fn walls_vtu(walls: &[Option<Wall>], span_m: f64) -> String {
+/// Writes the present walls as triangle surfaces (`span_m`: the side of a drawn plane).
+pub fn walls_vtu<W: Write>(walls: &[Option<Wall>], span_m: f64, w: &mut W) -> io::Result<()> {
     let (mut pts, mut tris, mut which) = (vec![], vec![], vec![]);
     for (i, w) in walls.iter().enumerate() {
         let Some(w) = w else { continue };
@@ -242,7 +280,7 @@ pub fn walls_vtu(walls: &[Option<Wall>], span_m: f64) -> String {
             which.push(i as f64);
         }
     }
-    triangles_vtu(&pts, &tris, &[("wall", 1, which)])
+    triangles_vtu(w, &pts, &tris, &[("wall", 1, which)])
 }
 
 /// A triangle mesh of an analytic wall (96 segments round).
@@ -301,4 +339,38 @@ fn pvd(frames: &[(f64, String)]) -> String {
         let _ = writeln!(s, "<DataSet timestep=\"{t:.9e}\" group=\"\" part=\"0\" file=\"{f}\"/>");
     }
     s + "</Collection>\n</VTKFile>\n"
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use base64::Engine as _;
+
+    /// The streamed array is the base64 of the whole raw block (count header, then values),
+    /// as ParaView reads it, for lengths on both sides of the 4 KiB staging buffer.
+    #[test]
+    fn a_streamed_array_is_the_base64_of_its_raw_block() {
+        for n in [0usize, 1, 2, 3, 511, 512, 513, 1500] {
+            let v: Vec<f64> = (0..n).map(|k| (k as f64).sin() * 1e-3).collect();
+            let mut raw = (8 * n as u64).to_le_bytes().to_vec();
+            raw.extend(v.iter().flat_map(|x| x.to_le_bytes()));
+            let mut out = vec![];
+            binary(&mut out, 8 * n, v.iter().map(|x| x.to_le_bytes()), 8).unwrap();
+            assert_eq!(
+                String::from_utf8(out).unwrap(),
+                base64::engine::general_purpose::STANDARD.encode(&raw),
+                "n = {n}"
+            );
+            let mut out = vec![];
+            let types = vec![5u8; n];
+            binary(&mut out, n, types.iter().map(|&t| [t, 0, 0, 0, 0, 0, 0, 0]), 1).unwrap();
+            let mut raw = (n as u64).to_le_bytes().to_vec();
+            raw.extend(&types);
+            assert_eq!(
+                String::from_utf8(out).unwrap(),
+                base64::engine::general_purpose::STANDARD.encode(&raw),
+                "u8, n = {n}"
+            );
+        }
+    }
 }
