@@ -22,8 +22,8 @@ use std::io::{Seek, SeekFrom, Write};
 use std::path::{Path, PathBuf};
 
 /// Version of the checkpoint format; bump it whenever a saved type or the meaning of a saved
-/// value changes (6: the engine's snapshot follows the other fields instead of being one).
-pub const FORMAT_VERSION: u32 = 6;
+/// value changes (7: the sphere engine saves wall history for the particles near a wall only).
+pub const FORMAT_VERSION: u32 = 7;
 /// First bytes of every checkpoint file.
 pub const MAGIC: &[u8; 8] = b"HDEMCKPT";
 /// Checkpoints kept in a run's folder (older ones are deleted after a new one is in place).

@@ -20,7 +20,7 @@ use super::{Engine, EngineError, Frame, InsertReport, NewParticle, ParticleId, S
 use crate::geometry::Wall;
 use crate::scene::schema::RollingModel;
 use crate::scene::Scene;
-use state::Particles;
+use state::{NearWalls, Particles};
 use std::borrow::Cow;
 
 /// f64 3-vector.
@@ -49,6 +49,7 @@ struct EngineWall {
 struct Snapshot<'a> {
     p: Cow<'a, Particles>,
     lists: Cow<'a, PairLists>,
+    near: Cow<'a, NearWalls>,
     walls_active: Vec<bool>,
     rebuild_needed: bool,
     time_s: f64,
@@ -74,9 +75,9 @@ pub struct SphereEngine {
     lists: PairLists,
     /// What each pair's partner receives (zero while the pair is apart).
     reaction: Vec<Reaction>,
-    /// Whether each particle can touch an active wall before the next list rebuild (only
-    /// these are tested against the walls: [`SphereEngine::mark_near_walls`]).
-    near_wall: Vec<bool>,
+    /// The particles that can touch an active wall before the next list rebuild, with their
+    /// wall history (only these are tested against the walls: [`SphereEngine::mark_near_walls`]).
+    near: NearWalls,
     classes: Vec<ClassInfo>,
     walls: Vec<EngineWall>,
     /// Contact constants by class pair, `[ci * n_class + cj]`.
@@ -158,7 +159,7 @@ impl SphereEngine {
             p: Particles::default(),
             lists: PairLists::new(0, with_theta),
             reaction: vec![],
-            near_wall: vec![],
+            near: NearWalls::default(),
             classes,
             wall_force: vec![V3::zeros(); walls.len()],
             walls,
@@ -182,7 +183,7 @@ impl SphereEngine {
         self.p.bytes()
             + self.lists.bytes()
             + self.reaction.capacity() * std::mem::size_of::<Reaction>()
-            + self.near_wall.capacity()
+            + self.near.bytes()
     }
 
     /// Pairs currently in the Verlet lists.
@@ -277,6 +278,7 @@ impl Engine for SphereEngine {
             // Borrowed: a checkpoint of a large charge does not copy its particles and pairs.
             p: Cow::Borrowed(&self.p),
             lists: Cow::Borrowed(&self.lists),
+            near: Cow::Borrowed(&self.near),
             walls_active: self.walls.iter().map(|w| w.active).collect(),
             rebuild_needed: self.rebuild_needed,
             time_s: self.time_s,
@@ -296,7 +298,10 @@ impl Engine for SphereEngine {
         if s.walls_active.len() != self.walls.len() || s.wall_force.len() != self.walls.len() {
             return Err(bad(format!("{} walls saved, the scene has {}", s.walls_active.len(), self.walls.len())));
         }
-        if s.p.class.iter().any(|&c| c as usize >= self.n_class) || s.lists.start.len() != s.p.len() + 1 {
+        if s.p.class.iter().any(|&c| c as usize >= self.n_class)
+            || s.lists.start.len() != s.p.len() + 1
+            || !s.near.fits(s.p.len())
+        {
             return Err(bad("particle classes or contact lists do not fit the scene".into()));
         }
         for (w, a) in self.walls.iter_mut().zip(&s.walls_active) {
@@ -311,7 +316,7 @@ impl Engine for SphereEngine {
         self.next_id = s.next_id;
         self.wall_force = s.wall_force.into_owned();
         self.rebuilds = s.rebuilds;
-        self.mark_near_walls();
+        self.near = s.near.into_owned();
         Ok(())
     }
 

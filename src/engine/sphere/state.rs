@@ -1,4 +1,5 @@
-//! Particle state of the sphere engine, struct-of-arrays, f64, SI.
+//! Particle state of the sphere engine, struct-of-arrays, f64, SI, and the wall-contact
+//! history of the particles near a wall.
 
 use super::V3;
 use crate::engine::wall_contact::WallHistory;
@@ -72,8 +73,6 @@ particle_columns! {
     m: f64,
     /// Centres at the last list rebuild, m.
     x_build: V3,
-    /// Wall-contact history.
-    wall_hist: WallHistory,
 }
 
 fn keep<T: Copy>(v: &mut Vec<T>, map: &[Option<u32>]) {
@@ -114,7 +113,6 @@ impl Particles {
         self.r.push(radius_m);
         self.m.push(mass_kg);
         self.x_build.push(v3(np.position_m));
-        self.wall_hist.push(WallHistory::default());
         debug_assert!(self.rows_agree(), "push missed a column");
     }
 
@@ -156,5 +154,61 @@ impl Particles {
         out.mass_kg.clone_from(&self.m);
         out.inertia_kg_m2.clear();
         out.inertia_kg_m2.extend(self.m.iter().zip(&self.r).map(|(m, r)| 0.4 * m * r * r));
+    }
+}
+
+/// The particles that can touch an active wall before the next list rebuild, and their
+/// wall-contact history. Every other particle holds no wall contact, so it keeps no history:
+/// a particle out of every wall's reach gets its history cleared at its first step there, and
+/// starts a new one from nothing when it comes back.
+#[derive(Debug, Clone, Default, Serialize, Deserialize)]
+pub struct NearWalls {
+    /// Their particle indices, ascending.
+    pub index: Vec<u32>,
+    /// Their ids (the history follows a particle through renumbering and removals).
+    pub id: Vec<ParticleId>,
+    /// Their wall-contact history.
+    pub hist: Vec<WallHistory>,
+}
+
+impl NearWalls {
+    /// Replaces the set by the particles `near` marks (one flag per particle of `ids`), each
+    /// keeping the history it held if it was in the set before.
+    pub fn remark(&mut self, near: impl Iterator<Item = bool>, ids: &[ParticleId]) {
+        let kept: std::collections::HashMap<ParticleId, WallHistory> = self
+            .id
+            .iter()
+            .zip(&self.hist)
+            .filter(|(_, h)| **h != WallHistory::default())
+            .map(|(i, h)| (*i, *h))
+            .collect();
+        self.index.clear();
+        self.index.extend(near.enumerate().filter(|(_, n)| *n).map(|(i, _)| i as u32));
+        self.id.clear();
+        self.id.extend(self.index.iter().map(|&i| ids[i as usize]));
+        self.hist.clear();
+        self.hist.extend(self.id.iter().map(|i| kept.get(i).copied().unwrap_or_default()));
+    }
+
+    /// The entries of the particles `lo..hi` (a range of the ascending index list).
+    pub fn range(&self, lo: usize, hi: usize) -> std::ops::Range<usize> {
+        let a = self.index.partition_point(|&i| (i as usize) < lo);
+        let b = self.index.partition_point(|&i| (i as usize) < hi);
+        a..b
+    }
+
+    /// Whether the set fits `n` particles (indices in range, one id and history each).
+    pub fn fits(&self, n: usize) -> bool {
+        self.id.len() == self.index.len()
+            && self.hist.len() == self.index.len()
+            && self.index.windows(2).all(|w| w[0] < w[1])
+            && self.index.last().is_none_or(|&i| (i as usize) < n)
+    }
+
+    /// Bytes held.
+    pub fn bytes(&self) -> usize {
+        self.index.capacity() * 4
+            + self.id.capacity() * std::mem::size_of::<ParticleId>()
+            + self.hist.capacity() * std::mem::size_of::<WallHistory>()
     }
 }

@@ -111,16 +111,18 @@ impl SphereEngine {
     /// within half a skin of one at their positions of the last rebuild, since no particle
     /// moves farther than that in between (the rebuild criterion), and the distance to a wall
     /// changes no faster than the position. The margin is widened by 1% against rounding.
+    /// Only these are tested against the walls, and only these keep wall history.
     pub(super) fn mark_near_walls(&mut self) {
         let reach = 0.505 * self.skin_m;
         let walls = &self.walls;
-        self.near_wall.clear();
+        let mut flags: Vec<bool> = Vec::with_capacity(self.p.len());
         self.p
             .x_build
             .par_iter()
             .zip(self.p.r.par_iter())
             .map_init(Vec::new, |tmp, (x, r)| walls.iter().any(|w| w.active && w.wall.may_touch(x, r + reach, tmp)))
-            .collect_into_vec(&mut self.near_wall);
+            .collect_into_vec(&mut flags);
+        self.near.remark(flags.into_iter(), &self.p.id);
     }
 
     /// Renumbers particles in linked-cell order so that neighbours sit close in memory.
@@ -205,14 +207,16 @@ impl SphereEngine {
         let owners = block_starts(n);
         let (x, r, m, cls) = (&self.p.x, &self.p.r, &self.p.m, &self.p.class);
         let (rev_start, rev_pair) = (&self.lists.rev_start, &self.lists.rev_pair);
-        let (reaction, near_wall) = (&self.reaction, &self.near_wall);
+        let reaction = &self.reaction;
+        let near_index = &self.near.index;
         let (consts, nm, walls, g) = (&self.wall_consts, self.n_mat, &self.walls, self.gravity);
         let nw = walls.len();
+        let near_ends: Vec<usize> = owners.iter().map(|&o| self.near.range(0, o).end).collect();
         let f_b = split_at_ends(&mut self.p.f, &owners);
         let t_b = split_at_ends(&mut self.p.t, &owners);
         let v_b = split_at_ends(&mut self.p.v, &owners);
         let w_b = split_at_ends(&mut self.p.w, &owners);
-        let h_b = split_at_ends(&mut self.p.wall_hist, &owners);
+        let h_b = split_at_ends(&mut self.near.hist, &near_ends);
         f_b.into_par_iter()
             .zip(t_b)
             .zip(v_b)
@@ -221,6 +225,7 @@ impl SphereEngine {
             .enumerate()
             .map(|(b, ((((fb, tb), vb), wb), hb))| {
                 let lo = owners[b];
+                let near = &near_index[near_ends[b]..near_ends[b + 1]];
                 let mut st = BlockStats { wall_force: vec![V3::zeros(); nw], ..Default::default() };
                 let mut hits: Vec<(u16, WallHit)> = Vec::with_capacity(8);
                 let mut tmp: Vec<WallHit> = Vec::with_capacity(4);
@@ -231,44 +236,48 @@ impl SphereEngine {
                     let rev = &rev_pair[rev_start[i] as usize..rev_start[i + 1] as usize];
                     (fb[k], tb[k]) = gather(fb[k] + g * m[i], tb[k], rev, reaction);
                 }
+                // Cursor into this block's particles near a wall (ascending, like k).
+                let mut s = 0;
                 for k in 0..fb.len() {
                     let i = lo + k;
-                    hits.clear();
-                    // A particle not marked cannot reach a wall (unmarked ones, if any, are
-                    // tested).
-                    let near = near_wall.get(i).copied().unwrap_or(true);
-                    for (wi, wall) in walls.iter().enumerate() {
-                        if near && wall.active {
-                            tmp.clear();
-                            wall.wall.contacts(&x[i], r[i], &mut tmp);
-                            hits.extend(tmp.iter().map(|h| (wi as u16, *h)));
-                        }
-                    }
-                    let consts_i = |wi: u16| &consts[cls[i] as usize * nm + walls[wi as usize].material as usize];
-                    let (fi, ti) = ball_on_walls(
-                        &mut hits,
-                        consts_i,
-                        (x[i], r[i]),
-                        vb[k],
-                        wb[k],
-                        &mut hb[k],
-                        dt,
-                        (fb[k], tb[k]),
-                        |wi: u16, c: &ContactOut, overlap: f64| {
-                            st.wall_force[wi as usize] -= c.f;
-                            st.contacts += 1;
-                            let ratio = overlap / (2.0 * r[i]);
-                            if ratio > st.max_ratio {
-                                st.max_ratio = ratio;
-                                st.max_at = i;
-                                st.max_with = -(wi as i64) - 1;
+                    let (mut fi, mut ti) = (fb[k], tb[k]);
+                    // A particle not marked cannot reach a wall: it keeps its force and torque.
+                    if near.get(s) == Some(&(i as u32)) {
+                        hits.clear();
+                        for (wi, wall) in walls.iter().enumerate() {
+                            if wall.active {
+                                tmp.clear();
+                                wall.wall.contacts(&x[i], r[i], &mut tmp);
+                                hits.extend(tmp.iter().map(|h| (wi as u16, *h)));
                             }
-                        },
-                    );
+                        }
+                        let consts_i = |wi: u16| &consts[cls[i] as usize * nm + walls[wi as usize].material as usize];
+                        (fi, ti) = ball_on_walls(
+                            &mut hits,
+                            consts_i,
+                            (x[i], r[i]),
+                            vb[k],
+                            wb[k],
+                            &mut hb[s],
+                            dt,
+                            (fi, ti),
+                            |wi: u16, c: &ContactOut, overlap: f64| {
+                                st.wall_force[wi as usize] -= c.f;
+                                st.contacts += 1;
+                                let ratio = overlap / (2.0 * r[i]);
+                                if ratio > st.max_ratio {
+                                    st.max_ratio = ratio;
+                                    st.max_at = i;
+                                    st.max_with = -(wi as i64) - 1;
+                                }
+                            },
+                        );
+                        s += 1;
+                    }
                     fb[k] = fi;
                     tb[k] = ti;
-                    // New velocities from registers: read back from memory, stored in pieces,
-                    // they stalled the processor's store forwarding.
+                    // The new velocities from the values in registers, not read back from the
+                    // arrays just written.
                     let [kv, kw] = kick[cls[i] as usize];
                     let v_new = vb[k] + fi * kv;
                     let w_new = wb[k] + ti * kw;
