@@ -50,11 +50,11 @@ pub struct V<L> {
 impl<L: Lane> V<L> {
     /// Lane l gets `v[l]`.
     #[inline(always)]
-    pub fn from_lanes(v: [[f64; 3]; LANES]) -> Self {
+    pub fn from_lanes(t: L::Token, v: [[f64; 3]; LANES]) -> Self {
         V {
-            x: L::from_lanes([v[0][0], v[1][0], v[2][0], v[3][0]]),
-            y: L::from_lanes([v[0][1], v[1][1], v[2][1], v[3][1]]),
-            z: L::from_lanes([v[0][2], v[1][2], v[2][2], v[3][2]]),
+            x: L::from_lanes(t, [v[0][0], v[1][0], v[2][0], v[3][0]]),
+            y: L::from_lanes(t, [v[0][1], v[1][1], v[2][1], v[3][1]]),
+            z: L::from_lanes(t, [v[0][2], v[1][2], v[2][2], v[3][2]]),
         }
     }
 
@@ -66,8 +66,8 @@ impl<L: Lane> V<L> {
     }
 
     #[inline(always)]
-    fn zero() -> Self {
-        V { x: L::splat(0.0), y: L::splat(0.0), z: L::splat(0.0) }
+    fn zero(t: L::Token) -> Self {
+        V { x: L::splat(t, 0.0), y: L::splat(t, 0.0), z: L::splat(t, 0.0) }
     }
 
     #[inline(always)]
@@ -157,30 +157,33 @@ pub struct K4<L: Lane> {
     pub mu_r: L,
     /// Lanes with CDT rolling resistance (else none).
     pub cdt: L::Mask,
+    /// The lanes' token, for the kernel's constants.
+    pub t: L::Token,
 }
 
 impl<L: Lane> K4<L> {
     /// The same constants in every lane.
     #[inline(always)]
-    pub fn splat(pc: &PairConst) -> Self {
+    pub fn splat(t: L::Token, pc: &PairConst) -> Self {
         debug_assert!(pc.rolling != RollingModel::Epsd);
         K4 {
-            kn: L::splat(pc.kn),
-            cn: L::splat(pc.cn),
-            kt: L::splat(pc.kt),
-            ct: L::splat(pc.ct),
-            mu: L::splat(pc.mu),
-            mu_r: L::splat(pc.mu_r),
-            cdt: L::mask([pc.rolling == RollingModel::Cdt; LANES]),
+            kn: L::splat(t, pc.kn),
+            cn: L::splat(t, pc.cn),
+            kt: L::splat(t, pc.kt),
+            ct: L::splat(t, pc.ct),
+            mu: L::splat(t, pc.mu),
+            mu_r: L::splat(t, pc.mu_r),
+            cdt: L::mask(t, [pc.rolling == RollingModel::Cdt; LANES]),
+            t,
         }
     }
 
     /// Each lane's own constants.
     #[inline(always)]
-    pub fn gather(pc: [&PairConst; LANES]) -> Self {
+    pub fn gather(t: L::Token, pc: [&PairConst; LANES]) -> Self {
         debug_assert!(pc.iter().all(|p| p.rolling != RollingModel::Epsd));
         // Lane by lane: `array::map` is not inlined into the AVX2 build.
-        let f = |g: fn(&PairConst) -> f64| L::from_lanes([g(pc[0]), g(pc[1]), g(pc[2]), g(pc[3])]);
+        let f = |g: fn(&PairConst) -> f64| L::from_lanes(t, [g(pc[0]), g(pc[1]), g(pc[2]), g(pc[3])]);
         let cdt = |l: usize| pc[l].rolling == RollingModel::Cdt;
         K4 {
             kn: f(|p| p.kn),
@@ -189,7 +192,8 @@ impl<L: Lane> K4<L> {
             ct: f(|p| p.ct),
             mu: f(|p| p.mu),
             mu_r: f(|p| p.mu_r),
-            cdt: L::mask([cdt(0), cdt(1), cdt(2), cdt(3)]),
+            cdt: L::mask(t, [cdt(0), cdt(1), cdt(2), cdt(3)]),
+            t,
         }
     }
 }
@@ -198,9 +202,10 @@ impl<L: Lane> K4<L> {
 /// lane repeats, with n = d (1 / |d|) as the pair pass computes it).
 #[inline(always)]
 pub fn kernel<L: Lane>(a: &In4<L>, k: &K4<L>, dt: f64) -> Out4 {
+    let t = k.t;
     let d = a.d;
     let dist = d.dot(d).sqrt();
-    let n = d.scale(L::splat(1.0) / dist);
+    let n = d.scale(L::splat(t, 1.0) / dist);
     let (ri, rj) = (a.ri, a.rj);
     let overlap = ri + rj - dist;
     let (vi, wi, vj, wj) = (a.vi, a.wi, a.vj, a.wj);
@@ -210,13 +215,13 @@ pub fn kernel<L: Lane>(a: &In4<L>, k: &K4<L>, dt: f64) -> Out4 {
     let s = overlap.sqrt();
     let q = s.sqrt();
     let fn_raw = k.kn * overlap * s + k.cn * q * vn;
-    let zero = L::splat(0.0);
+    let zero = L::splat(t, 0.0);
     let fn_n = L::pick(fn_raw.gt(zero), fn_raw, zero);
     let st = k.kt * s;
-    let x = rotate_into_plane(a.xi, n);
-    let dt = L::splat(dt);
+    let x = rotate_into_plane(t, a.xi, n);
+    let dt = L::splat(t, dt);
     let x = V { x: x.x + vt.x * dt, y: x.y + vt.y * dt, z: x.z + vt.z * dt };
-    let (ft, x) = mindlin_force(x, vt, st, k.ct * q, k.mu * fn_n);
+    let (ft, x) = mindlin_force(t, x, vt, st, k.ct * q, k.mu * fn_n);
     let f = ft.sub(n.scale(fn_n));
     let c = n.cross(ft);
     let mut ti = c.scale(ri);
@@ -226,7 +231,7 @@ pub fn kernel<L: Lane>(a: &In4<L>, k: &K4<L>, dt: f64) -> Out4 {
         let w_roll = w_rel.sub(n.scale(w_rel.dot(n)));
         let w = w_roll.dot(w_roll).sqrt();
         let kr = -k.mu_r * fn_n / w;
-        let m = V::pick(w.le(L::splat(1.0e-12)), V::zero(), w_roll.scale(kr));
+        let m = V::pick(w.le(L::splat(t, 1.0e-12)), V::zero(t), w_roll.scale(kr));
         ti = V::pick(k.cdt, ti.add(m.scale(ri)), ti);
         tj = V::pick(k.cdt, tj.sub(m.scale(rj)), tj);
     }
@@ -242,18 +247,21 @@ pub fn kernel<L: Lane>(a: &In4<L>, k: &K4<L>, dt: f64) -> Out4 {
 /// [`crate::material::tangential::rotate_into_plane`] per lane. The exact rescaling (a square
 /// root) is computed only when some lane needs it: in a bed at rest no contact does.
 #[inline(always)]
-fn rotate_into_plane<L: Lane>(xi: V<L>, n: V<L>) -> V<L> {
+fn rotate_into_plane<L: Lane>(t: L::Token, xi: V<L>, n: V<L>) -> V<L> {
     let d = xi.dot(n);
     let p = xi.sub(n.scale(d));
     let new2 = p.dot(p);
     let lost = d * d;
-    let zero = L::splat(0.0);
+    let zero = L::splat(t, 0.0);
     let eps = lost / new2;
-    let taylor = L::splat(1.0) + L::splat(0.5) * eps;
-    let small = eps.lt(L::splat(1e-6));
+    let taylor = L::splat(t, 1.0) + L::splat(t, 0.5) * eps;
+    let small = eps.lt(L::splat(t, 1e-6));
     let rotated = L::and(new2.gt(zero), lost.gt(zero));
-    let s =
-        if L::any(L::and_not(rotated, small)) { L::pick(small, taylor, (L::splat(1.0) + eps).sqrt()) } else { taylor };
+    let s = if L::any(L::and_not(rotated, small)) {
+        L::pick(small, taylor, (L::splat(t, 1.0) + eps).sqrt())
+    } else {
+        taylor
+    };
     V::pick(rotated, p.scale(s), p)
 }
 
@@ -261,7 +269,7 @@ fn rotate_into_plane<L: Lane>(xi: V<L>, n: V<L>) -> V<L> {
 /// capped force and the reset spring (a square root and four divisions) are computed only when
 /// some lane slips.
 #[inline(always)]
-fn mindlin_force<L: Lane>(x: V<L>, vt: V<L>, st: L, gamma_t: L, cap: L) -> (V<L>, V<L>) {
+fn mindlin_force<L: Lane>(t: L::Token, x: V<L>, vt: V<L>, st: L, gamma_t: L, cap: L) -> (V<L>, V<L>) {
     let f = V { x: -st * x.x - gamma_t * vt.x, y: -st * x.y - gamma_t * vt.y, z: -st * x.z - gamma_t * vt.z };
     let f2 = f.dot(f);
     let slip = f2.gt(cap * cap);
@@ -271,12 +279,14 @@ fn mindlin_force<L: Lane>(x: V<L>, vt: V<L>, st: L, gamma_t: L, cap: L) -> (V<L>
     let capped = f.scale(cap / f2.sqrt());
     let reset = V { x: -capped.x / st, y: -capped.y / st, z: -capped.z / st };
     let f = V::pick(slip, capped, f);
-    let x = V::pick(L::and(slip, st.gt(L::splat(0.0))), reset, x);
+    let x = V::pick(L::and(slip, st.gt(L::splat(t, 0.0))), reset, x);
     (f, x)
 }
 
 #[cfg(test)]
 mod tests {
+    #[cfg(target_arch = "x86_64")]
+    use super::super::simd::Avx2;
     use super::super::V3;
     use super::*;
     use crate::material::contact::{evaluate, Law, Other, PairConst};
@@ -330,20 +340,20 @@ mod tests {
     /// The kernel on four contacts, their inputs put into registers as the pair pass does;
     /// `uniform` takes lane 0's constants for every lane.
     #[inline(always)]
-    fn run<L: Lane>(c: &[Case], uniform: bool, dt: f64) -> Out4 {
+    fn run<L: Lane>(t: L::Token, c: &[Case], uniform: bool, dt: f64) -> Out4 {
         let a = |v: &V3| [v.x, v.y, v.z];
-        let each = |k: usize| V::<L>::from_lanes([0, 1, 2, 3].map(|l| a(&c[l].1[k])));
+        let each = |k: usize| V::<L>::from_lanes(t, [0, 1, 2, 3].map(|l| a(&c[l].1[k])));
         let inp = In4 {
             d: each(0),
             vi: each(1),
             wi: each(2),
             vj: each(3),
             wj: each(4),
-            xi: V::from_lanes([0, 1, 2, 3].map(|l| c[l].4)),
-            ri: L::from_lanes([0, 1, 2, 3].map(|l| c[l].2)),
-            rj: L::from_lanes([0, 1, 2, 3].map(|l| c[l].3)),
+            xi: V::from_lanes(t, [0, 1, 2, 3].map(|l| c[l].4)),
+            ri: L::from_lanes(t, [0, 1, 2, 3].map(|l| c[l].2)),
+            rj: L::from_lanes(t, [0, 1, 2, 3].map(|l| c[l].3)),
         };
-        let k = if uniform { K4::splat(&c[0].0) } else { K4::gather([&c[0].0, &c[1].0, &c[2].0, &c[3].0]) };
+        let k = if uniform { K4::splat(t, &c[0].0) } else { K4::gather(t, [&c[0].0, &c[1].0, &c[2].0, &c[3].0]) };
         kernel(&inp, &k, dt)
     }
 
@@ -387,26 +397,27 @@ mod tests {
 
     #[test]
     fn portable_lanes_are_bit_identical_to_the_scalar_kernel() {
-        check_lanes(run::<Portable>, false);
-        check_lanes(run::<Portable>, true);
+        check_lanes(|c, u, dt| run::<Portable>((), c, u, dt), false);
+        check_lanes(|c, u, dt| run::<Portable>((), c, u, dt), true);
     }
 
+    /// [`run`] compiled for AVX2, as the pair pass's AVX2 build is.
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
-    fn run_avx(c: &[Case], uniform: bool, dt: f64) -> Out4 {
-        run::<Avx>(c, uniform, dt)
+    fn run_avx(t: Avx2, c: &[Case], uniform: bool, dt: f64) -> Out4 {
+        run::<Avx>(t, c, uniform, dt)
     }
 
     #[cfg(target_arch = "x86_64")]
     #[test]
     fn avx_lanes_are_bit_identical_to_the_scalar_kernel() {
-        if !std::is_x86_feature_detected!("avx2") {
+        let Some(t) = Avx2::detect() else {
             eprintln!("no AVX2 on this processor: nothing to check");
             return;
-        }
-        // SAFETY: AVX2 is present (checked above).
-        check_lanes(|c, u, dt| unsafe { run_avx(c, u, dt) }, false);
+        };
+        // SAFETY: the token proves the processor has AVX2.
+        check_lanes(|c, u, dt| unsafe { run_avx(t, c, u, dt) }, false);
         // SAFETY: as above.
-        check_lanes(|c, u, dt| unsafe { run_avx(c, u, dt) }, true);
+        check_lanes(|c, u, dt| unsafe { run_avx(t, c, u, dt) }, true);
     }
 }

@@ -74,7 +74,7 @@ impl SphereEngine {
         let re_b = split_at_ends(&mut self.reaction, &pairs);
         let f_b = split_at_ends(&mut self.p.f, &owners);
         let t_b = split_at_ends(&mut self.p.t, &owners);
-        let avx2 = has_avx2();
+        let simd = simd();
         xi_b.into_par_iter()
             .zip(th_b)
             .zip(re_b)
@@ -82,7 +82,7 @@ impl SphereEngine {
             .enumerate()
             .map(|(b, (((xi, theta), reaction), ((f, t), active)))| {
                 let blk = Block { lo: owners[b], pa: pairs[b], f, t, xi, theta, active, reaction };
-                run_block(&sh, blk, avx2)
+                run_block(&sh, blk, simd)
             })
             .collect::<Vec<_>>()
             .into_iter()
@@ -90,42 +90,45 @@ impl SphereEngine {
     }
 }
 
-/// Whether this processor runs the AVX2 build of the block function.
-fn has_avx2() -> bool {
+/// The lanes this processor runs: AVX2's token if it has it.
+#[cfg(target_arch = "x86_64")]
+type Simd = Option<super::simd::Avx2>;
+/// The lanes this processor runs: the portable ones only.
+#[cfg(not(target_arch = "x86_64"))]
+type Simd = ();
+
+/// The lanes this processor runs (the feature check, once per pass).
+fn simd() -> Simd {
     #[cfg(target_arch = "x86_64")]
     {
-        std::is_x86_feature_detected!("avx2")
-    }
-    #[cfg(not(target_arch = "x86_64"))]
-    {
-        false
+        super::simd::Avx2::detect()
     }
 }
 
-fn run_block(sh: &Shared, blk: Block, avx2: bool) -> BlockStats {
+fn run_block(sh: &Shared, blk: Block, simd: Simd) -> BlockStats {
     #[cfg(target_arch = "x86_64")]
-    if avx2 {
-        // SAFETY: the processor supports AVX2 (checked by `has_avx2`).
-        return unsafe { block_avx2(sh, blk) };
+    if let Some(t) = simd {
+        // SAFETY: the token proves the processor has AVX2, which `block_avx2` is compiled for.
+        return unsafe { block_avx2(t, sh, blk) };
     }
-    let _ = avx2;
-    block::<Portable>(sh, blk)
+    let _ = simd;
+    block::<Portable>((), sh, blk)
 }
 
-/// [`block`] compiled for AVX2.
+/// [`block`] compiled for AVX2, so that the lanes' intrinsics are inlined.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-fn block_avx2(sh: &Shared, blk: Block) -> BlockStats {
-    block::<super::lanes::Avx>(sh, blk)
+fn block_avx2(t: super::simd::Avx2, sh: &Shared, blk: Block) -> BlockStats {
+    block::<super::lanes::Avx>(t, sh, blk)
 }
 
 /// Both sweeps over one block.
 #[inline(always)]
-fn block<L: Lane>(sh: &Shared, mut blk: Block) -> BlockStats {
+fn block<L: Lane>(t: L::Token, sh: &Shared, mut blk: Block) -> BlockStats {
     // Not `with_borrow_mut`: a closure would not be compiled for AVX2, nor the kernel in it.
     let mut buf = SCRATCH.take();
     let m = touching_pairs(sh, &mut blk, &mut buf);
-    let st = contacts::<L>(sh, &mut blk, &buf.touching[..m]);
+    let st = contacts::<L>(t, sh, &mut blk, &buf.touching[..m]);
     SCRATCH.set(buf);
     st
 }
@@ -147,7 +150,7 @@ thread_local! {
 
 /// Second sweep: the touching pairs' forces.
 #[inline(always)]
-fn contacts<L: Lane>(sh: &Shared, blk: &mut Block, touching: &[(u32, u32)]) -> BlockStats {
+fn contacts<L: Lane>(t: L::Token, sh: &Shared, blk: &mut Block, touching: &[(u32, u32)]) -> BlockStats {
     let mut st = BlockStats { contacts: touching.len(), ..Default::default() };
     if sh.with_theta {
         for &(k, lp) in touching {
@@ -155,9 +158,9 @@ fn contacts<L: Lane>(sh: &Shared, blk: &mut Block, touching: &[(u32, u32)]) -> B
         }
     } else {
         // One pair of classes (a bed of one size): the constants are set once for the block.
-        let uniform = (sh.consts.len() == 1).then(|| K4::<L>::splat(&sh.consts[0]));
+        let uniform = (sh.consts.len() == 1).then(|| K4::<L>::splat(t, &sh.consts[0]));
         for group in touching.chunks(LANES) {
-            four_contacts::<L>(sh, blk, group, uniform.as_ref(), &mut st);
+            four_contacts::<L>(t, sh, blk, group, uniform.as_ref(), &mut st);
         }
     }
     st
@@ -242,6 +245,7 @@ fn one_contact(sh: &Shared, blk: &mut Block, k: usize, lp: usize, st: &mut Block
 /// short group repeats its first contact in the spare lanes and drops their results.
 #[inline(always)]
 fn four_contacts<L: Lane>(
+    t: L::Token,
     sh: &Shared,
     blk: &mut Block,
     group: &[(u32, u32)],
@@ -256,21 +260,21 @@ fn four_contacts<L: Lane>(
     let a = |v: V3| [v.x, v.y, v.z];
     // Lane by lane through `by_lane`: `array::map` is not inlined into the AVX2 build.
     let inp = In4 {
-        d: V::<L>::from_lanes(by_lane(&ls, |(_, _, i, j)| a(sh.x[j] - sh.x[i]))),
-        vi: V::from_lanes(by_lane(&ls, |(_, _, i, _)| a(sh.v[i]))),
-        wi: V::from_lanes(by_lane(&ls, |(_, _, i, _)| a(sh.w[i]))),
-        vj: V::from_lanes(by_lane(&ls, |(_, _, _, j)| a(sh.v[j]))),
-        wj: V::from_lanes(by_lane(&ls, |(_, _, _, j)| a(sh.w[j]))),
-        xi: V::from_lanes(by_lane(&ls, |(_, lp, _, _)| blk.xi[lp])),
-        ri: L::from_lanes(by_lane(&ls, |(_, _, i, _)| sh.r[i])),
-        rj: L::from_lanes(by_lane(&ls, |(_, _, _, j)| sh.r[j])),
+        d: V::<L>::from_lanes(t, by_lane(&ls, |(_, _, i, j)| a(sh.x[j] - sh.x[i]))),
+        vi: V::from_lanes(t, by_lane(&ls, |(_, _, i, _)| a(sh.v[i]))),
+        wi: V::from_lanes(t, by_lane(&ls, |(_, _, i, _)| a(sh.w[i]))),
+        vj: V::from_lanes(t, by_lane(&ls, |(_, _, _, j)| a(sh.v[j]))),
+        wj: V::from_lanes(t, by_lane(&ls, |(_, _, _, j)| a(sh.w[j]))),
+        xi: V::from_lanes(t, by_lane(&ls, |(_, lp, _, _)| blk.xi[lp])),
+        ri: L::from_lanes(t, by_lane(&ls, |(_, _, i, _)| sh.r[i])),
+        rj: L::from_lanes(t, by_lane(&ls, |(_, _, _, j)| sh.r[j])),
     };
     let konst = |i: usize, j: usize| &sh.consts[sh.cls[i] as usize * sh.n_class + sh.cls[j] as usize];
     let gathered;
     let k = match uniform {
         Some(k) => k,
         None => {
-            gathered = K4::gather(by_lane(&ls, |(_, _, i, j)| konst(i, j)));
+            gathered = K4::gather(t, by_lane(&ls, |(_, _, i, j)| konst(i, j)));
             &gathered
         }
     };

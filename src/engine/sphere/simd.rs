@@ -1,7 +1,11 @@
 //! Four f64 lanes for the contact kernel ([`super::lanes`]): the [`Lane`] operations, on plain
-//! arrays ([`Portable`], any processor) or on one AVX register (`Avx`, x86-64 with AVX2, used
-//! only inside the pair pass's AVX2 build). Both perform IEEE operations lane by lane with no
-//! fused multiply-adds, so they give the same bits.
+//! arrays ([`Portable`], any processor) or on one AVX register (`Avx`, x86-64 with AVX2). Both
+//! perform IEEE operations lane by lane with no fused multiply-adds, so they give the same bits.
+//!
+//! Every lane value comes from a constructor that takes the type's [`Lane::Token`]: `()` for
+//! `Portable`, and for `Avx` an `Avx2`, which only `Avx2::detect` makes, on a processor that
+//! has AVX2. So no `Avx` value, and no AVX instruction, can exist where the processor lacks
+//! them: that is what makes the intrinsics' `unsafe` blocks sound.
 
 use std::ops::{Add, Div, Mul, Neg, Sub};
 
@@ -17,10 +21,12 @@ pub trait Lane:
 {
     /// One flag per lane.
     type Mask: Copy;
+    /// Proof that this processor runs these lanes' instructions.
+    type Token: Copy;
     /// The same value in every lane.
-    fn splat(a: f64) -> Self;
+    fn splat(t: Self::Token, a: f64) -> Self;
     /// Four values held in registers (no round trip through memory).
-    fn from_lanes(a: A4) -> Self;
+    fn from_lanes(t: Self::Token, a: A4) -> Self;
     /// Stores four values.
     fn store(self, to: &mut A4);
     /// Square root per lane.
@@ -32,7 +38,7 @@ pub trait Lane:
     /// `a <= b` per lane.
     fn le(self, o: Self) -> Self::Mask;
     /// Flags from booleans.
-    fn mask(b: [bool; LANES]) -> Self::Mask;
+    fn mask(t: Self::Token, b: [bool; LANES]) -> Self::Mask;
     /// Both flags.
     fn and(a: Self::Mask, b: Self::Mask) -> Self::Mask;
     /// `a` and not `b`.
@@ -82,12 +88,13 @@ impl Portable {
 
 impl Lane for Portable {
     type Mask = [bool; LANES];
+    type Token = ();
     #[inline(always)]
-    fn splat(a: f64) -> Self {
+    fn splat((): (), a: f64) -> Self {
         Portable([a; LANES])
     }
     #[inline(always)]
-    fn from_lanes(a: A4) -> Self {
+    fn from_lanes((): (), a: A4) -> Self {
         Portable(a)
     }
     #[inline(always)]
@@ -111,7 +118,7 @@ impl Lane for Portable {
         self.cmp(o, |a, b| a <= b)
     }
     #[inline(always)]
-    fn mask(b: [bool; LANES]) -> Self::Mask {
+    fn mask((): (), b: [bool; LANES]) -> Self::Mask {
         b
     }
     #[inline(always)]
@@ -134,13 +141,14 @@ impl Lane for Portable {
 }
 
 #[cfg(target_arch = "x86_64")]
-pub use avx::Avx;
+pub use avx::{Avx, Avx2};
 
 #[cfg(target_arch = "x86_64")]
 mod avx {
-    //! Four f64 in one AVX register. Every method calls AVX intrinsics, so this type may only
-    //! be used inside functions compiled with `#[target_feature(enable = "avx2")]` that run on
-    //! a processor that has it (the pair pass checks, then calls its AVX2 build).
+    //! Four f64 in one AVX register. Every method calls AVX intrinsics, which are sound only
+    //! on a processor with AVX: an `Avx` is made only from an [`Avx2`] token, and a token only
+    //! by [`Avx2::detect`] on a processor that has AVX2. For speed, the code that uses it is
+    //! compiled with `#[target_feature(enable = "avx2")]`, so the intrinsics are inlined.
     #![allow(unsafe_code)]
 
     use super::{Lane, A4, LANES};
@@ -151,13 +159,24 @@ mod avx {
     #[derive(Clone, Copy)]
     pub struct Avx(__m256d);
 
+    /// Proof that this processor has AVX2 (and so AVX): made only by [`Avx2::detect`].
+    #[derive(Debug, Clone, Copy)]
+    pub struct Avx2(());
+
+    impl Avx2 {
+        /// The token, if this processor has AVX2.
+        pub fn detect() -> Option<Avx2> {
+            std::is_x86_feature_detected!("avx2").then_some(Avx2(()))
+        }
+    }
+
     macro_rules! op {
         ($tr:ident, $f:ident, $intr:ident) => {
             impl $tr for Avx {
                 type Output = Avx;
                 #[inline(always)]
                 fn $f(self, o: Avx) -> Avx {
-                    // SAFETY: see the module comment (AVX is present where this runs).
+                    // SAFETY: an `Avx` exists, so AVX is present (module comment).
                     Avx(unsafe { $intr(self.0, o.0) })
                 }
             }
@@ -173,74 +192,75 @@ mod avx {
         #[inline(always)]
         fn neg(self) -> Avx {
             // Flips the sign bit, as scalar negation does.
-            // SAFETY: see the module comment.
+            // SAFETY: AVX is present (a token or an `Avx` exists: module comment).
             Avx(unsafe { _mm256_xor_pd(self.0, _mm256_set1_pd(-0.0)) })
         }
     }
 
     impl Lane for Avx {
         type Mask = __m256d;
+        type Token = Avx2;
         #[inline(always)]
-        fn splat(a: f64) -> Self {
-            // SAFETY: see the module comment.
+        fn splat(_: Avx2, a: f64) -> Self {
+            // SAFETY: AVX is present (a token or an `Avx` exists: module comment).
             Avx(unsafe { _mm256_set1_pd(a) })
         }
         #[inline(always)]
-        fn from_lanes(a: A4) -> Self {
-            // SAFETY: see the module comment.
+        fn from_lanes(_: Avx2, a: A4) -> Self {
+            // SAFETY: AVX is present (a token or an `Avx` exists: module comment).
             Avx(unsafe { _mm256_set_pd(a[3], a[2], a[1], a[0]) })
         }
         #[inline(always)]
         fn store(self, to: &mut A4) {
-            // SAFETY: `to` holds four f64; AVX as in the module comment.
+            // SAFETY: `to` holds four f64; AVX is present (module comment).
             unsafe { _mm256_storeu_pd(to.as_mut_ptr(), self.0) }
         }
         #[inline(always)]
         fn sqrt(self) -> Self {
-            // SAFETY: see the module comment.
+            // SAFETY: AVX is present (a token or an `Avx` exists: module comment).
             Avx(unsafe { _mm256_sqrt_pd(self.0) })
         }
         #[inline(always)]
         fn gt(self, o: Self) -> Self::Mask {
             // Ordered and quiet: false for NaN, like `>`.
-            // SAFETY: see the module comment.
+            // SAFETY: AVX is present (a token or an `Avx` exists: module comment).
             unsafe { _mm256_cmp_pd::<_CMP_GT_OQ>(self.0, o.0) }
         }
         #[inline(always)]
         fn lt(self, o: Self) -> Self::Mask {
-            // SAFETY: see the module comment.
+            // SAFETY: AVX is present (a token or an `Avx` exists: module comment).
             unsafe { _mm256_cmp_pd::<_CMP_LT_OQ>(self.0, o.0) }
         }
         #[inline(always)]
         fn le(self, o: Self) -> Self::Mask {
-            // SAFETY: see the module comment.
+            // SAFETY: AVX is present (a token or an `Avx` exists: module comment).
             unsafe { _mm256_cmp_pd::<_CMP_LE_OQ>(self.0, o.0) }
         }
         #[inline(always)]
-        fn mask(b: [bool; LANES]) -> Self::Mask {
+        fn mask(_: Avx2, b: [bool; LANES]) -> Self::Mask {
             let m = |k: usize| -(b[k] as i64);
-            // SAFETY: see the module comment.
+            // SAFETY: AVX is present (a token or an `Avx` exists: module comment).
             unsafe { _mm256_castsi256_pd(_mm256_set_epi64x(m(3), m(2), m(1), m(0))) }
         }
         #[inline(always)]
         fn and(a: Self::Mask, b: Self::Mask) -> Self::Mask {
-            // SAFETY: see the module comment.
+            // SAFETY: AVX is present (a token or an `Avx` exists: module comment).
             unsafe { _mm256_and_pd(a, b) }
         }
         #[inline(always)]
         fn and_not(a: Self::Mask, b: Self::Mask) -> Self::Mask {
             // `_mm256_andnot_pd(x, y)` is (not x) and y.
-            // SAFETY: see the module comment.
+            // SAFETY: AVX is present (a token or an `Avx` exists: module comment).
             unsafe { _mm256_andnot_pd(b, a) }
         }
         #[inline(always)]
         fn any(m: Self::Mask) -> bool {
-            // SAFETY: see the module comment.
+            // SAFETY: AVX is present (a token or an `Avx` exists: module comment).
             unsafe { _mm256_movemask_pd(m) != 0 }
         }
         #[inline(always)]
         fn pick(m: Self::Mask, a: Self, b: Self) -> Self {
-            // SAFETY: see the module comment.
+            // SAFETY: AVX is present (a token or an `Avx` exists: module comment).
             Avx(unsafe { _mm256_blendv_pd(b.0, a.0, m) })
         }
     }
@@ -251,26 +271,19 @@ mod tests {
     use super::*;
 
     /// Lanes put into registers come back in their order, on either type.
-    fn round_trip<L: Lane>() {
+    fn round_trip<L: Lane>(t: L::Token) {
         let a = [1.5, -0.0, f64::MIN_POSITIVE, 3.0e300];
         let mut out = [0.0; LANES];
-        L::from_lanes(a).store(&mut out);
+        L::from_lanes(t, a).store(&mut out);
         assert_eq!(out.map(f64::to_bits), a.map(f64::to_bits));
     }
 
     #[test]
     fn lanes_keep_their_order() {
-        round_trip::<Portable>();
+        round_trip::<Portable>(());
         #[cfg(target_arch = "x86_64")]
-        if std::is_x86_feature_detected!("avx2") {
-            // SAFETY: AVX2 is present (checked above).
-            unsafe { round_trip_avx() };
+        if let Some(t) = Avx2::detect() {
+            round_trip::<Avx>(t);
         }
-    }
-
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2")]
-    fn round_trip_avx() {
-        round_trip::<Avx>();
     }
 }
