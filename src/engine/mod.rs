@@ -211,6 +211,17 @@ pub trait Engine: Send {
     fn restore(&mut self, bytes: &[u8]) -> Result<(), EngineError>;
 }
 
+/// An engine's clock as its snapshot saves it.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Clock {
+    /// Simulated time, s.
+    pub time_s: f64,
+    /// Steps taken.
+    pub steps: u64,
+    /// The id the next inserted particle gets.
+    pub next_id: u64,
+}
+
 /// Overlap over the smaller (equivalent) diameter above which every engine refuses a step as
 /// unstable, rather than run on into nonsense.
 pub const MAX_OVERLAP_RATIO: f64 = 0.5;

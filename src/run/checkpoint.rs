@@ -48,8 +48,10 @@ pub struct RunnerState {
     pub(crate) discharged: Vec<DischargeRecord>,
     /// Particles that left the walls' reach.
     pub(crate) escaped: Vec<DischargeRecord>,
-    /// Particles and mass inserted, kg.
-    pub(crate) inserted: (usize, f64),
+    /// Particles inserted.
+    pub(crate) inserted: usize,
+    /// Mass inserted, kg.
+    pub(crate) inserted_kg: f64,
     /// Placements refused for want of room.
     pub(crate) rejected: usize,
     /// Largest overlap over the smaller diameter seen.
@@ -84,7 +86,8 @@ impl RunnerState {
             samples: vec![],
             discharged: vec![],
             escaped: vec![],
-            inserted: (0, 0.0),
+            inserted: 0,
+            inserted_kg: 0.0,
             rejected: 0,
             max_overlap_ratio: 0.0,
             particle_steps: 0.0,

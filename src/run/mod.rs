@@ -384,8 +384,8 @@ impl<'a> Runner<'a> {
         }
         let rep = self.engine.insert(batch);
         let mass: f64 = batch.iter().map(|p| self.scene.classes[p.class as usize].mass_kg).sum();
-        self.st.inserted.0 += rep.placed;
-        self.st.inserted.1 += mass;
+        self.st.inserted += rep.placed;
+        self.st.inserted_kg += mass;
         self.st.rejected += rep.rejected;
         self.st.energy_ref = None;
     }
@@ -432,15 +432,15 @@ impl<'a> Runner<'a> {
             StageSpec::Fill { .. } => {
                 let total: f64 = self.scene.classes.iter().map(|c| c.fill_count as f64 * c.mass_kg).sum();
                 if total > 0.0 {
-                    self.st.inserted.1 / total
+                    self.st.inserted_kg / total
                 } else {
                     1.0
                 }
             }
             StageSpec::Settle { max_time, .. } => elapsed / max_time,
             StageSpec::Discharge { .. } => {
-                if self.st.inserted.1 > 0.0 {
-                    row.discharged_mass_kg / self.st.inserted.1
+                if self.st.inserted_kg > 0.0 {
+                    row.discharged_mass_kg / self.st.inserted_kg
                 } else {
                     1.0
                 }
@@ -482,7 +482,7 @@ impl<'a> Runner<'a> {
         Summary {
             scene: s.file.name.clone(),
             engine: self.engine.name().to_string(),
-            n_particles: self.st.inserted.0,
+            n_particles: self.st.inserted,
             steps: self.engine.steps(),
             dt: self.dt_s,
             simulated_time: self.engine.time_s(),
@@ -496,11 +496,11 @@ impl<'a> Runner<'a> {
             segregation_index,
             discharge_rate: flow,
             mass_balance: MassBalance {
-                inserted_kg: self.st.inserted.1,
+                inserted_kg: self.st.inserted_kg,
                 in_bin_kg: self.frame.total_mass_kg(),
                 discharged_kg: self.st.discharged.iter().map(|d| d.mass_kg).fold(0.0, |a, b| a + b),
                 escaped_kg: escaped_mass,
-                inserted: self.st.inserted.0,
+                inserted: self.st.inserted,
                 in_bin: self.frame.len(),
                 discharged: self.st.discharged.len(),
                 escaped: self.st.escaped.len(),

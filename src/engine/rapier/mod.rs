@@ -409,7 +409,13 @@ impl Engine for RapierEngine {
     }
 
     fn snapshot(&self) -> Result<Vec<u8>, EngineError> {
-        self.snapshot_bytes()
+        let mut out = vec![];
+        self.write_snapshot_into(&mut out)?;
+        Ok(out)
+    }
+
+    fn write_snapshot(&self, out: &mut dyn std::io::Write) -> Result<(), EngineError> {
+        self.write_snapshot_into(out)
     }
 
     fn restore(&mut self, bytes: &[u8]) -> Result<(), EngineError> {

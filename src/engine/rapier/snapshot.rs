@@ -3,35 +3,28 @@
 //! data (slots, walls present, EPSD springs, the one-step-late rolling torques).
 
 use super::{Body, RapierEngine};
-use crate::engine::{EngineError, ParticleId};
+use crate::engine::{Clock, EngineError, ParticleId};
 use rapier3d_f64::glamx::DVec3;
 use rapier3d_f64::prelude::*;
 use serde::{Deserialize, Serialize};
 
 type Spring = ((ColliderHandle, ColliderHandle), [f64; 3]);
 
-/// What is written (borrowed, so the world is not copied).
-#[derive(Serialize)]
-struct SnapshotRef<'a> {
-    world: &'a PhysicsWorld,
+/// The dynamic state: written with the world borrowed (`W = &PhysicsWorld`, so the world is
+/// not copied), read back owned (`W = PhysicsWorld`).
+#[derive(Serialize, Deserialize)]
+struct Snapshot<W> {
+    world: W,
+    /// Each particle's id, class and body.
     parts: Vec<(u64, u16, RigidBodyHandle)>,
     walls: Vec<Option<RigidBodyHandle>>,
+    /// EPSD rolling springs by collider pair, rad.
     theta: Vec<Spring>,
+    /// The one-step-late rolling torques, N·m.
     torque: Vec<[f64; 3]>,
+    /// Force on each wall, N.
     wall_force: Vec<[f64; 3]>,
-    clock: (f64, u64, u64),
-}
-
-/// What is read back (same fields, same order).
-#[derive(Deserialize)]
-struct Snapshot {
-    world: PhysicsWorld,
-    parts: Vec<(u64, u16, RigidBodyHandle)>,
-    walls: Vec<Option<RigidBodyHandle>>,
-    theta: Vec<Spring>,
-    torque: Vec<[f64; 3]>,
-    wall_force: Vec<[f64; 3]>,
-    clock: (f64, u64, u64),
+    clock: Clock,
 }
 
 fn arr(v: &DVec3) -> [f64; 3] {
@@ -43,26 +36,26 @@ fn bad(what: String) -> EngineError {
 }
 
 impl RapierEngine {
-    /// The dynamic state as postcard bytes.
-    pub(super) fn snapshot_bytes(&self) -> Result<Vec<u8>, EngineError> {
+    /// Writes the dynamic state into `out` as postcard bytes.
+    pub(super) fn write_snapshot_into(&self, out: &mut dyn std::io::Write) -> Result<(), EngineError> {
         // Sorted, so the file does not depend on the hash map's order.
         let mut theta: Vec<Spring> = self.roll.theta.iter().map(|(k, v)| (*k, *v)).collect();
         theta.sort_by_key(|(k, _)| (k.0.into_raw_parts(), k.1.into_raw_parts()));
-        let snap = SnapshotRef {
+        let snap = Snapshot {
             world: &self.world,
             parts: self.parts.iter().map(|b| (b.id.0, b.class, b.body)).collect(),
             walls: self.walls.iter().map(|w| w.body).collect(),
             theta,
             torque: self.torque.iter().map(arr).collect(),
             wall_force: self.wall_force.iter().map(arr).collect(),
-            clock: (self.time_s, self.steps, self.next_id),
+            clock: Clock { time_s: self.time_s, steps: self.steps, next_id: self.next_id },
         };
-        postcard::to_stdvec(&snap).map_err(|e| bad(e.to_string()))
+        postcard::to_io(&snap, out).map(|_| ()).map_err(|e| bad(e.to_string()))
     }
 
-    /// Replaces the dynamic state by [`RapierEngine::snapshot_bytes`] output.
+    /// Replaces the dynamic state by [`RapierEngine::write_snapshot_into`] output.
     pub(super) fn restore_bytes(&mut self, bytes: &[u8]) -> Result<(), EngineError> {
-        let s: Snapshot = postcard::from_bytes(bytes).map_err(|e| bad(e.to_string()))?;
+        let s: Snapshot<PhysicsWorld> = postcard::from_bytes(bytes).map_err(|e| bad(e.to_string()))?;
         if s.walls.len() != self.walls.len() || s.wall_force.len() != self.walls.len() {
             return Err(bad(format!("{} walls saved, the scene has {}", s.walls.len(), self.walls.len())));
         }
@@ -84,7 +77,7 @@ impl RapierEngine {
         self.roll.theta = s.theta.into_iter().collect();
         self.torque = s.torque.iter().map(v).collect();
         self.wall_force = s.wall_force.iter().map(v).collect();
-        (self.time_s, self.steps, self.next_id) = s.clock;
+        Clock { time_s: self.time_s, steps: self.steps, next_id: self.next_id } = s.clock;
         Ok(())
     }
 }

@@ -45,7 +45,7 @@ mod manifolds;
 use super::walls;
 use crate::engine::motion::{angular_momentum, Inertia};
 use crate::engine::wall_contact::WallHistory;
-use crate::engine::{Engine, EngineError, Frame, InsertReport, NewParticle, ParticleId, StepStats, WallCommand};
+use crate::engine::{Clock, Engine, EngineError, Frame, InsertReport, NewParticle, ParticleId, StepStats, WallCommand};
 use crate::geometry::Wall;
 use crate::material::contact::{Law, PairConst, V3};
 use crate::material::manifold::History;
@@ -54,6 +54,7 @@ use crate::scene::{ClassShape, Scene};
 use rapier3d_f64::glamx::{DQuat, DVec3};
 use rapier3d_f64::prelude::*;
 use serde::{Deserialize, Serialize};
+use std::borrow::Cow;
 use std::collections::HashMap;
 
 /// Collider user data bit that marks a wall piece (else the data is the particle's slot).
@@ -96,6 +97,22 @@ struct DWall {
     /// Outward face normals of each piece, in the piece's frame.
     faces: Vec<Vec<DVec3>>,
     active: bool,
+}
+
+/// The dynamic state (what a checkpoint holds; the rest comes from the scene): written with
+/// everything borrowed (`W = &PhysicsWorld`), read back owned (`W = PhysicsWorld`).
+#[derive(Serialize, Deserialize)]
+struct Snapshot<'a, W> {
+    world: W,
+    p: Cow<'a, Parts>,
+    /// The contact history, sorted by pair.
+    history: Vec<(PairKey, History)>,
+    walls_active: Vec<bool>,
+    /// Each wall's colliders.
+    pieces: Vec<Cow<'a, [ColliderHandle]>>,
+    /// Force on each wall, N.
+    wall_force: Cow<'a, [V3]>,
+    clock: Clock,
 }
 
 /// Particle state, struct-of-arrays, SI.
@@ -491,29 +508,33 @@ impl Engine for DemEngine {
     }
 
     fn snapshot(&self) -> Result<Vec<u8>, EngineError> {
+        let mut out = vec![];
+        self.write_snapshot(&mut out)?;
+        Ok(out)
+    }
+
+    fn write_snapshot(&self, out: &mut dyn std::io::Write) -> Result<(), EngineError> {
         // Sorted, so the file does not depend on the hash map's order.
-        let mut hist: Vec<(PairKey, History)> = self.history.iter().map(|(k, v)| (*k, *v)).collect();
-        hist.sort_by_key(|(k, _)| *k);
-        let active: Vec<bool> = self.walls.iter().map(|w| w.active).collect();
-        let pieces: Vec<&Vec<ColliderHandle>> = self.walls.iter().map(|w| &w.pieces).collect();
-        let clock = (self.time_s, self.steps, self.next_id);
-        postcard::to_stdvec(&(&self.world, &self.p, &hist, &active, &pieces, &self.wall_force, clock))
+        let mut history: Vec<(PairKey, History)> = self.history.iter().map(|(k, v)| (*k, *v)).collect();
+        history.sort_by_key(|(k, _)| *k);
+        let snap = Snapshot {
+            world: &self.world,
+            p: Cow::Borrowed(&self.p),
+            history,
+            walls_active: self.walls.iter().map(|w| w.active).collect(),
+            pieces: self.walls.iter().map(|w| Cow::Borrowed(&w.pieces[..])).collect(),
+            wall_force: Cow::Borrowed(&self.wall_force),
+            clock: Clock { time_s: self.time_s, steps: self.steps, next_id: self.next_id },
+        };
+        postcard::to_io(&snap, out)
+            .map(|_| ())
             .map_err(|e| EngineError::Snapshot { engine: "rapier", what: e.to_string() })
     }
 
     fn restore(&mut self, bytes: &[u8]) -> Result<(), EngineError> {
-        type Saved = (
-            PhysicsWorld,
-            Parts,
-            Vec<(PairKey, History)>,
-            Vec<bool>,
-            Vec<Vec<ColliderHandle>>,
-            Vec<V3>,
-            (f64, u64, u64),
-        );
         let bad = |what: String| EngineError::Snapshot { engine: "rapier", what };
-        let (world, p, hist, active, pieces, wall_force, clock): Saved =
-            postcard::from_bytes(bytes).map_err(|e| bad(e.to_string()))?;
+        let s: Snapshot<PhysicsWorld> = postcard::from_bytes(bytes).map_err(|e| bad(e.to_string()))?;
+        let Snapshot { world, p, history: hist, walls_active: active, pieces, wall_force, clock } = s;
         if active.len() != self.walls.len() || pieces.len() != self.walls.len() || wall_force.len() != self.walls.len()
         {
             return Err(bad(format!("{} walls saved, the scene has {}", active.len(), self.walls.len())));
@@ -529,15 +550,15 @@ impl Engine for DemEngine {
         self.world = world;
         // The dispatcher and the detection-only switch are not part of the state.
         detection_settings(&mut self.world, self.dispatcher);
-        self.p = p;
+        self.p = p.into_owned();
         self.balls.invalidate();
         self.history = hist.into_iter().collect();
         for ((w, a), ps) in self.walls.iter_mut().zip(active).zip(pieces) {
             w.active = a;
-            w.pieces = ps;
+            w.pieces = ps.into_owned();
         }
-        self.wall_force = wall_force;
-        (self.time_s, self.steps, self.next_id) = clock;
+        self.wall_force = wall_force.into_owned();
+        Clock { time_s: self.time_s, steps: self.steps, next_id: self.next_id } = clock;
         Ok(())
     }
 }
