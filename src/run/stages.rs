@@ -45,15 +45,17 @@ pub fn stage_name(s: &StageSpec) -> &'static str {
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct Cursor {
     /// Stage index.
-    pub k: usize,
+    pub stage: usize,
     /// Simulated time at the stage's start, s.
     t0_s: f64,
     /// Engine steps at the stage's start.
-    s0: u64,
-    /// Inserted and rejected counts at the stage's start.
-    n0: (usize, usize),
+    steps_at_start: u64,
+    /// Particles inserted before the stage.
+    inserted_at_start: usize,
+    /// Placements refused before the stage.
+    rejected_at_start: usize,
     /// Steps taken in the current phase.
-    s: u64,
+    phase_steps: u64,
     phase: Phase,
 }
 
@@ -66,12 +68,22 @@ enum Phase {
     Pour { pour: Box<Pour>, limit_s: f64, event_steps: u64 },
     /// The stream is in; `n` steps for the last of it to land.
     Land { pour: Box<Pour>, n: u64 },
-    /// `Settle`: the kinetic energy per unit mass at the last check and at the one before, J/kg.
-    Settle { ke_per_kg: f64, previous_ke_per_kg: f64 },
+    /// `Settle`: the kinetic energy per unit mass at the last check, J/kg.
+    Settle { ke_per_kg: f64 },
     /// `Discharge`: the charge at the gate's opening, kg, and the last outflow time, s.
     Discharge { charge_kg: f64, last_out_s: f64 },
     /// Finished (a packed fill finishes at once).
     Done { completed: bool, ended_by: String },
+}
+
+/// What a phase checks every check interval, besides refreshing the frame.
+struct Checks {
+    /// Particles below this height are captured, m.
+    z_cap: f64,
+    /// Particles below the plane are booked as the discharge's outflow (else as escaped).
+    discharging: bool,
+    /// The energy guard runs.
+    energy: bool,
 }
 
 /// The settle criterion: the kinetic energy per unit mass is below the limit and has fallen since
@@ -122,19 +134,13 @@ impl Runner<'_> {
     pub(crate) fn begin_stage(&mut self, k: usize) -> Result<Cursor, RunError> {
         let scene = self.scene;
         let st = &scene.file.stages[k];
-        let mut c = Cursor {
-            k,
-            t0_s: self.engine.time_s(),
-            s0: self.engine.steps(),
-            n0: (self.st.inserted.0, self.st.rejected),
-            s: 0,
-            phase: Phase::Run { n: 0 },
-        };
-        c.phase = match st {
+        let t0_s = self.engine.time_s();
+        let (inserted_at_start, rejected_at_start) = (self.st.inserted, self.st.rejected);
+        let phase = match st {
             StageSpec::Run { time } => Phase::Run { n: (time / self.dt_s).round() as u64 },
             StageSpec::Fill { source: FillSource::Packed { region }, .. } => {
                 let rejected = self.packed_fill(region.clone());
-                let placed = self.st.inserted.0 - c.n0.0;
+                let placed = self.st.inserted - inserted_at_start;
                 Phase::Done {
                     completed: rejected == 0,
                     ended_by: format!("packed {placed} particles, {rejected} found no room"),
@@ -159,7 +165,7 @@ impl Runner<'_> {
             }
             StageSpec::Settle { .. } => {
                 self.engine.frame(&mut self.frame);
-                Phase::Settle { ke_per_kg: self.frame_ke_per_kg(), previous_ke_per_kg: f64::INFINITY }
+                Phase::Settle { ke_per_kg: self.frame_ke_per_kg() }
             }
             StageSpec::Discharge { open, .. } => {
                 for name in open {
@@ -171,10 +177,18 @@ impl Runner<'_> {
                 self.st.energy_ref = None;
                 self.engine.frame(&mut self.frame);
                 let charge_kg = self.frame.total_mass_kg() + self.st.discharged.iter().map(|d| d.mass_kg).sum::<f64>();
-                Phase::Discharge { charge_kg, last_out_s: c.t0_s }
+                Phase::Discharge { charge_kg, last_out_s: t0_s }
             }
         };
-        Ok(c)
+        Ok(Cursor {
+            stage: k,
+            t0_s,
+            steps_at_start: self.engine.steps(),
+            inserted_at_start,
+            rejected_at_start,
+            phase_steps: 0,
+            phase,
+        })
     }
 
     /// Packs the region; returns the count that found no room.
@@ -200,114 +214,115 @@ impl Runner<'_> {
         rejected
     }
 
-    /// Advances the stage by at most one step. Returns the stage's record once it is over.
+    /// Advances the stage by at most one step (a change of phase takes none). Returns the
+    /// stage's record once it is over.
     pub(crate) fn tick(&mut self, c: &mut Cursor) -> Result<Option<StageRecord>, RunError> {
-        let every = self.check_steps();
+        if let Phase::Done { completed, ended_by } = &mut c.phase {
+            let (completed, ended_by) = (*completed, std::mem::take(ended_by));
+            return Ok(Some(self.end_stage(c, completed, ended_by)));
+        }
+        // The phase is taken by value and the next one put back: a failed step ends the run, and
+        // no checkpoint is written inside a tick.
+        let phase = std::mem::replace(&mut c.phase, Phase::Done { completed: false, ended_by: String::new() });
+        c.phase = self.next_phase(c, phase)?;
+        Ok(None)
+    }
+
+    /// One step of `phase`, or its change: the phase the stage is in afterwards.
+    fn next_phase(&mut self, c: &mut Cursor, phase: Phase) -> Result<Phase, RunError> {
         let z_cap = self.capture_z(None);
+        // Every phase captures; all but the pour check the energy (the stream feeds it).
+        let guarded = Checks { z_cap, discharging: false, energy: true };
         let t = self.engine.time_s() - c.t0_s;
         let scene = self.scene;
-        let st = &scene.file.stages[c.k];
-        match &mut c.phase {
-            Phase::Done { completed, ended_by } => {
-                let (completed, ended_by) = (*completed, std::mem::take(ended_by));
-                return Ok(Some(self.end_stage(c, completed, ended_by)));
+        let st = &scene.file.stages[c.stage];
+        let s = &mut c.phase_steps;
+        Ok(match phase {
+            Phase::Done { .. } => unreachable!("tick ends a finished stage"),
+            Phase::Run { n } if *s >= n => {
+                let StageSpec::Run { time } = st else { unreachable!("a Run cursor on a {}", stage_name(st)) };
+                Phase::Done { completed: true, ended_by: format!("ran {time} s") }
             }
             Phase::Run { n } => {
-                let n = *n;
-                if c.s >= n {
-                    let StageSpec::Run { time } = st else { unreachable!("a Run cursor on a {}", stage_name(st)) };
-                    c.phase = Phase::Done { completed: true, ended_by: format!("ran {time} s") };
-                    return Ok(None);
-                }
-                self.step()?;
-                c.s += 1;
-                if c.s % every == 0 || c.s == n {
-                    self.engine.frame(&mut self.frame);
-                    self.capture(z_cap, false)?;
-                    self.check_energy()?;
-                }
+                self.phase_step(s, &guarded, Some(n))?;
+                Phase::Run { n }
             }
-            Phase::Pour { pour, limit_s, event_steps } => {
-                if pour.remaining() == 0 || t >= *limit_s {
-                    let n = self.landing_steps(st);
-                    let pour = std::mem::replace(pour, Box::new(Pour::new([0.0; 3], 0.0, true, 0.0, 0.0, 1.0, vec![])));
-                    c.phase = Phase::Land { pour, n };
-                    c.s = 0;
-                    return Ok(None);
-                }
-                if c.s % *event_steps == 0 {
+            Phase::Pour { pour, limit_s, .. } if pour.remaining() == 0 || t >= limit_s => {
+                *s = 0;
+                Phase::Land { pour, n: self.landing_steps(st) }
+            }
+            Phase::Pour { mut pour, limit_s, event_steps } => {
+                if *s % event_steps == 0 {
                     self.engine.frame(&mut self.frame);
                     let walls = self.active_walls();
                     let batch = pour.event(t, &self.frame, &walls, &mut self.st.rng);
                     self.insert(&batch);
                 }
-                self.step()?;
-                c.s += 1;
-                if c.s % every == 0 {
-                    self.engine.frame(&mut self.frame);
-                    self.capture(z_cap, false)?;
-                }
+                self.phase_step(s, &Checks { z_cap, discharging: false, energy: false }, None)?;
+                Phase::Pour { pour, limit_s, event_steps }
+            }
+            Phase::Land { pour, n } if *s >= n => {
+                let (completed, ended_by) = self.end_pour(&pour);
+                Phase::Done { completed, ended_by }
             }
             Phase::Land { pour, n } => {
-                if c.s >= *n {
-                    let (completed, ended_by) = self.end_pour(pour);
-                    c.phase = Phase::Done { completed, ended_by };
-                    return Ok(None);
-                }
-                self.step()?;
-                c.s += 1;
-                if c.s % every == 0 {
-                    self.engine.frame(&mut self.frame);
-                    self.capture(z_cap, false)?;
-                }
+                self.phase_step(s, &guarded, None)?;
+                Phase::Land { pour, n }
             }
-            Phase::Settle { ke_per_kg, previous_ke_per_kg } => {
+            Phase::Settle { ke_per_kg } => {
                 let StageSpec::Settle { until: SettleUntil::KineticEnergyPerMassBelow(limit), max_time } = st else {
                     unreachable!("a Settle cursor on a {}", stage_name(st))
                 };
                 if t >= *max_time {
-                    let (done, msg) = self.end_settle(*ke_per_kg, *limit, *max_time, t);
-                    c.phase = Phase::Done { completed: done, ended_by: msg };
-                    return Ok(None);
+                    let (completed, ended_by) = self.end_settle(ke_per_kg, *limit, *max_time, t);
+                    return Ok(Phase::Done { completed, ended_by });
                 }
-                self.step()?;
-                c.s += 1;
-                if c.s % every == 0 {
-                    let ke = self.settle_check(z_cap)?;
-                    *previous_ke_per_kg = std::mem::replace(ke_per_kg, ke);
-                    if at_rest(ke, *previous_ke_per_kg, *limit) {
-                        let t = self.engine.time_s() - c.t0_s;
-                        let (done, msg) = self.end_settle(ke, *limit, *max_time, t);
-                        c.phase = Phase::Done { completed: done, ended_by: msg };
-                    }
+                if !self.phase_step(s, &guarded, None)? {
+                    return Ok(Phase::Settle { ke_per_kg });
                 }
-            }
-            Phase::Discharge { charge_kg, last_out_s } => {
-                let StageSpec::Discharge { until, max_time, capture_below, .. } = st else {
-                    unreachable!("a Discharge cursor on a {}", stage_name(st))
-                };
-                if let Some((done, msg)) =
-                    self.discharge_tick(&mut c.s, *charge_kg, last_out_s, *until, *max_time, *capture_below, c.t0_s)?
-                {
-                    c.phase = Phase::Done { completed: done, ended_by: msg };
+                // The energy of this check against that of the one before.
+                let ke = self.frame_ke_per_kg();
+                if at_rest(ke, ke_per_kg, *limit) {
+                    let t = self.engine.time_s() - c.t0_s;
+                    let (completed, ended_by) = self.end_settle(ke, *limit, *max_time, t);
+                    Phase::Done { completed, ended_by }
+                } else {
+                    Phase::Settle { ke_per_kg: ke }
                 }
             }
+            Phase::Discharge { charge_kg, last_out_s } => self.discharge_tick(s, c.t0_s, st, charge_kg, last_out_s)?,
+        })
+    }
+
+    /// One step of a phase whose steps `s` counts; then, every check interval and at step
+    /// `last`, the frame refreshed, the captures and the energy guard as `checks` says. Returns
+    /// whether it checked (the frame is then this step's).
+    fn phase_step(&mut self, s: &mut u64, checks: &Checks, last: Option<u64>) -> Result<bool, RunError> {
+        self.step()?;
+        *s += 1;
+        if *s % self.check_steps() != 0 && Some(*s) != last {
+            return Ok(false);
         }
-        Ok(None)
+        self.engine.frame(&mut self.frame);
+        self.capture(checks.z_cap, checks.discharging)?;
+        if checks.energy {
+            self.check_energy()?;
+        }
+        Ok(true)
     }
 
     /// The stage's record; samples the end state.
     fn end_stage(&mut self, c: &Cursor, completed: bool, ended_by: String) -> StageRecord {
         self.sample();
         StageRecord {
-            kind: stage_kind(&self.scene.file.stages[c.k]),
+            kind: stage_kind(&self.scene.file.stages[c.stage]),
             start_time: c.t0_s,
             end_time: self.engine.time_s(),
-            steps: self.engine.steps() - c.s0,
+            steps: self.engine.steps() - c.steps_at_start,
             completed,
             ended_by,
-            inserted: self.st.inserted.0 - c.n0.0,
-            rejected: self.st.rejected - c.n0.1,
+            inserted: self.st.inserted - c.inserted_at_start,
+            rejected: self.st.rejected - c.rejected_at_start,
         }
     }
 
@@ -330,15 +345,6 @@ impl Runner<'_> {
     fn after_fill(&mut self) {
         self.engine.frame(&mut self.frame);
         self.st.radial_after_fill = self.radial_now();
-    }
-
-    /// The settle stage's check: captures, the energy guard, and the kinetic energy per unit
-    /// mass, J/kg.
-    fn settle_check(&mut self, z_cap: f64) -> Result<f64, RunError> {
-        self.engine.frame(&mut self.frame);
-        self.capture(z_cap, false)?;
-        self.check_energy()?;
-        Ok(self.frame_ke_per_kg())
     }
 
     /// Kinetic energy per unit mass of the current frame, J/kg (0 for an empty scene).
@@ -382,63 +388,143 @@ impl Runner<'_> {
         }
     }
 
-    /// One step of a discharge; `Some` when it is over.
-    #[allow(clippy::too_many_arguments)]
+    /// One step of a discharge (stage `st`, started at `t0_s`, s; `charge_kg` in the bin at the
+    /// gate's opening; the last outflow at `last_out_s`, s): the phase afterwards.
     fn discharge_tick(
         &mut self,
         s: &mut u64,
-        charge: f64,
-        last_out: &mut f64,
-        until: DischargeUntil,
-        max_time: f64,
-        capture_below: Option<f64>,
-        t0: f64,
-    ) -> Result<Option<(bool, String)>, RunError> {
-        if self.engine.time_s() - t0 >= max_time {
-            return Ok(Some((
-                false,
-                format!("time limit {max_time} s reached with {} particles left", self.engine.len()),
-            )));
+        t0_s: f64,
+        st: &StageSpec,
+        charge_kg: f64,
+        mut last_out_s: f64,
+    ) -> Result<Phase, RunError> {
+        let StageSpec::Discharge { until, max_time, capture_below, .. } = st else {
+            unreachable!("a Discharge cursor on a {}", stage_name(st))
+        };
+        let done = |completed: bool, ended_by: String| Ok(Phase::Done { completed, ended_by });
+        if self.engine.time_s() - t0_s >= *max_time {
+            return done(false, format!("time limit {max_time} s reached with {} particles left", self.engine.len()));
         }
-        self.step()?;
-        *s += 1;
-        if *s % self.check_steps() != 0 {
-            return Ok(None);
-        }
-        self.engine.frame(&mut self.frame);
         let before = self.st.discharged.len();
-        self.capture(self.capture_z(capture_below), true)?;
+        // The outflow is booked as discharged; removals reset the energy guard, so none here.
+        let checks = Checks { z_cap: self.capture_z(*capture_below), discharging: true, energy: false };
+        if !self.phase_step(s, &checks, None)? {
+            return Ok(Phase::Discharge { charge_kg, last_out_s });
+        }
         if self.st.discharged.len() > before {
-            *last_out = self.engine.time_s();
+            last_out_s = self.engine.time_s();
         }
         let out: f64 = self.st.discharged.iter().map(|d| d.mass_kg).sum();
-        let elapsed = self.engine.time_s() - t0;
+        let elapsed = self.engine.time_s() - t0_s;
         match until {
             DischargeUntil::Empty if self.engine.is_empty() => {
-                return Ok(Some((true, format!("empty after {elapsed:.4} s"))));
+                return done(true, format!("empty after {elapsed:.4} s"));
             }
-            DischargeUntil::DischargedFraction(x) if out >= x * charge => {
-                return Ok(Some((true, format!("{:.3} of the charge out after {elapsed:.4} s", out / charge))));
+            DischargeUntil::DischargedFraction(x) if out >= x * charge_kg => {
+                return done(true, format!("{:.3} of the charge out after {elapsed:.4} s", out / charge_kg));
             }
             _ => {}
         }
         let m = self.frame.total_mass_kg();
-        if self.engine.time_s() - *last_out > STALL_TIMEOUT_S && self.frame_ke_per_kg() < 1e-6 {
-            return Ok(Some((
+        if self.engine.time_s() - last_out_s > STALL_TIMEOUT_S && self.frame_ke_per_kg() < 1e-6 {
+            return done(
                 false,
                 format!(
                     "{FLOW_STOPPED}: nothing discharged for {STALL_TIMEOUT_S} s, {} particles ({m:.4} kg) remain at rest",
                     self.engine.len()
                 ),
-            )));
+            );
         }
-        Ok(None)
+        Ok(Phase::Discharge { charge_kg, last_out_s })
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::at_rest;
+    use crate::engine::{Engine, EngineError, Frame, InsertReport, NewParticle, ParticleId, StepStats, WallCommand};
+    use crate::run::{RunError, RunOptions, Runner};
+    use std::cell::Cell;
+
+    /// An engine that reports energy from nowhere: once every particle of the charge is in,
+    /// its frames lift all particles at 50 m/s (potential energy no contact supplied).
+    struct Lifting {
+        inner: Box<dyn Engine>,
+        charge: usize,
+        since_s: Cell<Option<f64>>,
+    }
+
+    impl Engine for Lifting {
+        fn name(&self) -> &'static str {
+            self.inner.name()
+        }
+        fn max_stable_dt_s(&self) -> f64 {
+            self.inner.max_stable_dt_s()
+        }
+        fn insert(&mut self, batch: &[NewParticle]) -> InsertReport {
+            self.inner.insert(batch)
+        }
+        fn remove(&mut self, ids: &[ParticleId]) {
+            self.inner.remove(ids)
+        }
+        fn command(&mut self, cmd: &WallCommand) -> Result<(), EngineError> {
+            self.inner.command(cmd)
+        }
+        fn step(&mut self, dt_s: f64) -> Result<StepStats, EngineError> {
+            self.inner.step(dt_s)
+        }
+        fn time_s(&self) -> f64 {
+            self.inner.time_s()
+        }
+        fn steps(&self) -> u64 {
+            self.inner.steps()
+        }
+        fn len(&self) -> usize {
+            self.inner.len()
+        }
+        fn frame(&self, out: &mut Frame) {
+            self.inner.frame(out);
+            let t = self.inner.time_s();
+            if self.inner.len() >= self.charge {
+                let t0 = self.since_s.get().unwrap_or(t);
+                self.since_s.set(Some(t0));
+                out.position_m.iter_mut().for_each(|x| x[2] += 50.0 * (t - t0));
+            }
+        }
+        fn memory_bytes(&self) -> usize {
+            self.inner.memory_bytes()
+        }
+        fn snapshot(&self) -> Result<Vec<u8>, EngineError> {
+            self.inner.snapshot()
+        }
+        fn restore(&mut self, bytes: &[u8]) -> Result<(), EngineError> {
+            self.inner.restore(bytes)
+        }
+    }
+
+    /// The pour's landing phase runs the energy guard, as the other phases do: energy that no
+    /// contact supplied while the last of the stream lands stops the run in the fill stage.
+    #[test]
+    fn energy_from_nowhere_while_a_pour_lands_stops_the_run() {
+        let text = r#"Scene(
+            name: "pour-lands",
+            dt: Fixed(2.0e-5),
+            materials: { "glass": (density: 2500.0, shear_modulus: 1.0e7, poisson: 0.25) },
+            interactions: [ (a: "glass", b: "glass", restitution: 0.5, friction: 0.3, rolling_friction: 0.0) ],
+            classes: [ (name: "ball", material: "glass", diameter: 0.004, shape: Sphere, count: 40) ],
+            walls: [ Box(name: "bin", material: "glass", min: (-0.03, -0.03, 0.0), max: (0.03, 0.03, 0.2), open_top: true) ],
+            stages: [ Fill(source: Pour(center: (0.0, 0.0, 0.1), radius: 0.01, mass_rate: 0.05, speed: 1.0)) ],
+        )"#;
+        let scene = crate::scene::load_str(std::path::Path::new("pour-lands.ron"), text).expect("a valid scene");
+        let inner = crate::engine::build(&scene).expect("an engine");
+        let engine = Lifting { inner, charge: 40, since_s: Cell::new(None) };
+        let runner = Runner::new(&scene, Box::new(engine), RunOptions { quiet: true, ..Default::default() });
+        match runner.drive() {
+            Err(RunError::EnergyGrowth { stage: 0, .. }) => {}
+            Err(e) => panic!("stopped for another reason: {e}"),
+            Ok(_) => panic!("the landing phase let energy from nowhere through"),
+        }
+    }
 
     #[test]
     fn a_free_fall_from_rest_never_counts_as_settled_and_a_landed_bed_does() {
