@@ -21,8 +21,18 @@ use std::borrow::Cow;
 use std::io::{Seek, SeekFrom, Write};
 use std::path::{Path, PathBuf};
 
+/// What the energy guard compares with: the extremes since the last particle or wall change.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct EnergyRef {
+    /// Lowest kinetic + potential energy, J.
+    pub lowest_j: f64,
+    /// Largest kinetic energy (what contacts could have stored and give back), J.
+    pub highest_kinetic_j: f64,
+}
+
 /// Version of the checkpoint format; bump it whenever a saved type or the meaning of a saved
-/// value changes (7: the sphere engine saves wall history for the particles near a wall only).
+/// value changes (7: the sphere engine saves wall history for the particles near a wall only,
+/// and a settle stage's cursor its last energy only).
 pub const FORMAT_VERSION: u32 = 7;
 /// First bytes of every checkpoint file.
 pub const MAGIC: &[u8; 8] = b"HDEMCKPT";
@@ -62,8 +72,8 @@ pub struct RunnerState {
     pub(crate) next_sample_s: f64,
     /// Simulated time of the next scheduled checkpoint, s.
     pub(crate) next_checkpoint_s: f64,
-    /// Lowest kinetic + potential energy and largest kinetic energy since the last input, J.
-    pub(crate) energy_ref: Option<(f64, f64)>,
+    /// The energy guard's reference since the last input (None: set at the next check).
+    pub(crate) energy_ref: Option<EnergyRef>,
     /// Radial profile after the (last) fill.
     pub(crate) radial_after_fill: Option<Radial>,
     /// Radial profile after the last settle.

@@ -1,6 +1,7 @@
 //! Guards of a run: the energy check, the capture plane and the walls' reach (discharged and
 //! escaped particles), and the speed bound.
 
+use super::checkpoint::EnergyRef;
 use super::{RunError, Runner};
 use crate::engine::ParticleId;
 use crate::geometry::Wall;
@@ -72,8 +73,8 @@ impl Runner<'_> {
     pub(crate) fn check_energy(&mut self) -> Result<(), RunError> {
         let e = self.mechanical_energy_j();
         let ke = self.frame.kinetic_energy_j();
-        let Some((e_min, ke_max)) = self.st.energy_ref else {
-            self.st.energy_ref = Some((e, ke));
+        let Some(EnergyRef { lowest_j: e_min, highest_kinetic_j: ke_max }) = self.st.energy_ref else {
+            self.st.energy_ref = Some(EnergyRef { lowest_j: e, highest_kinetic_j: ke });
             return Ok(());
         };
         let g = self.scene.file.gravity_m_per_s2();
@@ -86,7 +87,7 @@ impl Runner<'_> {
                 reference_j: e_min,
             });
         }
-        self.st.energy_ref = Some((e_min.min(e), ke_max.max(ke)));
+        self.st.energy_ref = Some(EnergyRef { lowest_j: e_min.min(e), highest_kinetic_j: ke_max.max(ke) });
         Ok(())
     }
 
