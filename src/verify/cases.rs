@@ -225,11 +225,8 @@ pub fn energy_gas() -> Check {
     let walls = vec![closed_box(l)];
     let s = scene(SOFT, STEEL, d, Coeffs::ELASTIC, walls, [0.0; 3], TimeStep::RayleighFraction(0.1));
     let mut ps = vec![];
-    let mut seed = 7u64;
-    let mut rnd = || {
-        seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-        (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
-    };
+    let mut g = <rand_pcg::Pcg64 as rand::SeedableRng>::seed_from_u64(7);
+    let mut rnd = || rand::Rng::random::<f64>(&mut g) - 0.5;
     for i in 0..5 {
         for j in 0..5 {
             for k in 0..5 {

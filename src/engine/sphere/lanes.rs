@@ -292,11 +292,9 @@ mod tests {
     use crate::material::contact::{evaluate, Law, Other, PairConst};
 
     fn rng(seed: u64) -> impl FnMut() -> f64 {
-        let mut s = seed;
-        move || {
-            s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-            (s >> 11) as f64 / (1u64 << 53) as f64
-        }
+        use rand::{Rng, SeedableRng};
+        let mut g = rand_pcg::Pcg64::seed_from_u64(seed);
+        move || g.random::<f64>()
     }
 
     /// A random touching contact; `k` picks the edge cases: no rolling resistance, a new

@@ -352,11 +352,9 @@ mod tests {
 
     #[test]
     fn lists_match_brute_force_for_a_polydisperse_cloud() {
-        let mut s = 12345u64;
-        let mut rnd = || {
-            s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-            (s >> 11) as f64 / (1u64 << 53) as f64
-        };
+        use rand::{Rng, SeedableRng};
+        let mut g = rand_pcg::Pcg64::seed_from_u64(12345);
+        let mut rnd = || g.random::<f64>();
         let n = 600;
         let x: Vec<V3> = (0..n).map(|_| V3::new(rnd(), rnd(), 0.5 * rnd()) * 0.1).collect();
         let r: Vec<f64> = (0..n).map(|i| [0.0015, 0.0045, 0.00708][i % 3]).collect();
