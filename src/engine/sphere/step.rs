@@ -81,6 +81,10 @@ impl SphereEngine {
         let kick = self.kick_factors(dt);
         let moved2 = self.kick_drift(dt, &kick);
         if self.rebuild_needed || moved2 > 0.25 * self.skin_m * self.skin_m {
+            // Reactions are indexed by pair, and the new lists start with none (the pair pass
+            // writes every touching pair's before the particle pass reads them): freed here,
+            // so that the old and new lists, not the reactions as well, are the rebuild's peak.
+            self.reaction = Vec::new();
             if self.rebuilds % SORT_EVERY == 0 || self.rebuild_needed {
                 self.sort_spatially();
             }
@@ -88,11 +92,7 @@ impl SphereEngine {
             self.lists.rebuild(&self.p.x, &self.p.r, &ids, self.skin_m);
             self.p.x_build.clone_from(&self.p.x);
             self.mark_near_walls();
-            // Reactions are indexed by pair: the new lists start with none (the pair pass
-            // writes every touching pair's before the particle pass reads them).
-            self.reaction.clear();
-            self.reaction.resize(self.lists.len(), Reaction::default());
-            self.reaction.shrink_to(self.lists.len() + self.lists.len() / 8);
+            self.reaction = vec![Reaction::default(); self.lists.len()];
             self.rebuild_needed = false;
             self.rebuilds += 1;
         }
