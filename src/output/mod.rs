@@ -25,9 +25,7 @@ pub enum OutputError {
 
 /// Writes `bytes` to `path` atomically (temporary file, flush, sync, rename).
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), OutputError> {
-    let err = |e: std::io::Error| OutputError::Write { path: path.to_path_buf(), reason: e.to_string() };
-    let tmp = path.with_extension(format!("{}.tmp", path.extension().and_then(|e| e.to_str()).unwrap_or("")));
-    write_via(&tmp, path, |f| f.write_all(bytes)).map_err(err)
+    write_streamed(path, |w| w.write_all(bytes))
 }
 
 /// Writes `path` atomically as [`write_atomic`] does, with `fill` streaming the content through

@@ -173,13 +173,16 @@ fn binary<W: Write>(w: &mut W, n_bytes: usize, bytes: impl Iterator<Item = [u8; 
     let mut enc = base64::write::EncoderWriter::new(w, &base64::engine::general_purpose::STANDARD);
     enc.write_all(&(n_bytes as u64).to_le_bytes())?;
     let mut buf = Vec::with_capacity(4096);
+    let mut written = 0;
     for b in bytes {
+        written += width;
         buf.extend_from_slice(&b[..width]);
         if buf.len() >= 4096 - 8 {
             enc.write_all(&buf)?;
             buf.clear();
         }
     }
+    debug_assert_eq!(written, n_bytes, "the header must give the array's byte count");
     enc.write_all(&buf)?;
     enc.finish()?;
     Ok(())

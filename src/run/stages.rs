@@ -231,7 +231,8 @@ impl Runner<'_> {
     /// One step of `phase`, or its change: the phase the stage is in afterwards.
     fn next_phase(&mut self, c: &mut Cursor, phase: Phase) -> Result<Phase, RunError> {
         let z_cap = self.capture_z(None);
-        // Every phase captures; all but the pour check the energy (the stream feeds it).
+        // Every phase captures; the energy guard runs where no particle comes or goes (not in
+        // the pour, whose stream feeds energy in, nor in the discharge).
         let guarded = Checks { z_cap, discharging: false, energy: true };
         let t = self.engine.time_s() - c.t0_s;
         let scene = self.scene;

@@ -190,11 +190,9 @@ impl NearWalls {
         self.hist.extend(self.id.iter().map(|i| kept.get(i).copied().unwrap_or_default()));
     }
 
-    /// The entries of the particles `lo..hi` (a range of the ascending index list).
-    pub fn range(&self, lo: usize, hi: usize) -> std::ops::Range<usize> {
-        let a = self.index.partition_point(|&i| (i as usize) < lo);
-        let b = self.index.partition_point(|&i| (i as usize) < hi);
-        a..b
+    /// How many of the set are particles before particle `i`.
+    pub fn before(&self, i: usize) -> usize {
+        self.index.partition_point(|&k| (k as usize) < i)
     }
 
     /// Whether the set fits `n` particles (indices in range, one id and history each).

@@ -211,7 +211,7 @@ impl SphereEngine {
         let near_index = &self.near.index;
         let (consts, nm, walls, g) = (&self.wall_consts, self.n_mat, &self.walls, self.gravity);
         let nw = walls.len();
-        let near_ends: Vec<usize> = owners.iter().map(|&o| self.near.range(0, o).end).collect();
+        let near_ends: Vec<usize> = owners.iter().map(|&o| self.near.before(o)).collect();
         let f_b = split_at_ends(&mut self.p.f, &owners);
         let t_b = split_at_ends(&mut self.p.t, &owners);
         let v_b = split_at_ends(&mut self.p.v, &owners);
