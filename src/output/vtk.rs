@@ -28,49 +28,39 @@ type HullMesh = (Vec<V3>, Vec<[u32; 3]>);
 pub struct VtkWriter {
     dir: PathBuf,
     every_s: f64,
-    next_s: f64,
     /// Hull vertices (centred, scaled to the class diameter) and triangles per class; None for spheres.
     hulls: Vec<Option<HullMesh>>,
-    particles: Vec<(f64, String)>,
-    hull_frames: Vec<(f64, String)>,
-    wall_frames: Vec<(f64, String)>,
-    last_walls: Option<Vec<bool>>,
-    count: usize,
+    /// What has been written: all of the writer a checkpoint saves.
+    done: VtkState,
 }
 
 /// What a [`VtkWriter`] has written so far (saved in checkpoints, so a resumed run goes on
 /// numbering frames and keeps the whole series in its `.pvd` files).
-#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
+#[derive(Debug, Clone, Default, serde::Serialize, serde::Deserialize)]
 pub struct VtkState {
+    /// Simulated time of the next frame, s.
     next_s: f64,
+    /// Particle frames written: simulated time, s, and file name.
     particles: Vec<(f64, String)>,
+    /// Hull frames written: simulated time, s, and file name.
     hull_frames: Vec<(f64, String)>,
+    /// Wall frames written: simulated time, s, and file name.
     wall_frames: Vec<(f64, String)>,
+    /// Which walls were present in the last wall frame.
     last_walls: Option<Vec<bool>>,
+    /// Frames written.
     count: usize,
 }
 
 impl VtkWriter {
-    /// The frames written so far.
-    pub fn state(&self) -> VtkState {
-        VtkState {
-            next_s: self.next_s,
-            particles: self.particles.clone(),
-            hull_frames: self.hull_frames.clone(),
-            wall_frames: self.wall_frames.clone(),
-            last_walls: self.last_walls.clone(),
-            count: self.count,
-        }
+    /// The frames written so far, as a checkpoint saves them.
+    pub fn state(&self) -> &VtkState {
+        &self.done
     }
 
     /// Goes on from a saved [`VtkState`].
     pub fn restore(&mut self, s: VtkState) {
-        self.next_s = s.next_s;
-        self.particles = s.particles;
-        self.hull_frames = s.hull_frames;
-        self.wall_frames = s.wall_frames;
-        self.last_walls = s.last_walls;
-        self.count = s.count;
+        self.done = s;
     }
 
     /// A writer into `dir` (created), one frame every `every_s` of simulated time.
@@ -89,59 +79,49 @@ impl VtkWriter {
                 }
             })
             .collect();
-        Ok(VtkWriter {
-            dir: dir.to_path_buf(),
-            every_s,
-            next_s: 0.0,
-            hulls,
-            particles: vec![],
-            hull_frames: vec![],
-            wall_frames: vec![],
-            last_walls: None,
-            count: 0,
-        })
+        Ok(VtkWriter { dir: dir.to_path_buf(), every_s, hulls, done: VtkState::default() })
     }
 
     /// Whether a frame is due at simulated time `t_s`.
     pub fn due(&self, t_s: f64) -> bool {
-        t_s + 1e-12 >= self.next_s
+        t_s + 1e-12 >= self.done.next_s
     }
 
     /// Simulated time of the last frame written, s.
     pub fn last_time_s(&self) -> Option<f64> {
-        self.particles.last().map(|p| p.0)
+        self.done.particles.last().map(|p| p.0)
     }
 
     /// Frames written so far.
     pub fn frames(&self) -> usize {
-        self.count
+        self.done.count
     }
 
     /// Writes one frame of `frame`; `walls` are the scene's walls, None where removed.
     pub fn write(&mut self, frame: &Frame, walls: &[Option<Wall>], span_m: f64) -> Result<(), OutputError> {
-        let k = self.count;
+        let k = self.done.count;
         let t = frame.time_s;
         let name = format!("particles_{k:05}.vtu");
         write_streamed(&self.dir.join(&name), |w| particles_vtu(frame, w))?;
-        self.particles.push((t, name));
-        write_atomic(&self.dir.join("particles.pvd"), pvd(&self.particles).as_bytes())?;
+        self.done.particles.push((t, name));
+        write_atomic(&self.dir.join("particles.pvd"), pvd(&self.done.particles).as_bytes())?;
         if self.hulls.iter().any(Option::is_some) {
             let name = format!("hulls_{k:05}.vtu");
             write_streamed(&self.dir.join(&name), |w| self.hulls_vtu(frame, w))?;
-            self.hull_frames.push((t, name));
-            write_atomic(&self.dir.join("hulls.pvd"), pvd(&self.hull_frames).as_bytes())?;
+            self.done.hull_frames.push((t, name));
+            write_atomic(&self.dir.join("hulls.pvd"), pvd(&self.done.hull_frames).as_bytes())?;
         }
         let present: Vec<bool> = walls.iter().map(Option::is_some).collect();
-        if self.last_walls.as_ref() != Some(&present) {
+        if self.done.last_walls.as_ref() != Some(&present) {
             let name = format!("walls_{k:05}.vtu");
             write_streamed(&self.dir.join(&name), |w| walls_vtu(walls, span_m, w))?;
-            self.wall_frames.push((t, name));
-            write_atomic(&self.dir.join("walls.pvd"), pvd(&self.wall_frames).as_bytes())?;
-            self.last_walls = Some(present);
+            self.done.wall_frames.push((t, name));
+            write_atomic(&self.dir.join("walls.pvd"), pvd(&self.done.wall_frames).as_bytes())?;
+            self.done.last_walls = Some(present);
         }
-        self.count += 1;
-        while self.next_s <= t + 1e-12 {
-            self.next_s += self.every_s;
+        self.done.count += 1;
+        while self.done.next_s <= t + 1e-12 {
+            self.done.next_s += self.every_s;
         }
         Ok(())
     }

@@ -136,7 +136,7 @@ pub struct Checkpoint<'a> {
     /// Wall time of the run up to the checkpoint, s.
     pub wall_time_s: f64,
     /// The ParaView writer's state, when the run writes frames.
-    pub vtk: Option<VtkState>,
+    pub vtk: Option<Cow<'a, VtkState>>,
     /// The engine's [`crate::engine::Engine::snapshot`]: in the file, the bytes after the other
     /// fields (empty when writing: [`write`] streams the engine's).
     #[serde(skip)]
@@ -333,7 +333,7 @@ impl Runner<'_> {
         }
         self.wall_time_before_s = c.wall_time_s;
         if let (Some(w), Some(v)) = (self.vtk.as_mut(), c.vtk) {
-            w.restore(v);
+            w.restore(v.into_owned());
         }
     }
 
@@ -352,7 +352,7 @@ impl Runner<'_> {
             cursor: Some(c.clone()),
             removed_walls: self.walls.iter().map(Option::is_none).collect(),
             wall_time_s: self.wall_time_s(),
-            vtk: self.vtk.as_ref().map(|w| w.state()),
+            vtk: self.vtk.as_ref().map(|w| Cow::Borrowed(w.state())),
             engine_state: vec![],
         };
         let engine = &*self.engine;
