@@ -2,7 +2,7 @@
 //! segregation it produces.
 //!
 //! Units: SI throughout, f64 state (see [`units`]). Module map:
-//! - [`scene`]: RON scene files, validation, derived quantities;
+//! - [`scene`]: RON scene files, validation, derived quantities; [`format`]: the RON dialect;
 //! - [`material`]: contact laws (Hertz-Mindlin, rolling resistance) and time-step limits;
 //! - [`shape`]: convex hulls for non-spherical particles;
 //! - [`geometry`]: analytic walls; [`insert`]: packed fills and pour streams;
@@ -18,6 +18,7 @@
 
 pub mod cli;
 pub mod engine;
+pub mod format;
 pub mod geometry;
 pub mod insert;
 pub mod material;

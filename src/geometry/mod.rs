@@ -11,7 +11,6 @@
 
 pub mod mesh;
 
-use crate::scene::schema::WallSpec;
 use nalgebra::Vector3;
 
 /// f64 3-vector.
@@ -85,29 +84,6 @@ pub struct WallHit {
 }
 
 impl Wall {
-    /// Builds the analytic wall of a scene wall (Mesh walls are not analytic: `None`).
-    pub fn from_spec(w: &WallSpec) -> Option<Wall> {
-        let v = |a: &[f64; 3]| V3::new(a[0], a[1], a[2]);
-        Some(match w {
-            WallSpec::Plane { point, normal, .. } => Wall::Plane { point: v(point), normal: v(normal).normalize() },
-            WallSpec::Box { min, max, open_top, .. } => Wall::Box { min: v(min), max: v(max), open_top: *open_top },
-            WallSpec::Cylinder { radius, z_min, z_max, .. } => {
-                Wall::Cylinder { radius: *radius, z_min: *z_min, z_max: *z_max }
-            }
-            WallSpec::Cone { z_bottom, r_bottom, z_top, r_top, .. } => {
-                Wall::Cone { z_bottom: *z_bottom, r_bottom: *r_bottom, z_top: *z_top, r_top: *r_top }
-            }
-            WallSpec::Disk { center, normal, radius, hole_radius, .. } => Wall::Disk {
-                center: v(center),
-                normal: v(normal).normalize(),
-                radius: *radius,
-                hole_radius: hole_radius.unwrap_or(0.0),
-            },
-            WallSpec::Mesh { data: Some(m), .. } => Wall::Mesh(m.clone()),
-            WallSpec::Mesh { data: None, .. } | WallSpec::PwHopper { .. } => return None,
-        })
-    }
-
     /// Appends the contacts of a sphere (centre `x`, radius `r`) with this wall to `out`.
     #[inline]
     pub fn contacts(&self, x: &V3, r: f64, out: &mut Vec<WallHit>) {

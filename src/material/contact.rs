@@ -8,8 +8,8 @@
 //! force returned acts on i, and j gets its opposite. Relative velocities are those of i's
 //! contact point with respect to j's.
 
+use super::RollingModel;
 use super::{rolling, tangential, PairLaw};
-use crate::scene::schema::RollingModel;
 
 /// f64 3-vector (the same type as `geometry::V3`).
 pub type V3 = nalgebra::Vector3<f64>;

@@ -40,8 +40,8 @@
 //!   vertex landing rebounds at the input e, off-centre ones included.
 //!
 use super::contact::{PairConst, V3};
+use super::RollingModel;
 use super::{rolling, tangential};
-use crate::scene::schema::RollingModel;
 
 /// A point of a manifold: where it is, how deep, and which features touch there.
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -13,7 +13,17 @@ pub mod rolling;
 pub mod tangential;
 pub mod timestep;
 
-use crate::scene::schema::RollingModel;
+/// Rolling-resistance model.
+#[derive(Debug, Clone, Copy, serde::Serialize, serde::Deserialize, PartialEq, Eq, Default)]
+pub enum RollingModel {
+    /// Constant directional torque (Zhou et al. 1999).
+    Cdt,
+    /// Elastic-plastic spring-dashpot (Ai et al. 2011).
+    #[default]
+    Epsd,
+    /// No rolling resistance.
+    None,
+}
 
 /// A material's bulk properties, SI.
 #[derive(Debug, Clone, Copy, PartialEq)]

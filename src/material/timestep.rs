@@ -126,7 +126,7 @@ mod tests {
     fn the_peak_overlap_stores_the_impact_energy() {
         // 8/15 E* √R* δ^{5/2} (the Hertz energy at the peak) equals ½ m* v².
         let coke = Material { density_kg_per_m3: 1000.0, shear_modulus_pa: 2.0e6, poisson: 0.25 };
-        let law = super::super::PairLaw::new(&coke, &coke, 0.45, 0.5, 0.0, crate::scene::schema::RollingModel::None);
+        let law = super::super::PairLaw::new(&coke, &coke, 0.45, 0.5, 0.0, super::super::RollingModel::None);
         let (r, m) = (1.5e-3, 1.4137e-5);
         let s = normal_stability(&law, r, m, 1.0, r, m, 1.0, 2.4, 2.3e-5);
         let energy = 8.0 / 15.0 * law.e_star_pa * (0.5 * r).sqrt() * s.peak_overlap_m.powf(2.5);

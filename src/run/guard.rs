@@ -15,7 +15,7 @@ pub(crate) fn wall_reach(scene: &Scene) -> Option<[f64; 4]> {
     let mut grow = |x0: f64, x1: f64, y0: f64, y1: f64| {
         b = [b[0].min(x0), b[1].max(x1), b[2].min(y0), b[3].max(y1)];
     };
-    for w in scene.file.walls.iter().filter_map(Wall::from_spec) {
+    for w in scene.file.walls.iter().filter_map(crate::scene::schema::WallSpec::wall) {
         match w {
             Wall::Plane { .. } => return None,
             Wall::Box { min, max, .. } => grow(min.x, max.x, min.y, max.y),

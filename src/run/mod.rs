@@ -327,7 +327,7 @@ impl<'a> Runner<'a> {
             engine,
             frame: Frame::default(),
             st: checkpoint::RunnerState::new(Pcg64::seed_from_u64(scene.file.seed)),
-            walls: scene.file.walls.iter().map(Wall::from_spec).collect(),
+            walls: scene.file.walls.iter().map(crate::scene::schema::WallSpec::wall).collect(),
             dt_s: scene.dt_s,
             sample_every_s,
             progress: progress::Progress::new(quiet),

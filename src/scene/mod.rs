@@ -7,12 +7,15 @@ pub mod diagnostics;
 pub mod schema;
 pub mod validate;
 
+pub use crate::format::ron_options;
 pub use derive::{EngineKind, StepLimit};
 pub use diagnostics::{Problem, SceneError};
 pub use schema::SceneFile;
 
+use crate::geometry::{Wall, V3};
 use crate::material::{Material, PairLaw};
 use crate::shape::Hull;
+use schema::WallSpec;
 use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
@@ -151,17 +154,12 @@ pub fn load_str(path: &Path, text: &str) -> Result<Scene, SceneError> {
     from_file(path, file)
 }
 
-/// RON options for scene and shape files: `Some(x)` may be written as plain `x`.
-pub fn ron_options() -> ron::Options {
-    ron::Options::default().with_default_extension(ron::extensions::Extensions::IMPLICIT_SOME)
-}
-
 /// Reads the STL file of every `Mesh` wall (relative to the scene file), scaled and offset.
 fn load_meshes(c: &mut validate::Checker, path: &Path, file: &mut SceneFile) {
     // The largest sphere radius; hulls meet meshes on the rapier engine, which has its own lookup.
     let reach_m = 0.5 * file.classes.iter().map(|k| k.diameter).fold(0.0, f64::max).max(1e-6);
     for (i, w) in file.walls.iter_mut().enumerate() {
-        if let schema::WallSpec::Mesh { file: f, scale, offset, data, .. } = w {
+        if let WallSpec::Mesh { file: f, scale, offset, data, .. } = w {
             if !(scale.is_finite() && *scale > 0.0) || data.is_some() {
                 continue;
             }
@@ -199,4 +197,29 @@ pub fn from_file(path: &Path, mut file: SceneFile) -> Result<Scene, SceneError> 
         return Err(SceneError::Invalid { path: path.to_path_buf(), problems: c.errors });
     }
     derive::derive(path, file, c)
+}
+
+impl WallSpec {
+    /// Builds the analytic wall of a scene wall (Mesh walls are not analytic: `None`).
+    pub fn wall(&self) -> Option<Wall> {
+        let v = |a: &[f64; 3]| V3::new(a[0], a[1], a[2]);
+        Some(match self {
+            WallSpec::Plane { point, normal, .. } => Wall::Plane { point: v(point), normal: v(normal).normalize() },
+            WallSpec::Box { min, max, open_top, .. } => Wall::Box { min: v(min), max: v(max), open_top: *open_top },
+            WallSpec::Cylinder { radius, z_min, z_max, .. } => {
+                Wall::Cylinder { radius: *radius, z_min: *z_min, z_max: *z_max }
+            }
+            WallSpec::Cone { z_bottom, r_bottom, z_top, r_top, .. } => {
+                Wall::Cone { z_bottom: *z_bottom, r_bottom: *r_bottom, z_top: *z_top, r_top: *r_top }
+            }
+            WallSpec::Disk { center, normal, radius, hole_radius, .. } => Wall::Disk {
+                center: v(center),
+                normal: v(normal).normalize(),
+                radius: *radius,
+                hole_radius: hole_radius.unwrap_or(0.0),
+            },
+            WallSpec::Mesh { data: Some(m), .. } => Wall::Mesh(m.clone()),
+            WallSpec::Mesh { data: None, .. } | WallSpec::PwHopper { .. } => return None,
+        })
+    }
 }

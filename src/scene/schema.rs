@@ -139,17 +139,8 @@ pub struct InteractionSpec {
     pub rolling_friction: f64,
 }
 
-/// Rolling-resistance model.
-#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq, Eq, Default)]
-pub enum RollingModel {
-    /// Constant directional torque (Zhou et al. 1999).
-    Cdt,
-    /// Elastic-plastic spring-dashpot (Ai et al. 2011).
-    #[default]
-    Epsd,
-    /// No rolling resistance.
-    None,
-}
+/// Rolling-resistance model (defined with the laws it selects).
+pub use crate::material::RollingModel;
 
 /// One size class.
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]

@@ -81,7 +81,7 @@ pub const SHIPPED: [(&str, &str); 5] = [
 /// A shipped shape's checked hull, or `None` for a name not in [`SHIPPED`].
 pub fn shipped(name: &str) -> Option<std::sync::Arc<Hull>> {
     let text = SHIPPED.iter().find(|(n, _)| *n == name)?.1;
-    let f: ShapeFile = crate::scene::ron_options().from_str(text).expect("shipped shape parses");
+    let f: ShapeFile = crate::format::ron_options().from_str(text).expect("shipped shape parses");
     Some(std::sync::Arc::new(hull_from_points(&f.name, &f.vertices).expect("shipped shape is a solid")))
 }
 
@@ -122,7 +122,7 @@ pub enum ShapeError {
 pub fn load_hull(path: &Path) -> Result<Hull, ShapeError> {
     let text = std::fs::read_to_string(path)
         .map_err(|e| ShapeError::Unreadable { path: path.to_path_buf(), reason: e.to_string() })?;
-    let file: ShapeFile = crate::scene::ron_options().from_str(&text).map_err(|e| ShapeError::Syntax {
+    let file: ShapeFile = crate::format::ron_options().from_str(&text).map_err(|e| ShapeError::Syntax {
         path: path.to_path_buf(),
         line: e.position.line,
         col: e.position.col,

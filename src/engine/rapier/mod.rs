@@ -52,7 +52,6 @@ mod walls;
 pub use contacts::{MaterialHooks, PairCoeffs, Side};
 
 use super::{Engine, EngineError, Frame, InsertReport, NewParticle, ParticleId, StepStats, WallCommand};
-use crate::geometry::Wall;
 use crate::scene::{ClassShape, Scene};
 use contacts::{contact_pass, particle_tag, wall_tag, RollingState, SlotInfo};
 use rapier3d_f64::glamx::{DQuat, DVec3};
@@ -181,7 +180,8 @@ impl RapierEngine {
         let span = scene_span_m(scene);
         for (i, w) in scene.file.walls.iter().enumerate() {
             let unsupported = |what: String| EngineError::Unsupported { engine: "rapier", what };
-            let wall = Wall::from_spec(w)
+            let wall = w
+                .wall()
                 .ok_or_else(|| unsupported(format!("wall \"{}\" of kind {} is not analytic", w.name(), w.kind())))?;
             let pieces = walls::colliders(&wall, thickness, span, scene.min_diameter_m())
                 .ok_or_else(|| unsupported(format!("wall \"{}\": a facet hull failed", w.name())))?;

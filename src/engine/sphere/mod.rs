@@ -115,7 +115,7 @@ impl SphereEngine {
         }
         let mut walls = vec![];
         for w in &scene.file.walls {
-            let wall = Wall::from_spec(w).ok_or_else(|| EngineError::Unsupported {
+            let wall = w.wall().ok_or_else(|| EngineError::Unsupported {
                 engine: "sphere",
                 what: format!("wall \"{}\" of kind {} is not analytic", w.name(), w.kind()),
             })?;

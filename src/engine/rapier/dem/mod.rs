@@ -308,7 +308,8 @@ impl DemEngine {
         let any_hull = self.classes.iter().any(|c| !c.ball);
         for (i, w) in scene.file.walls.iter().enumerate() {
             let unsupported = |what: String| EngineError::Unsupported { engine: "rapier", what };
-            let wall = Wall::from_spec(w)
+            let wall = w
+                .wall()
                 .ok_or_else(|| unsupported(format!("wall \"{}\" of kind {} is not analytic", w.name(), w.kind())))?;
             let material = scene.material_id(w.material()).unwrap_or(0) as u16;
             let (mut pieces, mut faces) = (vec![], vec![]);
