@@ -9,14 +9,14 @@
 //! - [`engine`]: the engine trait, the sphere engine and the rapier (polyhedral) engine;
 //! - [`run`]: stages and the run driver; [`measure`]: segregation and flow; [`output`]: files;
 //! - [`study`]: sweeps of many runs (on this machine or a Slurm cluster): `compare` over shapes
-//!   and engines with seeds, `tradeoff` of the speed knobs, the benchmarks;
-//! - [`cli`]: the `hopper-dem` command line.
+//!   and engines with seeds, `tradeoff` of the speed knobs, the benchmarks.
+//!
+//! The command line (`src/cli/`) is the binary's, not the library's.
 #![warn(missing_docs)]
 #![deny(bare_trait_objects)]
 // Scene errors carry the file text for their snippet; they are built once, on the cold path.
 #![allow(clippy::result_large_err)]
 
-pub mod cli;
 pub mod engine;
 pub mod format;
 pub mod geometry;

@@ -1,8 +1,10 @@
-//! The `hopper-dem` binary: all of it lives in [`hopper_dem::cli`].
+//! The `hopper-dem` binary: the command line ([`cli`]) over the `hopper_dem` library.
+
+mod cli;
 
 fn main() -> std::process::ExitCode {
     fixed_mmap_threshold();
-    hopper_dem::cli::main()
+    cli::main()
 }
 
 /// Makes glibc serve every allocation of 128 KiB or more from its own mapping, returned to the

@@ -1,9 +1,11 @@
 //! `hopper-dem check SCENE`: what will run, with the derived figures, as text or JSON.
 
-use crate::material::normal::linear_beta;
-use crate::scene::schema::{ContactModel, FillSource, RollingModel, StageSpec};
-use crate::scene::{ClassShape, EngineKind, Problem, Scene, StepLimit};
+use hopper_dem::material::normal::linear_beta;
+use hopper_dem::scene::schema::{ContactModel, FillSource, RollingModel, StageSpec};
+use hopper_dem::scene::{ClassShape, EngineKind, Problem, Scene, StepLimit};
 use serde::Serialize;
+use std::path::PathBuf;
+use std::process::ExitCode;
 
 /// Particle-steps per second per thread assumed for run-time estimates: the settled bed of
 /// record measured 1.9e6 to 2.6e6 on one thread here; flowing scenes run slower.
@@ -175,7 +177,7 @@ pub fn report(s: &Scene) -> CheckReport {
             if any_hull {
                 format!(
                     ", hulls on parry's contact manifolds (the sphere law's energy at the {}-norm of the points' overlaps, the force its gradient)",
-                    crate::material::manifold::NORM_EXPONENT
+                    hopper_dem::material::manifold::NORM_EXPONENT
                 )
             } else {
                 String::new()
@@ -183,15 +185,15 @@ pub fn report(s: &Scene) -> CheckReport {
         ),
         (EngineKind::Rapier, ContactModel::Solver) => format!(
             "Rapier constraint solver (`contact: Solver`: fast, approximate; no Hertzian stiffness or contact duration, no tangential history); each pair's friction and restitution {}; contact spring {:.0} Hz (walls x{}), damping ratio {} (from the Hertz contact time of the smallest class); {} solver iterations; stable at steps set by the travel limit alone",
-            if !crate::engine::rapier::solver_needs_hook(s) {
+            if !hopper_dem::engine::rapier::solver_needs_hook(s) {
                 "by Rapier's Average combine rule (no hook: contact recycling on)"
             } else {
                 "set by a hook (the particles have several materials; hooked pairs are never recycled)"
             },
-            crate::engine::rapier::contact_frequency_hz(s),
-            crate::engine::rapier::STATIC_STIFFNESS_FACTOR,
-            crate::engine::rapier::DAMPING_RATIO,
-            crate::engine::rapier::solver_iterations(s)
+            hopper_dem::engine::rapier::contact_frequency_hz(s),
+            hopper_dem::engine::rapier::STATIC_STIFFNESS_FACTOR,
+            hopper_dem::engine::rapier::DAMPING_RATIO,
+            hopper_dem::engine::rapier::solver_iterations(s)
         ),
     };
     let estimate = estimate(s, total_particles as f64, fill_mass);
@@ -218,7 +220,7 @@ pub fn report(s: &Scene) -> CheckReport {
         stages: s.file.stages.iter().map(describe_stage).collect(),
         estimate,
         checkpoint_every_s: s.file.output.checkpoint_every,
-        checkpoint_wall_s: crate::run::AUTO_CHECKPOINT_WALL_S,
+        checkpoint_wall_s: hopper_dem::run::AUTO_CHECKPOINT_WALL_S,
         warnings: s.warnings.clone(),
     }
 }
@@ -262,7 +264,7 @@ fn describe_stage(st: &StageSpec) -> String {
             center[0],
             center[1],
             center[2],
-            if *bound == crate::scene::schema::InletBound::Centres { "centres" } else { "whole particles" }
+            if *bound == hopper_dem::scene::schema::InletBound::Centres { "centres" } else { "whole particles" }
         ),
         StageSpec::Fill { source: FillSource::Packed { region }, .. } => format!("Fill: packed in {region:?}"),
         StageSpec::Settle { until, max_time } => format!("Settle: until {until:?}, at most {max_time} s"),
@@ -351,4 +353,26 @@ fn checkpoint_line(every_s: Option<f64>, wall: f64, estimate_s: f64) -> String {
         "checkpoint {sim}every {:.0} min of wall time ({note}; run --no-auto-checkpoint turns that off)",
         wall / 60.0
     )
+}
+
+/// `check`'s arguments.
+#[derive(Debug, clap::Args)]
+pub struct CheckArgs {
+    /// Scene file (RON).
+    pub scene: PathBuf,
+    /// Print JSON instead of text.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// `check`.
+pub fn cmd(a: CheckArgs) -> miette::Result<ExitCode> {
+    let s = hopper_dem::scene::load(&a.scene)?;
+    let r = report(&s);
+    if a.json {
+        println!("{}", serde_json::to_string_pretty(&r).map_err(|e| miette::miette!("{e}"))?);
+    } else {
+        print_text(&r);
+    }
+    Ok(ExitCode::SUCCESS)
 }

@@ -1,6 +1,6 @@
 //! What `hopper-dem run` prints at the end: the figures a user looks at first.
 
-use crate::output::summary::Summary;
+use hopper_dem::output::summary::Summary;
 use std::path::Path;
 
 /// Prints the run's headline figures and where the files are.
@@ -54,7 +54,7 @@ pub fn print_run(s: &Summary, dir: &Path) {
 }
 
 /// Prints a shape's figures.
-pub fn print_shape(i: &crate::shape::gen::ShapeInfo) {
+pub fn print_shape(i: &hopper_dem::shape::gen::ShapeInfo) {
     println!("shape {}: {} vertices, {} triangles", i.name, i.vertices, i.triangles);
     println!("  volume                 {:.6} (file units^3; pi/6 = 0.523599 when normalised)", i.volume);
     println!("  equivalent diameter    {:.6}", i.equivalent_diameter);

@@ -42,18 +42,45 @@ impl PartialEq for MeshData {
     }
 }
 
+/// Why a mesh wall cannot be read or written. Messages leave out the path where the caller
+/// names it (a scene's `walls[i].file`).
+#[derive(Debug, thiserror::Error)]
+pub enum MeshError {
+    /// The file cannot be opened. Fix: check the path (relative to the scene file).
+    #[error("cannot read: {0}")]
+    Unreadable(#[source] std::io::Error),
+    /// The bytes are not STL. Fix: export binary or ASCII STL.
+    #[error("not a readable STL file (binary or ASCII): {0}")]
+    NotStl(#[source] std::io::Error),
+    /// A vertex is NaN or infinite (after scale and offset). Fix: repair the mesh.
+    #[error("a vertex is not finite")]
+    NotFinite,
+    /// Every triangle has zero area. Fix: export the surface, not an empty or collapsed mesh.
+    #[error("no triangle with an area")]
+    NoArea,
+    /// The file cannot be written.
+    #[error("{}: cannot write: {source}", path.display())]
+    Write {
+        /// The file.
+        path: std::path::PathBuf,
+        /// The cause.
+        #[source]
+        source: std::io::Error,
+    },
+}
+
 /// Reads an STL file, scales it, then offsets it (m); `reach_m` is the largest particle
 /// radius the lookup must serve (a larger one would miss triangles).
-pub fn load_stl(path: &Path, scale: f64, offset: [f64; 3], reach_m: f64) -> Result<MeshData, String> {
-    let mut f = std::fs::File::open(path).map_err(|e| format!("cannot read: {e}"))?;
-    let m = stl_io::read_stl(&mut f).map_err(|e| format!("not a readable STL file (binary or ASCII): {e}"))?;
+pub fn load_stl(path: &Path, scale: f64, offset: [f64; 3], reach_m: f64) -> Result<MeshData, MeshError> {
+    let mut f = std::fs::File::open(path).map_err(MeshError::Unreadable)?;
+    let m = stl_io::read_stl(&mut f).map_err(MeshError::NotStl)?;
     let off = V3::new(offset[0], offset[1], offset[2]);
     let v: Vec<V3> = m.vertices.iter().map(|p| V3::new(p[0] as f64, p[1] as f64, p[2] as f64) * scale + off).collect();
     let mut tris = Vec::with_capacity(m.faces.len());
     for face in &m.faces {
         let t = face.vertices.map(|i| v[i]);
         if t.iter().any(|p| !p.iter().all(|c| c.is_finite())) {
-            return Err("a vertex is not finite".into());
+            return Err(MeshError::NotFinite);
         }
         // Degenerate (zero-area) triangles carry no surface: left out.
         if (t[1] - t[0]).cross(&(t[2] - t[0])).norm() > 0.0 {
@@ -61,7 +88,7 @@ pub fn load_stl(path: &Path, scale: f64, offset: [f64; 3], reach_m: f64) -> Resu
         }
     }
     if tris.is_empty() {
-        return Err("no triangle with an area".into());
+        return Err(MeshError::NoArea);
     }
     Ok(MeshData::new(tris, reach_m, path.display().to_string()))
 }
@@ -204,7 +231,7 @@ pub fn closest_on_triangle(p: &V3, t: &[V3; 3]) -> (V3, bool) {
 }
 
 /// Writes triangles as a binary STL file (f32, as the format stores them).
-pub fn write_stl(path: &Path, tris: &[[V3; 3]]) -> Result<(), String> {
+pub fn write_stl(path: &Path, tris: &[[V3; 3]]) -> Result<(), MeshError> {
     let mesh: Vec<stl_io::Triangle> = tris
         .iter()
         .map(|t| {
@@ -216,8 +243,9 @@ pub fn write_stl(path: &Path, tris: &[[V3; 3]]) -> Result<(), String> {
             }
         })
         .collect();
-    let mut f = std::fs::File::create(path).map_err(|e| format!("{}: {e}", path.display()))?;
-    stl_io::write_stl(&mut f, mesh.iter()).map_err(|e| format!("{}: {e}", path.display()))
+    let fail = |source| MeshError::Write { path: path.to_path_buf(), source };
+    let mut f = std::fs::File::create(path).map_err(fail)?;
+    stl_io::write_stl(&mut f, mesh.iter()).map_err(fail)
 }
 
 #[cfg(test)]

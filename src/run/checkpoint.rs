@@ -155,10 +155,43 @@ pub enum CheckpointError {
         /// The file.
         path: PathBuf,
         /// What is wrong with it.
-        why: String,
+        #[source]
+        why: Defect,
         /// The older good checkpoint, and its simulated time.
         older: Option<(PathBuf, f64)>,
     },
+}
+
+/// What is wrong with a file that is not one whole checkpoint of this format version.
+#[derive(Debug, thiserror::Error)]
+pub enum Defect {
+    /// The file cannot be read.
+    #[error("cannot read: {0}")]
+    Unreadable(#[source] std::io::Error),
+    /// The file does not start with [`MAGIC`].
+    #[error("not a hopper-dem checkpoint (no HDEMCKPT header)")]
+    NotACheckpoint,
+    /// Another [`FORMAT_VERSION`] wrote it.
+    #[error("checkpoint format version {found}, this hopper-dem reads version {FORMAT_VERSION} (resume it with the hopper-dem that wrote it)")]
+    Version {
+        /// The version in the file.
+        found: u32,
+    },
+    /// Fewer (or more) payload bytes than the header gives.
+    #[error("truncated: {have} payload bytes of {want}")]
+    Truncated {
+        /// Bytes after the header.
+        have: u64,
+        /// Bytes the header gives.
+        want: u64,
+    },
+    /// The payload's CRC-32 is not the header's.
+    #[error("corrupt: checksum mismatch")]
+    Checksum,
+    /// The checksum holds but the fields do not decode (a writer of the same version with
+    /// another layout).
+    #[error("corrupt: {0}")]
+    Fields(#[source] postcard::Error),
 }
 
 fn older_hint(older: &Option<(PathBuf, f64)>) -> String {
@@ -174,10 +207,9 @@ fn older_hint(older: &Option<(PathBuf, f64)>) -> String {
 
 /// Serialises a checkpoint with its header and its `engine_state` into one buffer (what
 /// [`write`] streams into a file).
-pub fn encode(c: &Checkpoint) -> Result<Vec<u8>, String> {
+pub fn encode(c: &Checkpoint) -> std::io::Result<Vec<u8>> {
     let mut out = std::io::Cursor::new(vec![]);
-    encode_into(&mut out, c, &mut |w| w.write_all(&c.engine_state).map_err(|e| e.to_string()))
-        .map_err(|e| e.to_string())?;
+    encode_into(&mut out, c, &mut |w| w.write_all(&c.engine_state))?;
     Ok(out.into_inner())
 }
 
@@ -205,9 +237,8 @@ impl<W: Write> Write for Summed<W> {
 fn encode_into<F: Write + Seek>(
     f: &mut F,
     c: &Checkpoint,
-    state: &mut dyn FnMut(&mut dyn Write) -> Result<(), String>,
+    state: &mut dyn FnMut(&mut dyn Write) -> std::io::Result<()>,
 ) -> std::io::Result<()> {
-    let other = |e: String| std::io::Error::other(e);
     let mut head = Vec::with_capacity(HEADER);
     head.extend_from_slice(MAGIC);
     head.extend_from_slice(&FORMAT_VERSION.to_le_bytes());
@@ -215,8 +246,8 @@ fn encode_into<F: Write + Seek>(
     f.write_all(&head)?;
     let (len, crc) = {
         let mut w = Summed { inner: std::io::BufWriter::new(&mut *f), crc: crc32fast::Hasher::new(), len: 0 };
-        postcard::to_io(c, &mut w).map_err(|e| other(e.to_string()))?;
-        state(&mut w).map_err(other)?;
+        postcard::to_io(c, &mut w).map_err(std::io::Error::other)?;
+        state(&mut w)?;
         w.flush()?;
         (w.len, w.crc.finalize())
     };
@@ -229,14 +260,14 @@ fn encode_into<F: Write + Seek>(
 
 /// Reads a checkpoint back; says what is wrong with a file that is not one whole checkpoint of
 /// this format version.
-pub fn decode(bytes: &[u8]) -> Result<Checkpoint<'static>, String> {
+pub fn decode(bytes: &[u8]) -> Result<Checkpoint<'static>, Defect> {
     let (mut c, head) = decode_head(bytes)?;
     c.engine_state = bytes[head..].to_vec();
     Ok(c)
 }
 
 /// [`decode`] of a buffer it may keep: the engine's state is the buffer's tail, not a copy.
-fn decode_owned(mut bytes: Vec<u8>) -> Result<Checkpoint<'static>, String> {
+fn decode_owned(mut bytes: Vec<u8>) -> Result<Checkpoint<'static>, Defect> {
     let (mut c, head) = decode_head(&bytes)?;
     bytes.drain(..head);
     c.engine_state = bytes;
@@ -244,26 +275,24 @@ fn decode_owned(mut bytes: Vec<u8>) -> Result<Checkpoint<'static>, String> {
 }
 
 /// The checked fields before the engine's state, and where that state starts in `bytes`.
-fn decode_head(bytes: &[u8]) -> Result<(Checkpoint<'static>, usize), String> {
+fn decode_head(bytes: &[u8]) -> Result<(Checkpoint<'static>, usize), Defect> {
     if bytes.len() < HEADER || &bytes[..8] != MAGIC {
-        return Err("not a hopper-dem checkpoint (no HDEMCKPT header)".into());
+        return Err(Defect::NotACheckpoint);
     }
-    let version = u32::from_le_bytes(bytes[8..12].try_into().expect("4 bytes"));
-    if version != FORMAT_VERSION {
-        return Err(format!(
-            "checkpoint format version {version}, this hopper-dem reads version {FORMAT_VERSION} (resume it with the hopper-dem that wrote it)"
-        ));
+    let found = u32::from_le_bytes(bytes[8..12].try_into().expect("4 bytes"));
+    if found != FORMAT_VERSION {
+        return Err(Defect::Version { found });
     }
     let len = u64::from_le_bytes(bytes[12..20].try_into().expect("8 bytes"));
     let crc = u32::from_le_bytes(bytes[20..24].try_into().expect("4 bytes"));
     let payload = &bytes[HEADER..];
     if (payload.len() as u64) != len {
-        return Err(format!("truncated: {} payload bytes of {len}", payload.len()));
+        return Err(Defect::Truncated { have: payload.len() as u64, want: len });
     }
     if crc32fast::hash(payload) != crc {
-        return Err("corrupt: checksum mismatch".into());
+        return Err(Defect::Checksum);
     }
-    let (c, rest) = postcard::take_from_bytes::<Checkpoint<'static>>(payload).map_err(|e| format!("corrupt: {e}"))?;
+    let (c, rest) = postcard::take_from_bytes::<Checkpoint<'static>>(payload).map_err(Defect::Fields)?;
     Ok((c, bytes.len() - rest.len()))
 }
 
@@ -279,8 +308,8 @@ pub fn list(run_dir: &Path) -> Vec<PathBuf> {
 }
 
 /// Reads one checkpoint file.
-pub fn load(path: &Path) -> Result<Checkpoint<'static>, String> {
-    let bytes = std::fs::read(path).map_err(|e| format!("cannot read: {e}"))?;
+pub fn load(path: &Path) -> Result<Checkpoint<'static>, Defect> {
+    let bytes = std::fs::read(path).map_err(Defect::Unreadable)?;
     decode_owned(bytes)
 }
 
@@ -303,7 +332,7 @@ pub fn load_latest(run_dir: &Path) -> Result<(Checkpoint<'static>, PathBuf), Che
 pub fn write(
     run_dir: &Path,
     c: &Checkpoint,
-    state: &mut dyn FnMut(&mut dyn Write) -> Result<(), String>,
+    state: &mut dyn FnMut(&mut dyn Write) -> std::io::Result<()>,
 ) -> Result<PathBuf, OutputError> {
     let dir = run_dir.join(SUBDIR);
     let fail = |p: &Path, e: String| OutputError::Write { path: p.to_path_buf(), reason: e };
@@ -356,7 +385,7 @@ impl Runner<'_> {
             engine_state: vec![],
         };
         let engine = &*self.engine;
-        let mut state = |w: &mut dyn Write| engine.write_snapshot(w).map_err(|e| e.to_string());
+        let mut state = |w: &mut dyn Write| engine.write_snapshot(w).map_err(std::io::Error::other);
         self.last_checkpoint = Some(write(&dir, &ckpt, &mut state)?);
         Ok(())
     }
@@ -389,7 +418,7 @@ mod tests {
         let c = sample(state.clone());
         let dir = std::env::temp_dir().join(format!("hopper-dem-ckpt-unit-{}", std::process::id()));
         let _ = std::fs::remove_dir_all(&dir);
-        let mut stream = |w: &mut dyn Write| w.write_all(&state).map_err(|e| e.to_string());
+        let mut stream = |w: &mut dyn Write| w.write_all(&state);
         let path = write(&dir, &sample(vec![]), &mut stream).unwrap();
         let bytes = std::fs::read(&path).unwrap();
         assert_eq!(bytes, encode(&c).unwrap());
@@ -399,7 +428,7 @@ mod tests {
         let mut bad = bytes.clone();
         let last = bad.len() - 1;
         bad[last] ^= 1;
-        assert!(decode(&bad).unwrap_err().contains("checksum"));
+        assert!(matches!(decode(&bad), Err(Defect::Checksum)));
         let _ = std::fs::remove_dir_all(dir);
     }
 }

@@ -119,16 +119,42 @@ pub struct GenParams {
     pub roughness: f64,
 }
 
+/// Why no shape was generated: a parameter out of range (named as `shapes gen` names it), or
+/// a draw that did not reach the asked vertex count.
+#[derive(Debug, Clone, thiserror::Error, PartialEq)]
+pub enum GenError {
+    /// `vertices` outside 4..=200.
+    #[error("vertices: {0} is outside 4..=200")]
+    Vertices(usize),
+    /// An `aspect` ratio outside (0.05, 1].
+    #[error("aspect: {0:?}: each ratio must be in (0.05, 1]")]
+    Aspect([f64; 3]),
+    /// `roughness` outside [0, 0.6].
+    #[error("roughness: {0} is outside [0, 0.6]")]
+    Roughness(f64),
+    /// No draw made a solid.
+    #[error("no solid hull from the points drawn")]
+    NoSolid,
+    /// The hull reached another vertex count.
+    #[error("reached {reached} hull vertices, not {asked}; change the seed or the roughness")]
+    Count {
+        /// Vertices the hull has.
+        reached: usize,
+        /// Vertices asked for.
+        asked: usize,
+    },
+}
+
 /// Generates a coke-like shape; the error says which parameter is out of range.
-pub fn generate(p: &GenParams) -> Result<ShapeFile, String> {
+pub fn generate(p: &GenParams) -> Result<ShapeFile, GenError> {
     if !(4..=200).contains(&p.vertices) {
-        return Err(format!("vertices: {} is outside 4..=200", p.vertices));
+        return Err(GenError::Vertices(p.vertices));
     }
     if p.aspect.iter().any(|a| !(a.is_finite() && *a > 0.05 && *a <= 1.0)) {
-        return Err(format!("aspect: {:?}: each ratio must be in (0.05, 1]", p.aspect));
+        return Err(GenError::Aspect(p.aspect));
     }
     if !(0.0..=0.6).contains(&p.roughness) {
-        return Err(format!("roughness: {} is outside [0, 0.6]", p.roughness));
+        return Err(GenError::Roughness(p.roughness));
     }
     let mut rng = Pcg64::seed_from_u64(p.seed);
     let mut pts: Vec<[f64; 3]> = vec![];
@@ -149,13 +175,9 @@ pub fn generate(p: &GenParams) -> Result<ShapeFile, String> {
             break;
         }
     }
-    let h = best.ok_or("no solid hull from the points drawn")?;
+    let h = best.ok_or(GenError::NoSolid)?;
     if h.vertices.len() != p.vertices {
-        return Err(format!(
-            "reached {} hull vertices, not {}; change the seed or the roughness",
-            h.vertices.len(),
-            p.vertices
-        ));
+        return Err(GenError::Count { reached: h.vertices.len(), asked: p.vertices });
     }
     let c = h.centroid();
     let k = 1.0 / h.equivalent_diameter();
@@ -286,8 +308,9 @@ mod tests {
     #[test]
     fn bad_parameters_are_named() {
         let p = GenParams { name: "t".into(), seed: 1, vertices: 3, aspect: [1.0; 3], roughness: 0.2 };
-        assert!(generate(&p).unwrap_err().starts_with("vertices"));
+        assert_eq!(generate(&p), Err(GenError::Vertices(3)));
+        assert!(generate(&p).unwrap_err().to_string().starts_with("vertices: 3"));
         let p = GenParams { vertices: 10, aspect: [1.0, 0.0, 1.0], ..p };
-        assert!(generate(&p).unwrap_err().starts_with("aspect"));
+        assert_eq!(generate(&p), Err(GenError::Aspect([1.0, 0.0, 1.0])));
     }
 }

@@ -109,13 +109,49 @@ pub enum ShapeError {
         reason: String,
     },
     /// The vertices do not make a solid. Fix: give at least 4 points not all in one plane.
-    #[error("{path}: vertices: {reason}")]
+    #[error("{path}: vertices: {source}")]
     Degenerate {
         /// The file.
         path: PathBuf,
         /// What is wrong.
-        reason: String,
+        #[source]
+        source: HullError,
     },
+}
+
+/// Why a point set is not a usable convex polyhedron; each message says what to change.
+#[derive(Debug, Clone, thiserror::Error, PartialEq)]
+pub enum HullError {
+    /// Fewer than 4 points.
+    #[error("{0} points given; a polyhedron needs at least 4")]
+    TooFew(usize),
+    /// A coordinate is NaN or infinite.
+    #[error("point {0:?} is not finite")]
+    NotFinite([f64; 3]),
+    /// Two points coincide.
+    #[error("points {0} and {1} are the same ({2:?}); remove duplicates")]
+    Duplicate(usize, usize, [f64; 3]),
+    /// parry found no hull (its reason, as it gives it).
+    #[error("convex hull failed ({0}); are the points coplanar?")]
+    HullFailed(String),
+    /// The hull has (nearly) no volume.
+    #[error("hull volume {volume:.3e} is near zero for an extent of {extent:.3e}: the points are (nearly) coplanar")]
+    Flat {
+        /// Hull volume, in the points' units cubed.
+        volume: f64,
+        /// Largest extent of the points, in their units.
+        extent: f64,
+    },
+    /// Points lie inside the hull of the others (the indices, all of them).
+    #[error("not convex: point(s) {} lie inside the hull of the others (particles are convex hulls, so the shape would silently lose its concavities); remove them, or make a coke-like shape with `hopper-dem shapes gen`", listed(.0))]
+    NotConvex(Vec<usize>),
+}
+
+/// The first 8 indices, and how many more.
+fn listed(inside: &[usize]) -> String {
+    let list: Vec<String> = inside.iter().take(8).map(|i| i.to_string()).collect();
+    let more = if inside.len() > 8 { format!(" and {} more", inside.len() - 8) } else { String::new() };
+    format!("{}{more}", list.join(", "))
 }
 
 /// Reads and checks a hull file.
@@ -129,51 +165,44 @@ pub fn load_hull(path: &Path) -> Result<Hull, ShapeError> {
         reason: e.code.to_string(),
     })?;
     hull_from_points(&file.name, &file.vertices)
-        .map_err(|reason| ShapeError::Degenerate { path: path.to_path_buf(), reason })
+        .map_err(|source| ShapeError::Degenerate { path: path.to_path_buf(), source })
 }
 
 /// Builds a checked hull from the vertices of a convex polyhedron; the error says what is
 /// degenerate or which points are not on the hull (a concave shape).
-pub fn hull_from_points(name: &str, points: &[[f64; 3]]) -> Result<Hull, String> {
+pub fn hull_from_points(name: &str, points: &[[f64; 3]]) -> Result<Hull, HullError> {
     let h = hull_of_cloud(name, points)?;
     let inside = interior_points(points, &h.vertices, &h.triangles, 1e-6 * bounding_extent(points));
     if !inside.is_empty() {
-        let list: Vec<String> = inside.iter().take(8).map(|i| i.to_string()).collect();
-        return Err(format!(
-            "not convex: point(s) {}{} lie inside the hull of the others (particles are convex hulls, so the shape would silently lose its concavities); remove them, or make a coke-like shape with `hopper-dem shapes gen`",
-            list.join(", "),
-            if inside.len() > 8 { format!(" and {} more", inside.len() - 8) } else { String::new() }
-        ));
+        return Err(HullError::NotConvex(inside));
     }
     Ok(h)
 }
 
 /// The convex hull of a point cloud (interior points are dropped); the error says what is
 /// degenerate.
-pub fn hull_of_cloud(name: &str, points: &[[f64; 3]]) -> Result<Hull, String> {
+pub fn hull_of_cloud(name: &str, points: &[[f64; 3]]) -> Result<Hull, HullError> {
     if points.len() < 4 {
-        return Err(format!("{} points given; a polyhedron needs at least 4", points.len()));
+        return Err(HullError::TooFew(points.len()));
     }
     if let Some(p) = points.iter().find(|p| p.iter().any(|c| !c.is_finite())) {
-        return Err(format!("point {p:?} is not finite"));
+        return Err(HullError::NotFinite(*p));
     }
     for (i, a) in points.iter().enumerate() {
         for (j, b) in points.iter().enumerate().skip(i + 1) {
             if a == b {
-                return Err(format!("points {i} and {j} are the same ({a:?}); remove duplicates"));
+                return Err(HullError::Duplicate(i, j, *a));
             }
         }
     }
     let pts: Vec<Vector> = points.iter().map(|p| Vector::new(p[0], p[1], p[2])).collect();
-    let (verts, tris) = parry3d_f64::transformation::try_convex_hull(&pts)
-        .map_err(|e| format!("convex hull failed ({e:?}); are the points coplanar?"))?;
+    let (verts, tris) =
+        parry3d_f64::transformation::try_convex_hull(&pts).map_err(|e| HullError::HullFailed(format!("{e:?}")))?;
     let vertices: Vec<[f64; 3]> = verts.iter().map(|v| [v.x, v.y, v.z]).collect();
     let volume = signed_volume(&vertices, &tris).abs();
     let extent = bounding_extent(points);
     if tris.len() < 4 || volume <= 1.0e-9 * extent.powi(3) {
-        return Err(format!(
-            "hull volume {volume:.3e} is near zero for an extent of {extent:.3e}: the points are (nearly) coplanar"
-        ));
+        return Err(HullError::Flat { volume, extent });
     }
     Ok(Hull { name: name.to_string(), vertices, triangles: tris, volume })
 }
@@ -255,13 +284,14 @@ mod tests {
         let flat = [[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [1.0, 1.0, 0.0]];
         assert!(hull_from_points("flat", &flat).is_err());
         let three = [[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]];
-        assert!(hull_from_points("three", &three).unwrap_err().contains("at least 4"));
+        assert_eq!(hull_from_points("three", &three), Err(HullError::TooFew(3)));
         let dup = [[0.0; 3], [0.0; 3], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
-        assert!(hull_from_points("dup", &dup).unwrap_err().contains("same"));
+        assert_eq!(hull_from_points("dup", &dup), Err(HullError::Duplicate(0, 1, [0.0; 3])));
         // A tetrahedron with a fifth point inside it: the hull would drop it.
         let dent = [[0.0; 3], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [0.1, 0.1, 0.1]];
         let e = hull_from_points("dent", &dent).unwrap_err();
-        assert!(e.contains("not convex") && e.contains("point(s) 4"), "{e}");
+        assert_eq!(e, HullError::NotConvex(vec![4]));
+        assert!(e.to_string().contains("not convex: point(s) 4 lie inside"), "{e}");
         // A point on a face is on the surface, not inside: accepted.
         let on_face = [[0.0; 3], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [0.2, 0.2, 0.0]];
         assert!(hull_from_points("on-face", &on_face).is_ok());

@@ -19,6 +19,7 @@ use crate::engine::{Frame, NewParticle};
 use crate::run::{self, RunOptions};
 use crate::scene::schema::*;
 use crate::scene::{self, Scene};
+use crate::study::StudyError;
 use serde::Serialize;
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -81,7 +82,7 @@ const ORIFICE_RADIUS_M: f64 = 0.01;
 const FLOW_WARM_UP_S: f64 = 0.1;
 
 /// The scene of a bed, or why it cannot be built.
-pub fn bed_scene(name: &str) -> Result<Scene, String> {
+pub fn bed_scene(name: &str) -> Result<Scene, StudyError> {
     let (rolling, mu_r) = match name {
         "bed-mono-10k" | "bed-tri-10k" => (RollingModel::Cdt, 0.2),
         "bed-mono-10k-norolling" => (RollingModel::None, 0.0),
@@ -89,7 +90,12 @@ pub fn bed_scene(name: &str) -> Result<Scene, String> {
         "bed-hull-10k" | "bed-hull-10k-solver" | "bed-rapier-ball-10k" => (RollingModel::Cdt, 0.2),
         "bed-hull-10k-plain" => (RollingModel::None, 0.0),
         "bin-discharge-20k" => (RollingModel::Cdt, 0.2),
-        _ => return Err(format!("no bed named {name}; known: {}", BEDS.join(", "))),
+        _ => {
+            return Err(StudyError::Arg {
+                arg: "--only",
+                reason: format!("no bed named {name}; known: {}", BEDS.join(", ")),
+            })
+        }
     };
     let classes = if name == "bed-tri-10k" {
         // Equal mass fractions of 3 / 9 / 14.16 mm, N = 10,000 (gen_init.py b1_poly).
@@ -151,7 +157,7 @@ pub fn bed_scene(name: &str) -> Result<Scene, String> {
         output: OutputSpec::default(),
         neighbor_skin: Some(1.5e-3),
     };
-    let mut scene = scene::from_file(Path::new(name), file).map_err(|e| e.to_string())?;
+    let mut scene = scene::from_file(Path::new(name), file)?;
     if hull {
         scene.classes[0].shape = crate::scene::ClassShape::Hull(crate::verify::hulls::builtin_shape("coke-a"));
     }
@@ -217,7 +223,7 @@ pub fn peak_rss_bytes() -> u64 {
 /// (`hopper-dem-bench/<name>.json`) so repeated benchmarks skip the untimed settling. Every hull
 /// bed starts from the one settled with the solver (settling 0.4 s at the DEM law's 1e-5 s would
 /// take hours and time nothing).
-fn settled_bed(s: &Scene) -> Result<Frame, String> {
+fn settled_bed(s: &Scene) -> Result<Frame, StudyError> {
     if s.file.name.starts_with("bed-hull") && s.file.name != "bed-hull-10k-solver" {
         return settled_bed(&bed_scene("bed-hull-10k-solver")?);
     }
@@ -226,8 +232,7 @@ fn settled_bed(s: &Scene) -> Result<Frame, String> {
     if let Some(f) = std::fs::read(&path).ok().and_then(|b| serde_json::from_slice::<Frame>(&b).ok()) {
         return Ok(f);
     }
-    let (outcome, _) =
-        run::run_keep(s, &RunOptions { quiet: true, ..Default::default() }).map_err(|e| e.to_string())?;
+    let (outcome, _) = run::run_keep(s, &RunOptions { quiet: true, ..Default::default() })?;
     let _ = std::fs::create_dir_all(&dir);
     if let Ok(bytes) = serde_json::to_vec(&outcome.frame) {
         let _ = crate::output::write_atomic(&path, &bytes);
@@ -236,13 +241,16 @@ fn settled_bed(s: &Scene) -> Result<Frame, String> {
 }
 
 /// Packs and settles a bed, then times `steps` steps on `threads` threads.
-pub fn run_bed(name: &str, threads: usize, steps: u64) -> Result<BenchResult, String> {
+pub fn run_bed(name: &str, threads: usize, steps: u64) -> Result<BenchResult, StudyError> {
     let s = bed_scene(name)?;
-    let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().map_err(|e| e.to_string())?;
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .map_err(|source| StudyError::Threads { threads, source })?;
     pool.install(|| {
         let f = settled_bed(&s)?;
         let ke = f.kinetic_energy_j() / f.total_mass_kg().max(1e-300);
-        let mut engine = crate::engine::build(&s).map_err(|e| e.to_string())?;
+        let mut engine = crate::engine::build(&s)?;
         // The solver's settled bed overlaps by up to a few % of d, several times the Hertz
         // overlap of this stiffness: under the DEM law it would burst. Spread 3% in height, it
         // starts with the contacts just open and falls back together in the warm-up.
@@ -263,7 +271,7 @@ pub fn run_bed(name: &str, threads: usize, steps: u64) -> Result<BenchResult, St
         // the flow develop.
         let flowing = name == "bin-discharge-20k";
         let warm_up = if flowing {
-            engine.command(&crate::engine::WallCommand::Remove("gate".into())).map_err(|e| e.to_string())?;
+            engine.command(&crate::engine::WallCommand::Remove("gate".into()))?;
             (FLOW_WARM_UP_S / s.dt_s).round() as u64
         } else if spread > 1.0 {
             2000
@@ -272,8 +280,8 @@ pub fn run_bed(name: &str, threads: usize, steps: u64) -> Result<BenchResult, St
         };
         let capture_every = ((1.0e-3 / s.dt_s).round() as u64).max(1);
         let mut frame = Frame::default();
-        let mut step = |k: u64, engine: &mut Box<dyn crate::engine::Engine>| -> Result<(), String> {
-            engine.step(s.dt_s).map_err(|e| e.to_string())?;
+        let mut step = |k: u64, engine: &mut Box<dyn crate::engine::Engine>| -> Result<(), StudyError> {
+            engine.step(s.dt_s)?;
             if flowing && k % capture_every == 0 {
                 engine.frame(&mut frame);
                 let out: Vec<_> =

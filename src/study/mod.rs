@@ -11,3 +11,83 @@ pub mod slurm;
 pub mod status;
 pub mod sweep;
 pub mod tradeoff;
+
+use std::path::PathBuf;
+
+/// Why a study cannot be set up, run or collected; each message names the argument, file or
+/// run at fault.
+#[derive(Debug, thiserror::Error)]
+pub enum StudyError {
+    /// A command argument is wrong: which one (`--shapes`, `--seeds`, ...) and what to give.
+    #[error("{arg}: {reason}")]
+    Arg {
+        /// The argument, as typed.
+        arg: &'static str,
+        /// What is wrong and what to do.
+        reason: String,
+    },
+    /// A file or folder could not be read or written.
+    #[error("{}: {source}", path.display())]
+    Io {
+        /// The file or folder.
+        path: PathBuf,
+        /// The cause.
+        #[source]
+        source: std::io::Error,
+    },
+    /// An output file could not be written.
+    #[error(transparent)]
+    Output(#[from] crate::output::OutputError),
+    /// A variant's scene does not validate.
+    #[error(transparent)]
+    Scene(#[from] crate::scene::SceneError),
+    /// A shape could not be generated.
+    #[error("shape generation: {0}")]
+    Shape(#[from] crate::shape::gen::GenError),
+    /// The CSV writer failed.
+    #[error("csv: {0}")]
+    Csv(#[from] csv::Error),
+    /// The sweep folder could not be used.
+    #[error(transparent)]
+    Sweep(#[from] sweep::SweepError),
+    /// A run of the study (a benchmark's settling) failed.
+    #[error(transparent)]
+    Run(#[from] crate::run::RunError),
+    /// An engine could not be built or stepped.
+    #[error(transparent)]
+    Engine(#[from] crate::engine::EngineError),
+    /// The folder holds a sweep of another study.
+    #[error("{}: the sweep is a {found}, not a {wanted}", dir.display())]
+    WrongStudy {
+        /// The sweep folder.
+        dir: PathBuf,
+        /// What it holds.
+        found: String,
+        /// What the command collects.
+        wanted: &'static str,
+    },
+    /// Every task of a sweep failed; their reasons.
+    #[error("every {what} failed:\n{}", why.join("\n"))]
+    AllFailed {
+        /// What a task is called ("run", "variant").
+        what: String,
+        /// Each task's reason.
+        why: Vec<String>,
+    },
+    /// The worker threads could not be started.
+    #[error("cannot start {threads} threads: {source}")]
+    Threads {
+        /// Threads asked for.
+        threads: usize,
+        /// The cause.
+        #[source]
+        source: rayon::ThreadPoolBuildError,
+    },
+}
+
+impl StudyError {
+    /// An I/O error on `path`, for `map_err`.
+    pub(crate) fn io(path: &std::path::Path) -> impl FnOnce(std::io::Error) -> StudyError + '_ {
+        move |source| StudyError::Io { path: path.to_path_buf(), source }
+    }
+}

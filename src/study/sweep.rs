@@ -95,9 +95,9 @@ pub enum SweepError {
     /// A file could not be written (its path and the reason).
     #[error(transparent)]
     Write(#[from] crate::output::OutputError),
-    /// A study could not build its variants or rows.
-    #[error("{0}")]
-    Study(String),
+    /// A manifest or record could not be encoded as JSON.
+    #[error("cannot encode as JSON: {0}")]
+    Json(#[source] serde_json::Error),
 }
 
 fn io(path: &Path) -> impl FnOnce(std::io::Error) -> SweepError + '_ {
@@ -231,7 +231,7 @@ impl Sweep {
             crate::output::write_atomic(&p, scene_ron(s).as_bytes())?;
         }
         let p = root.join(MANIFEST_FILE);
-        let json = serde_json::to_vec_pretty(m).map_err(|e| SweepError::Study(e.to_string()))?;
+        let json = serde_json::to_vec_pretty(m).map_err(SweepError::Json)?;
         Ok(crate::output::write_atomic(&p, &json)?)
     }
 }
@@ -349,7 +349,7 @@ pub fn read_record(dir: &Path) -> TaskRecord {
 fn write_record(dir: &Path, r: &TaskRecord) -> Result<(), SweepError> {
     std::fs::create_dir_all(dir).map_err(io(dir))?;
     let p = dir.join(TASK_RECORD);
-    let json = serde_json::to_vec_pretty(r).map_err(|e| SweepError::Study(e.to_string()))?;
+    let json = serde_json::to_vec_pretty(r).map_err(SweepError::Json)?;
     Ok(crate::output::write_atomic(&p, &json)?)
 }
 
@@ -485,14 +485,19 @@ pub fn run_local(root: &Path, m: &Manifest, jobs: usize, threads: Option<usize>)
 
 /// Writes the sweep into `root`, runs every unfinished task here (`jobs` at a time) and returns
 /// each task's outcome; an error when every `what` (run, variant) failed.
-pub fn run_here(sw: &Sweep, root: &Path, jobs: usize, what: &str) -> Result<Vec<super::status::Outcome>, String> {
-    sw.write(root).map_err(|e| e.to_string())?;
+pub fn run_here(
+    sw: &Sweep,
+    root: &Path,
+    jobs: usize,
+    what: &str,
+) -> Result<Vec<super::status::Outcome>, super::StudyError> {
+    sw.write(root)?;
     let m = &sw.manifest;
     run_local(root, m, jobs, None);
     let done = super::status::outcomes(root, m, &super::status::states(root, m, &None));
     if done.iter().all(|d| d.is_err()) {
         let why: Vec<String> = done.into_iter().filter_map(|d| d.err()).collect();
-        return Err(format!("every {what} failed:\n{}", why.join("\n")));
+        return Err(super::StudyError::AllFailed { what: what.to_string(), why });
     }
     Ok(done)
 }

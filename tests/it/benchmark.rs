@@ -114,7 +114,7 @@ fn every_bed_is_a_valid_scene_on_its_engine() {
             assert_eq!(s.skin_m(), 1.5e-3);
         }
     }
-    assert!(bench::bed_scene("no-such-bed").unwrap_err().contains("known"));
+    assert!(bench::bed_scene("no-such-bed").unwrap_err().to_string().contains("known"));
 }
 
 #[test]
@@ -134,8 +134,11 @@ fn benchmark_of_record() {
 #[ignore = "compare table of the reduced hopper: about 15 minutes; run with --ignored --nocapture"]
 fn compare_table_of_the_reduced_hopper() {
     let root = Path::new(env!("CARGO_TARGET_TMPDIR")).join("benchmark-compare");
-    let vs = compare::variants(&["sphere".into(), "coke-a".into(), "cube".into()], &["sphere".into(), "rapier".into()])
-        .unwrap();
+    let vs = compare::variants(
+        &["sphere".into(), "coke-a".into(), "cube".into()],
+        &[EngineChoice::Sphere, EngineChoice::Rapier],
+    )
+    .unwrap();
     let (rows, _) = compare::compare(&reduced(), &vs, &root, 0.05, 2, 3).unwrap_or_else(|e| panic!("{e}"));
     print!("{}", compare::table(&rows));
     for r in &rows {
@@ -156,7 +159,7 @@ fn shape_study_of_the_reduced_hopper() {
     let root = Path::new(env!("CARGO_TARGET_TMPDIR")).join("benchmark-shape-study");
     let shapes: Vec<String> =
         ["sphere", "coke-a", "coke-b", "coke-c", "medium=coke-a+large=coke-a"].iter().map(|s| s.to_string()).collect();
-    let vs = compare::variants(&shapes, &["sphere".into(), "rapier".into()]).unwrap();
+    let vs = compare::variants(&shapes, &[EngineChoice::Sphere, EngineChoice::Rapier]).unwrap();
     assert_eq!(vs.len(), 6, "{vs:?}");
     let (rows, _) = compare::compare(&reduced(), &vs, &root, 0.10, 2, 3).unwrap_or_else(|e| panic!("{e}"));
     print!("{}", compare::table(&rows));

@@ -5,6 +5,7 @@
 //! exactly the same figures (each run is on one thread, and both engines are deterministic).
 
 use hopper_dem::measure::stats;
+use hopper_dem::scene::schema::EngineChoice;
 use hopper_dem::study::compare::{self, Row, FIGURES};
 use std::path::Path;
 
@@ -13,17 +14,16 @@ fn small_hopper() -> hopper_dem::scene::Scene {
     hopper_dem::scene::load(&path).unwrap_or_else(|e| panic!("{e}"))
 }
 
-fn run(dir: &str, engines: &[&str]) -> (Vec<Row>, Vec<Vec<hopper_dem::output::summary::Summary>>) {
+fn run(dir: &str, engines: &[EngineChoice]) -> (Vec<Row>, Vec<Vec<hopper_dem::output::summary::Summary>>) {
     let root = Path::new(env!("CARGO_TARGET_TMPDIR")).join(dir);
     let _ = std::fs::remove_dir_all(&root);
-    let engines: Vec<String> = engines.iter().map(|e| e.to_string()).collect();
-    let vs = compare::variants(&["sphere".into()], &engines).unwrap();
+    let vs = compare::variants(&["sphere".into()], engines).unwrap();
     compare::compare(&small_hopper(), &vs, &root, 0.15, 2, 2).unwrap_or_else(|e| panic!("{e}"))
 }
 
 #[test]
 fn compare_with_seeds_gives_textbook_intervals_verdicts_and_every_seed_in_the_csv() {
-    let (rows, sums) = run("compare-seeds", &["sphere", "rapier"]);
+    let (rows, sums) = run("compare-seeds", &[EngineChoice::Sphere, EngineChoice::Rapier]);
     assert_eq!(rows.len(), 2);
     let seed0 = small_hopper().file.seed;
     for (r, runs) in rows.iter().zip(&sums) {
@@ -73,8 +73,8 @@ fn compare_with_seeds_gives_textbook_intervals_verdicts_and_every_seed_in_the_cs
 
 #[test]
 fn a_comparison_run_twice_gives_exactly_the_same_figures() {
-    let (a, _) = run("compare-repeat-a", &["sphere"]);
-    let (b, _) = run("compare-repeat-b", &["sphere"]);
+    let (a, _) = run("compare-repeat-a", &[EngineChoice::Sphere]);
+    let (b, _) = run("compare-repeat-b", &[EngineChoice::Sphere]);
     let wall = FIGURES.iter().position(|f| f.0 == "wall time").unwrap();
     for (x, y) in a[0].seeds.iter().zip(&b[0].seeds) {
         let bits = |s: &compare::figures::SeedRun| -> Vec<u64> {

@@ -24,6 +24,7 @@ pub use report::{csv, table, write_overlays};
 
 use super::status::Outcome;
 use super::sweep::{self, Manifest, Study, Sweep};
+use super::StudyError;
 use crate::output::summary::Summary;
 use crate::scene::derive::StiffestContact;
 use crate::scene::schema::{ContactModel, EngineChoice, SceneFile, ShapeSpec, TimeStep};
@@ -47,7 +48,7 @@ pub struct Variant {
 
 /// Parses `--shapes` and `--engines` into variants. Hull shapes on the sphere engine are left
 /// out (it runs spheres only).
-pub fn variants(shapes: &[String], engines: &[String]) -> Result<Vec<Variant>, String> {
+pub fn variants(shapes: &[String], engines: &[EngineChoice]) -> Result<Vec<Variant>, StudyError> {
     let mut out = vec![];
     for spec in shapes {
         let mut per_class = vec![];
@@ -61,14 +62,7 @@ pub fn variants(shapes: &[String], engines: &[String]) -> Result<Vec<Variant>, S
         let engines: Vec<EngineChoice> = if engines.is_empty() {
             vec![if all_spheres { EngineChoice::Sphere } else { EngineChoice::Rapier }]
         } else {
-            engines
-                .iter()
-                .map(|e| match e.as_str() {
-                    "sphere" => Ok(EngineChoice::Sphere),
-                    "rapier" => Ok(EngineChoice::Rapier),
-                    other => Err(format!("--engines: no engine {other:?}; use sphere or rapier")),
-                })
-                .collect::<Result<_, _>>()?
+            engines.to_vec()
         };
         for e in engines {
             if e == EngineChoice::Sphere && !all_spheres {
@@ -79,13 +73,16 @@ pub fn variants(shapes: &[String], engines: &[String]) -> Result<Vec<Variant>, S
         }
     }
     if out.is_empty() {
-        return Err("no variant to run: hull shapes need the rapier engine (add rapier to --engines)".into());
+        return Err(StudyError::Arg {
+            arg: "--engines",
+            reason: "no variant to run: hull shapes need the rapier engine (add rapier to --engines)".into(),
+        });
     }
     Ok(out)
 }
 
 /// Where a shape name points: a shipped shape (written into `dir/shapes/`), or a file.
-pub fn shape_file(name: &str, dir: &Path) -> Result<PathBuf, String> {
+pub fn shape_file(name: &str, dir: &Path) -> Result<PathBuf, StudyError> {
     if let Some(h) = crate::shape::shipped(name) {
         let f = crate::shape::ShapeFile {
             name: h.name.clone(),
@@ -93,22 +90,25 @@ pub fn shape_file(name: &str, dir: &Path) -> Result<PathBuf, String> {
             provenance: "shipped".into(),
         };
         let p = dir.join("shapes").join(format!("{name}.ron"));
-        std::fs::create_dir_all(dir.join("shapes")).map_err(|e| format!("{}: {e}", dir.display()))?;
-        crate::output::write_atomic(&p, crate::shape::gen::to_ron(&f).as_bytes()).map_err(|e| e.to_string())?;
-        return std::fs::canonicalize(&p).map_err(|e| format!("{}: {e}", p.display()));
+        std::fs::create_dir_all(dir.join("shapes")).map_err(StudyError::io(dir))?;
+        crate::output::write_atomic(&p, crate::shape::gen::to_ron(&f).as_bytes())?;
+        return std::fs::canonicalize(&p).map_err(StudyError::io(&p));
     }
     let p = PathBuf::from(name);
     if p.exists() {
-        return std::fs::canonicalize(&p).map_err(|e| format!("{}: {e}", p.display()));
+        return std::fs::canonicalize(&p).map_err(StudyError::io(&p));
     }
-    Err(format!(
-        "no shape {name:?}: use sphere, one of {}, or a shape file",
-        crate::shape::SHIPPED.map(|(n, _)| n).join(", ")
-    ))
+    Err(StudyError::Arg {
+        arg: "--shapes",
+        reason: format!(
+            "no shape {name:?}: use sphere, one of {}, or a shape file",
+            crate::shape::SHIPPED.map(|(n, _)| n).join(", ")
+        ),
+    })
 }
 
 /// The scene of a variant: shapes substituted, engine set, dt chosen, mass scaled.
-pub fn variant_scene(base: &Scene, v: &Variant, dir: &Path, mass_scale: f64) -> Result<Scene, String> {
+pub fn variant_scene(base: &Scene, v: &Variant, dir: &Path, mass_scale: f64) -> Result<Scene, StudyError> {
     let mut f: SceneFile = base.file.clone();
     for (class, shape) in &v.shapes {
         let spec = if shape == "sphere" {
@@ -122,7 +122,7 @@ pub fn variant_scene(base: &Scene, v: &Variant, dir: &Path, mass_scale: f64) -> 
             hit = true;
         }
         if !hit {
-            return Err(format!("--shapes: no class {class:?} in the scene"));
+            return Err(StudyError::Arg { arg: "--shapes", reason: format!("no class {class:?} in the scene") });
         }
     }
     f.engine = v.engine;
@@ -132,13 +132,13 @@ pub fn variant_scene(base: &Scene, v: &Variant, dir: &Path, mass_scale: f64) -> 
             c.count = c.count.map(|n| ((n as f64 * mass_scale).round() as u64).max(1));
         }
     }
-    let s = scene::from_file(&base.path, f.clone()).map_err(|e| e.to_string())?;
+    let s = scene::from_file(&base.path, f.clone())?;
     if v.engine == EngineChoice::Rapier {
         // The solver runs at half its travel limit; the DEM law at the scene's own dt (what the
         // sphere engine runs it at), capped at half the rapier limit.
         let cap = RAPIER_DT_FRACTION * s.limit.max_dt_s;
         f.dt = TimeStep::Fixed(if f.contact == ContactModel::Dem { base.dt_s.min(cap) } else { cap });
-        return scene::from_file(&base.path, f).map_err(|e| e.to_string());
+        return Ok(scene::from_file(&base.path, f)?);
     }
     Ok(s)
 }
@@ -165,9 +165,12 @@ pub fn sweep(
     mass_scale: f64,
     seeds: usize,
     keep_dt: bool,
-) -> Result<(Sweep, Option<String>), String> {
+) -> Result<(Sweep, Option<String>), StudyError> {
     if seeds == 0 {
-        return Err("--seeds 0: a comparison needs at least one seed per variant".into());
+        return Err(StudyError::Arg {
+            arg: "--seeds",
+            reason: "0: a comparison needs at least one seed per variant".into(),
+        });
     }
     let seed_list: Vec<u64> = (0..seeds as u64).map(|k| base.file.seed + k).collect();
     let mut tasks = vec![];
@@ -185,7 +188,7 @@ pub fn sweep(
             for t in tasks.iter_mut().filter(|t| explicit(&t.2) && t.2.dt_s > dt) {
                 let mut f = t.2.file.clone();
                 f.dt = TimeStep::Fixed(dt);
-                t.2 = scene::from_file(&base.path, f).map_err(|e| e.to_string())?;
+                t.2 = scene::from_file(&base.path, f)?;
             }
             note = Some(why);
         }
@@ -226,9 +229,13 @@ pub fn stable_step<'a>(scenes: impl Iterator<Item = (&'a str, &'a Scene)>) -> Op
 
 /// The rows and, per variant, the summaries of the seeds that finished, from the tasks'
 /// outcomes (see [`crate::study::status::outcomes`]).
-pub fn collect(root: &Path, m: &Manifest, done: Vec<Outcome>) -> Result<(Vec<Row>, Vec<Vec<Summary>>), String> {
+pub fn collect(root: &Path, m: &Manifest, done: Vec<Outcome>) -> Result<(Vec<Row>, Vec<Vec<Summary>>), StudyError> {
     let Study::Compare { variants: vs, seeds, .. } = &m.study else {
-        return Err(format!("{}: the sweep is a {}, not a comparison", root.display(), m.study.describe()));
+        return Err(StudyError::WrongStudy {
+            dir: root.to_path_buf(),
+            found: m.study.describe(),
+            wanted: "comparison",
+        });
     };
     let n = seeds.len();
     let dirs: Vec<Vec<PathBuf>> =
@@ -252,7 +259,7 @@ pub fn compare(
     mass_scale: f64,
     jobs: usize,
     seeds: usize,
-) -> Result<(Vec<Row>, Vec<Vec<Summary>>), String> {
+) -> Result<(Vec<Row>, Vec<Vec<Summary>>), StudyError> {
     let (sw, _) = sweep(base, vs, root, mass_scale, seeds, false)?;
     let done = sweep::run_here(&sw, root, jobs, "run")?;
     let m = &sw.manifest;
@@ -290,20 +297,22 @@ mod tests {
     use super::*;
     use crate::measure::Discharge;
 
+    use EngineChoice::{Rapier, Sphere};
+
     fn strings(v: &[&str]) -> Vec<String> {
         v.iter().map(|s| s.to_string()).collect()
     }
 
     #[test]
     fn variants_pair_shapes_with_the_engines_that_can_run_them() {
-        let v = variants(&strings(&["sphere", "coke-a"]), &strings(&["sphere", "rapier"])).unwrap();
+        let v = variants(&strings(&["sphere", "coke-a"]), &[Sphere, Rapier]).unwrap();
         let labels: Vec<&str> = v.iter().map(|v| v.label.as_str()).collect();
         assert_eq!(labels, ["sphere@sphere", "sphere@rapier", "coke-a@rapier"]);
         let v = variants(&strings(&["large=cube+small=sphere"]), &[]).unwrap();
         assert_eq!(v[0].engine, EngineChoice::Rapier);
         assert_eq!(v[0].shapes, vec![("large".into(), "cube".into()), ("small".into(), "sphere".into())]);
-        assert!(variants(&strings(&["coke-a"]), &strings(&["sphere"])).unwrap_err().contains("rapier"));
-        assert!(variants(&strings(&["sphere"]), &strings(&["lammps"])).unwrap_err().contains("lammps"));
+        let e = variants(&strings(&["coke-a"]), &[Sphere]).unwrap_err();
+        assert!(matches!(&e, StudyError::Arg { arg: "--engines", .. }) && e.to_string().contains("rapier"), "{e}");
     }
 
     #[test]
@@ -349,7 +358,7 @@ mod tests {
         let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/pw-hopper-reduced.ron");
         let base = scene::load(&path).unwrap();
         let dir = std::env::temp_dir().join(format!("hopper-dem-compare-step-{}", std::process::id()));
-        let vs = variants(&strings(&["sphere", "coke-a", "coke-c"]), &strings(&["sphere", "rapier"])).unwrap();
+        let vs = variants(&strings(&["sphere", "coke-a", "coke-c"]), &[Sphere, Rapier]).unwrap();
         let labels: Vec<&str> = vs.iter().map(|v| v.label.as_str()).collect();
         assert_eq!(labels, ["sphere@sphere", "sphere@rapier", "coke-a@rapier", "coke-c@rapier"]);
         let (sw, note) = sweep(&base, &vs[..3], &dir, 0.01, 1, false).unwrap();

@@ -7,6 +7,7 @@
 use super::figures::{Row, FIGURES};
 use crate::measure::stats::{Sample, ALPHA};
 use crate::output::summary::Summary;
+use crate::study::StudyError;
 use serde::Serialize;
 use std::path::Path;
 
@@ -124,7 +125,7 @@ struct CsvLine<'a> {
 
 /// `compare.csv`: one line per variant and figure, with every seed's value (`;`-separated, in
 /// the order of `seeds`) and the failures of the variant's seeds.
-pub fn csv(rows: &[Row]) -> Result<String, String> {
+pub fn csv(rows: &[Row]) -> Result<String, StudyError> {
     let mut w = csv::Writer::from_writer(vec![]);
     for r in rows {
         let seeds: Vec<String> = r.seeds.iter().map(|s| s.seed.to_string()).collect();
@@ -152,12 +153,11 @@ pub fn csv(rows: &[Row]) -> Result<String, String> {
                 verdict: d.map_or("reference", |d| d.verdict.as_str()),
                 values: f.sample.values.iter().map(|v| format!("{v:e}")).collect::<Vec<_>>().join(";"),
                 errors: errors.join(" | ").replace('\n', " "),
-            })
-            .map_err(|e| e.to_string())?;
+            })?;
         }
     }
-    let bytes = w.into_inner().map_err(|e| e.to_string())?;
-    String::from_utf8(bytes).map_err(|e| e.to_string())
+    let bytes = w.into_inner().map_err(|e| csv::Error::from(e.into_error()))?;
+    Ok(String::from_utf8(bytes).expect("CSV of UTF-8 strings is UTF-8"))
 }
 
 /// A curve: abscissae and ordinates.
@@ -196,7 +196,7 @@ fn seeds(sums: &[Vec<Summary>]) -> String {
 /// The overlay pictures: the finest class's discharge curve and radial profile per variant, the
 /// mean over its seeds with a band of one standard deviation (`compare_discharge` and
 /// `compare_radial`, SVG and PNG).
-pub fn write_overlays(dir: &Path, rows: &[Row], sums: &[Vec<Summary>]) -> Result<(), String> {
+pub fn write_overlays(dir: &Path, rows: &[Row], sums: &[Vec<Summary>]) -> Result<(), StudyError> {
     use crate::output::plot::{write, Chart, Series};
     let fines = sums.iter().flatten().find_map(|s| s.discharge.as_ref().map(|d| d.classes[0].clone()));
     let fines = fines.unwrap_or_default();
@@ -221,7 +221,7 @@ pub fn write_overlays(dir: &Path, rows: &[Row], sums: &[Vec<Summary>]) -> Result
         }),
         y_range: Some((0.0, 1.0)),
     };
-    write(&discharge, dir, "compare_discharge").map_err(|e| e.to_string())?;
+    write(&discharge, dir, "compare_discharge")?;
     let radial = Chart {
         title: format!("after filling: {fines} across the bin, mean ± 1 sd over {} seeds", seeds(sums)),
         x_label: "radius, outer edge of the annulus (m)".into(),
@@ -231,5 +231,5 @@ pub fn write_overlays(dir: &Path, rows: &[Row], sums: &[Vec<Summary>]) -> Result
         }),
         y_range: Some((0.0, 1.0)),
     };
-    write(&radial, dir, "compare_radial").map_err(|e| e.to_string())
+    Ok(write(&radial, dir, "compare_radial")?)
 }

@@ -24,6 +24,7 @@ pub use report::{csv, mark_pareto, table, write_picture};
 
 use super::status::Outcome;
 use super::sweep::{Manifest, Study, Sweep};
+use super::StudyError;
 use crate::scene::schema::{ContactModel, EngineChoice, SceneFile, TimeStep};
 use crate::scene::{self, Scene};
 use crate::shape::{gen, ShapeFile};
@@ -31,8 +32,8 @@ use crate::study::compare::{self, curve_rms, folder};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
-/// Knob families, as `--only` names them.
-pub const KNOBS: [&str; 5] = ["dt", "stiffness", "engine", "hull", "contact"];
+/// The knobs `--only` may sweep (the others are a family's reference and its noise floor).
+pub const SWEEPABLE: [Knob; 5] = [Knob::Dt, Knob::Stiffness, Knob::Engine, Knob::Hull, Knob::Contact];
 /// Time steps of the dt sweep, fractions of T_R (the first is the reference).
 pub const DT_FRACTIONS: [f64; 5] = [0.05, 0.1, 0.2, 0.35, 0.5];
 /// Shear-modulus factors of the stiffness sweep.
@@ -161,25 +162,30 @@ pub fn variants(
     base: &Scene,
     root: &Path,
     mass_scale: f64,
-    only: &[String],
+    only: &[Knob],
     seeds: usize,
-) -> Result<Vec<Knobbed>, String> {
+) -> Result<Vec<Knobbed>, StudyError> {
     if seeds < 2 {
-        return Err(format!(
-            "--seeds {seeds}: the noise floor needs the reference and at least one more seed (2 or more)"
-        ));
+        return Err(StudyError::Arg {
+            arg: "--seeds",
+            reason: format!("{seeds}: the noise floor needs the reference and at least one more seed (2 or more)"),
+        });
     }
-    if let Some(bad) = only.iter().find(|k| !KNOBS.contains(&k.as_str())) {
-        return Err(format!("--only: no knob {bad:?}; knobs: {}", KNOBS.join(", ")));
+    if let Some(bad) = only.iter().find(|k| !SWEEPABLE.contains(k)) {
+        let knobs: Vec<&str> = SWEEPABLE.iter().map(|k| k.name()).collect();
+        return Err(StudyError::Arg {
+            arg: "--only",
+            reason: format!("{bad} is not swept; knobs: {}", knobs.join(", ")),
+        });
     }
-    let on = |k: &str| only.is_empty() || only.iter().any(|o| o == k);
+    let on = |k: Knob| only.is_empty() || only.contains(&k);
     let spheres = compare::Variant {
         label: String::new(),
         shapes: vec![("*".into(), "sphere".into())],
         engine: EngineChoice::Sphere,
     };
     let s0 = compare::variant_scene(base, &spheres, root, mass_scale)?;
-    let load = |f: SceneFile| scene::from_file(&base.path, f).map_err(|e| e.to_string());
+    let load = |f: SceneFile| scene::from_file(&base.path, f);
     let mut out = vec![];
     let mut push = |label: String, family: Family, knob: Knob, scene: Scene| {
         let meta = KnobMeta { label, family, knob, engine: scene.engine.name().to_string(), dt_s: scene.dt_s };
@@ -194,12 +200,12 @@ pub fn variants(
         reseeded.seed = reseeded.seed.wrapping_add(k);
         push(format!("noise floor: seed + {k}"), Family::Sphere, Knob::Noise, load(reseeded)?);
     }
-    if on("dt") {
+    if on(Knob::Dt) {
         for &x in &DT_FRACTIONS[1..] {
             push(format!("dt {x} T_R"), Family::Sphere, Knob::Dt, load(with_dt(s0.file.clone(), x))?);
         }
     }
-    if on("stiffness") {
+    if on(Knob::Stiffness) {
         let used: Vec<String> = s0.file.classes.iter().map(|c| c.material.clone()).collect();
         for &k in &STIFFNESS_FACTORS {
             let mut f = with_dt(s0.file.clone(), DT_FRACTIONS[0]);
@@ -211,7 +217,7 @@ pub fn variants(
             push(format!("G x{k}"), Family::Sphere, Knob::Stiffness, load(f)?);
         }
     }
-    if on("engine") {
+    if on(Knob::Engine) {
         let balls = compare::Variant { engine: EngineChoice::Rapier, ..spheres.clone() };
         push(
             "spheres on rapier".into(),
@@ -220,7 +226,7 @@ pub fn variants(
             compare::variant_scene(base, &balls, root, mass_scale)?,
         );
     }
-    if on("hull") {
+    if on(Knob::Hull) {
         for (n, file) in HULL_VERTICES.iter().zip(hull_family(root)?) {
             let hulls = compare::Variant {
                 label: String::new(),
@@ -236,7 +242,7 @@ pub fn variants(
             );
         }
     }
-    if on("contact") {
+    if on(Knob::Contact) {
         // The contact model: coke-a hulls with the DEM law (the reference) and with Rapier's
         // solver (`contact: Solver`, at its own step), same seed and feed.
         let hulls = compare::Variant {
@@ -256,7 +262,7 @@ pub fn variants(
 
 /// Writes the hull family's shape files into `root/shapes/` and returns their paths, finest
 /// first.
-fn hull_family(root: &Path) -> Result<Vec<PathBuf>, String> {
+fn hull_family(root: &Path) -> Result<Vec<PathBuf>, StudyError> {
     let params = gen::GenParams {
         name: "coke-a-64".into(),
         seed: 11,
@@ -266,7 +272,7 @@ fn hull_family(root: &Path) -> Result<Vec<PathBuf>, String> {
     };
     let fine = gen::generate(&params)?;
     let dir = root.join("shapes");
-    std::fs::create_dir_all(&dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+    std::fs::create_dir_all(&dir).map_err(StudyError::io(&dir))?;
     let mut files = vec![];
     for &n in &HULL_VERTICES {
         let f = ShapeFile {
@@ -275,8 +281,8 @@ fn hull_family(root: &Path) -> Result<Vec<PathBuf>, String> {
             provenance: format!("the {n} farthest-point-sampled vertices of: {}", fine.provenance),
         };
         let p = dir.join(format!("coke-a-{n}.ron"));
-        crate::output::write_atomic(&p, gen::to_ron(&f).as_bytes()).map_err(|e| e.to_string())?;
-        files.push(std::fs::canonicalize(&p).map_err(|e| format!("{}: {e}", p.display()))?);
+        crate::output::write_atomic(&p, gen::to_ron(&f).as_bytes())?;
+        files.push(std::fs::canonicalize(&p).map_err(StudyError::io(&p))?);
     }
     Ok(files)
 }
@@ -311,9 +317,9 @@ pub fn sweep(base: &Scene, vs: Vec<Knobbed>, mass_scale: f64) -> Sweep {
 }
 
 /// The rows from the tasks' outcomes (see [`crate::study::status::outcomes`]).
-pub fn collect(root: &Path, m: &Manifest, done: &[Outcome]) -> Result<Vec<TradeRow>, String> {
+pub fn collect(root: &Path, m: &Manifest, done: &[Outcome]) -> Result<Vec<TradeRow>, StudyError> {
     let Study::Tradeoff { knobs, .. } = &m.study else {
-        return Err(format!("{}: the sweep is a {}, not a tradeoff", root.display(), m.study.describe()));
+        return Err(StudyError::WrongStudy { dir: root.to_path_buf(), found: m.study.describe(), wanted: "tradeoff" });
     };
     Ok(rows(knobs, done, root))
 }
@@ -326,7 +332,7 @@ pub fn tradeoff(
     mass_scale: f64,
     root: &Path,
     jobs: usize,
-) -> Result<Vec<TradeRow>, String> {
+) -> Result<Vec<TradeRow>, StudyError> {
     let sw = sweep(base, vs, mass_scale);
     let done = crate::study::sweep::run_here(&sw, root, jobs, "variant")?;
     let m = &sw.manifest;

@@ -2,6 +2,7 @@
 //! csv crate) and the cost-versus-error picture with each family's Pareto front.
 
 use super::{Family, Knob, TradeRow};
+use crate::study::StudyError;
 use std::path::Path;
 
 /// Marks the rows that no row of the same family beats on both wall time and discharge RMS
@@ -66,20 +67,21 @@ pub fn table(rows: &[TradeRow]) -> String {
 }
 
 /// `tradeoff.csv`: one line per row, every field of [`TradeRow`].
-pub fn csv(rows: &[TradeRow]) -> Result<String, String> {
+pub fn csv(rows: &[TradeRow]) -> Result<String, StudyError> {
     let mut w = csv::Writer::from_writer(vec![]);
     for r in rows {
         let mut r = r.clone();
         r.error = r.error.map(|e| e.replace('\n', " "));
-        w.serialize(&r).map_err(|e| e.to_string())?;
+        w.serialize(&r)?;
     }
-    String::from_utf8(w.into_inner().map_err(|e| e.to_string())?).map_err(|e| e.to_string())
+    let bytes = w.into_inner().map_err(|e| csv::Error::from(e.into_error()))?;
+    Ok(String::from_utf8(bytes).expect("CSV of UTF-8 strings is UTF-8"))
 }
 
 /// The cost-versus-error picture (`tradeoff.svg` / `.png`): one point per variant, wall time
 /// (log scale) against discharge-curve RMS, Pareto variants starred and each family's Pareto
 /// front dashed.
-pub fn write_picture(dir: &Path, rows: &[TradeRow]) -> Result<(), String> {
+pub fn write_picture(dir: &Path, rows: &[TradeRow]) -> Result<(), StudyError> {
     use crate::output::plot::{write, Chart, Series};
     let ok: Vec<&TradeRow> =
         rows.iter().filter(|r| r.error.is_none() && r.discharge_rms.is_some() && r.wall_time_s > 0.0).collect();
@@ -138,5 +140,5 @@ pub fn write_picture(dir: &Path, rows: &[TradeRow]) -> Result<(), String> {
         series,
         y_range: None,
     };
-    write(&chart, dir, "tradeoff").map_err(|e| e.to_string())
+    Ok(write(&chart, dir, "tradeoff")?)
 }

@@ -1,13 +1,13 @@
-//! The study commands: `compare`, `tradeoff`, `sweep` and `bench`. A comparison or tradeoff is
-//! written as a sweep folder, run here (`--jobs`) or on Slurm (`--slurm`), and collected from
-//! the folder, so rerunning the same command, or `sweep collect`, gives the table of whatever
-//! has finished.
+//! `sweep run-task | run | status | collect`, and what `compare` and `tradeoff` share: a sweep
+//! folder written once, run on this machine (`--jobs`) or as a Slurm job array (`--slurm`),
+//! and collected from the folder, so rerunning the same command, or `sweep collect`, gives the
+//! table of whatever has finished.
 
 use super::install_interrupt_handler;
-use crate::study::status::{self, TaskState};
-use crate::study::sweep::{self, Manifest, Study, Sweep};
-use crate::study::{bench, compare, slurm, tradeoff};
 use clap::{Args, Subcommand};
+use hopper_dem::study::status::{self, TaskState};
+use hopper_dem::study::sweep::{self, Manifest, Study, Sweep};
+use hopper_dem::study::{compare, slurm, tradeoff};
 use miette::IntoDiagnostic;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -44,70 +44,6 @@ pub struct Backend {
     /// Submit, follow the queue until the array is done, then collect.
     #[arg(long, requires = "slurm")]
     pub wait: bool,
-}
-
-/// `compare`'s arguments.
-#[derive(Debug, Args)]
-pub struct CompareArgs {
-    /// Scene file (RON).
-    pub scene: PathBuf,
-    /// Shapes: `sphere`, a shipped shape (coke-a, coke-b, coke-c, cube, octahedron) or a
-    /// shape file, for every class, or per class as `large=coke-a+medium=cube`.
-    #[arg(long, value_delimiter = ',', required = true)]
-    pub shapes: Vec<String>,
-    /// Engines (default: sphere for spheres, rapier for hulls), e.g. `sphere,rapier`.
-    #[arg(long, value_delimiter = ',')]
-    pub engines: Vec<EngineArg>,
-    /// Output folder, the sweep folder (default: out/compare-<scene name>).
-    #[arg(long)]
-    pub out: Option<PathBuf>,
-    /// Scale the charge (total_mass or counts) by this factor, e.g. 0.1 for a quick look.
-    #[arg(long, default_value_t = 1.0)]
-    pub mass_scale: f64,
-    /// Seeds per variant (the scene's seed, +1, ...): the table gives means, 95% intervals
-    /// and verdicts over them.
-    #[arg(long, default_value_t = 3)]
-    pub seeds: usize,
-    /// Keep each variant's step even where its stiffest contact is above the explicit
-    /// stability limit (by default all DEM-law variants run at the one step that keeps every
-    /// variant within it; `hopper-dem check` gives each scene's).
-    #[arg(long)]
-    pub keep_dt: bool,
-    /// Where the runs go.
-    #[command(flatten)]
-    pub backend: Backend,
-}
-
-/// An engine of `--engines`.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
-pub enum EngineArg {
-    /// The sphere engine.
-    Sphere,
-    /// The rapier (polyhedral) engine.
-    Rapier,
-}
-
-/// `tradeoff`'s arguments.
-#[derive(Debug, Args)]
-pub struct TradeoffArgs {
-    /// Scene file (RON).
-    pub scene: PathBuf,
-    /// Output folder, the sweep folder (default: out/tradeoff-<scene name>).
-    #[arg(long)]
-    pub out: Option<PathBuf>,
-    /// Scale the charge (total_mass or counts) by this factor, e.g. 0.05 for a quick sweep.
-    #[arg(long, default_value_t = 1.0)]
-    pub mass_scale: f64,
-    /// Knobs to sweep (default: all): dt, stiffness, engine, hull, contact.
-    #[arg(long, value_delimiter = ',')]
-    pub only: Vec<String>,
-    /// Seeds of the reference (the scene's, +1, ...): the reseeded references are the
-    /// noise floor, the seed scatter of every error measure.
-    #[arg(long, default_value_t = 2)]
-    pub seeds: usize,
-    /// Where the runs go.
-    #[command(flatten)]
-    pub backend: Backend,
 }
 
 /// `sweep` subcommands.
@@ -153,46 +89,16 @@ pub enum SweepCmd {
     },
 }
 
-fn positive_scale(mass_scale: f64) -> miette::Result<()> {
+/// Refuses a `--mass-scale` that is not a positive number.
+pub fn positive_scale(mass_scale: f64) -> miette::Result<()> {
     if !(mass_scale.is_finite() && mass_scale > 0.0) {
         return Err(miette::miette!("--mass-scale {mass_scale}: must be a positive number"));
     }
     Ok(())
 }
 
-/// `compare`.
-pub fn compare_cmd(a: CompareArgs) -> miette::Result<ExitCode> {
-    positive_scale(a.mass_scale)?;
-    if a.seeds == 0 {
-        return Err(miette::miette!("--seeds 0: give at least 1 (3 or more for confidence intervals and verdicts)"));
-    }
-    let s = crate::scene::load(&a.scene)?;
-    let engines: Vec<String> =
-        a.engines.iter().map(|e| if *e == EngineArg::Sphere { "sphere" } else { "rapier" }.to_string()).collect();
-    let vs = compare::variants(&a.shapes, &engines).map_err(|e| miette::miette!("{e}"))?;
-    let dir = a.out.unwrap_or_else(|| PathBuf::from("out").join(format!("compare-{}", s.file.name)));
-    crate::output::prepare_dir(&dir).into_diagnostic()?;
-    let (sw, note) =
-        compare::sweep(&s, &vs, &dir, a.mass_scale, a.seeds, a.keep_dt).map_err(|e| miette::miette!("{e}"))?;
-    if let Some(n) = note {
-        eprintln!("note: {n}");
-    }
-    execute(&dir, sw, &a.backend, 1)
-}
-
-/// `tradeoff`.
-pub fn tradeoff_cmd(a: TradeoffArgs) -> miette::Result<ExitCode> {
-    positive_scale(a.mass_scale)?;
-    let s = crate::scene::load(&a.scene)?;
-    let dir = a.out.unwrap_or_else(|| PathBuf::from("out").join(format!("tradeoff-{}", s.file.name)));
-    crate::output::prepare_dir(&dir).into_diagnostic()?;
-    let vs = tradeoff::variants(&s, &dir, a.mass_scale, &a.only, a.seeds).map_err(|e| miette::miette!("{e}"))?;
-    let cores = std::thread::available_parallelism().map_or(2, |n| n.get());
-    execute(&dir, tradeoff::sweep(&s, vs, a.mass_scale), &a.backend, cores)
-}
-
 /// Writes the sweep into `dir` and runs it on the chosen backend.
-fn execute(dir: &Path, sw: Sweep, b: &Backend, default_jobs: usize) -> miette::Result<ExitCode> {
+pub fn execute(dir: &Path, sw: Sweep, b: &Backend, default_jobs: usize) -> miette::Result<ExitCode> {
     sw.write(dir).map_err(|e| miette::miette!("{e}"))?;
     let m = &sw.manifest;
     if !b.slurm {
@@ -260,9 +166,9 @@ fn collect(dir: &Path, m: &Manifest) -> miette::Result<ExitCode> {
         Study::Compare { .. } => {
             let (rows, sums) = compare::collect(dir, m, done).map_err(|e| miette::miette!("{e}"))?;
             let json = serde_json::to_vec_pretty(&rows).into_diagnostic()?;
-            crate::output::write_atomic(&dir.join("compare.json"), &json).into_diagnostic()?;
+            hopper_dem::output::write_atomic(&dir.join("compare.json"), &json).into_diagnostic()?;
             let csv = compare::csv(&rows).map_err(|e| miette::miette!("compare.csv: {e}"))?;
-            crate::output::write_atomic(&dir.join("compare.csv"), csv.as_bytes()).into_diagnostic()?;
+            hopper_dem::output::write_atomic(&dir.join("compare.csv"), csv.as_bytes()).into_diagnostic()?;
             compare::write_overlays(dir, &rows, &sums).map_err(|e| miette::miette!("{e}"))?;
             print!("{}", compare::table(&rows));
             "compare.json, compare.csv, compare_discharge.png, compare_radial.png"
@@ -270,9 +176,9 @@ fn collect(dir: &Path, m: &Manifest) -> miette::Result<ExitCode> {
         Study::Tradeoff { .. } => {
             let rows = tradeoff::collect(dir, m, &done).map_err(|e| miette::miette!("{e}"))?;
             let json = serde_json::to_vec_pretty(&rows).into_diagnostic()?;
-            crate::output::write_atomic(&dir.join("tradeoff.json"), &json).into_diagnostic()?;
+            hopper_dem::output::write_atomic(&dir.join("tradeoff.json"), &json).into_diagnostic()?;
             let csv = tradeoff::csv(&rows).map_err(|e| miette::miette!("tradeoff.csv: {e}"))?;
-            crate::output::write_atomic(&dir.join("tradeoff.csv"), csv.as_bytes()).into_diagnostic()?;
+            hopper_dem::output::write_atomic(&dir.join("tradeoff.csv"), csv.as_bytes()).into_diagnostic()?;
             tradeoff::write_picture(dir, &rows).map_err(|e| miette::miette!("{e}"))?;
             print!("{}", tradeoff::table(&rows));
             "tradeoff.json, tradeoff.csv, tradeoff.png"
@@ -293,7 +199,7 @@ fn collect(dir: &Path, m: &Manifest) -> miette::Result<ExitCode> {
 }
 
 /// `sweep ...`.
-pub fn sweep_cmd(what: SweepCmd) -> miette::Result<ExitCode> {
+pub fn cmd(what: SweepCmd) -> miette::Result<ExitCode> {
     let load = |dir: &Path| sweep::load_manifest(dir).map_err(|e| miette::miette!("{e}"));
     match what {
         SweepCmd::RunTask { dir, index, threads } => {
@@ -342,51 +248,4 @@ pub fn sweep_cmd(what: SweepCmd) -> miette::Result<ExitCode> {
             collect(&dir, &m)
         }
     }
-}
-
-/// `bench`.
-pub fn bench_cmd(
-    threads: Vec<usize>,
-    steps: u64,
-    json: bool,
-    only: Vec<String>,
-    in_process: bool,
-) -> miette::Result<ExitCode> {
-    let threads = if threads.is_empty() { vec![1, 2] } else { threads };
-    let beds: Vec<String> = if only.is_empty() { bench::BEDS.iter().map(|s| s.to_string()).collect() } else { only };
-    let mut results = vec![];
-    for bed in &beds {
-        if let Err(why) = bench::bed_scene(bed) {
-            eprintln!("skipped: {why}");
-            continue;
-        }
-        for &t in &threads {
-            let r = if in_process {
-                bench::run_bed(bed, t, steps).map_err(|e| miette::miette!("{e}"))?
-            } else {
-                // One child per bed and thread count, so each peak-memory figure is its own.
-                let exe = std::env::current_exe().into_diagnostic()?;
-                let (t, n) = (t.to_string(), steps.to_string());
-                let out = std::process::Command::new(exe)
-                    .args(["bench", "--in-process", "--json", "--only", bed, "--threads", &t, "--steps", &n])
-                    .output()
-                    .into_diagnostic()?;
-                if !out.status.success() {
-                    return Err(miette::miette!("bench {bed} failed: {}", String::from_utf8_lossy(&out.stderr)));
-                }
-                let v: serde_json::Value = serde_json::from_slice(&out.stdout).into_diagnostic()?;
-                serde_json::from_value(v["benchmarks"][0].clone()).into_diagnostic()?
-            };
-            if !json {
-                eprintln!("{}: {} threads, {:.3e} particle-steps/s", r.name, r.threads, r.particle_steps_per_second);
-            }
-            results.push(r);
-        }
-    }
-    if json {
-        println!("{}", serde_json::json!({ "benchmarks": results }));
-    } else {
-        bench::print_table(&results);
-    }
-    Ok(ExitCode::SUCCESS)
 }
