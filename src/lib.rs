@@ -1,7 +1,7 @@
 //! hopper-dem: discrete-element simulation of hopper charging and discharging, and of the size
 //! segregation it produces.
 //!
-//! Units: SI throughout, f64 state (see [`units`]). Module map:
+//! Units: SI throughout, f64 state (see [`units`]); one vector type ([`math`]). Module map:
 //! - [`scene`]: RON scene files, validation, derived quantities; [`format`]: the RON dialect;
 //! - [`material`]: contact laws (Hertz-Mindlin, rolling resistance) and time-step limits;
 //! - [`shape`]: convex hulls for non-spherical particles;
@@ -22,6 +22,7 @@ pub mod format;
 pub mod geometry;
 pub mod insert;
 pub mod material;
+pub mod math;
 pub mod measure;
 pub mod output;
 pub mod run;

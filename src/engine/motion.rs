@@ -3,7 +3,7 @@
 //!
 //! Both engines call these, so that a scene of balls integrates the same way on either.
 
-use crate::material::contact::V3;
+use crate::math::V3;
 
 /// Advances a unit quaternion (w, x, y, z) by angular velocity ω over dt: q += ½ dt (0, ω) q.
 #[inline]

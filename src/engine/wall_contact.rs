@@ -3,7 +3,8 @@
 //! history kept per wall feature, so a ball meets a wall the same way on either engine.
 
 use crate::geometry::{drop_seam_duplicates, WallHit};
-use crate::material::contact::{evaluate, ContactOut, Other, PairConst, V3};
+use crate::material::contact::{evaluate, ContactOut, Other, PairConst};
+use crate::math::V3;
 use serde::{Deserialize, Serialize};
 
 /// Up to this many wall contacts of one particle keep tangential history (a box corner has 3;

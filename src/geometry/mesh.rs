@@ -8,7 +8,7 @@
 //! or vertex of a ridge, gets one contact, while one in a concave corner (two faces, each
 //! touched inside) gets both.
 
-use super::V3;
+use crate::math::V3;
 use std::path::Path;
 
 /// A mesh wall: triangles (m) and a grid that lists, per cell, the triangles within reach.

@@ -11,10 +11,7 @@
 
 pub mod mesh;
 
-use nalgebra::Vector3;
-
-/// f64 3-vector.
-pub type V3 = Vector3<f64>;
+use crate::math::V3;
 
 /// An analytic wall, ready for queries.
 #[derive(Debug, Clone, PartialEq)]

@@ -5,7 +5,8 @@
 pub mod pour;
 
 use crate::engine::NewParticle;
-use crate::geometry::{Wall, V3};
+use crate::geometry::Wall;
+use crate::math::V3;
 use crate::scene::schema::Region;
 use rand::Rng;
 use rand_pcg::Pcg64;

@@ -14,7 +14,8 @@
 
 use super::{random_orientation, touches_walls, Occupancy, ATTEMPTS};
 use crate::engine::{Frame, NewParticle};
-use crate::geometry::{Wall, V3};
+use crate::geometry::Wall;
+use crate::math::V3;
 use rand::Rng;
 use rand_pcg::Pcg64;
 

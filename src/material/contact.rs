@@ -11,8 +11,7 @@
 use super::RollingModel;
 use super::{rolling, tangential, PairLaw};
 
-/// f64 3-vector (the same type as `geometry::V3`).
-pub type V3 = nalgebra::Vector3<f64>;
+use crate::math::V3;
 
 /// A pair law reduced to what the kernel reads in its inner loop.
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -39,9 +39,10 @@
 //!   ratio, so restitution depends on β alone (see [`super::normal`]): a face, an edge or a
 //!   vertex landing rebounds at the input e, off-centre ones included.
 //!
-use super::contact::{PairConst, V3};
+use super::contact::PairConst;
 use super::RollingModel;
 use super::{rolling, tangential};
+use crate::math::V3;
 
 /// A point of a manifold: where it is, how deep, and which features touch there.
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -15,7 +15,8 @@
 
 use super::{write_atomic, write_streamed, OutputError};
 use crate::engine::Frame;
-use crate::geometry::{Wall, V3};
+use crate::geometry::Wall;
+use crate::math::V3;
 use crate::scene::{ClassShape, Scene};
 use std::fmt::Write as _;
 use std::io::{self, Write};

@@ -197,7 +197,7 @@ impl Runner<'_> {
         let mut occ = Occupancy::new(self.d_max());
         let factor = self.bound_factors();
         for ((x, r), c) in self.frame.position_m.iter().zip(&self.frame.radius_m).zip(&self.frame.class) {
-            occ.add(crate::geometry::V3::new(x[0], x[1], x[2]), r * factor[*c as usize]);
+            occ.add(crate::math::v3(*x), r * factor[*c as usize]);
         }
         let todo: Vec<(u16, f64, u64)> = self
             .scene

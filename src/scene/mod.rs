@@ -12,8 +12,9 @@ pub use derive::{EngineKind, StepLimit};
 pub use diagnostics::{Problem, SceneError};
 pub use schema::SceneFile;
 
-use crate::geometry::{Wall, V3};
+use crate::geometry::Wall;
 use crate::material::{Material, PairLaw};
+use crate::math::V3;
 use crate::shape::Hull;
 use schema::WallSpec;
 use std::collections::BTreeSet;

@@ -3,7 +3,8 @@
 //! on both engines, also where it crosses triangle edges; and the reduced hopper discharges the
 //! same way from the mesh as from the analytic walls, within the seed-to-seed scatter.
 
-use hopper_dem::geometry::{mesh, V3};
+use hopper_dem::geometry::mesh;
+use hopper_dem::math::V3;
 use hopper_dem::run::{run, RunOptions};
 use hopper_dem::scene::{self, schema::WallSpec, Scene};
 use std::path::{Path, PathBuf};

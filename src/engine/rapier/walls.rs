@@ -15,7 +15,8 @@
 //! `n` is chosen per wall so that the sagitta stays below [`FACET_SAGITTA_FRACTION`] of the
 //! smallest particle diameter (at least 24, at most 512 facets).
 
-use crate::geometry::{Wall, V3};
+use crate::geometry::Wall;
+use crate::math::V3;
 use rapier3d_f64::glamx::{DQuat, DVec3};
 use rapier3d_f64::prelude::*;
 

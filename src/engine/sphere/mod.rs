@@ -23,8 +23,7 @@ use crate::scene::Scene;
 use state::{NearWalls, Particles};
 use std::borrow::Cow;
 
-/// f64 3-vector.
-pub type V3 = nalgebra::Vector3<f64>;
+use crate::math::V3;
 
 /// Class data the engine needs per particle.
 #[derive(Debug, Clone, Copy)]

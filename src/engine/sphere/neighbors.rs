@@ -7,7 +7,7 @@
 //! large one a wider cube, which keeps polydisperse beds cheap. Lists are sorted by partner,
 //! so the history of a pair that survives a rebuild is found by a merge.
 
-use super::V3;
+use crate::math::V3;
 use rayon::prelude::*;
 
 /// Owners per parallel block (fixed, so results never depend on the thread count).

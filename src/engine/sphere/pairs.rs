@@ -11,8 +11,9 @@
 
 use super::lanes::{kernel, In4, Lane, Portable, K4, LANES, V};
 use super::step::{block_starts, split_at_ends, BlockStats};
-use super::{Reaction, SphereEngine, V3};
+use super::{Reaction, SphereEngine};
 use crate::material::contact::{evaluate, Other, PairConst};
+use crate::math::V3;
 use rayon::prelude::*;
 
 /// What every block reads.

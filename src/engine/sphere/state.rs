@@ -1,9 +1,9 @@
 //! Particle state of the sphere engine, struct-of-arrays, f64, SI, and the wall-contact
 //! history of the particles near a wall.
 
-use super::V3;
 use crate::engine::wall_contact::WallHistory;
 use crate::engine::{Frame, NewParticle, ParticleId};
+use crate::math::V3;
 use serde::{Deserialize, Serialize};
 
 /// Defines [`Particles`] from its one list of columns, and every operation that touches each

@@ -3,12 +3,13 @@
 //! gravity, half kick), and the stability checks.
 
 use super::neighbors::BLOCK;
-use super::{Reaction, SphereEngine, V3};
+use super::{Reaction, SphereEngine};
 use crate::engine::motion::integrate_orientation;
 use crate::engine::wall_contact::ball_on_walls;
 use crate::engine::{EngineError, StepStats};
 use crate::geometry::WallHit;
 use crate::material::contact::ContactOut;
+use crate::math::V3;
 use rayon::prelude::*;
 
 use crate::engine::MAX_OVERLAP_RATIO;

@@ -13,7 +13,7 @@
 
 use super::{DClass, Parts};
 use crate::engine::sphere::neighbors::PairLists;
-use crate::material::contact::V3;
+use crate::math::V3;
 
 /// The balls' Verlet lists and what they were built from.
 #[derive(Debug, Default)]

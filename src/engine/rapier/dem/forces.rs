@@ -8,8 +8,9 @@ use crate::engine::motion::{angular_velocity, drift_rotation, integrate_orientat
 use crate::engine::wall_contact::ball_on_walls;
 use crate::engine::{EngineError, StepStats, MAX_OVERLAP_RATIO};
 use crate::geometry::WallHit;
-use crate::material::contact::{evaluate, ContactOut, Other, V3};
+use crate::material::contact::{evaluate, ContactOut, Other};
 use crate::material::manifold::{self, History, Motion, Point};
+use crate::math::V3;
 use rapier3d_f64::parry::shape::PackedFeatureId;
 use rapier3d_f64::prelude::*;
 use rayon::prelude::*;

@@ -18,8 +18,8 @@
 //!   is a face normal, every vertex of the other hull that lies within that face and below its
 //!   plane is a point of the manifold ([`complete`]), at most as deep as its deepest point.
 
-use crate::material::contact::V3;
 use crate::material::manifold::Point;
+use crate::math::V3;
 use rapier3d_f64::geometry::ContactManifold;
 use rapier3d_f64::glamx::DVec3;
 use rapier3d_f64::parry::shape::{PackedFeatureId, Shape};
