@@ -63,9 +63,9 @@ pub const F_MIN_HZ: f64 = 200.0;
 /// Contact-spring frequency against walls over that between particles (capped at 1/(2 dt)).
 /// Walls are steel or plexiglass, far stiffer than the grains, and Rapier's contact softness is
 /// scaled by each constraint's effective mass, so a light grain pinned on the fixed gate under a
-/// heavy one sinks: the cube variant of the reduced hopper (mass ratio 105) reached 0.5 d of
-/// overlap at 1x and ran at 4x (largest overlap then below the 0.5 d stop). Rapier's own defaults
-/// make static contacts 2x stiffer.
+/// heavy one sinks by more the larger their mass ratio. At 4x, a ratio of 105 (the reduced
+/// hopper's 14 mm cube on a 3 mm one) stays below the 0.5 d overlap stop; at 1x it reaches it.
+/// Rapier's own defaults make static contacts 2x stiffer.
 pub const STATIC_STIFFNESS_FACTOR: f64 = 4.0;
 /// Damping ratio of the contact spring.
 pub const DAMPING_RATIO: f64 = 1.0;

@@ -4,8 +4,9 @@
 //! The kernel is written once over a [`Lane`] type ([`super::simd`]): four f64, every
 //! operation lane by lane. [`Portable`] is plain arrays (any processor); `Avx` is one 256-bit
 //! register, used only inside the pair pass's AVX2 build. The pair pass puts each contact's
-//! inputs straight into the lanes ([`In4`], [`K4`]); built in memory a value at a time and
-//! loaded four at a time, they stalled the processor's store forwarding. Branches of the
+//! inputs straight into the lanes ([`In4`], [`K4`]), never into memory a value at a time to be
+//! read back four at once: a wide load of narrow stores just made cannot be forwarded from the
+//! store buffer and waits for them to reach the cache. Branches of the
 //! scalar kernel become selects: both sides are computed and each lane keeps its own. Each
 //! lane performs exactly the scalar kernel's operations in the same order
 //! ([`crate::material::contact::evaluate`]; no fused multiply-adds), so the result is bit-identical to
