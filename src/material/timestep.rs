@@ -53,32 +53,36 @@ pub fn explicit_limit(zeta: f64) -> f64 {
     (2.0 * ((1.0 + zeta * zeta).sqrt() - zeta)).min(if zeta > 0.0 { 1.0 / zeta } else { f64::INFINITY })
 }
 
-/// Stability of the normal law of `law` for bodies of equivalent radii `r_i`, `r_j` (m),
-/// masses `m_i`, `m_j` (kg; `f64::INFINITY` for a wall) and lever factors `kappa_i`, `kappa_j`
-/// ([`crate::shape::lever`]; 1 for a ball), meeting head-on at `speed` (m/s), at step `dt_s`.
+/// One body of a contact, as the stability bound sees it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Body {
+    /// Equivalent radius, m.
+    pub radius_m: f64,
+    /// Mass, kg (`f64::INFINITY` for a wall).
+    pub mass_kg: f64,
+    /// Lever factor κ ([`crate::shape::lever`]; 1 for a ball).
+    pub lever: f64,
+}
+
+impl Body {
+    /// A wall: infinite radius and mass.
+    pub const WALL: Body = Body { radius_m: f64::INFINITY, mass_kg: f64::INFINITY, lever: 1.0 };
+}
+
+/// Stability of the normal law of `law` for bodies `i` and `j` meeting head-on at `speed`
+/// (m/s), at step `dt_s`.
 ///
 /// The peak overlap of a Hertz impact is δ = (15 m* v² / (16 E* √R*))^{2/5}; there the
 /// stiffness is S_n = 2 E* √(R* δ), and the lightest mass it moves 1/m_eff = κ_i/m_i +
 /// κ_j/m_j, so ω = √(S_n / m_eff). The dashpot γ = -2√(5/6) β √(S_n m_eff) has damping ratio
 /// ζ = -√(5/6) β. Only the normal mode is bounded here: the tangential force is capped by
 /// Coulomb friction, so an excess there makes it chatter at the cap instead of growing.
-#[allow(clippy::too_many_arguments)]
-pub fn normal_stability(
-    law: &super::PairLaw,
-    r_i: f64,
-    m_i: f64,
-    kappa_i: f64,
-    r_j: f64,
-    m_j: f64,
-    kappa_j: f64,
-    speed: f64,
-    dt_s: f64,
-) -> NormalStability {
-    let r_star = super::mixing::effective_radius(r_i, r_j);
-    let m_star = super::mixing::effective_mass(m_i, m_j);
+pub fn normal_stability(law: &super::PairLaw, i: Body, j: Body, speed: f64, dt_s: f64) -> NormalStability {
+    let r_star = super::mixing::effective_radius(i.radius_m, j.radius_m);
+    let m_star = super::mixing::effective_mass(i.mass_kg, j.mass_kg);
     let peak = (15.0 * m_star * speed * speed / (16.0 * law.e_star_pa * r_star.sqrt())).powf(0.4);
     let s_n = super::normal::normal_stiffness_n_per_m(law.e_star_pa, r_star, peak);
-    let inv_eff = kappa_i / m_i + kappa_j / m_j;
+    let inv_eff = i.lever / i.mass_kg + j.lever / j.mass_kg;
     let omega_dt = (s_n * inv_eff).sqrt() * dt_s;
     let limit = explicit_limit(-(5.0f64 / 6.0).sqrt() * law.beta);
     NormalStability { peak_overlap_m: peak, omega_dt, limit, ratio: omega_dt / limit }
@@ -128,12 +132,14 @@ mod tests {
         let coke = Material { density_kg_per_m3: 1000.0, shear_modulus_pa: 2.0e6, poisson: 0.25 };
         let law = super::super::PairLaw::new(&coke, &coke, 0.45, 0.5, 0.0, super::super::RollingModel::None);
         let (r, m) = (1.5e-3, 1.4137e-5);
-        let s = normal_stability(&law, r, m, 1.0, r, m, 1.0, 2.4, 2.3e-5);
+        let ball = Body { radius_m: r, mass_kg: m, lever: 1.0 };
+        let s = normal_stability(&law, ball, ball, 2.4, 2.3e-5);
         let energy = 8.0 / 15.0 * law.e_star_pa * (0.5 * r).sqrt() * s.peak_overlap_m.powf(2.5);
         let kinetic = 0.5 * (0.5 * m) * 2.4 * 2.4;
         assert!((energy / kinetic - 1.0).abs() < 1e-12, "{energy} {kinetic}");
         // A lever factor κ on both bodies makes ω √κ times larger.
-        let k = normal_stability(&law, r, m, 4.0, r, m, 4.0, 2.4, 2.3e-5);
+        let hull = Body { lever: 4.0, ..ball };
+        let k = normal_stability(&law, hull, hull, 2.4, 2.3e-5);
         assert!((k.omega_dt / s.omega_dt - 2.0).abs() < 1e-12);
     }
 }

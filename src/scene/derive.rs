@@ -5,7 +5,7 @@ use super::diagnostics::{Problem, SceneError};
 use super::schema::*;
 use super::validate::Checker;
 use super::{resolve_relative, Class, ClassShape, Scene};
-use crate::material::timestep::{normal_stability, rayleigh_step_s, shear_modulus_for_step_pa, NormalStability};
+use crate::material::timestep::{normal_stability, rayleigh_step_s, shear_modulus_for_step_pa, Body, NormalStability};
 use crate::material::{Material, PairLaw};
 use std::path::Path;
 use std::sync::Arc;
@@ -310,11 +310,12 @@ fn stiffest_contact(
     walls.dedup();
     let mut best: Option<StiffestContact> = None;
     let mut consider = |between: String, law: &PairLaw, a: (&Class, f64), b: Option<(&Class, f64)>| {
-        let (rj, mj, kj) = b.map_or((f64::INFINITY, f64::INFINITY, 1.0), |(c, k)| (c.radius_m(), c.mass_kg, k));
-        let s = normal_stability(law, a.0.radius_m(), a.0.mass_kg, a.1, rj, mj, kj, speed, dt_s);
+        let body = |(c, k): (&Class, f64)| Body { radius_m: c.radius_m(), mass_kg: c.mass_kg, lever: k };
+        let j = b.map_or(Body::WALL, body);
+        let s = normal_stability(law, body(a), j, speed, dt_s);
         if best.as_ref().is_none_or(|b| s.ratio > b.stability.ratio) {
             let dt_for_limit_s = dt_s / s.ratio;
-            best = Some(StiffestContact { between, lever_factors: [a.1, kj], stability: s, dt_for_limit_s });
+            best = Some(StiffestContact { between, lever_factors: [a.1, j.lever], stability: s, dt_for_limit_s });
         }
     };
     for (i, a) in classes.iter().enumerate() {
