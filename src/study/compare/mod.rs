@@ -46,7 +46,8 @@ pub struct Variant {
     pub engine: EngineChoice,
 }
 
-/// Parses `--shapes` and `--engines` into variants. Hull shapes on the sphere engine are left
+/// Parses `--shapes` and pairs each with `engines` into variants (no engines, or `Auto`: the
+/// sphere engine for all-sphere shapes, else rapier). Hull shapes on the sphere engine are left
 /// out (it runs spheres only).
 pub fn variants(shapes: &[String], engines: &[EngineChoice]) -> Result<Vec<Variant>, StudyError> {
     let mut out = vec![];
@@ -59,12 +60,9 @@ pub fn variants(shapes: &[String], engines: &[EngineChoice]) -> Result<Vec<Varia
             }
         }
         let all_spheres = per_class.iter().all(|(_, s)| s == "sphere");
-        let engines: Vec<EngineChoice> = if engines.is_empty() {
-            vec![if all_spheres { EngineChoice::Sphere } else { EngineChoice::Rapier }]
-        } else {
-            engines.to_vec()
-        };
-        for e in engines {
+        let auto = if all_spheres { EngineChoice::Sphere } else { EngineChoice::Rapier };
+        let engines = if engines.is_empty() { &[EngineChoice::Auto][..] } else { engines };
+        for e in engines.iter().map(|&e| if e == EngineChoice::Auto { auto } else { e }) {
             if e == EngineChoice::Sphere && !all_spheres {
                 continue;
             }
@@ -169,7 +167,7 @@ pub fn sweep(
     if seeds == 0 {
         return Err(StudyError::Arg {
             arg: "--seeds",
-            reason: "0: a comparison needs at least one seed per variant".into(),
+            reason: "a comparison needs at least one seed per variant (got 0)".into(),
         });
     }
     let seed_list: Vec<u64> = (0..seeds as u64).map(|k| base.file.seed + k).collect();
@@ -309,6 +307,7 @@ mod tests {
         let labels: Vec<&str> = v.iter().map(|v| v.label.as_str()).collect();
         assert_eq!(labels, ["sphere@sphere", "sphere@rapier", "coke-a@rapier"]);
         let v = variants(&strings(&["large=cube+small=sphere"]), &[]).unwrap();
+        assert_eq!(variants(&strings(&["large=cube+small=sphere"]), &[EngineChoice::Auto]).unwrap(), v);
         assert_eq!(v[0].engine, EngineChoice::Rapier);
         assert_eq!(v[0].shapes, vec![("large".into(), "cube".into()), ("small".into(), "sphere".into())]);
         let e = variants(&strings(&["coke-a"]), &[Sphere]).unwrap_err();

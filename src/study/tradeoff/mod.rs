@@ -168,7 +168,9 @@ pub fn variants(
     if seeds < 2 {
         return Err(StudyError::Arg {
             arg: "--seeds",
-            reason: format!("{seeds}: the noise floor needs the reference and at least one more seed (2 or more)"),
+            reason: format!(
+                "the noise floor needs the reference and at least one more seed (got {seeds}; give 2 or more)"
+            ),
         });
     }
     if let Some(bad) = only.iter().find(|k| !SWEEPABLE.contains(k)) {
