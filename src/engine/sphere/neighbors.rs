@@ -173,21 +173,44 @@ impl PairLists {
     }
 
     /// Applies a compaction: `map[old] = Some(new)` or `None` for removed particles. New
-    /// indices must keep the old order, so each list stays sorted.
+    /// indices must keep the old order, so each list stays sorted, and every owner and pair
+    /// moves to a position at or before its own: the lists compact in place, as the particle
+    /// columns do, with no second copy (a discharge removes particles every few steps from a
+    /// full bed, when the lists are at their largest).
     pub fn compact(&mut self, map: &[Option<u32>]) {
-        let mut out = Rebuilt::default();
+        let last = self.start.last().copied().unwrap_or(0);
+        self.start.resize(self.start.len().max(map.len() + 1), last);
+        let (mut owners, mut w) = (0usize, 0usize);
+        let mut lo = self.start[0] as usize;
         for (old, m) in map.iter().enumerate() {
-            if m.is_none() {
-                continue;
-            }
-            for p in self.start[old] as usize..self.start[old + 1] as usize {
-                if let Some(nj) = map[self.j[p] as usize] {
-                    out.copy_pair(self, p, nj);
+            // Read before any write: writes go to owner `owners` <= `old` and pair `w` <= `p`.
+            let hi = self.start[old + 1] as usize;
+            if m.is_some() {
+                self.start[owners] = w as u32;
+                for p in lo..hi {
+                    if let Some(nj) = map[self.j[p] as usize] {
+                        self.j[w] = nj;
+                        self.xi[w] = self.xi[p];
+                        self.active[w] = self.active[p];
+                        if self.with_theta {
+                            self.theta[w] = self.theta[p];
+                        }
+                        w += 1;
+                    }
                 }
+                owners += 1;
             }
-            out.end_owner();
+            lo = hi;
         }
-        out.install(self);
+        self.start[owners] = w as u32;
+        self.start.truncate(owners + 1);
+        self.j.truncate(w);
+        self.xi.truncate(w);
+        self.active.truncate(w);
+        if self.with_theta {
+            self.theta.truncate(w);
+        }
+        self.build_reverse(owners);
     }
 }
 
@@ -372,6 +395,51 @@ mod tests {
         let mut rev: Vec<u32> = l.rev_pair.clone();
         rev.sort_unstable();
         assert_eq!(rev, (0..l.len() as u32).collect::<Vec<_>>());
+    }
+
+    #[test]
+    fn compaction_in_place_equals_copying_the_kept_pairs() {
+        use rand::{Rng, SeedableRng};
+        let mut g = rand_pcg::Pcg64::seed_from_u64(777);
+        let n = 400;
+        let x: Vec<V3> = (0..n).map(|_| V3::new(g.random(), g.random(), 0.5 * g.random::<f64>()) * 0.05).collect();
+        let r: Vec<f64> = (0..n).map(|i| [0.0015, 0.0045, 0.00708][i % 3]).collect();
+        let ids: Vec<u64> = (0..n as u64).collect();
+        let mut l = PairLists::new(n, true);
+        l.rebuild(&x, &r, &ids, 0.001);
+        for p in 0..l.len() {
+            l.xi[p] = [p as f64, 1.0, 2.0];
+            l.theta[p] = [0.0, p as f64, 3.0];
+            l.active[p] = p % 3 == 0;
+        }
+        // Remove a random third, and the first and last particles.
+        let mut next = 0;
+        let map: Vec<Option<u32>> = (0..n)
+            .map(|i| {
+                (i != 0 && i != n - 1 && g.random::<f64>() > 0.33).then(|| {
+                    next += 1;
+                    next - 1
+                })
+            })
+            .collect();
+        let mut copied = PairLists { with_theta: true, ..Default::default() };
+        let mut out = Rebuilt::default();
+        for (old, m) in map.iter().enumerate() {
+            if m.is_some() {
+                for p in l.start[old] as usize..l.start[old + 1] as usize {
+                    if let Some(nj) = map[l.j[p] as usize] {
+                        out.copy_pair(&l, p, nj);
+                    }
+                }
+                out.end_owner();
+            }
+        }
+        out.install(&mut copied);
+        l.compact(&map);
+        assert!(copied.len() > 100, "the case must keep pairs: {}", copied.len());
+        assert_eq!((&l.start, &l.j, &l.active), (&copied.start, &copied.j, &copied.active));
+        assert_eq!((&l.xi, &l.theta), (&copied.xi, &copied.theta));
+        assert_eq!((&l.rev_start, &l.rev_pair), (&copied.rev_start, &copied.rev_pair));
     }
 
     #[test]
