@@ -33,10 +33,8 @@ pub fn cmd(a: BenchArgs) -> miette::Result<ExitCode> {
     let beds: Vec<String> = if only.is_empty() { bench::BEDS.iter().map(|s| s.to_string()).collect() } else { only };
     let mut results = vec![];
     for bed in &beds {
-        if let Err(why) = bench::bed_scene(bed) {
-            eprintln!("skipped: {why}");
-            continue;
-        }
+        // Names are checked by clap, so a failure here is a broken built-in bed: stop, not skip.
+        bench::bed_scene(bed).map_err(|e| miette::miette!("bench {bed}: {e}"))?;
         for &t in &threads {
             let r = if in_process {
                 bench::run_bed(bed, t, steps).map_err(|e| miette::miette!("{e}"))?
