@@ -75,7 +75,7 @@ impl VtkWriter {
                 ClassShape::Hull(h) => {
                     let k = c.diameter_m / h.equivalent_diameter();
                     let com = h.centroid();
-                    let v = h.vertices.iter().map(|p| V3::new(p[0] - com[0], p[1] - com[1], p[2] - com[2]) * k);
+                    let v = h.vertices.iter().map(|p| (p - com) * k);
                     Some((v.collect(), h.triangles.clone()))
                 }
             })

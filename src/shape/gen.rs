@@ -14,7 +14,8 @@
 //! a time until the convex hull has exactly `vertices` vertices; the hull is then centred on its
 //! centroid and scaled to unit equivalent-volume diameter.
 
-use super::{cross, hull_of_cloud, Hull, ShapeFile};
+use super::{hull_of_cloud, Hull, ShapeFile};
+use crate::math::{arr, V3};
 use parry3d_f64::math::Vector;
 use parry3d_f64::shape::SharedShape;
 use rand::{Rng, SeedableRng};
@@ -60,8 +61,7 @@ pub fn info(h: &Hull) -> ShapeInfo {
         .iter()
         .map(|t| {
             let (a, b, c) = (v[t[0] as usize], v[t[1] as usize], v[t[2] as usize]);
-            let x = cross(sub(b, a), sub(c, a));
-            0.5 * (x[0] * x[0] + x[1] * x[1] + x[2] * x[2]).sqrt()
+            0.5 * (b - a).cross(&(c - a)).norm()
         })
         .sum();
     let pi = std::f64::consts::PI;
@@ -181,7 +181,7 @@ pub fn generate(p: &GenParams) -> Result<ShapeFile, GenError> {
     }
     let c = h.centroid();
     let k = 1.0 / h.equivalent_diameter();
-    let vertices = h.vertices.iter().map(|v| [0, 1, 2].map(|i| round12((v[i] - c[i]) * k))).collect();
+    let vertices = h.vertices.iter().map(|v| arr(&((v - c) * k)).map(round12)).collect();
     Ok(ShapeFile {
         name: p.name.clone(),
         vertices,
@@ -197,36 +197,30 @@ pub fn generate(p: &GenParams) -> Result<ShapeFile, GenError> {
 pub fn svg(h: &Hull, size_px: u32) -> String {
     let (az, el) = (30f64.to_radians(), 25f64.to_radians());
     // View basis: right, up, towards the viewer.
-    let right = [az.cos(), -az.sin(), 0.0];
-    let towards = [az.sin() * el.cos(), az.cos() * el.cos(), el.sin()];
-    let up = cross(right, towards);
-    let dot = |a: [f64; 3], b: [f64; 3]| a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
+    let right = V3::new(az.cos(), -az.sin(), 0.0);
+    let towards = V3::new(az.sin() * el.cos(), az.cos() * el.cos(), el.sin());
+    let up = right.cross(&towards);
     let c = h.centroid();
     let k = 1.0 / h.equivalent_diameter();
-    let p: Vec<[f64; 3]> = h.vertices.iter().map(|v| [0, 1, 2].map(|i| (v[i] - c[i]) * k)).collect();
-    let scale = 0.45 * size_px as f64 / p.iter().map(|v| dot(*v, *v).sqrt()).fold(1e-9, f64::max);
-    let light = {
-        let l = [-0.5, 0.3, 0.8];
-        let n = dot(l, l).sqrt();
-        l.map(|x| x / n)
-    };
+    let p: Vec<V3> = h.vertices.iter().map(|v| (v - c) * k).collect();
+    let scale = 0.45 * size_px as f64 / p.iter().map(|v| v.norm()).fold(1e-9, f64::max);
+    let light = V3::new(-0.5, 0.3, 0.8).normalize();
     let mid = 0.5 * size_px as f64;
     let mut faces: Vec<(f64, String)> = vec![];
     for t in &h.triangles {
         let (a, b, d) = (p[t[0] as usize], p[t[1] as usize], p[t[2] as usize]);
-        let n = cross(sub(b, a), sub(d, a));
-        let nl = dot(n, n).sqrt().max(1e-300);
-        let n = n.map(|x| x / nl);
-        if dot(n, towards) <= 0.0 {
+        let n = (b - a).cross(&(d - a));
+        let n = n / n.norm().max(1e-300);
+        if n.dot(&towards) <= 0.0 {
             continue;
         }
-        let shade = (0.35 + 0.65 * dot(n, light).max(0.0)).min(1.0);
+        let shade = (0.35 + 0.65 * n.dot(&light).max(0.0)).min(1.0);
         let g = (60.0 + 150.0 * shade) as u8;
         let pts: Vec<String> = [a, b, d]
             .iter()
-            .map(|v| format!("{:.1},{:.1}", mid + scale * dot(*v, right), mid - scale * dot(*v, up)))
+            .map(|v| format!("{:.1},{:.1}", mid + scale * v.dot(&right), mid - scale * v.dot(&up)))
             .collect();
-        let depth = dot([0, 1, 2].map(|i| (a[i] + b[i] + d[i]) / 3.0), towards);
+        let depth = ((a + b + d) / 3.0).dot(&towards);
         let fill = format!("rgb({},{},{})", g, (g as f64 * 0.92) as u8, (g as f64 * 0.85) as u8);
         faces.push((
             depth,
@@ -238,10 +232,6 @@ pub fn svg(h: &Hull, size_px: u32) -> String {
     format!(
         "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{size_px}\" height=\"{size_px}\" viewBox=\"0 0 {size_px} {size_px}\">\n<rect width=\"100%\" height=\"100%\" fill=\"white\"/>\n{body}</svg>\n"
     )
-}
-
-fn sub(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
-    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
 }
 
 fn round12(x: f64) -> f64 {

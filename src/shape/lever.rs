@@ -16,10 +16,9 @@
 //! are maximised in closed form.
 
 use super::Hull;
-use nalgebra::{Matrix3, Vector3};
+use crate::math::V3;
+use nalgebra::Matrix3;
 use std::collections::HashMap;
-
-type V = Vector3<f64>;
 
 /// The lever factor κ = max m/m_eff of a vertex contact of the hull, dimensionless (≥ 1).
 pub fn lever_factor(h: &Hull) -> f64 {
@@ -27,13 +26,13 @@ pub fn lever_factor(h: &Hull) -> f64 {
     let Some(inv) = inertia.try_inverse() else {
         return 1.0;
     };
-    let r: Vec<V> = h.vertices.iter().map(|p| V::new(p[0], p[1], p[2]) - com).collect();
+    let r: Vec<V3> = h.vertices.iter().map(|p| p - com).collect();
     let q: Vec<Matrix3<f64>> = r.iter().map(|r| r.cross_matrix().transpose() * inv * r.cross_matrix()).collect();
     let normal = |t: &[u32; 3]| {
         let (a, b, c) = (r[t[0] as usize], r[t[1] as usize], r[t[2] as usize]);
         (b - a).cross(&(c - a)).normalize()
     };
-    let normals: Vec<V> = h.triangles.iter().map(normal).collect();
+    let normals: Vec<V3> = h.triangles.iter().map(normal).collect();
     let mut best = 0.0f64;
     // The boundary: every hull edge's normal arc, for both of its vertices.
     let mut edges: HashMap<(u32, u32), Vec<usize>> = HashMap::new();
@@ -67,8 +66,8 @@ pub fn lever_factor(h: &Hull) -> f64 {
 }
 
 /// The largest nᵀ Q n on the great-circle arc from unit `a` to unit `b` (the shorter one).
-fn arc_max(q: &Matrix3<f64>, a: V, b: V) -> f64 {
-    let f = |n: &V| n.dot(&(q * n));
+fn arc_max(q: &Matrix3<f64>, a: V3, b: V3) -> f64 {
+    let f = |n: &V3| n.dot(&(q * n));
     let ends = f(&a).max(f(&b));
     let w = b - a * a.dot(&b);
     if w.norm() < 1e-12 {
@@ -91,13 +90,12 @@ fn arc_max(q: &Matrix3<f64>, a: V, b: V) -> f64 {
 
 /// Mass (the volume: unit density), centre of mass and inertia tensor about it. The moments
 /// are taken about the vertices' mean, so that a small hull far from the origin loses no digits.
-fn mass_properties(h: &Hull) -> (f64, V, Matrix3<f64>) {
+fn mass_properties(h: &Hull) -> (f64, V3, Matrix3<f64>) {
     let n = h.vertices.len() as f64;
-    let mean = h.vertices.iter().fold(V::zeros(), |acc, p| acc + V::from(*p) / n);
-    let local: Vec<[f64; 3]> = h.vertices.iter().map(|p| (V::from(*p) - mean).into()).collect();
-    let (mut vol, mut first, mut second) = (0.0, V::zeros(), Matrix3::zeros());
+    let mean = h.vertices.iter().fold(V3::zeros(), |acc, p| acc + p / n);
+    let local: Vec<V3> = h.vertices.iter().map(|p| p - mean).collect();
+    let (mut vol, mut first, mut second) = (0.0, V3::zeros(), Matrix3::zeros());
     for (w, [a, b, c]) in super::tetrahedra(&local, &h.triangles) {
-        let (a, b, c) = (V::from(a), V::from(b), V::from(c));
         let s = a + b + c;
         vol += w;
         first += s * (w / 4.0);
@@ -157,7 +155,7 @@ mod tests {
     #[test]
     fn the_arc_maximum_is_the_sampled_one() {
         let q = Matrix3::new(2.0, 0.3, -0.1, 0.3, 1.0, 0.4, -0.1, 0.4, 0.5);
-        let (a, b) = (V::new(1.0, 0.2, 0.1).normalize(), V::new(-0.3, 1.0, 0.6).normalize());
+        let (a, b) = (V3::new(1.0, 0.2, 0.1).normalize(), V3::new(-0.3, 1.0, 0.6).normalize());
         let u = (b - a * a.dot(&b)).normalize();
         let tb = a.dot(&b).acos();
         let sampled = (0..=100_000)

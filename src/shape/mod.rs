@@ -8,6 +8,7 @@
 pub mod gen;
 pub mod lever;
 
+use crate::math::{v3, V3};
 use parry3d_f64::math::Vector;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
@@ -31,7 +32,7 @@ pub struct Hull {
     /// Shape name.
     pub name: String,
     /// Hull vertices, in units of the equivalent-volume diameter.
-    pub vertices: Vec<[f64; 3]>,
+    pub vertices: Vec<V3>,
     /// Triangles of the hull surface, outward-oriented.
     pub triangles: Vec<[u32; 3]>,
     /// Volume in units of the equivalent-volume diameter cubed (π/6 when normalised).
@@ -45,26 +46,21 @@ impl Hull {
     }
 
     /// Centre of volume (the centre of mass at uniform density), in the file's units.
-    pub fn centroid(&self) -> [f64; 3] {
+    pub fn centroid(&self) -> V3 {
         // Each tetrahedron's centroid is (0 + a + b + c) / 4, weighted by its signed volume.
-        let mut c = [0.0; 3];
+        let mut c = V3::zeros();
         let mut vol = 0.0;
         for (w, [a, b, d]) in tetrahedra(&self.vertices, &self.triangles) {
             vol += w;
-            for k in 0..3 {
-                c[k] += w * (a[k] + b[k] + d[k]) / 4.0;
-            }
+            c += w * (a + b + d) / 4.0;
         }
-        c.map(|x| x / vol)
+        c / vol
     }
 
     /// Largest distance from the centroid to a vertex, in the file's units (the bounding radius).
     pub fn circumradius(&self) -> f64 {
         let c = self.centroid();
-        self.vertices
-            .iter()
-            .map(|p| ((p[0] - c[0]).powi(2) + (p[1] - c[1]).powi(2) + (p[2] - c[2]).powi(2)).sqrt())
-            .fold(0.0, f64::max)
+        self.vertices.iter().map(|p| (p - c).norm()).fold(0.0, f64::max)
     }
 }
 
@@ -198,7 +194,7 @@ pub fn hull_of_cloud(name: &str, points: &[[f64; 3]]) -> Result<Hull, HullError>
     let pts: Vec<Vector> = points.iter().map(|p| Vector::new(p[0], p[1], p[2])).collect();
     let (verts, tris) =
         parry3d_f64::transformation::try_convex_hull(&pts).map_err(|e| HullError::HullFailed(format!("{e:?}")))?;
-    let vertices: Vec<[f64; 3]> = verts.iter().map(|v| [v.x, v.y, v.z]).collect();
+    let vertices: Vec<V3> = verts.iter().map(|v| V3::new(v.x, v.y, v.z)).collect();
     let volume = signed_volume(&vertices, &tris).abs();
     let extent = bounding_extent(points);
     if tris.len() < 4 || volume <= 1.0e-9 * extent.powi(3) {
@@ -208,46 +204,38 @@ pub fn hull_of_cloud(name: &str, points: &[[f64; 3]]) -> Result<Hull, HullError>
 }
 
 /// Indices of the points deeper than `tol` inside the hull (outside no face's plane).
-fn interior_points(points: &[[f64; 3]], v: &[[f64; 3]], tris: &[[u32; 3]], tol: f64) -> Vec<usize> {
-    let sub = |a: [f64; 3], b: [f64; 3]| [a[0] - b[0], a[1] - b[1], a[2] - b[2]];
-    let dot = |a: [f64; 3], b: [f64; 3]| a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
-    let planes: Vec<([f64; 3], [f64; 3])> = tris
+fn interior_points(points: &[[f64; 3]], v: &[V3], tris: &[[u32; 3]], tol: f64) -> Vec<usize> {
+    let planes: Vec<(V3, V3)> = tris
         .iter()
         .filter_map(|t| {
             let (a, b, c) = (v[t[0] as usize], v[t[1] as usize], v[t[2] as usize]);
-            let n = cross(sub(b, a), sub(c, a));
-            let len = dot(n, n).sqrt();
-            (len > 0.0).then(|| (a, n.map(|x| x / len)))
+            let n = (b - a).cross(&(c - a));
+            let len = n.dot(&n).sqrt();
+            (len > 0.0).then(|| (a, n / len))
         })
         .collect();
     // Parry orients faces outwards, but the sign is taken from the centroid to be safe.
     let m = v.len() as f64;
-    let centre = v.iter().fold([0.0; 3], |acc, p| [acc[0] + p[0] / m, acc[1] + p[1] / m, acc[2] + p[2] / m]);
+    let centre = v.iter().fold(V3::zeros(), |acc, p| acc + p / m);
     (0..points.len())
         .filter(|&i| {
             planes.iter().all(|(a, n)| {
-                let out = if dot(sub(centre, *a), *n) > 0.0 { -1.0 } else { 1.0 };
-                out * dot(sub(points[i], *a), *n) < -tol
+                let out = if (centre - a).dot(n) > 0.0 { -1.0 } else { 1.0 };
+                out * (v3(points[i]) - a).dot(n) < -tol
             })
         })
         .collect()
 }
 
-/// Cross product a x b.
-pub(crate) fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
-    [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
-}
-
 /// Signed volume of the tetrahedron (origin, a, b, c) of each triangle, with its three corners.
-fn tetrahedra<'a>(v: &'a [[f64; 3]], tris: &'a [[u32; 3]]) -> impl Iterator<Item = (f64, [[f64; 3]; 3])> + 'a {
+fn tetrahedra<'a>(v: &'a [V3], tris: &'a [[u32; 3]]) -> impl Iterator<Item = (f64, [V3; 3])> + 'a {
     tris.iter().map(move |t| {
         let (a, b, c) = (v[t[0] as usize], v[t[1] as usize], v[t[2] as usize]);
-        let x = cross(b, c);
-        ((a[0] * x[0] + a[1] * x[1] + a[2] * x[2]) / 6.0, [a, b, c])
+        (a.dot(&b.cross(&c)) / 6.0, [a, b, c])
     })
 }
 
-fn signed_volume(v: &[[f64; 3]], tris: &[[u32; 3]]) -> f64 {
+fn signed_volume(v: &[V3], tris: &[[u32; 3]]) -> f64 {
     tetrahedra(v, tris).map(|(w, _)| w).sum()
 }
 

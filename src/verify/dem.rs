@@ -154,20 +154,14 @@ fn depth_below(h: &Hull, q: &[f64; 4]) -> f64 {
     let c = h.centroid();
     let rot = nalgebra::UnitQuaternion::new_normalize(nalgebra::Quaternion::new(q[0], q[1], q[2], q[3]));
     let k = D / h.equivalent_diameter();
-    h.vertices
-        .iter()
-        .map(|v| -rot.transform_vector(&nalgebra::Vector3::new(v[0] - c[0], v[1] - c[1], v[2] - c[2])).z * k)
-        .fold(0.0, f64::max)
+    h.vertices.iter().map(|v| -rot.transform_vector(&(v - c)).z * k).fold(0.0, f64::max)
 }
 
 /// Largest distance of a vertex from the centroid, m (the rim of a spin).
 fn circumradius(h: &Hull) -> f64 {
     let c = h.centroid();
     let k = D / h.equivalent_diameter();
-    h.vertices
-        .iter()
-        .map(|v| ((v[0] - c[0]).powi(2) + (v[1] - c[1]).powi(2) + (v[2] - c[2]).powi(2)).sqrt() * k)
-        .fold(0.0, f64::max)
+    h.vertices.iter().map(|v| (v - c).norm() * k).fold(0.0, f64::max)
 }
 
 /// The cube's orientations that put a face, an edge and a vertex straight below its centre.

@@ -78,7 +78,7 @@ pub fn plate_drop(shape: Option<Arc<Hull>>, e_in: f64) -> Check {
 fn half_height(h: &Hull) -> f64 {
     let c = h.centroid();
     let k = 1.0 / h.equivalent_diameter();
-    h.vertices.iter().map(|v| (c[2] - v[2]) * k).fold(0.0, f64::max)
+    h.vertices.iter().map(|v| (c.z - v.z) * k).fold(0.0, f64::max)
 }
 
 /// Two equal hulls meeting face to face at 1 m/s each, no gravity: the relative rebound speed
@@ -111,7 +111,7 @@ pub fn pair_impact(shape: Option<Arc<Hull>>, e_in: f64) -> Vec<Check> {
 fn half_x(h: &Hull) -> f64 {
     let c = h.centroid();
     let k = 1.0 / h.equivalent_diameter();
-    h.vertices.iter().map(|v| (v[0] - c[0]) * k).fold(0.0, f64::max)
+    h.vertices.iter().map(|v| (v.x - c.x) * k).fold(0.0, f64::max)
 }
 
 /// A cube resting face-down on an incline of `alpha_deg` with friction μ: it must stick when

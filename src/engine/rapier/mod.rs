@@ -369,8 +369,7 @@ pub(super) fn class_shape(c: &crate::scene::Class) -> Result<SharedShape, Engine
         ClassShape::Hull(h) => {
             let s = c.diameter_m / h.equivalent_diameter();
             let com = h.centroid();
-            let pts: Vec<DVec3> =
-                h.vertices.iter().map(|v| DVec3::new(v[0] - com[0], v[1] - com[1], v[2] - com[2]) * s).collect();
+            let pts: Vec<DVec3> = h.vertices.iter().map(|v| walls::dv(&((v - com) * s))).collect();
             SharedShape::convex_hull(&pts).ok_or_else(|| EngineError::Unsupported {
                 engine: "rapier",
                 what: format!("class \"{}\": the hull of \"{}\" failed to build", c.name, h.name),

@@ -32,7 +32,8 @@ pub fn facet_count(r_m: f64, d_min_m: f64) -> usize {
     (n.ceil() as usize).clamp(24, 512)
 }
 
-fn dv(v: &V3) -> DVec3 {
+/// Rapier's vector of a [`V3`].
+pub(super) fn dv(v: &V3) -> DVec3 {
     DVec3::new(v.x, v.y, v.z)
 }
 

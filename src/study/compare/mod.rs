@@ -84,7 +84,7 @@ pub fn shape_file(name: &str, dir: &Path) -> Result<PathBuf, StudyError> {
     if let Some(h) = crate::shape::shipped(name) {
         let f = crate::shape::ShapeFile {
             name: h.name.clone(),
-            vertices: h.vertices.clone(),
+            vertices: h.vertices.iter().map(crate::math::arr).collect(),
             provenance: "shipped".into(),
         };
         let p = dir.join("shapes").join(format!("{name}.ron"));
