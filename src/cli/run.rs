@@ -2,8 +2,9 @@
 //! run from its newest checkpoint.
 
 use super::{install_interrupt_handler, report, with_threads};
+use hopper_dem::run::RunOptions;
 use miette::IntoDiagnostic;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 /// `run`'s arguments.
@@ -14,15 +15,26 @@ pub struct RunArgs {
     /// Output folder (default: out/<scene name>).
     #[arg(long)]
     pub out: Option<PathBuf>,
+    /// Threads, progress, stopping and wall-time checkpoints.
+    #[command(flatten)]
+    pub control: Control,
+    /// Write ParaView frames to DIR/vtk (also `output: (vtk: true)` in the scene).
+    #[arg(long)]
+    pub vtk: bool,
+    /// Start again even if DIR holds checkpoints of an earlier run (they are deleted).
+    #[arg(long)]
+    pub fresh: bool,
+}
+
+/// The arguments `run` and `resume` share: how a run is driven, not what it simulates.
+#[derive(Debug, clap::Args)]
+pub struct Control {
     /// Worker threads (default: all cores).
     #[arg(long)]
     pub threads: Option<usize>,
     /// No progress lines.
     #[arg(long)]
     pub quiet: bool,
-    /// Write ParaView frames to DIR/vtk (also `output: (vtk: true)` in the scene).
-    #[arg(long)]
-    pub vtk: bool,
     /// Write a checkpoint every S seconds of simulated time into DIR/checkpoints
     /// (overrides `output.checkpoint_every`).
     #[arg(long, value_name = "S")]
@@ -30,13 +42,28 @@ pub struct RunArgs {
     /// Stop at simulated time T as if interrupted (a checkpoint is written; `resume` goes on).
     #[arg(long, value_name = "T")]
     pub stop_at: Option<f64>,
-    /// Start again even if DIR holds checkpoints of an earlier run (they are deleted).
-    #[arg(long)]
-    pub fresh: bool,
     /// Do not checkpoint every 10 minutes of wall time (the default, so that a long run
     /// killed by accident loses at most 10 minutes; a shorter run writes none).
     #[arg(long)]
     pub no_auto_checkpoint: bool,
+}
+
+impl Control {
+    /// The run options these give, writing into `dir` (frames into `vtk_dir`); the error
+    /// names a flag out of range.
+    fn options(&self, dir: &Path, vtk_dir: Option<PathBuf>) -> miette::Result<RunOptions> {
+        if let Some(e) = self.checkpoint_every.filter(|e| !(e.is_finite() && *e > 0.0)) {
+            return Err(miette::miette!("--checkpoint-every {e}: must be a positive number of seconds"));
+        }
+        Ok(RunOptions {
+            quiet: self.quiet,
+            vtk_dir,
+            run_dir: Some(dir.to_path_buf()),
+            checkpoint_every_s: self.checkpoint_every,
+            stop_at_s: self.stop_at,
+            checkpoint_wall_s: (!self.no_auto_checkpoint).then_some(hopper_dem::run::AUTO_CHECKPOINT_WALL_S),
+        })
+    }
 }
 
 /// `resume`'s arguments.
@@ -47,18 +74,9 @@ pub struct ResumeArgs {
     /// Resume from this checkpoint file instead of the newest.
     #[arg(long)]
     pub checkpoint: Option<PathBuf>,
-    /// Worker threads (default: all cores).
-    #[arg(long)]
-    pub threads: Option<usize>,
-    /// No progress lines.
-    #[arg(long)]
-    pub quiet: bool,
-    /// Stop at simulated time T as if interrupted.
-    #[arg(long, value_name = "T")]
-    pub stop_at: Option<f64>,
-    /// Do not checkpoint every 10 minutes of wall time.
-    #[arg(long)]
-    pub no_auto_checkpoint: bool,
+    /// Threads, progress, stopping and wall-time checkpoints.
+    #[command(flatten)]
+    pub control: Control,
 }
 
 /// Writes the outputs of a finished run, or explains a stopped one.
@@ -94,15 +112,14 @@ fn finish_run(
 
 /// Runs a scene into its output folder (`run`).
 pub fn run_cmd(a: RunArgs) -> miette::Result<ExitCode> {
-    let RunArgs { scene, out, threads, quiet, vtk, checkpoint_every, stop_at, fresh, no_auto_checkpoint } = a;
+    let RunArgs { scene, out, control, vtk, fresh } = a;
     let s = hopper_dem::scene::load(&scene)?;
     for w in &s.warnings {
         eprintln!("warning: {}: {w}", scene.display());
     }
-    if let Some(e) = checkpoint_every.filter(|e| !(e.is_finite() && *e > 0.0)) {
-        return Err(miette::miette!("--checkpoint-every {e}: must be a positive number of seconds"));
-    }
     let dir = out.unwrap_or_else(|| PathBuf::from("out").join(&s.file.name));
+    // Flags are checked before the folder is touched.
+    let opts = control.options(&dir, (vtk || s.file.output.vtk).then(|| dir.join("vtk")))?;
     hopper_dem::output::prepare_dir(&dir).into_diagnostic()?;
     let old = hopper_dem::run::checkpoint::list(&dir);
     if !old.is_empty() && !fresh {
@@ -117,27 +134,14 @@ pub fn run_cmd(a: RunArgs) -> miette::Result<ExitCode> {
     for f in old {
         std::fs::remove_file(&f).into_diagnostic()?;
     }
-    let opts = hopper_dem::run::RunOptions {
-        quiet,
-        vtk_dir: (vtk || s.file.output.vtk).then(|| dir.join("vtk")),
-        run_dir: Some(dir.clone()),
-        checkpoint_every_s: checkpoint_every,
-        stop_at_s: stop_at,
-        checkpoint_wall_s: auto_checkpoint(no_auto_checkpoint),
-    };
     install_interrupt_handler();
-    let result = with_threads(threads, || hopper_dem::run::run(&s, &opts))?;
+    let result = with_threads(control.threads, || hopper_dem::run::run(&s, &opts))?;
     finish_run(&s, &dir, result)
-}
-
-/// The wall-time checkpoint interval of `run` and `resume`, s (`None` with --no-auto-checkpoint).
-fn auto_checkpoint(off: bool) -> Option<f64> {
-    (!off).then_some(hopper_dem::run::AUTO_CHECKPOINT_WALL_S)
 }
 
 /// Continues a run from a checkpoint (`resume`).
 pub fn resume_cmd(a: ResumeArgs) -> miette::Result<ExitCode> {
-    let ResumeArgs { dir, checkpoint, threads, quiet, stop_at, no_auto_checkpoint } = a;
+    let ResumeArgs { dir, checkpoint, control } = a;
     use hopper_dem::run::checkpoint as ck;
     let (c, from) = match checkpoint {
         Some(p) => (ck::load(&p).map_err(|why| miette::miette!("{}: {why}", p.display()))?, p),
@@ -148,15 +152,8 @@ pub fn resume_cmd(a: ResumeArgs) -> miette::Result<ExitCode> {
         .map_err(|e| miette::miette!("{}: the scene it holds does not parse: {e}", from.display()))?;
     let s = hopper_dem::scene::from_file(&c.scene_path, file)?;
     eprintln!("resuming {} from {} (t = {:.4} s, step {})", s.file.name, from.display(), c.time_s, c.steps);
-    let opts = hopper_dem::run::RunOptions {
-        quiet,
-        vtk_dir: c.vtk.is_some().then(|| dir.join("vtk")),
-        run_dir: Some(dir.clone()),
-        checkpoint_every_s: None,
-        stop_at_s: stop_at,
-        checkpoint_wall_s: auto_checkpoint(no_auto_checkpoint),
-    };
+    let opts = control.options(&dir, c.vtk.is_some().then(|| dir.join("vtk")))?;
     install_interrupt_handler();
-    let result = with_threads(threads, || hopper_dem::run::resume(&s, c, from, &opts).map(|(o, _)| o))?;
+    let result = with_threads(control.threads, || hopper_dem::run::resume(&s, c, from, &opts).map(|(o, _)| o))?;
     finish_run(&s, &dir, result)
 }

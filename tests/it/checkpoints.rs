@@ -283,11 +283,19 @@ fn sigint_writes_a_checkpoint_and_says_how_to_resume_and_a_second_one_exits_at_o
     assert_eq!(out.status.code(), Some(130), "{err}");
     assert!(err.contains(&format!("hopper-dem resume {}", dir.display())), "{err}");
     let (c, _) = checkpoint::load_latest(&dir).unwrap_or_else(|e| panic!("{e}"));
-    // The resumed run goes on from there (stopped again shortly after, to keep the test short).
+    // The resumed run goes on from there (stopped again shortly after, to keep the test short),
+    // checkpointing as often as its own --checkpoint-every says: the two checkpoints kept are
+    // both newer than the one it resumed from.
     let stop = format!("{}", c.time_s + 0.05);
-    let out = exe().args(["resume", "--quiet", "--stop-at", &stop]).arg(&dir).output().unwrap();
+    let args = ["resume", "--quiet", "--stop-at", &stop, "--checkpoint-every", "0.01"];
+    let out = exe().args(args).arg(&dir).output().unwrap();
     assert_eq!(out.status.code(), Some(130), "{}", String::from_utf8_lossy(&out.stderr));
-    assert!(checkpoint::load_latest(&dir).unwrap().0.time_s > c.time_s);
+    let kept = checkpoint::list(&dir);
+    assert_eq!(kept.len(), checkpoint::KEEP, "{kept:?}");
+    for p in &kept {
+        let t = checkpoint::load(p).unwrap().time_s;
+        assert!(t > c.time_s, "{}: t = {t} s, resumed from {} s", p.display(), c.time_s);
+    }
     // Two interrupts at once: exit now; every checkpoint left is whole. (The old checkpoints
     // go first, so that the wait below sees this run's own.)
     std::fs::remove_dir_all(dir.join(checkpoint::SUBDIR)).unwrap();
