@@ -23,6 +23,24 @@ pub enum OutputError {
     },
 }
 
+/// A file or folder that could not be read or written, with the operating system's error as
+/// the source.
+#[derive(Debug, thiserror::Error)]
+#[error("{}: {source}", path.display())]
+pub struct PathIoError {
+    /// The file or folder.
+    pub path: PathBuf,
+    /// The cause.
+    #[source]
+    pub source: std::io::Error,
+}
+
+/// For `map_err(io_at(path))?`: an I/O error on `path`, which `?` turns into any error that
+/// holds a [`PathIoError`].
+pub fn io_at(path: &Path) -> impl FnOnce(std::io::Error) -> PathIoError + '_ {
+    move |source| PathIoError { path: path.to_path_buf(), source }
+}
+
 /// Writes `bytes` to `path` atomically (temporary file, flush, sync, rename).
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), OutputError> {
     write_streamed(path, |w| w.write_all(bytes))

@@ -27,14 +27,8 @@ pub enum StudyError {
         reason: String,
     },
     /// A file or folder could not be read or written.
-    #[error("{}: {source}", path.display())]
-    Io {
-        /// The file or folder.
-        path: PathBuf,
-        /// The cause.
-        #[source]
-        source: std::io::Error,
-    },
+    #[error(transparent)]
+    Io(#[from] crate::output::PathIoError),
     /// An output file could not be written.
     #[error(transparent)]
     Output(#[from] crate::output::OutputError),
@@ -83,11 +77,4 @@ pub enum StudyError {
         #[source]
         source: rayon::ThreadPoolBuildError,
     },
-}
-
-impl StudyError {
-    /// An I/O error on `path`, for `map_err`.
-    pub(crate) fn io(path: &std::path::Path) -> impl FnOnce(std::io::Error) -> StudyError + '_ {
-        move |source| StudyError::Io { path: path.to_path_buf(), source }
-    }
 }

@@ -18,6 +18,7 @@
 use super::compare::Variant;
 use super::tradeoff::KnobMeta;
 use crate::output::summary::Summary;
+use crate::output::{io_at, PathIoError};
 use crate::scene::{self, Scene};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
@@ -38,14 +39,8 @@ pub const TASK_RECORD: &str = "task.json";
 #[derive(Debug, thiserror::Error)]
 pub enum SweepError {
     /// A file could not be read or written.
-    #[error("{}: {source}", path.display())]
-    Io {
-        /// The file or folder.
-        path: PathBuf,
-        /// The cause.
-        #[source]
-        source: std::io::Error,
-    },
+    #[error(transparent)]
+    Io(#[from] PathIoError),
     /// The folder holds no manifest.
     #[error("{}: no {MANIFEST_FILE}, so not a sweep folder (`compare` and `tradeoff` write one into their --out)", dir.display())]
     NotASweep {
@@ -98,10 +93,6 @@ pub enum SweepError {
     /// A manifest or record could not be encoded as JSON.
     #[error("cannot encode as JSON: {0}")]
     Json(#[source] serde_json::Error),
-}
-
-fn io(path: &Path) -> impl FnOnce(std::io::Error) -> SweepError + '_ {
-    move |source| SweepError::Io { path: path.to_path_buf(), source }
 }
 
 /// What a sweep runs: the study and what its rows need besides the summaries.
@@ -226,7 +217,7 @@ impl Sweep {
         }
         for (t, s) in m.tasks.iter().zip(&self.scenes) {
             let dir = root.join(&t.dir);
-            std::fs::create_dir_all(&dir).map_err(io(&dir))?;
+            std::fs::create_dir_all(&dir).map_err(io_at(&dir))?;
             let p = dir.join(TASK_SCENE);
             crate::output::write_atomic(&p, scene_ron(s).as_bytes())?;
         }
@@ -244,7 +235,7 @@ pub fn load_manifest(root: &Path) -> Result<Manifest, SweepError> {
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
             return Err(SweepError::NotASweep { dir: root.to_path_buf() })
         }
-        Err(e) => return Err(SweepError::Io { path: p, source: e }),
+        Err(e) => return Err(io_at(&p)(e).into()),
     };
     let v: serde_json::Value = serde_json::from_slice(&bytes)
         .map_err(|e| SweepError::BadManifest { path: p.clone(), reason: format!("not JSON: {e}") })?;
@@ -271,7 +262,7 @@ pub fn load_task(root: &Path, m: &Manifest, index: usize) -> Result<(Task, Scene
     let t =
         m.tasks.get(index).cloned().ok_or(SweepError::NoTask { dir: root.to_path_buf(), index, n: m.tasks.len() })?;
     let p = root.join(&t.dir).join(TASK_SCENE);
-    let text = std::fs::read_to_string(&p).map_err(io(&p))?;
+    let text = std::fs::read_to_string(&p).map_err(io_at(&p))?;
     let file = scene::ron_options()
         .from_str(&text)
         .map_err(|e| SweepError::Scene { path: p.clone(), reason: format!("does not parse: {e}") })?;
@@ -347,7 +338,7 @@ pub fn read_record(dir: &Path) -> TaskRecord {
 }
 
 fn write_record(dir: &Path, r: &TaskRecord) -> Result<(), SweepError> {
-    std::fs::create_dir_all(dir).map_err(io(dir))?;
+    std::fs::create_dir_all(dir).map_err(io_at(dir))?;
     let p = dir.join(TASK_RECORD);
     let json = serde_json::to_vec_pretty(r).map_err(SweepError::Json)?;
     Ok(crate::output::write_atomic(&p, &json)?)

@@ -25,6 +25,7 @@ pub use report::{csv, table, write_overlays};
 use super::status::Outcome;
 use super::sweep::{self, Manifest, Study, Sweep};
 use super::StudyError;
+use crate::output::io_at;
 use crate::output::summary::Summary;
 use crate::scene::derive::StiffestContact;
 use crate::scene::schema::{ContactModel, EngineChoice, SceneFile, ShapeSpec, TimeStep};
@@ -88,13 +89,13 @@ pub fn shape_file(name: &str, dir: &Path) -> Result<PathBuf, StudyError> {
             provenance: "shipped".into(),
         };
         let p = dir.join("shapes").join(format!("{name}.ron"));
-        std::fs::create_dir_all(dir.join("shapes")).map_err(StudyError::io(dir))?;
+        std::fs::create_dir_all(dir.join("shapes")).map_err(io_at(dir))?;
         crate::output::write_atomic(&p, crate::shape::gen::to_ron(&f).as_bytes())?;
-        return std::fs::canonicalize(&p).map_err(StudyError::io(&p));
+        return Ok(std::fs::canonicalize(&p).map_err(io_at(&p))?);
     }
     let p = PathBuf::from(name);
     if p.exists() {
-        return std::fs::canonicalize(&p).map_err(StudyError::io(&p));
+        return Ok(std::fs::canonicalize(&p).map_err(io_at(&p))?);
     }
     Err(StudyError::Arg {
         arg: "--shapes",

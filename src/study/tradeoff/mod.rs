@@ -25,6 +25,7 @@ pub use report::{csv, mark_pareto, table, write_picture};
 use super::status::Outcome;
 use super::sweep::{Manifest, Study, Sweep};
 use super::StudyError;
+use crate::output::io_at;
 use crate::scene::schema::{ContactModel, EngineChoice, SceneFile, TimeStep};
 use crate::scene::{self, Scene};
 use crate::shape::{gen, ShapeFile};
@@ -274,7 +275,7 @@ fn hull_family(root: &Path) -> Result<Vec<PathBuf>, StudyError> {
     };
     let fine = gen::generate(&params)?;
     let dir = root.join("shapes");
-    std::fs::create_dir_all(&dir).map_err(StudyError::io(&dir))?;
+    std::fs::create_dir_all(&dir).map_err(io_at(&dir))?;
     let mut files = vec![];
     for &n in &HULL_VERTICES {
         let f = ShapeFile {
@@ -284,7 +285,7 @@ fn hull_family(root: &Path) -> Result<Vec<PathBuf>, StudyError> {
         };
         let p = dir.join(format!("coke-a-{n}.ron"));
         crate::output::write_atomic(&p, gen::to_ron(&f).as_bytes())?;
-        files.push(std::fs::canonicalize(&p).map_err(StudyError::io(&p))?);
+        files.push(std::fs::canonicalize(&p).map_err(io_at(&p))?);
     }
     Ok(files)
 }
