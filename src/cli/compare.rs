@@ -18,9 +18,9 @@ pub struct CompareArgs {
     /// shape file, for every class, or per class as `large=coke-a+medium=cube`.
     #[arg(long, value_delimiter = ',', required = true)]
     pub shapes: Vec<String>,
-    /// Engines (default: sphere for spheres, rapier for hulls), e.g. `sphere,rapier`.
-    #[arg(long, value_delimiter = ',')]
-    pub engines: Vec<EngineArg>,
+    /// Engines (default, and `auto`: sphere for spheres, rapier for hulls), e.g. `sphere,rapier`.
+    #[arg(long, value_delimiter = ',', value_parser = engine_parser())]
+    pub engines: Vec<EngineChoice>,
     /// Output folder, the sweep folder (default: out/compare-<scene name>).
     #[arg(long)]
     pub out: Option<PathBuf>,
@@ -41,22 +41,14 @@ pub struct CompareArgs {
     pub backend: Backend,
 }
 
-/// An engine of `--engines`.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
-pub enum EngineArg {
-    /// The sphere engine.
-    Sphere,
-    /// The rapier (polyhedral) engine.
-    Rapier,
-}
-
-impl From<EngineArg> for EngineChoice {
-    fn from(e: EngineArg) -> EngineChoice {
-        match e {
-            EngineArg::Sphere => EngineChoice::Sphere,
-            EngineArg::Rapier => EngineChoice::Rapier,
-        }
-    }
+/// `--engines` values: the scene's engine names in lower case.
+fn engine_parser() -> impl clap::builder::TypedValueParser<Value = EngineChoice> {
+    use clap::builder::TypedValueParser;
+    clap::builder::PossibleValuesParser::new(["sphere", "rapier", "auto"]).map(|s| match s.as_str() {
+        "sphere" => EngineChoice::Sphere,
+        "rapier" => EngineChoice::Rapier,
+        _ => EngineChoice::Auto,
+    })
 }
 
 /// `compare`.
@@ -66,8 +58,7 @@ pub fn cmd(a: CompareArgs) -> miette::Result<ExitCode> {
         return Err(miette::miette!("--seeds 0: give at least 1 (3 or more for confidence intervals and verdicts)"));
     }
     let s = hopper_dem::scene::load(&a.scene)?;
-    let engines: Vec<EngineChoice> = a.engines.iter().map(|&e| e.into()).collect();
-    let vs = compare::variants(&a.shapes, &engines).map_err(|e| miette::miette!("{e}"))?;
+    let vs = compare::variants(&a.shapes, &a.engines).map_err(|e| miette::miette!("{e}"))?;
     let dir = a.out.unwrap_or_else(|| PathBuf::from("out").join(format!("compare-{}", s.file.name)));
     hopper_dem::output::prepare_dir(&dir).into_diagnostic()?;
     let (sw, note) =
