@@ -3,7 +3,7 @@
 //! history kept per wall feature, so a ball meets a wall the same way on either engine.
 
 use crate::geometry::{drop_seam_duplicates, WallHit};
-use crate::material::contact::{evaluate, ContactOut, Other, PairConst};
+use crate::material::contact::{evaluate, ContactOut, Kin, PairConst, Springs};
 use crate::math::V3;
 use serde::{Deserialize, Serialize};
 
@@ -22,21 +22,16 @@ pub struct WallHistory {
     pub theta: [[f64; 3]; WALL_SLOTS],
 }
 
-const WALL: Other = Other { v: V3::new(0.0, 0.0, 0.0), w: V3::new(0.0, 0.0, 0.0), lever: 0.0 };
-
-/// A ball (centre `x`, radius `r`, velocity `v`, spin `w`) against its wall `hits` (wall
-/// index, hit): the kernel for each, with the constants `consts(wall)` and the history in
-/// `hist` (replaced by this step's). `seen(wall, contact, overlap)` is told of each contact.
-/// Returns `ft` (force and torque on the ball so far, N and N·m) plus the walls' share, added
-/// in hit order.
-#[allow(clippy::too_many_arguments)]
+/// A ball (velocity, spin and radius as its lever arm in `ball`) against its wall `hits`
+/// (wall index, hit): the kernel for each, with the constants `consts(wall)` and the history
+/// in `hist` (replaced by this step's), over the step `dt` (s). `seen(wall, contact,
+/// overlap)` is told of each contact. Returns `ft` (force and torque on the ball so far, N and
+/// N·m) plus the walls' share, added in hit order.
 #[inline(always)]
 pub fn ball_on_walls<'c>(
     hits: &mut Vec<(u16, WallHit)>,
     consts: impl Fn(u16) -> &'c PairConst,
-    x: (V3, f64),
-    v: V3,
-    w: V3,
+    ball: &Kin,
     hist: &mut WallHistory,
     dt: f64,
     ft: (V3, V3),
@@ -49,7 +44,7 @@ pub fn ball_on_walls<'c>(
         }
         return (f, t);
     }
-    let r = x.1;
+    let r = ball.lever;
     drop_seam_duplicates(hits);
     let old = *hist;
     let mut new = WallHistory::default();
@@ -59,7 +54,7 @@ pub fn ball_on_walls<'c>(
         let found = old.key.iter().position(|&k| k == key);
         let (mut hx, mut ht) = found.map_or(([0.0; 3], [0.0; 3]), |s| (old.xi[s], old.theta[s]));
         let overlap = r - h.distance_m;
-        let c = evaluate(consts(*wi), h.normal, overlap, v, w, r, &WALL, &mut hx, &mut ht, dt);
+        let c = evaluate(consts(*wi), h.normal, overlap, ball, &Kin::WALL, Springs { xi: &mut hx, theta: &mut ht }, dt);
         f += c.f;
         t += c.ti;
         if slot < WALL_SLOTS {

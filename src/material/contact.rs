@@ -94,15 +94,29 @@ impl PairConst {
     }
 }
 
-/// Kinematics of body j as seen by the kernel (a wall is at rest, with no lever arm).
+/// One body of a contact as the kernel sees it (a wall is [`Kin::WALL`]).
 #[derive(Debug, Clone, Copy)]
-pub struct Other {
+pub struct Kin {
     /// Velocity, m/s.
     pub v: V3,
     /// Angular velocity, rad/s.
     pub w: V3,
-    /// Distance from j's centre to the contact point, m (0 for a wall).
+    /// Distance from the body's centre to the contact point, m (the radius; 0 for a wall).
     pub lever: f64,
+}
+
+impl Kin {
+    /// A fixed wall: at rest, with no lever arm (it takes no torque).
+    pub const WALL: Kin = Kin { v: V3::new(0.0, 0.0, 0.0), w: V3::new(0.0, 0.0, 0.0), lever: 0.0 };
+}
+
+/// A contact's history springs, which [`evaluate`] advances in place.
+#[derive(Debug)]
+pub struct Springs<'a> {
+    /// Tangential spring ξ, m.
+    pub xi: &'a mut [f64; 3],
+    /// Rolling spring θ, rad (EPSD; left as it is under the other rolling models).
+    pub theta: &'a mut [f64; 3],
 }
 
 /// Result of one contact evaluation.
@@ -116,26 +130,14 @@ pub struct ContactOut {
     pub tj: V3,
 }
 
-/// Evaluates one contact of overlap `overlap` (> 0), updating its history in place.
-///
-/// `vi`/`wi`/`ri` are body i's kinematics and radius; `xi` the tangential spring and `theta`
-/// the rolling spring (EPSD; ignored otherwise).
-#[allow(clippy::too_many_arguments)]
+/// Evaluates one contact of overlap `overlap` (> 0, m) along the unit normal `n` from i to
+/// j, advancing its history `springs` over the step `dt` (s).
 #[inline(always)]
-pub fn evaluate(
-    pc: &PairConst,
-    n: V3,
-    overlap: f64,
-    vi: V3,
-    wi: V3,
-    ri: f64,
-    j: &Other,
-    xi: &mut [f64; 3],
-    theta: &mut [f64; 3],
-    dt: f64,
-) -> ContactOut {
+pub fn evaluate(pc: &PairConst, n: V3, overlap: f64, i: &Kin, j: &Kin, springs: Springs, dt: f64) -> ContactOut {
+    let Springs { xi, theta } = springs;
+    let (wi, ri) = (i.w, i.lever);
     // Velocity of i's contact point relative to j's.
-    let v_rel = vi - j.v + wi.cross(&(n * ri)) + j.w.cross(&(n * j.lever));
+    let v_rel = i.v - j.v + wi.cross(&(n * ri)) + j.w.cross(&(n * j.lever));
     let vn = v_rel.dot(&n); // approach speed, > 0 when closing
     let vt = v_rel - n * vn;
     let s = overlap.sqrt();

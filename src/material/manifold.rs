@@ -217,7 +217,7 @@ pub fn evaluate(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::material::contact::{self, Law, Other};
+    use crate::material::contact::{self, Kin, Law, Springs};
 
     fn law(rolling: RollingModel) -> Law {
         Law { e_star: 1.3e7, g_star: 5.1e6, damp: 0.8, mu: 0.5, mu_r: 0.2, rolling }
@@ -249,18 +249,9 @@ mod tests {
                 let (vi, wi) = (V3::new(0.1, 0.0, -0.3) * vscale, V3::new(5.0, -3.0, 1.0));
                 let (vj, wj) = (V3::new(-0.05, 0.2, 0.1) * vscale, V3::new(-1.0, 2.0, 4.0));
                 let (mut x1, mut t1) = (xi0, [1e-4, 0.0, -2e-4]);
-                let k = contact::evaluate(
-                    &pc,
-                    n,
-                    overlap,
-                    vi,
-                    wi,
-                    ri,
-                    &Other { v: vj, w: wj, lever: rj },
-                    &mut x1,
-                    &mut t1,
-                    1e-6,
-                );
+                let (bi, bj) = (Kin { v: vi, w: wi, lever: ri }, Kin { v: vj, w: wj, lever: rj });
+                let springs = Springs { xi: &mut x1, theta: &mut t1 };
+                let k = contact::evaluate(&pc, n, overlap, &bi, &bj, springs, 1e-6);
                 let mut h = History { theta: [1e-4, 0.0, -2e-4], ..Default::default() };
                 (h.features[0], h.xi[0]) = (7, xi0);
                 let pts = [Point { at, overlap_m: overlap, features: 7 }];

@@ -139,20 +139,45 @@ pub struct RollingState {
     pub omega_contact: f64,
 }
 
-/// Reads every active contact pair after a step: accumulates rolling torques per slot (applied
-/// at the next step), forces on walls (N, on the wall), and the overlap figures.
-#[allow(clippy::too_many_arguments)]
+/// What the contact pass reads of the world after a step.
+pub struct PassWorld<'a> {
+    /// The narrow phase, whose contact pairs the pass reads.
+    pub narrow: &'a NarrowPhase,
+    /// Colliders; their user data names each side.
+    pub colliders: &'a ColliderSet,
+    /// Bodies (angular velocities).
+    pub bodies: &'a RigidBodySet,
+    /// Per-slot data, by body slot.
+    pub slots: &'a dyn Fn(u32) -> SlotInfo,
+    /// The material-pair coefficients.
+    pub hooks: &'a MaterialHooks,
+}
+
+/// A touching pair as the rolling law sees it.
+struct Touch {
+    /// Collider 1's side.
+    s1: Side,
+    /// Collider 2's side.
+    s2: Side,
+    /// The pair's key in [`RollingState::theta`].
+    key: (ColliderHandle, ColliderHandle),
+    /// Unit normal of the contact force on side 2.
+    n: DVec3,
+    /// Normal force, N (> 0).
+    fn_n: f64,
+}
+
+/// Reads every active contact pair after a step: accumulates rolling torques per slot
+/// (`torque`, N·m, applied at the next step), forces on walls (`wall_force`, N, on the wall),
+/// and the overlap figures. `dt_s` is the step, s.
 pub fn contact_pass(
-    narrow: &NarrowPhase,
-    colliders: &ColliderSet,
-    bodies: &RigidBodySet,
-    slots: &dyn Fn(u32) -> SlotInfo,
-    hooks: &MaterialHooks,
+    world: &PassWorld,
     roll: &mut RollingState,
     dt_s: f64,
     torque: &mut [DVec3],
     wall_force: &mut [DVec3],
 ) -> PassStats {
+    let PassWorld { narrow, colliders, slots, hooks, .. } = *world;
     let mut st = PassStats::default();
     let mut seen = HashSet::with_capacity(roll.theta.len());
     for pair in narrow.contact_pairs() {
@@ -192,9 +217,8 @@ pub fn contact_pass(
         if fn_n <= 0.0 {
             continue;
         }
-        let n = f2 / fn_n;
-        let key = (pair.collider1, pair.collider2);
-        let m1 = rolling_torque(s1, s2, n, fn_n, c, slots, bodies, roll, key, dt_s, &mut seen);
+        let touch = Touch { s1, s2, key: (pair.collider1, pair.collider2), n: f2 / fn_n, fn_n };
+        let m1 = rolling_torque(world, &touch, c, roll, dt_s, &mut seen);
         if let Side::Particle { slot, .. } = s1 {
             torque[slot as usize] += m1.0;
         }
@@ -209,24 +233,19 @@ pub fn contact_pass(
 /// Rolling torques on sides 1 and 2 (N·m), CDT or EPSD as in [`crate::material::rolling`].
 /// CDT is limited so that one step cannot reverse the relative rolling velocity: without the
 /// limit it flips sign every step at rest (chatter).
-#[allow(clippy::too_many_arguments)]
 fn rolling_torque(
-    s1: Side,
-    s2: Side,
-    n: DVec3,
-    fn_n: f64,
+    world: &PassWorld,
+    touch: &Touch,
     c: &PairCoeffs,
-    slots: &dyn Fn(u32) -> SlotInfo,
-    bodies: &RigidBodySet,
     roll: &mut RollingState,
-    key: (ColliderHandle, ColliderHandle),
     dt_s: f64,
     seen: &mut HashSet<(ColliderHandle, ColliderHandle)>,
 ) -> (DVec3, DVec3) {
+    let &Touch { s1, s2, key, n, fn_n } = touch;
     let info = |s: Side| match s {
         Side::Particle { slot, .. } => {
-            let sl = slots(slot);
-            (bodies[sl.body].angvel(), sl.radius_m, sl.mass_kg, sl.inertia_kg_m2)
+            let sl = (world.slots)(slot);
+            (world.bodies[sl.body].angvel(), sl.radius_m, sl.mass_kg, sl.inertia_kg_m2)
         }
         Side::Wall { .. } => (DVec3::ZERO, f64::INFINITY, f64::INFINITY, f64::INFINITY),
     };

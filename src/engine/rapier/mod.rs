@@ -53,7 +53,7 @@ pub use contacts::{MaterialHooks, PairCoeffs, Side};
 
 use super::{Engine, EngineError, Frame, InsertReport, NewParticle, ParticleId, StepStats, WallCommand};
 use crate::scene::{ClassShape, Scene};
-use contacts::{contact_pass, particle_tag, wall_tag, RollingState, SlotInfo};
+use contacts::{contact_pass, particle_tag, wall_tag, PassWorld, RollingState, SlotInfo};
 use rapier3d_f64::glamx::{DQuat, DVec3};
 use rapier3d_f64::prelude::*;
 use std::collections::HashMap;
@@ -521,17 +521,14 @@ impl Engine for RapierEngine {
         };
         self.torque.iter_mut().for_each(|t| *t = DVec3::ZERO);
         self.wall_force.iter_mut().for_each(|f| *f = DVec3::ZERO);
-        let st = contact_pass(
-            &self.world.narrow_phase,
-            &self.world.colliders,
-            &self.world.bodies,
-            &slot,
-            &self.hooks,
-            &mut self.roll,
-            dt_s,
-            &mut self.torque,
-            &mut self.wall_force,
-        );
+        let world = PassWorld {
+            narrow: &self.world.narrow_phase,
+            colliders: &self.world.colliders,
+            bodies: &self.world.bodies,
+            slots: &slot,
+            hooks: &self.hooks,
+        };
+        let st = contact_pass(&world, &mut self.roll, dt_s, &mut self.torque, &mut self.wall_force);
         self.check(st.max_overlap_ratio, st.worst_slot, st.worst_other)?;
         Ok(StepStats { contacts: st.contacts, max_overlap_ratio: st.max_overlap_ratio })
     }

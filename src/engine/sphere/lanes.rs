@@ -290,7 +290,7 @@ mod tests {
     use super::super::simd::Avx2;
     use super::super::V3;
     use super::*;
-    use crate::material::contact::{evaluate, Law, Other, PairConst};
+    use crate::material::contact::{evaluate, Kin, Law, PairConst, Springs};
 
     fn rng(seed: u64) -> impl FnMut() -> f64 {
         use rand::{Rng, SeedableRng};
@@ -377,8 +377,9 @@ mod tests {
             for (l, (pc, [d, vi, wi, vj, wj, _], ri, rj, xi0)) in cases.iter().enumerate() {
                 let (mut xi, mut th) = (*xi0, [0.0; 3]);
                 let dist = d.norm_squared().sqrt();
-                let other = Other { v: *vj, w: *wj, lever: *rj };
-                let want = evaluate(pc, d * (1.0 / dist), ri + rj - dist, *vi, *wi, *ri, &other, &mut xi, &mut th, dt);
+                let (bi, bj) = (Kin { v: *vi, w: *wi, lever: *ri }, Kin { v: *vj, w: *wj, lever: *rj });
+                let springs = Springs { xi: &mut xi, theta: &mut th };
+                let want = evaluate(pc, d * (1.0 / dist), ri + rj - dist, &bi, &bj, springs, dt);
                 let a = |v: V3| [v.x, v.y, v.z];
                 assert_eq!(out.overlap[l].to_bits(), (ri + rj - dist).to_bits(), "overlap, round {round} lane {l}");
                 assert_eq!(bits(out.f.get(l)), bits(a(want.f)), "force, round {round} lane {l}");

@@ -12,7 +12,7 @@
 use super::lanes::{kernel, In4, Lane, Portable, K4, LANES, V};
 use super::step::{block_starts, split_at_ends, BlockStats};
 use super::{Reaction, SphereEngine};
-use crate::material::contact::{evaluate, Other, PairConst};
+use crate::material::contact::{evaluate, Kin, PairConst, Springs};
 use crate::math::V3;
 use rayon::prelude::*;
 
@@ -232,10 +232,10 @@ fn one_contact(sh: &Shared, blk: &mut Block, k: usize, lp: usize, st: &mut Block
     let d = sh.x[j] - sh.x[i];
     let dist = d.norm_squared().sqrt();
     let overlap = ri + sh.r[j] - dist;
-    let other = Other { v: sh.v[j], w: sh.w[j], lever: sh.r[j] };
+    let (bi, bj) = (Kin { v: sh.v[i], w: sh.w[i], lever: ri }, Kin { v: sh.v[j], w: sh.w[j], lever: sh.r[j] });
     let pc = &sh.consts[sh.cls[i] as usize * sh.n_class + sh.cls[j] as usize];
-    let th = &mut blk.theta[lp];
-    let c = evaluate(pc, d * (1.0 / dist), overlap, sh.v[i], sh.w[i], ri, &other, &mut blk.xi[lp], th, sh.dt);
+    let springs = Springs { xi: &mut blk.xi[lp], theta: &mut blk.theta[lp] };
+    let c = evaluate(pc, d * (1.0 / dist), overlap, &bi, &bj, springs, sh.dt);
     blk.f[k] += c.f;
     blk.t[k] += c.ti;
     blk.reaction[lp] = Reaction { f: -c.f, t: c.tj };

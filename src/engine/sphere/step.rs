@@ -8,7 +8,7 @@ use crate::engine::motion::integrate_orientation;
 use crate::engine::wall_contact::ball_on_walls;
 use crate::engine::{EngineError, StepStats};
 use crate::geometry::WallHit;
-use crate::material::contact::ContactOut;
+use crate::material::contact::{ContactOut, Kin};
 use crate::math::V3;
 use rayon::prelude::*;
 
@@ -256,9 +256,7 @@ impl SphereEngine {
                         (fi, ti) = ball_on_walls(
                             &mut hits,
                             consts_i,
-                            (x[i], r[i]),
-                            vb[k],
-                            wb[k],
+                            &Kin { v: vb[k], w: wb[k], lever: r[i] },
                             &mut hb[s],
                             dt,
                             (fi, ti),

@@ -8,7 +8,7 @@ use crate::engine::motion::{angular_velocity, drift_rotation, integrate_orientat
 use crate::engine::wall_contact::ball_on_walls;
 use crate::engine::{EngineError, StepStats, MAX_OVERLAP_RATIO};
 use crate::geometry::WallHit;
-use crate::material::contact::{evaluate, ContactOut, Other};
+use crate::material::contact::{evaluate, ContactOut, Kin, Springs};
 use crate::material::manifold::{self, History, Motion, Point};
 use crate::math::V3;
 use rapier3d_f64::parry::shape::PackedFeatureId;
@@ -79,6 +79,29 @@ impl Worst {
             *self = Worst { ratio, at, with };
         }
     }
+}
+
+/// What the pair pass leaves for the hull-wall pass.
+struct PairPass {
+    /// Particle pairs in contact.
+    count: usize,
+    /// Their deepest contact.
+    worst: Worst,
+    /// Hulls' manifolds with wall pieces, evaluated by [`DemEngine::hull_wall_pass`].
+    on_walls: Vec<WallManifold>,
+    /// The wall contacts' histories of the last step.
+    wall_history: Histories,
+}
+
+/// A hull touching a piece of a wall.
+#[derive(Clone, Copy)]
+struct HullOnWall {
+    /// The hull's slot.
+    i: usize,
+    /// The wall.
+    w: usize,
+    /// The piece of the wall (its collider).
+    piece: u32,
 }
 
 impl DemEngine {
@@ -170,10 +193,10 @@ impl DemEngine {
             .zip(p.q.par_iter().zip(p.class.par_iter()))
             .for_each(|(m, (q, c))| *m = inverse_inertia(q, &classes[*c as usize].inertia));
         let (mut contacts, mut worst) = self.ball_wall_pass(dt);
-        let (pairs, hulls_on_walls, wall_history) = self.pair_pass(dt);
-        contacts += pairs.0;
-        worst.note(pairs.1.ratio, pairs.1.at, pairs.1.with);
-        let (k, w) = self.hull_wall_pass(hulls_on_walls, &wall_history, dt);
+        let pairs = self.pair_pass(dt);
+        contacts += pairs.count;
+        worst.note(pairs.worst.ratio, pairs.worst.at, pairs.worst.with);
+        let (k, w) = self.hull_wall_pass(pairs.on_walls, &pairs.wall_history, dt);
         contacts += k;
         worst.note(w.ratio, w.at, w.with);
         (contacts, worst)
@@ -218,9 +241,7 @@ impl DemEngine {
                         (fb[k], tb[k]) = ball_on_walls(
                             &mut hits,
                             pc,
-                            (x[i], c.radius_m),
-                            v[i],
-                            w[i],
+                            &Kin { v: v[i], w: w[i], lever: c.radius_m },
                             &mut hb[k],
                             dt,
                             (fb[k], tb[k]),
@@ -245,8 +266,7 @@ impl DemEngine {
     /// Every narrow-phase pair of particles, evaluated in parallel and summed in pair order.
     /// The history keeps the pairs met this step; hulls' manifolds with wall pieces and the wall
     /// contacts' histories of the last step are returned for [`DemEngine::hull_wall_pass`].
-    #[allow(clippy::type_complexity)]
-    fn pair_pass(&mut self, dt: f64) -> ((usize, Worst), Vec<WallManifold>, Histories) {
+    fn pair_pass(&mut self, dt: f64) -> PairPass {
         // Summed in the order of the pairs' collider handles, not the narrow phase's order: that
         // order follows the broad phase's history, which a restored world does not repeat.
         // A pair without a point within the prediction distance contributes nothing. The key
@@ -293,8 +313,9 @@ impl DemEngine {
             }
         }
         // Pair contacts not met this step end with it; wall contacts are the wall pass's.
-        let walls = std::mem::replace(&mut self.history, next).into_iter().filter(|(k, _)| is_wall_key(k)).collect();
-        ((count, worst), on_walls, walls)
+        let wall_history =
+            std::mem::replace(&mut self.history, next).into_iter().filter(|(k, _)| is_wall_key(k)).collect();
+        PairPass { count, worst, on_walls, wall_history }
     }
 
     /// What one narrow-phase pair contributes.
@@ -305,8 +326,12 @@ impl DemEngine {
         };
         match (side(c1.user_data), side(c2.user_data)) {
             (Side::Particle(i), Side::Particle(j)) => self.particle_pair(i, j, pair, c1, c2, dt),
-            (Side::Particle(i), Side::Wall(w, piece)) => self.wall_manifolds(i, w, piece, pair, c1, c2, false),
-            (Side::Wall(w, piece), Side::Particle(i)) => self.wall_manifolds(i, w, piece, pair, c2, c1, true),
+            (Side::Particle(i), Side::Wall(w, piece)) => {
+                self.wall_manifolds(HullOnWall { i, w, piece }, pair, c1, c2, false)
+            }
+            (Side::Wall(w, piece), Side::Particle(i)) => {
+                self.wall_manifolds(HullOnWall { i, w, piece }, pair, c2, c1, true)
+            }
             (Side::Wall(..), Side::Wall(..)) => Contribution::None,
         }
     }
@@ -323,7 +348,6 @@ impl DemEngine {
         }
     }
 
-    #[allow(clippy::too_many_arguments)]
     fn particle_pair(
         &self,
         i: usize,
@@ -379,25 +403,23 @@ impl DemEngine {
         let mut hist = self.history.get(&key).copied().unwrap_or_default();
         let dist = d.norm_squared().sqrt();
         let overlap = rs - dist;
-        let other = Other { v: p.v[j], w: p.w[j], lever: rj };
-        let (xi, theta) = (&mut hist.xi[0], &mut hist.theta);
-        let c = evaluate(pc, d * (1.0 / dist), overlap, p.v[i], p.w[i], ri, &other, xi, theta, dt);
+        let (bi, bj) = (Kin { v: p.v[i], w: p.w[i], lever: ri }, Kin { v: p.v[j], w: p.w[j], lever: rj });
+        let springs = Springs { xi: &mut hist.xi[0], theta: &mut hist.theta };
+        let c = evaluate(pc, d * (1.0 / dist), overlap, &bi, &bj, springs, dt);
         Some(Contribution::Pair { i, j, c, key, hist, ratio: overlap / (2.0 * ri.min(rj)) })
     }
 
-    /// The manifolds of hull `i` (collider `ci`) with a piece of wall `w` (collider `cw`);
-    /// `flip` when the wall is the pair's first collider.
-    #[allow(clippy::too_many_arguments)]
+    /// The manifolds of a hull (collider `ci`) with a piece of wall (collider `cw`); `flip`
+    /// when the wall is the pair's first collider.
     fn wall_manifolds(
         &self,
-        i: usize,
-        w: usize,
-        piece: u32,
+        at: HullOnWall,
         pair: &ContactPair,
         ci: &Collider,
         cw: &Collider,
         flip: bool,
     ) -> Contribution {
+        let HullOnWall { i, w, piece } = at;
         if i >= self.p.id.len() || !self.walls.get(w).is_some_and(|w| w.active) {
             return Contribution::None;
         }
