@@ -125,8 +125,40 @@ pub struct CheckReport {
 /// Builds the report of a checked scene.
 pub fn report(s: &Scene) -> CheckReport {
     let fill_mass: f64 = s.classes.iter().map(|c| c.fill_count as f64 * c.mass_kg).sum();
-    let classes = s
-        .classes
+    let placed_mass: f64 =
+        s.file.particles.iter().filter_map(|p| s.class_id(&p.class).map(|i| s.classes[i].mass_kg)).sum();
+    let total_particles = s.classes.iter().map(|c| c.fill_count).sum::<u64>() + s.file.particles.len() as u64;
+    CheckReport {
+        scene: s.file.name.clone(),
+        engine: s.engine,
+        engine_reason: s.engine_reason.clone(),
+        contact_model: contact_text(s),
+        rolling_model: rolling_text(s),
+        classes: class_reports(s, fill_mass),
+        placed_particles: s.file.particles.len(),
+        total_particles,
+        total_mass_kg: fill_mass + placed_mass,
+        dt_s: s.dt_s,
+        dt_over_rayleigh: s.dt_s / s.limit.rayleigh_s,
+        limit: s.limit.clone(),
+        pairs: pair_reports(s),
+        walls: s
+            .file
+            .walls
+            .iter()
+            .map(|w| [w.name().to_string(), w.kind().to_string(), w.material().to_string()])
+            .collect(),
+        stages: s.file.stages.iter().map(describe_stage).collect(),
+        estimate: estimate(s, total_particles as f64, fill_mass),
+        checkpoint_every_s: s.file.output.checkpoint_every,
+        checkpoint_wall_s: hopper_dem::run::AUTO_CHECKPOINT_WALL_S,
+        warnings: s.warnings.clone(),
+    }
+}
+
+/// Each class's row; `fill_mass` (kg) is the mass of all classes' fill counts.
+fn class_reports(s: &Scene, fill_mass: f64) -> Vec<ClassReport> {
+    s.classes
         .iter()
         .map(|c| ClassReport {
             name: c.name.clone(),
@@ -141,10 +173,11 @@ pub fn report(s: &Scene) -> CheckReport {
             mass_kg: c.fill_count as f64 * c.mass_kg,
             mass_fraction: if fill_mass > 0.0 { c.fill_count as f64 * c.mass_kg / fill_mass } else { 0.0 },
         })
-        .collect();
-    let placed_mass: f64 =
-        s.file.particles.iter().filter_map(|p| s.class_id(&p.class).map(|i| s.classes[i].mass_kg)).sum();
-    let total_particles = s.classes.iter().map(|c| c.fill_count).sum::<u64>() + s.file.particles.len() as u64;
+        .collect()
+}
+
+/// Each interaction's derived constants.
+fn pair_reports(s: &Scene) -> Vec<PairReport> {
     let mut pairs = vec![];
     for it in &s.file.interactions {
         let (a, b) = (s.material_id(&it.a).unwrap_or(0), s.material_id(&it.b).unwrap_or(0));
@@ -161,16 +194,25 @@ pub fn report(s: &Scene) -> CheckReport {
             });
         }
     }
+    pairs
+}
+
+/// The rolling model in words, "none" with the reason when no torque acts.
+fn rolling_text(s: &Scene) -> String {
     let any_rolling = s.file.interactions.iter().any(|i| i.rolling_friction > 0.0);
-    let rolling_model = match (s.file.rolling_model, any_rolling) {
+    match (s.file.rolling_model, any_rolling) {
         (RollingModel::None, _) => "none (rolling_model: None)".to_string(),
         (_, false) => "none (every rolling_friction is 0)".to_string(),
         (RollingModel::Cdt, true) => "CDT: constant directional torque mu_r Fn R_i".to_string(),
         (RollingModel::Epsd, true) => "EPSD: elastic-plastic rolling spring, limit mu_r R* Fn".to_string(),
-    };
+    }
+}
+
+/// The contact law the scene's engine runs, in words.
+fn contact_text(s: &Scene) -> String {
     let law = "Hertz normal with restitution-calibrated damping (no tension), Mindlin tangential spring with history and Coulomb cap";
     let any_hull = s.classes.iter().any(|c| matches!(c.shape, ClassShape::Hull(_)));
-    let contact_model = match (s.engine, s.file.contact) {
+    match (s.engine, s.file.contact) {
         (EngineKind::Sphere, _) => format!("{law} (the sphere engine's only law)"),
         (EngineKind::Rapier, ContactModel::Dem) => format!(
             "DEM law (`contact: Dem`, the default): {law}, the sphere engine's, on Rapier's broad phase; ball pairs and balls on walls from the centres and the analytic walls{}; explicit, so dt is bound by the Rayleigh step as well as by the travel limit",
@@ -195,33 +237,6 @@ pub fn report(s: &Scene) -> CheckReport {
             hopper_dem::engine::rapier::DAMPING_RATIO,
             hopper_dem::engine::rapier::solver_iterations(s)
         ),
-    };
-    let estimate = estimate(s, total_particles as f64, fill_mass);
-    CheckReport {
-        scene: s.file.name.clone(),
-        engine: s.engine,
-        engine_reason: s.engine_reason.clone(),
-        contact_model,
-        rolling_model,
-        classes,
-        placed_particles: s.file.particles.len(),
-        total_particles,
-        total_mass_kg: fill_mass + placed_mass,
-        dt_s: s.dt_s,
-        dt_over_rayleigh: s.dt_s / s.limit.rayleigh_s,
-        limit: s.limit.clone(),
-        pairs,
-        walls: s
-            .file
-            .walls
-            .iter()
-            .map(|w| [w.name().to_string(), w.kind().to_string(), w.material().to_string()])
-            .collect(),
-        stages: s.file.stages.iter().map(describe_stage).collect(),
-        estimate,
-        checkpoint_every_s: s.file.output.checkpoint_every,
-        checkpoint_wall_s: hopper_dem::run::AUTO_CHECKPOINT_WALL_S,
-        warnings: s.warnings.clone(),
     }
 }
 

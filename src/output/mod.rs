@@ -1,10 +1,12 @@
 //! Outputs of a run: `summary.json`, CSV curves and the time series. Every file is written
 //! whole to a temporary name and renamed into place, so no reader ever sees a partial file.
 
+mod pictures;
 pub mod plot;
 pub mod summary;
 pub mod vtk;
 
+pub use pictures::write_pictures;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 use summary::Sample;
@@ -140,133 +142,6 @@ pub fn write_run(dir: &Path, s: &Summary, samples: &[Sample]) -> Result<(), Outp
             t.push_str(&format!("{:.6},{:.6e},{}\n", d.discharged_fraction[k], d.time_s[k], fr.join(",")));
         }
         write_atomic(&dir.join("discharge.csv"), t.as_bytes())?;
-    }
-    Ok(())
-}
-
-/// Writes the pictures of a run into `dir/plots/` (PNG and SVG): the discharge segregation
-/// curve, the radial profile and top surface after filling, and the discharge rate over time.
-pub fn write_pictures(dir: &Path, s: &Summary, samples: &[Sample], feed: &[f64]) -> Result<(), OutputError> {
-    use plot::{Chart, Series};
-    let dir = dir.join("plots");
-    std::fs::create_dir_all(&dir).map_err(|e| OutputError::Write { path: dir.clone(), reason: e.to_string() })?;
-    // The feed of class c, dashed, in class c's colour.
-    let feed_line = |(c, (name, f)): (usize, (&String, &f64)), x0: f64, x1: f64| Series {
-        label: format!("{name} feed"),
-        x: vec![x0, x1],
-        y: vec![*f, *f],
-        dashed: true,
-        color: Some(c),
-        band: None,
-    };
-    if let Some(d) = &s.discharge {
-        let mut series: Vec<Series> = d
-            .classes
-            .iter()
-            .enumerate()
-            .map(|(c, name)| Series {
-                label: name.clone(),
-                x: d.discharged_fraction.clone(),
-                y: d.mass_fraction.iter().map(|row| row[c]).collect(),
-                dashed: false,
-                color: None,
-                band: None,
-            })
-            .collect();
-        series.extend(d.classes.iter().zip(feed).enumerate().map(|cf| feed_line(cf, 0.0, 1.0)));
-        let chart = Chart {
-            title: format!("{}: size mix of the outflow", s.scene),
-            x_label: "discharged mass fraction (-)".into(),
-            y_label: "class mass fraction in sample (-)".into(),
-            series,
-            y_range: Some((0.0, 1.0)),
-        };
-        plot::write(&chart, &dir, "discharge")?;
-    }
-    if let Some(r) = &s.radial {
-        let mid: Vec<f64> = (0..r.r_outer.len())
-            .map(|b| {
-                let inner = if b == 0 { 0.0 } else { r.r_outer[b - 1] };
-                0.5 * (inner + r.r_outer[b])
-            })
-            .collect();
-        let mut series: Vec<Series> = r
-            .classes
-            .iter()
-            .enumerate()
-            .map(|(c, name)| Series {
-                label: name.clone(),
-                x: mid.clone(),
-                y: r.mass_fraction.iter().map(|row| row[c]).collect(),
-                dashed: false,
-                color: None,
-                band: None,
-            })
-            .collect();
-        let x1 = r.r_outer.last().copied().unwrap_or(1.0);
-        series.extend(r.classes.iter().zip(feed).enumerate().map(|cf| feed_line(cf, 0.0, x1)));
-        let chart = Chart {
-            title: format!("{}: radial size distribution after filling", s.scene),
-            x_label: "radius, annulus centre (m)".into(),
-            y_label: "class mass fraction (-)".into(),
-            series,
-            y_range: Some((0.0, 1.0)),
-        };
-        plot::write(&chart, &dir, "radial")?;
-        let surf = Series {
-            label: "top surface".into(),
-            x: mid,
-            y: r.surface_height_m.clone(),
-            dashed: false,
-            color: None,
-            band: None,
-        };
-        let chart = Chart {
-            title: format!("{}: top surface after filling", s.scene),
-            x_label: "radius (m)".into(),
-            y_label: "height of the highest particle top (m)".into(),
-            series: vec![surf],
-            y_range: None,
-        };
-        plot::write(&chart, &dir, "surface")?;
-    }
-    if s.discharge.is_some() && samples.len() > 2 {
-        let (mut t, mut w) = (vec![], vec![]);
-        // The discharge stages only: the rate is zero before the gate opens.
-        let discharging: Vec<usize> = s
-            .stages
-            .iter()
-            .enumerate()
-            .filter(|(_, st)| st.kind == summary::StageKind::Discharge)
-            .map(|(k, _)| k)
-            .collect();
-        for p in samples.windows(2) {
-            let dt = p[1].time_s - p[0].time_s;
-            if dt > 0.0 && p[1].stage == p[0].stage && discharging.contains(&p[0].stage) {
-                t.push(0.5 * (p[0].time_s + p[1].time_s));
-                w.push((p[1].discharged_mass_kg - p[0].discharged_mass_kg) / dt);
-            }
-        }
-        let mut series =
-            vec![Series { label: "outflow".into(), x: t.clone(), y: w, dashed: false, color: None, band: None }];
-        if let (Some(f), Some(&a), Some(&b)) = (&s.discharge_rate, t.first(), t.last()) {
-            series.push(Series {
-                label: "mean 20-80%".into(),
-                x: vec![a, b],
-                y: vec![f.mean, f.mean],
-                dashed: true,
-                color: None,
-                band: None,
-            });
-        }
-        let chart = Chart {
-            title: format!("{}: discharge rate", s.scene),
-            x_label: "time (s)".into(),
-            y_label: "mass flow rate (kg/s)".into(),
-            series,
-            y_range: None,
-        };
-        plot::write(&chart, &dir, "discharge_rate")?;
     }
     Ok(())
 }

@@ -102,9 +102,8 @@ fn fmt_tick(v: f64, step: f64) -> String {
 pub fn svg(c: &Chart) -> String {
     let (x0, x1) = range(c.series.iter().flat_map(|s| s.x.iter().copied()));
     let (y0, y1) = c.y_range.unwrap_or_else(|| range(c.series.iter().flat_map(|s| s.y.iter().copied())));
-    let (pw, ph) = (W - LEFT - RIGHT, H - TOP - BOTTOM);
-    let px = |x: f64| LEFT + (x - x0) / (x1 - x0) * pw;
-    let py = |y: f64| TOP + (1.0 - (y - y0) / (y1 - y0)) * ph;
+    let fr = Frame { x0, x1, y0, y1, pw: W - LEFT - RIGHT, ph: H - TOP - BOTTOM };
+    let (pw, ph) = (fr.pw, fr.ph);
     // The legend sits right of the plot: the picture widens for long labels (13 px DejaVu Sans
     // is at most 8 px a character) instead of cutting them.
     let longest = c.series.iter().map(|s| s.label.chars().count()).max().unwrap_or(0) as f64;
@@ -121,32 +120,7 @@ pub fn svg(c: &Chart) -> String {
         LEFT + pw / 2.0,
         esc(&c.title)
     );
-    for (axis, (a, b)) in [("x", (x0, x1)), ("y", (y0, y1))] {
-        let step = nice_step(b - a);
-        let mut t = (a / step).ceil() * step;
-        while t <= b + 1e-9 * step {
-            let label = fmt_tick(t, step);
-            if axis == "x" {
-                let x = px(t);
-                let _ = write!(
-                    o,
-                    r##"<line x1="{x:.1}" y1="{TOP}" x2="{x:.1}" y2="{:.1}" stroke="#e6e6e6"/><text x="{x:.1}" y="{:.1}" text-anchor="middle">{label}</text>"##,
-                    TOP + ph,
-                    TOP + ph + 18.0
-                );
-            } else {
-                let y = py(t);
-                let _ = write!(
-                    o,
-                    r##"<line x1="{LEFT}" y1="{y:.1}" x2="{:.1}" y2="{y:.1}" stroke="#e6e6e6"/><text x="{:.1}" y="{:.1}" text-anchor="end">{label}</text>"##,
-                    LEFT + pw,
-                    LEFT - 6.0,
-                    y + 4.0
-                );
-            }
-            t += step;
-        }
-    }
+    ticks(&mut o, &fr);
     let _ = write!(o, r#"<rect x="{LEFT}" y="{TOP}" width="{pw}" height="{ph}" fill="none" stroke="black"/>"#);
     let _ =
         write!(o, r#"<text x="{}" y="{}" text-anchor="middle">{}</text>"#, LEFT + pw / 2.0, H - 16.0, esc(&c.x_label));
@@ -157,47 +131,105 @@ pub fn svg(c: &Chart) -> String {
         esc(&c.y_label)
     );
     for (k, s) in c.series.iter().enumerate() {
-        let color = COLORS[s.color.unwrap_or(k) % COLORS.len()];
-        if let Some(band) = &s.band {
-            let edge: Vec<(f64, f64)> = s.x.iter().zip(band).map(|(x, b)| (*x, b.1)).collect();
-            let back = s.x.iter().zip(band).rev().map(|(x, b)| (*x, b.0));
-            let pts: Vec<String> = edge
-                .into_iter()
-                .chain(back)
-                .filter(|(x, y)| x.is_finite() && y.is_finite())
-                .map(|(x, y)| format!("{:.2},{:.2}", px(x), py(y.clamp(y0, y1))))
-                .collect();
-            let _ =
-                write!(o, r#"<polygon points="{}" fill="{color}" fill-opacity="0.18" stroke="none"/>"#, pts.join(" "));
-        }
-        let pts: Vec<String> =
-            s.x.iter()
-                .zip(&s.y)
-                .filter(|(x, y)| x.is_finite() && y.is_finite())
-                .map(|(x, y)| format!("{:.2},{:.2}", px(*x), py(*y)))
-                .collect();
-        let dash = if s.dashed { r#" stroke-dasharray="6 4""# } else { "" };
-        let _ =
-            write!(o, r#"<polyline points="{}" fill="none" stroke="{color}" stroke-width="2"{dash}/>"#, pts.join(" "));
-        if !s.dashed && s.x.len() <= 40 {
-            for p in &pts {
-                let (cx, cy) = p.split_once(',').unwrap_or(("0", "0"));
-                let _ = write!(o, r#"<circle cx="{cx}" cy="{cy}" r="3" fill="{color}"/>"#);
-            }
-        }
-        let ly = TOP + 16.0 + 22.0 * k as f64;
-        let lx = LEFT + pw + LEGEND_GAP;
-        let _ = write!(
-            o,
-            r#"<line x1="{lx}" y1="{ly}" x2="{}" y2="{ly}" stroke="{color}" stroke-width="2"{dash}/><text x="{}" y="{}">{}</text>"#,
-            lx + 26.0,
-            lx + LEGEND_TEXT,
-            ly + 4.0,
-            esc(&s.label)
-        );
+        curve(&mut o, &fr, s, k);
     }
     o.push_str("</svg>");
     o
+}
+
+/// The plot area (px) and the data ranges it shows.
+struct Frame {
+    x0: f64,
+    x1: f64,
+    y0: f64,
+    y1: f64,
+    /// Plot width, px.
+    pw: f64,
+    /// Plot height, px.
+    ph: f64,
+}
+
+impl Frame {
+    /// The picture abscissa of `x`, px.
+    fn px(&self, x: f64) -> f64 {
+        LEFT + (x - self.x0) / (self.x1 - self.x0) * self.pw
+    }
+
+    /// The picture ordinate of `y`, px (down from the top).
+    fn py(&self, y: f64) -> f64 {
+        TOP + (1.0 - (y - self.y0) / (self.y1 - self.y0)) * self.ph
+    }
+}
+
+/// Grid lines and tick labels of both axes.
+fn ticks(o: &mut String, f: &Frame) {
+    for (axis, (a, b)) in [("x", (f.x0, f.x1)), ("y", (f.y0, f.y1))] {
+        let step = nice_step(b - a);
+        let mut t = (a / step).ceil() * step;
+        while t <= b + 1e-9 * step {
+            let label = fmt_tick(t, step);
+            if axis == "x" {
+                let x = f.px(t);
+                let _ = write!(
+                    o,
+                    r##"<line x1="{x:.1}" y1="{TOP}" x2="{x:.1}" y2="{:.1}" stroke="#e6e6e6"/><text x="{x:.1}" y="{:.1}" text-anchor="middle">{label}</text>"##,
+                    TOP + f.ph,
+                    TOP + f.ph + 18.0
+                );
+            } else {
+                let y = f.py(t);
+                let _ = write!(
+                    o,
+                    r##"<line x1="{LEFT}" y1="{y:.1}" x2="{:.1}" y2="{y:.1}" stroke="#e6e6e6"/><text x="{:.1}" y="{:.1}" text-anchor="end">{label}</text>"##,
+                    LEFT + f.pw,
+                    LEFT - 6.0,
+                    y + 4.0
+                );
+            }
+            t += step;
+        }
+    }
+}
+
+/// Series `s` (the `k`-th): its band, line, markers (solid lines of at most 40 points) and
+/// legend entry.
+fn curve(o: &mut String, f: &Frame, s: &Series, k: usize) {
+    let color = COLORS[s.color.unwrap_or(k) % COLORS.len()];
+    if let Some(band) = &s.band {
+        let edge: Vec<(f64, f64)> = s.x.iter().zip(band).map(|(x, b)| (*x, b.1)).collect();
+        let back = s.x.iter().zip(band).rev().map(|(x, b)| (*x, b.0));
+        let pts: Vec<String> = edge
+            .into_iter()
+            .chain(back)
+            .filter(|(x, y)| x.is_finite() && y.is_finite())
+            .map(|(x, y)| format!("{:.2},{:.2}", f.px(x), f.py(y.clamp(f.y0, f.y1))))
+            .collect();
+        let _ = write!(o, r#"<polygon points="{}" fill="{color}" fill-opacity="0.18" stroke="none"/>"#, pts.join(" "));
+    }
+    let pts: Vec<String> =
+        s.x.iter()
+            .zip(&s.y)
+            .filter(|(x, y)| x.is_finite() && y.is_finite())
+            .map(|(x, y)| format!("{:.2},{:.2}", f.px(*x), f.py(*y)))
+            .collect();
+    let dash = if s.dashed { r#" stroke-dasharray="6 4""# } else { "" };
+    let _ = write!(o, r#"<polyline points="{}" fill="none" stroke="{color}" stroke-width="2"{dash}/>"#, pts.join(" "));
+    if !s.dashed && s.x.len() <= 40 {
+        for p in &pts {
+            let (cx, cy) = p.split_once(',').unwrap_or(("0", "0"));
+            let _ = write!(o, r#"<circle cx="{cx}" cy="{cy}" r="3" fill="{color}"/>"#);
+        }
+    }
+    let ly = TOP + 16.0 + 22.0 * k as f64;
+    let lx = LEFT + f.pw + LEGEND_GAP;
+    let _ = write!(
+        o,
+        r#"<line x1="{lx}" y1="{ly}" x2="{}" y2="{ly}" stroke="{color}" stroke-width="2"{dash}/><text x="{}" y="{}">{}</text>"#,
+        lx + 26.0,
+        lx + LEGEND_TEXT,
+        ly + 4.0,
+        esc(&s.label)
+    );
 }
 
 /// Renders SVG text to PNG bytes with the bundled font.

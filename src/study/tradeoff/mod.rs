@@ -158,14 +158,8 @@ fn with_dt(mut f: SceneFile, fraction: f64) -> SceneFile {
     f
 }
 
-/// The variants for the chosen knobs (`only` empty: all).
-pub fn variants(
-    base: &Scene,
-    root: &Path,
-    mass_scale: f64,
-    only: &[Knob],
-    seeds: usize,
-) -> Result<Vec<Knobbed>, StudyError> {
+/// Refuses a seed count without a noise floor and a knob that is not swept.
+fn check_args(only: &[Knob], seeds: usize) -> Result<(), StudyError> {
     if seeds < 2 {
         return Err(StudyError::Arg {
             arg: "--seeds",
@@ -181,6 +175,33 @@ pub fn variants(
             reason: format!("{bad} is not swept; knobs: {}", knobs.join(", ")),
         });
     }
+    Ok(())
+}
+
+/// Every class as the shape `shape` (a shipped name or a file) on the rapier engine.
+fn on_rapier(shape: String) -> compare::Variant {
+    compare::Variant { label: String::new(), shapes: vec![("*".into(), shape)], engine: EngineChoice::Rapier }
+}
+
+/// `f` with the shear modulus of every material in `used` times `k`.
+fn stiffer(mut f: SceneFile, used: &[String], k: f64) -> SceneFile {
+    for (name, m) in f.materials.iter_mut() {
+        if used.contains(name) {
+            m.shear_modulus *= k;
+        }
+    }
+    f
+}
+
+/// The variants for the chosen knobs (`only` empty: all).
+pub fn variants(
+    base: &Scene,
+    root: &Path,
+    mass_scale: f64,
+    only: &[Knob],
+    seeds: usize,
+) -> Result<Vec<Knobbed>, StudyError> {
+    check_args(only, seeds)?;
     let on = |k: Knob| only.is_empty() || only.contains(&k);
     let spheres = compare::Variant {
         label: String::new(),
@@ -211,12 +232,7 @@ pub fn variants(
     if on(Knob::Stiffness) {
         let used: Vec<String> = s0.file.classes.iter().map(|c| c.material.clone()).collect();
         for &k in &STIFFNESS_FACTORS {
-            let mut f = with_dt(s0.file.clone(), DT_FRACTIONS[0]);
-            for (name, m) in f.materials.iter_mut() {
-                if used.contains(name) {
-                    m.shear_modulus *= k;
-                }
-            }
+            let f = stiffer(with_dt(s0.file.clone(), DT_FRACTIONS[0]), &used, k);
             push(format!("G x{k}"), Family::Sphere, Knob::Stiffness, load(f)?);
         }
     }
@@ -231,11 +247,7 @@ pub fn variants(
     }
     if on(Knob::Hull) {
         for (n, file) in HULL_VERTICES.iter().zip(hull_family(root)?) {
-            let hulls = compare::Variant {
-                label: String::new(),
-                shapes: vec![("*".into(), file.display().to_string())],
-                engine: EngineChoice::Rapier,
-            };
+            let hulls = on_rapier(file.display().to_string());
             let knob = if *n == HULL_VERTICES[0] { Knob::Reference } else { Knob::Hull };
             push(
                 format!("hull {n} vertices"),
@@ -248,11 +260,7 @@ pub fn variants(
     if on(Knob::Contact) {
         // The contact model: coke-a hulls with the DEM law (the reference) and with Rapier's
         // solver (`contact: Solver`, at its own step), same seed and feed.
-        let hulls = compare::Variant {
-            label: String::new(),
-            shapes: vec![("*".into(), "coke-a".into())],
-            engine: EngineChoice::Rapier,
-        };
+        let hulls = on_rapier("coke-a".into());
         let dem = compare::variant_scene(base, &hulls, root, mass_scale)?;
         push("coke-a, DEM law".into(), Family::Contact, Knob::Reference, dem);
         let mut solver_base = base.clone();
