@@ -101,7 +101,9 @@ impl PairLists {
     /// Renumbers particles: `order[new] = old`, `inv[old] = new`. Each owner keeps its pairs
     /// (ownership is by id), re-sorted by the partners' new indices.
     pub fn permute(&mut self, order: &[u32], inv: &[u32]) {
-        let mut out = Rebuilt::default();
+        // Sized exactly: the lists keep every pair, and growth by doubling would hold up to
+        // twice their size beside the old lists.
+        let mut out = Rebuilt::with_capacity(order.len() + 1, self.j.len(), self.with_theta);
         let mut tmp: Vec<(u32, usize)> = vec![];
         for &old in order {
             let (a, b) = (self.start[old as usize] as usize, self.start[old as usize + 1] as usize);
@@ -225,6 +227,18 @@ struct Rebuilt {
 }
 
 impl Rebuilt {
+    /// Empty lists with room for `owners + 1` starts and `pairs` pairs (rolling springs too
+    /// when `theta`).
+    fn with_capacity(owners: usize, pairs: usize, theta: bool) -> Rebuilt {
+        Rebuilt {
+            start: Vec::with_capacity(owners),
+            j: Vec::with_capacity(pairs),
+            xi: Vec::with_capacity(pairs),
+            theta: Vec::with_capacity(if theta { pairs } else { 0 }),
+            active: Vec::with_capacity(pairs),
+        }
+    }
+
     /// Appends pair `p` of `src` to the current owner, with partner index `nj`.
     fn copy_pair(&mut self, src: &PairLists, p: usize, nj: u32) {
         self.j.push(nj);
