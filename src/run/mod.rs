@@ -42,7 +42,8 @@ pub struct RunOptions {
     /// The run's output folder: checkpoints go to `DIR/checkpoints` (every
     /// `checkpoint_every_s`, and when the run is interrupted). `None`: no checkpoints.
     pub run_dir: Option<PathBuf>,
-    /// Interval between checkpoints, s of simulated time (overrides `output.checkpoint_every`).
+    /// Interval between checkpoints, s of simulated time (overrides `output.checkpoint_every`;
+    /// given to [`resume`], it also replaces the saved schedule).
     pub checkpoint_every_s: Option<f64>,
     /// Stop as if interrupted at the first step boundary at or after this simulated time, s.
     pub stop_at_s: Option<f64>,
@@ -225,6 +226,11 @@ pub fn resume(
     let mut r = Runner::new(scene, engine, opts.clone());
     r.open_vtk()?;
     r.restore_state(ckpt);
+    if let Some(e) = opts.checkpoint_every_s.filter(|e| *e > 0.0) {
+        // An interval given to the resume replaces the saved schedule: checkpoints at its
+        // multiples of simulated time from here on.
+        r.st.next_checkpoint_s = ((r.engine.time_s() / e).floor() + 1.0) * e;
+    }
     r.resumed_from = Some(from.clone());
     r.last_checkpoint = Some(from);
     r.drive()
