@@ -15,7 +15,7 @@ pub struct RunArgs {
     /// Output folder (default: out/<scene name>).
     #[arg(long)]
     pub out: Option<PathBuf>,
-    /// Threads, progress, stopping and wall-time checkpoints.
+    /// Threads, progress, stopping and checkpoints.
     #[command(flatten)]
     pub control: Control,
     /// Write ParaView frames to DIR/vtk (also `output: (vtk: true)` in the scene).
@@ -74,7 +74,7 @@ pub struct ResumeArgs {
     /// Resume from this checkpoint file instead of the newest.
     #[arg(long)]
     pub checkpoint: Option<PathBuf>,
-    /// Threads, progress, stopping and wall-time checkpoints.
+    /// Threads, progress, stopping and checkpoints.
     #[command(flatten)]
     pub control: Control,
 }
