@@ -157,11 +157,9 @@ fn depth_below(h: &Hull, q: &[f64; 4]) -> f64 {
     h.vertices.iter().map(|v| -rot.transform_vector(&(v - c)).z * k).fold(0.0, f64::max)
 }
 
-/// Largest distance of a vertex from the centroid, m (the rim of a spin).
+/// Largest distance of a vertex from the centroid, m (the rim of a spin), at diameter `D`.
 fn circumradius(h: &Hull) -> f64 {
-    let c = h.centroid();
-    let k = D / h.equivalent_diameter();
-    h.vertices.iter().map(|v| (v - c).norm() * k).fold(0.0, f64::max)
+    h.circumradius() * (D / h.equivalent_diameter())
 }
 
 /// The cube's orientations that put a face, an edge and a vertex straight below its centre.
