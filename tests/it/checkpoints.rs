@@ -142,6 +142,34 @@ fn rapier_dem_pour_resumed_before_the_first_contact_goes_on_bit_identical() {
     assert_eq!(checkpoint_frame(&s, &a), checkpoint_frame(&s, &b));
 }
 
+/// Spheres on the rapier engine's DEM law resumed in the middle of the pour, with balls on the
+/// heap: the balls' springs live in their Verlet lists, go into the snapshot by the pairs' ids
+/// and come back into lists built afresh, so the run goes on bit for bit (0.1 s of heap
+/// collisions later, where a lost spring would show in every digit).
+#[test]
+fn rapier_dem_spheres_resumed_on_the_heap_go_on_bit_identical() {
+    let base = load("hopper-small.ron");
+    let spheres = hopper_dem::study::compare::Variant {
+        label: "sphere@rapier".into(),
+        shapes: vec![],
+        engine: hopper_dem::scene::schema::EngineChoice::Rapier,
+    };
+    let shapes = fresh_dir("ckpt-rapier-balls-shapes");
+    let s = hopper_dem::study::compare::variant_scene(&base, &spheres, &shapes, 1.0).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(s.engine, hopper_dem::scene::EngineKind::Rapier);
+    let (a, b) = (fresh_dir("ckpt-rapier-balls-straight"), fresh_dir("ckpt-rapier-balls-resumed"));
+    expect_interrupted(one_thread(|| run(&s, &opts(Some(&a), None, Some(0.4)))));
+    expect_interrupted(one_thread(|| run(&s, &opts(Some(&b), None, Some(0.3)))));
+    // The checkpoint holds touching ball pairs, so their springs are what the resume carries.
+    let (c, _) = checkpoint::load_latest(&b).unwrap_or_else(|e| panic!("{e}"));
+    let mut engine = hopper_dem::engine::rapier::dem::DemEngine::new(&s).unwrap_or_else(|e| panic!("{e}"));
+    hopper_dem::engine::Engine::restore(&mut engine, &c.engine_state).unwrap_or_else(|e| panic!("{e}"));
+    let touching = engine.contact_count();
+    assert!(touching > 50, "{touching} ball pairs with springs at t = {}", c.time_s);
+    expect_interrupted(resume_latest(&b, Some(0.4)));
+    assert_eq!(checkpoint_frame(&s, &a), checkpoint_frame(&s, &b));
+}
+
 #[test]
 fn bad_checkpoints_are_refused_with_the_reason_and_the_older_one_offered() {
     let s = load("small-bed.ron");

@@ -13,6 +13,24 @@ use rayon::prelude::*;
 /// Owners per parallel block (fixed, so results never depend on the thread count).
 pub const BLOCK: usize = 256;
 
+/// Splits `s` into the consecutive pieces between the boundaries `starts` (the first 0, the last
+/// `s.len()`).
+pub fn split_at_ends<'a, T>(mut s: &'a mut [T], starts: &[usize]) -> Vec<&'a mut [T]> {
+    let mut out = Vec::with_capacity(starts.len().saturating_sub(1));
+    for w in starts.windows(2) {
+        let (a, b) = s.split_at_mut(w[1] - w[0]);
+        out.push(a);
+        s = b;
+    }
+    out
+}
+
+/// First particle of each block of [`BLOCK`] owners, then `n`: the fixed blocks every
+/// parallel pass over particles splits at.
+pub fn block_starts(n: usize) -> Vec<usize> {
+    (0..=n.div_ceil(BLOCK)).map(|b| (b * BLOCK).min(n)).collect()
+}
+
 /// Half Verlet lists with history.
 #[derive(Debug, Clone, Default, serde::Serialize, serde::Deserialize)]
 pub struct PairLists {

@@ -10,7 +10,8 @@
 //! perform the same operations, so results do not depend on the processor either.
 
 use super::lanes::{kernel, In4, Lane, Portable, K4, LANES, V};
-use super::step::{block_starts, split_at_ends, BlockStats};
+use super::neighbors::{block_starts, split_at_ends};
+use super::step::BlockStats;
 use super::{Reaction, SphereEngine};
 use crate::material::contact::{evaluate, Kin, PairConst, Springs};
 use crate::math::V3;

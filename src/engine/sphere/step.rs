@@ -2,7 +2,7 @@
 //! (each pair once, by its owner: [`super::pairs`]), the particle pass (reactions, walls,
 //! gravity, half kick), and the stability checks.
 
-use super::neighbors::BLOCK;
+use super::neighbors::{block_starts, split_at_ends};
 use super::{Reaction, SphereEngine};
 use crate::engine::motion::integrate_orientation;
 use crate::engine::wall_contact::ball_on_walls;
@@ -16,23 +16,6 @@ use crate::engine::MAX_OVERLAP_RATIO;
 
 /// Particles are re-sorted in space every this many list rebuilds (and after insertions).
 pub const SORT_EVERY: u64 = 10;
-
-/// Splits `s` into consecutive pieces ending at `ends` (cumulative, last = len).
-pub(super) fn split_at_ends<'a, T>(mut s: &'a mut [T], starts: &[usize]) -> Vec<&'a mut [T]> {
-    let mut out = Vec::with_capacity(starts.len().saturating_sub(1));
-    for w in starts.windows(2) {
-        let (a, b) = s.split_at_mut(w[1] - w[0]);
-        out.push(a);
-        s = b;
-    }
-    out
-}
-
-/// First particle of each block of [`BLOCK`] owners, then `n`: the fixed blocks every
-/// parallel pass over particles splits at.
-pub(super) fn block_starts(n: usize) -> Vec<usize> {
-    (0..=n.div_ceil(BLOCK)).map(|b| (b * BLOCK).min(n)).collect()
-}
 
 /// Per-block figures of a pass, merged in block order.
 #[derive(Clone, Default)]

@@ -2,6 +2,7 @@
 //! contact forces (balls on walls, every pair of the narrow phase, hulls on wall pieces), the
 //! closing half kick and the stability checks.
 
+use super::balls::BallHit;
 use super::manifolds::{penetrating_points, to_v3, Body};
 use super::{pose, DemEngine, Histories, PairKey, WALL_BIT};
 use crate::engine::motion::{angular_velocity, drift_rotation, integrate_orientation, inverse_inertia};
@@ -288,16 +289,22 @@ impl DemEngine {
         keyed.sort_unstable_by_key(|k| k.0);
         let pairs: Vec<&ContactPair> = keyed.into_iter().map(|k| k.1).collect();
         // Ball pairs first, in (owner, partner) order, then the narrow phase's.
-        let balls = &self.balls;
-        let touching: Vec<Contribution> = (0..balls.balls())
-            .into_par_iter()
-            .flat_map_iter(|b| balls.owned_by(b).filter_map(|(i, j)| self.ball_pair(i, j, dt)))
-            .collect();
+        let mut balls = std::mem::take(&mut self.balls);
+        let touching = balls.evaluate(|i, j, springs| self.ball_pair(i, j, springs, dt));
+        self.balls = balls;
         let out: Vec<Contribution> = pairs.par_iter().map(|pair| self.contribution(pair, dt)).collect();
         let mut next = Histories::with_capacity_and_hasher(self.history.len(), Default::default());
         let (mut count, mut worst, mut on_walls) = (0, Worst::default(), vec![]);
         let p = &mut self.p;
-        for c in touching.into_iter().chain(out) {
+        for BallHit { i, j, c, ratio } in touching {
+            p.f[i] += c.f;
+            p.t[i] += c.ti;
+            p.f[j] -= c.f;
+            p.t[j] += c.tj;
+            count += 1;
+            worst.note(ratio, i, j as i64);
+        }
+        for c in out {
             match c {
                 Contribution::None => {}
                 Contribution::Pair { i, j, c, key, hist, ratio } => {
@@ -387,9 +394,9 @@ impl DemEngine {
         Contribution::Pair { i, j, c, key, hist, ratio: deepest / d_min }
     }
 
-    /// The contact of balls `i` (the owner) and `j`, the sphere engine's from the centres, if
-    /// they touch.
-    fn ball_pair(&self, i: usize, j: usize, dt: f64) -> Option<Contribution> {
+    /// The contact of balls `i` (the owner) and `j` with springs `springs`, the sphere engine's
+    /// from the centres, and its overlap over the smaller diameter, if they touch.
+    fn ball_pair(&self, i: usize, j: usize, springs: Springs, dt: f64) -> Option<(ContactOut, f64)> {
         let p = &self.p;
         let (ci, cj) = (&self.classes[p.class[i] as usize], &self.classes[p.class[j] as usize]);
         let (ri, rj) = (ci.radius_m, cj.radius_m);
@@ -399,14 +406,11 @@ impl DemEngine {
             return None;
         }
         let pc = &self.pair_consts[p.class[i] as usize * self.n_class + p.class[j] as usize];
-        let key = (p.id[i].0, p.id[j].0);
-        let mut hist = self.history.get(&key).copied().unwrap_or_default();
         let dist = d.norm_squared().sqrt();
         let overlap = rs - dist;
         let (bi, bj) = (Kin { v: p.v[i], w: p.w[i], lever: ri }, Kin { v: p.v[j], w: p.w[j], lever: rj });
-        let springs = Springs { xi: &mut hist.xi[0], theta: &mut hist.theta };
         let c = evaluate(pc, d * (1.0 / dist), overlap, &bi, &bj, springs, dt);
-        Some(Contribution::Pair { i, j, c, key, hist, ratio: overlap / (2.0 * ri.min(rj)) })
+        Some((c, overlap / (2.0 * ri.min(rj))))
     }
 
     /// The manifolds of a hull (collider `ci`) with a piece of wall (collider `cw`); `flip`

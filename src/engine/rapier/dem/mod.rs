@@ -106,7 +106,7 @@ struct DWall {
 struct Snapshot<'a, W> {
     world: W,
     p: Cow<'a, Parts>,
-    /// The contact history, sorted by pair.
+    /// The contact history, sorted by pair (ball pairs' springs in slot 0).
     history: Vec<(PairKey, History)>,
     walls_active: Vec<bool>,
     /// Each wall's colliders.
@@ -335,9 +335,10 @@ impl DemEngine {
         Ok(())
     }
 
-    /// Contacts with history (for benchmarks and memory reports).
+    /// Contacts with springs held: particle pairs and hulls on wall pieces (balls on walls keep
+    /// theirs per particle).
     pub fn contact_count(&self) -> usize {
-        self.history.len()
+        self.history.len() + self.balls.touching()
     }
 }
 
@@ -517,7 +518,8 @@ impl Engine for DemEngine {
 
     fn write_snapshot(&self, out: &mut dyn std::io::Write) -> Result<(), EngineError> {
         // Sorted, so the file does not depend on the hash map's order.
-        let mut history: Vec<(PairKey, History)> = self.history.iter().map(|(k, v)| (*k, *v)).collect();
+        let mut history: Vec<(PairKey, History)> =
+            self.history.iter().map(|(k, v)| (*k, *v)).chain(self.balls.histories()).collect();
         history.sort_by_key(|(k, _)| *k);
         let snap = Snapshot {
             world: &self.world,
@@ -553,8 +555,15 @@ impl Engine for DemEngine {
         // The dispatcher and the detection-only switch are not part of the state.
         detection_settings(&mut self.world, self.dispatcher);
         self.p = p.into_owned();
-        self.balls.invalidate();
-        self.history = hist.into_iter().collect();
+        // Ball pairs' springs go back to the balls' lists, the rest to the history map.
+        let ball_ids: std::collections::HashSet<u64> = (0..self.p.id.len())
+            .filter(|&k| self.classes[self.p.class[k] as usize].ball)
+            .map(|k| self.p.id[k].0)
+            .collect();
+        let (of_balls, rest): (Vec<_>, Vec<_>) =
+            hist.into_iter().partition(|(k, _)| ball_ids.contains(&k.0) && ball_ids.contains(&k.1));
+        self.balls.restore(of_balls.into_iter());
+        self.history = rest.into_iter().collect();
         for ((w, a), ps) in self.walls.iter_mut().zip(active).zip(pieces) {
             w.active = a;
             w.pieces = ps.into_owned();
