@@ -72,8 +72,8 @@ impl BallPairs {
 
     /// Rebuilds the lists if they may miss a touching pair: after a change of the particles, or
     /// once some ball has moved more than half a skin since the last build (two balls closing
-    /// from the skin's edge need a full skin between them).
-    pub fn refresh(&mut self, p: &Parts, classes: &[DClass]) {
+    /// from the skin's edge need a full skin between them). Returns whether it rebuilt.
+    pub fn refresh(&mut self, p: &Parts, classes: &[DClass]) -> bool {
         if !self.stale {
             let half = 0.5 * self.skin_m;
             let moved = self
@@ -82,13 +82,13 @@ impl BallPairs {
                 .zip(&self.built_at)
                 .any(|(&s, x0)| (p.x[s as usize] - x0).norm_squared() > half * half);
             if !moved {
-                return;
+                return false;
             }
             // The same balls in the same slots: the lists carry the springs by index.
             self.built_at = self.slots.iter().map(|&s| p.x[s as usize]).collect();
             self.lists.rebuild(&self.built_at, &self.radii(p, classes), &self.ids, self.skin_m);
             self.builds += 1;
-            return;
+            return true;
         }
         let mut carried = std::mem::take(&mut self.pending);
         carried.extend(self.held());
@@ -109,6 +109,12 @@ impl BallPairs {
         }
         self.stale = false;
         self.builds += 1;
+        true
+    }
+
+    /// Skin, m: no ball moves more than half of it between two builds.
+    pub fn skin_m(&self) -> f64 {
+        self.skin_m
     }
 
     /// Each ball's radius, m.
@@ -119,8 +125,10 @@ impl BallPairs {
     /// Evaluates every listed pair by `eval(owner slot, partner slot, springs)`, which returns
     /// the contact and its overlap ratio if the pair touches (advancing the springs) and `None`
     /// otherwise; a pair not touching has its springs cleared. Owners go in parallel blocks;
-    /// the touching pairs come back in (owner, partner) order.
-    pub fn evaluate<F>(&mut self, eval: F) -> Vec<BallHit>
+    /// the touching pairs come back in `hits`, in (owner, partner) order (the buffer is reused
+    /// from step to step: allocated afresh, it would be mapped and zeroed by the system at every
+    /// step).
+    pub fn evaluate<F>(&mut self, eval: F, hits: &mut Vec<BallHit>)
     where
         F: Fn(usize, usize, Springs) -> Option<(ContactOut, f64)> + Sync,
     {
@@ -155,7 +163,8 @@ impl BallPairs {
                 hits
             })
             .collect();
-        blocks.concat()
+        hits.clear();
+        blocks.into_iter().for_each(|b| hits.extend(b));
     }
 
     /// The springs of the pairs touching at the last evaluation (and those a restore handed
@@ -259,6 +268,7 @@ mod tests {
         let mut pairs = BallPairs::new(1.0e-3);
         let (mut touching_seen, mut longest) = (0, 0.0f64);
         let mut streak: HashMap<PairKey, f64> = HashMap::new();
+        let mut hits = vec![];
         for step in 0..400 {
             for k in 0..p.id.len() {
                 let jiggle = V3::new(rng.random::<f64>() - 0.5, rng.random::<f64>() - 0.5, rng.random::<f64>() - 0.5);
@@ -283,13 +293,16 @@ mod tests {
             pairs.refresh(&p, &classes);
             let rs = |a: usize, b: usize| classes[p.class[a] as usize].radius_m + classes[p.class[b] as usize].radius_m;
             // Each touching pair's spring counts the steps it has touched without a break.
-            let hits = pairs.evaluate(|i, j, s| {
-                ((p.x[j] - p.x[i]).norm_squared() < rs(i, j).powi(2)).then(|| {
-                    s.xi[0] += 1.0;
-                    s.theta[2] -= 1.0;
-                    (ContactOut { f: V3::zeros(), ti: V3::zeros(), tj: V3::zeros() }, 0.0)
-                })
-            });
+            pairs.evaluate(
+                |i, j, s| {
+                    ((p.x[j] - p.x[i]).norm_squared() < rs(i, j).powi(2)).then(|| {
+                        s.xi[0] += 1.0;
+                        s.theta[2] -= 1.0;
+                        (ContactOut { f: V3::zeros(), ti: V3::zeros(), tj: V3::zeros() }, 0.0)
+                    })
+                },
+                &mut hits,
+            );
             let mut found: Vec<(usize, usize)> = hits.iter().map(|h| (h.i, h.j)).collect();
             assert!(found.windows(2).all(|w| w[0] < w[1]), "step {step}: hits not in (owner, partner) order");
             found.sort_unstable();

@@ -6,7 +6,7 @@ use super::balls::BallHit;
 use super::manifolds::{penetrating_points, to_v3, Body};
 use super::{pose, DemEngine, Histories, PairKey, WALL_BIT};
 use crate::engine::motion::{angular_velocity, drift_rotation, integrate_orientation, inverse_inertia};
-use crate::engine::wall_contact::ball_on_walls;
+use crate::engine::wall_contact::{ball_on_walls, WallHistory};
 use crate::engine::{EngineError, StepStats, MAX_OVERLAP_RATIO};
 use crate::geometry::WallHit;
 use crate::material::contact::{evaluate, ContactOut, Kin, Springs};
@@ -164,7 +164,16 @@ impl DemEngine {
     }
 
     /// Moves the colliders to the particles' poses and runs Rapier's broad and narrow phase.
+    /// Without a hull there is nothing to detect (balls meet balls through their lists and
+    /// walls analytically), so it is skipped, once a detection has run without hulls (which
+    /// drops the pairs of the last ones removed).
     fn detect(&mut self) {
+        let classes = &self.classes;
+        let hulls = self.p.class.iter().any(|&c| !classes[c as usize].ball);
+        if !hulls && !self.hulls_detected {
+            return;
+        }
+        self.hulls_detected = hulls;
         let w = &mut self.world;
         for ((h, x), q) in self.p.collider.iter().zip(&self.p.x).zip(&self.p.q) {
             if let Some(c) = w.colliders.get_mut(*h) {
@@ -186,7 +195,9 @@ impl DemEngine {
     /// All contact forces into `p.f`, `p.t` (gravity included) and the walls' loads; returns the
     /// contact count and the deepest contact.
     fn forces(&mut self, dt: f64) -> (usize, Worst) {
-        self.balls.refresh(&self.p, &self.classes);
+        if self.balls.refresh(&self.p, &self.classes) {
+            self.mark_near_walls();
+        }
         let (classes, p) = (&self.classes, &self.p);
         self.inv_inertia.resize(p.id.len(), nalgebra::Matrix3::zeros());
         self.inv_inertia
@@ -203,12 +214,34 @@ impl DemEngine {
         (contacts, worst)
     }
 
-    /// Gravity for every particle, and the balls' contacts with the analytic walls (blocks of
-    /// particles in parallel, merged in block order).
+    /// Marks the balls that can touch an active wall before the balls' next list build: those
+    /// within half a skin of one now (no ball moves farther in between, and the distance to a
+    /// wall changes no faster than the position), the margin widened by 1% against rounding.
+    /// The others are out of every wall's reach, so their wall history is cleared, as their
+    /// first step out of contact would clear it.
+    fn mark_near_walls(&mut self) {
+        let reach = 0.505 * self.balls.skin_m();
+        let (classes, walls, p) = (&self.classes, &self.walls, &mut self.p);
+        let near_wall = &mut self.near_wall;
+        near_wall.clear();
+        near_wall.extend((0..p.id.len()).map(|k| {
+            let c = &classes[p.class[k] as usize];
+            let mut tmp = vec![];
+            c.ball && walls.iter().any(|w| w.active && w.wall.may_touch(&p.x[k], c.radius_m + reach, &mut tmp))
+        }));
+        for (h, near) in p.wall_hist.iter_mut().zip(near_wall.iter()) {
+            if !near {
+                *h = WallHistory::default();
+            }
+        }
+    }
+
+    /// Gravity for every particle, and the contacts with the analytic walls of the balls that
+    /// can reach one (blocks of particles in parallel, merged in block order).
     fn ball_wall_pass(&mut self, dt: f64) -> (usize, Worst) {
         let (classes, walls, consts, nm, g) = (&self.classes, &self.walls, &self.wall_consts, self.n_mat, self.gravity);
         let p = &mut self.p;
-        let (x, v, w, cls) = (&p.x, &p.v, &p.w, &p.class);
+        let (x, v, w, cls, near) = (&p.x, &p.v, &p.w, &p.class, &self.near_wall);
         let nw = walls.len();
         let blocks: Vec<(usize, Worst, Vec<V3>)> =
             p.f.par_chunks_mut(BLOCK)
@@ -224,7 +257,7 @@ impl DemEngine {
                         let c = &classes[cls[i] as usize];
                         fb[k] = g * c.mass_kg;
                         tb[k] = V3::zeros();
-                        if !c.ball {
+                        if !near[i] {
                             continue;
                         }
                         hits.clear();
@@ -289,14 +322,14 @@ impl DemEngine {
         keyed.sort_unstable_by_key(|k| k.0);
         let pairs: Vec<&ContactPair> = keyed.into_iter().map(|k| k.1).collect();
         // Ball pairs first, in (owner, partner) order, then the narrow phase's.
-        let mut balls = std::mem::take(&mut self.balls);
-        let touching = balls.evaluate(|i, j, springs| self.ball_pair(i, j, springs, dt));
+        let (mut balls, mut touching) = (std::mem::take(&mut self.balls), std::mem::take(&mut self.ball_hits));
+        balls.evaluate(|i, j, springs| self.ball_pair(i, j, springs, dt), &mut touching);
         self.balls = balls;
         let out: Vec<Contribution> = pairs.par_iter().map(|pair| self.contribution(pair, dt)).collect();
         let mut next = Histories::with_capacity_and_hasher(self.history.len(), Default::default());
         let (mut count, mut worst, mut on_walls) = (0, Worst::default(), vec![]);
         let p = &mut self.p;
-        for BallHit { i, j, c, ratio } in touching {
+        for &BallHit { i, j, c, ratio } in &touching {
             p.f[i] += c.f;
             p.t[i] += c.ti;
             p.f[j] -= c.f;
@@ -304,6 +337,7 @@ impl DemEngine {
             count += 1;
             worst.note(ratio, i, j as i64);
         }
+        self.ball_hits = touching;
         for c in out {
             match c {
                 Contribution::None => {}

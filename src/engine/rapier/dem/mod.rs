@@ -158,6 +158,13 @@ pub struct DemEngine {
     /// Inverse inertia tensors at this step's orientations, world frame (filled by the force
     /// pass, not part of the state).
     inv_inertia: Vec<nalgebra::Matrix3<f64>>,
+    /// Per particle, whether it is a ball within reach of an active wall until the balls' next
+    /// list build (marked at each build, not part of the state).
+    near_wall: Vec<bool>,
+    /// The touching ball pairs of the step (a buffer kept from step to step).
+    ball_hits: Vec<balls::BallHit>,
+    /// Whether the last detection saw a hull (without one, detection is skipped).
+    hulls_detected: bool,
     gravity: V3,
     /// Prediction distance of detection, in detection units.
     prediction: f64,
@@ -287,6 +294,9 @@ impl DemEngine {
             history: Histories::default(),
             balls: balls::BallPairs::new(scene.skin_m()),
             inv_inertia: vec![],
+            near_wall: vec![],
+            ball_hits: vec![],
+            hulls_detected: true,
             gravity: V3::new(g[0], g[1], g[2]),
             // Gaps are measured from the current poses every step, so pairs only need to be
             // found before they touch: a tenth of the smallest diameter (detection units).
@@ -563,6 +573,7 @@ impl Engine for DemEngine {
         let (of_balls, rest): (Vec<_>, Vec<_>) =
             hist.into_iter().partition(|(k, _)| ball_ids.contains(&k.0) && ball_ids.contains(&k.1));
         self.balls.restore(of_balls.into_iter());
+        self.hulls_detected = true;
         self.history = rest.into_iter().collect();
         for ((w, a), ps) in self.walls.iter_mut().zip(active).zip(pieces) {
             w.active = a;
