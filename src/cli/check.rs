@@ -16,6 +16,12 @@ pub const RAPIER_STEPS_PER_S_PER_THREAD: f64 = 5.5e4;
 /// Body-steps per second per thread assumed for the rapier engine's DEM law (the 10k hull bed:
 /// 3.6e4 on one thread).
 pub const RAPIER_DEM_STEPS_PER_S_PER_THREAD: f64 = 3.5e4;
+/// Ball-steps per second per thread assumed for balls on the rapier engine's DEM law (their
+/// own lists and the sphere kernel: hopper-small, all balls, measured 2.8e6 on one thread).
+pub const RAPIER_DEM_BALL_STEPS_PER_S_PER_THREAD: f64 = 1.0e6;
+/// Bytes per ball assumed for memory estimates, rapier engine's DEM law (hopper-small: 5.5 kB
+/// per ball above the program).
+pub const RAPIER_DEM_BYTES_PER_BALL: f64 = 8_000.0;
 /// Bytes per particle assumed for memory estimates, sphere engine (measured 890 to 1,050 on
 /// the benchmark beds; frames and records add some).
 pub const SPHERE_BYTES_PER_PARTICLE: f64 = 1200.0;
@@ -256,6 +262,11 @@ fn estimate(s: &Scene, n: f64, fill_mass: f64) -> Estimate {
         })
         .sum();
     let steps = (simulated / s.dt_s).ceil();
+    // Balls on the DEM law cost what their own lists cost, not what hulls cost.
+    let balls = match (s.engine, s.file.contact) {
+        (EngineKind::Rapier, ContactModel::Dem) => ball_count(s).min(n),
+        _ => 0.0,
+    };
     let (rate, bytes) = match s.engine {
         EngineKind::Sphere => (SPHERE_STEPS_PER_S_PER_THREAD, SPHERE_BYTES_PER_PARTICLE),
         EngineKind::Rapier if s.file.contact == ContactModel::Dem => {
@@ -263,13 +274,22 @@ fn estimate(s: &Scene, n: f64, fill_mass: f64) -> Estimate {
         }
         EngineKind::Rapier => (RAPIER_STEPS_PER_S_PER_THREAD, RAPIER_BYTES_PER_PARTICLE),
     };
+    let others = n - balls;
     Estimate {
         simulated_time_s: simulated,
         steps,
         particle_steps: steps * n,
-        memory_bytes: 20.0e6 + bytes * n,
-        run_time_s_one_thread: steps * n / rate,
+        memory_bytes: 20.0e6 + bytes * others + RAPIER_DEM_BYTES_PER_BALL * balls,
+        run_time_s_one_thread: steps * (others / rate + balls / RAPIER_DEM_BALL_STEPS_PER_S_PER_THREAD),
     }
+}
+
+/// Particles of sphere classes, filled and placed.
+fn ball_count(s: &Scene) -> f64 {
+    let ball = |c: &hopper_dem::scene::Class| matches!(c.shape, ClassShape::Sphere);
+    let filled: u64 = s.classes.iter().filter(|c| ball(c)).map(|c| c.fill_count).sum();
+    let placed = s.file.particles.iter().filter(|p| s.class_id(&p.class).is_some_and(|i| ball(&s.classes[i]))).count();
+    (filled + placed as u64) as f64
 }
 
 fn describe_stage(st: &StageSpec) -> String {
@@ -390,4 +410,36 @@ pub fn cmd(a: CheckArgs) -> miette::Result<ExitCode> {
         print_text(&r);
     }
     Ok(ExitCode::SUCCESS)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn hopper_small() -> Scene {
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/scenes/good/hopper-small.ron");
+        hopper_dem::scene::load(&path).unwrap_or_else(|e| panic!("{e}"))
+    }
+
+    /// Spheres on the rapier engine's DEM law are estimated at what their own lists cost
+    /// (measured 2.3 times the sphere engine's time on this scene), not at a hull's rate; hull
+    /// coarse grains with sphere fines lie between.
+    #[test]
+    fn balls_on_the_rapier_dem_law_are_estimated_at_the_ball_rate() {
+        let sphere = hopper_small();
+        let n = sphere.classes.iter().map(|c| c.fill_count).sum::<u64>() as f64;
+        let time = |s: &Scene| estimate(s, n, 0.06).run_time_s_one_thread;
+        let mut balls = hopper_small();
+        balls.engine = EngineKind::Rapier;
+        let mut mixed = balls.clone();
+        mixed.classes[1].shape = ClassShape::Hull(hopper_dem::verify::hulls::builtin_shape("coke-a"));
+        let mut hulls = mixed.clone();
+        hulls.classes[0].shape = mixed.classes[1].shape.clone();
+        let (t_sphere, t_balls, t_mixed, t_hulls) = (time(&sphere), time(&balls), time(&mixed), time(&hulls));
+        assert!(t_balls > t_sphere && t_balls < 3.0 * t_sphere, "{t_balls} s against {t_sphere} s");
+        assert!(t_mixed > t_balls && t_mixed < t_hulls, "{t_mixed} s between {t_balls} and {t_hulls} s");
+        // All hulls: the hull rate alone (to round-off: n / rate is taken before the product).
+        let at_hull_rate = estimate(&hulls, n, 0.06).steps * n / RAPIER_DEM_STEPS_PER_S_PER_THREAD;
+        assert!((t_hulls / at_hull_rate - 1.0).abs() < 1e-12, "{t_hulls} s against {at_hull_rate} s");
+    }
 }

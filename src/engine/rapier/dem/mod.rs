@@ -10,12 +10,14 @@
 //!   only while that changes no gap by more than [`dispatcher::GAP_ERROR`]. No hook is
 //!   installed, and no Rapier solver or integrator runs: the narrow phase computes manifolds
 //!   only (`set_detection_only`, no solver contacts). Pairs recorded apart are not searched
-//!   again until their relative motion could have closed the gap ([`dispatcher`]).
+//!   again until their relative motion could have closed the gap ([`dispatcher`]). While the
+//!   scene holds no hull, nothing can meet in Rapier and detection is skipped.
 //! - Ball-ball pairs never reach Rapier: the balls' own Verlet lists find them ([`balls`]), and
 //!   the sphere kernel ([`crate::material::contact::evaluate`]) computes them from the centres,
-//!   as on the sphere engine. Balls meet walls through the analytic walls and the shared
-//!   [`crate::engine::wall_contact::ball_on_walls`]; collision groups keep walls' colliders
-//!   away from balls.
+//!   as on the sphere engine, with their springs kept in those lists. Balls meet walls through
+//!   the analytic walls and the shared [`crate::engine::wall_contact::ball_on_walls`], tested
+//!   only when within reach of one at the lists' last build; collision groups keep walls'
+//!   colliders away from balls.
 //! - Pairs with a hull (hull-hull, hull-ball, hull-wall) go through parry's manifolds and the
 //!   polyhedral law of [`crate::material::manifold`] (its docs give the normal law, the
 //!   equivalent radius and how a manifold's points share the force). A hull touching two facets
@@ -25,8 +27,9 @@
 //!   half-step velocities, half kick. Balls turn by [`crate::engine::motion::integrate_orientation`]
 //!   with ω kicked by T / I; hulls carry their angular momentum, and ω follows from it and the
 //!   orientation ([`crate::engine::motion::drift_rotation`]).
-//! - Tangential and rolling springs are kept per contact (ball pairs and manifolds by the pair's
-//!   particle ids, wall contacts by wall and piece) and dropped when the contact ends.
+//! - Tangential and rolling springs are kept per contact (ball pairs in the balls' lists,
+//!   manifolds by the pair's particle ids, hulls' wall contacts by wall and piece) and dropped
+//!   when the contact ends.
 //!
 //! Detection runs in coordinates scaled by [`DemEngine::scale`] (1 / the smallest diameter), so
 //! that particles are about one length unit: Rapier's and parry's tolerances assume that size
