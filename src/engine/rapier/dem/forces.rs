@@ -223,10 +223,10 @@ impl DemEngine {
         let reach = 0.505 * self.balls.skin_m();
         let (classes, walls, p) = (&self.classes, &self.walls, &mut self.p);
         let near_wall = &mut self.near_wall;
+        let mut tmp = vec![];
         near_wall.clear();
         near_wall.extend((0..p.id.len()).map(|k| {
             let c = &classes[p.class[k] as usize];
-            let mut tmp = vec![];
             c.ball && walls.iter().any(|w| w.active && w.wall.may_touch(&p.x[k], c.radius_m + reach, &mut tmp))
         }));
         for (h, near) in p.wall_hist.iter_mut().zip(near_wall.iter()) {
