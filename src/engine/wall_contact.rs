@@ -2,7 +2,7 @@
 //! sphere kernel ([`crate::material::contact::evaluate`]) with the tangential and rolling
 //! history kept per wall feature, so a ball meets a wall the same way on either engine.
 
-use crate::geometry::{drop_seam_duplicates, WallHit};
+use crate::geometry::{drop_seam_duplicates, Wall, WallHit};
 use crate::material::contact::{evaluate, ContactOut, Kin, PairConst, Springs};
 use crate::math::V3;
 use serde::{Deserialize, Serialize};
@@ -10,6 +10,14 @@ use serde::{Deserialize, Serialize};
 /// Up to this many wall contacts of one particle keep tangential history (a box corner has 3;
 /// a further simultaneous contact still gets its force, with a fresh spring each step).
 pub const WALL_SLOTS: usize = 3;
+
+/// Whether a ball (centre `x`, radius `r`, m) at a list build can touch `wall` before the next
+/// build, when lists are rebuilt once some ball has moved half the skin `skin_m` (m): it is
+/// within half a skin of the wall now, since the distance to a wall changes no faster than the
+/// position; the margin is widened by 1% against rounding. `tmp` is scratch space.
+pub fn may_reach(wall: &Wall, x: &V3, r: f64, skin_m: f64, tmp: &mut Vec<WallHit>) -> bool {
+    wall.may_touch(x, r + 0.505 * skin_m, tmp)
+}
 
 /// Tangential and rolling history of a particle's wall contacts, keyed by wall feature.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]

@@ -5,7 +5,7 @@
 use super::neighbors::{block_starts, split_at_ends};
 use super::{Reaction, SphereEngine};
 use crate::engine::motion::integrate_orientation;
-use crate::engine::wall_contact::ball_on_walls;
+use crate::engine::wall_contact::{ball_on_walls, may_reach};
 use crate::engine::{EngineError, StepStats};
 use crate::geometry::WallHit;
 use crate::material::contact::{ContactOut, Kin};
@@ -91,20 +91,18 @@ impl SphereEngine {
         Ok(StepStats { contacts: stats.contacts, max_overlap_ratio: stats.max_ratio })
     }
 
-    /// Marks the particles that can touch an active wall before the next list rebuild: those
-    /// within half a skin of one at their positions of the last rebuild, since no particle
-    /// moves farther than that in between (the rebuild criterion), and the distance to a wall
-    /// changes no faster than the position. The margin is widened by 1% against rounding.
-    /// Only these are tested against the walls, and only these keep wall history.
+    /// Marks the particles that can touch an active wall before the next list rebuild
+    /// ([`may_reach`], at their positions of the last rebuild). Only these are tested against
+    /// the walls, and only these keep wall history.
     pub(super) fn mark_near_walls(&mut self) {
-        let reach = 0.505 * self.skin_m;
+        let skin_m = self.skin_m;
         let walls = &self.walls;
         let mut flags: Vec<bool> = Vec::with_capacity(self.p.len());
         self.p
             .x_build
             .par_iter()
             .zip(self.p.r.par_iter())
-            .map_init(Vec::new, |tmp, (x, r)| walls.iter().any(|w| w.active && w.wall.may_touch(x, r + reach, tmp)))
+            .map_init(Vec::new, |tmp, (x, r)| walls.iter().any(|w| w.active && may_reach(&w.wall, x, *r, skin_m, tmp)))
             .collect_into_vec(&mut flags);
         self.near.remark(flags.into_iter(), &self.p.id);
     }

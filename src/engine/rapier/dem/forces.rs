@@ -6,7 +6,7 @@ use super::balls::BallHit;
 use super::manifolds::{penetrating_points, to_v3, Body};
 use super::{pose, DemEngine, Histories, PairKey, WALL_BIT};
 use crate::engine::motion::{angular_velocity, drift_rotation, integrate_orientation, inverse_inertia};
-use crate::engine::wall_contact::{ball_on_walls, WallHistory};
+use crate::engine::wall_contact::{ball_on_walls, may_reach, WallHistory};
 use crate::engine::{EngineError, StepStats, MAX_OVERLAP_RATIO};
 use crate::geometry::WallHit;
 use crate::material::contact::{evaluate, ContactOut, Kin, Springs};
@@ -214,20 +214,18 @@ impl DemEngine {
         (contacts, worst)
     }
 
-    /// Marks the balls that can touch an active wall before the balls' next list build: those
-    /// within half a skin of one now (no ball moves farther in between, and the distance to a
-    /// wall changes no faster than the position), the margin widened by 1% against rounding.
-    /// The others are out of every wall's reach, so their wall history is cleared, as their
-    /// first step out of contact would clear it.
+    /// Marks the balls that can touch an active wall before the balls' next list build
+    /// ([`may_reach`]). The others are out of every wall's reach, so their wall history is
+    /// cleared, as their first step out of contact would clear it.
     fn mark_near_walls(&mut self) {
-        let reach = 0.505 * self.balls.skin_m();
+        let skin_m = self.balls.skin_m();
         let (classes, walls, p) = (&self.classes, &self.walls, &mut self.p);
         let near_wall = &mut self.near_wall;
         let mut tmp = vec![];
         near_wall.clear();
         near_wall.extend((0..p.id.len()).map(|k| {
             let c = &classes[p.class[k] as usize];
-            c.ball && walls.iter().any(|w| w.active && w.wall.may_touch(&p.x[k], c.radius_m + reach, &mut tmp))
+            c.ball && walls.iter().any(|w| w.active && may_reach(&w.wall, &p.x[k], c.radius_m, skin_m, &mut tmp))
         }));
         for (h, near) in p.wall_hist.iter_mut().zip(near_wall.iter()) {
             if !near {
