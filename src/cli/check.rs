@@ -262,17 +262,14 @@ fn estimate(s: &Scene, n: f64, fill_mass: f64) -> Estimate {
         })
         .sum();
     let steps = (simulated / s.dt_s).ceil();
-    // Balls on the DEM law cost what their own lists cost, not what hulls cost.
-    let balls = match (s.engine, s.file.contact) {
-        (EngineKind::Rapier, ContactModel::Dem) => ball_count(s).min(n),
-        _ => 0.0,
-    };
-    let (rate, bytes) = match s.engine {
-        EngineKind::Sphere => (SPHERE_STEPS_PER_S_PER_THREAD, SPHERE_BYTES_PER_PARTICLE),
-        EngineKind::Rapier if s.file.contact == ContactModel::Dem => {
-            (RAPIER_DEM_STEPS_PER_S_PER_THREAD, RAPIER_BYTES_PER_PARTICLE)
+    // Rate and bytes of the other particles, and how many are balls on the DEM law, which cost
+    // what their own lists cost, not what hulls cost.
+    let (rate, bytes, balls) = match (s.engine, s.file.contact) {
+        (EngineKind::Sphere, _) => (SPHERE_STEPS_PER_S_PER_THREAD, SPHERE_BYTES_PER_PARTICLE, 0.0),
+        (EngineKind::Rapier, ContactModel::Dem) => {
+            (RAPIER_DEM_STEPS_PER_S_PER_THREAD, RAPIER_BYTES_PER_PARTICLE, ball_count(s).min(n))
         }
-        EngineKind::Rapier => (RAPIER_STEPS_PER_S_PER_THREAD, RAPIER_BYTES_PER_PARTICLE),
+        (EngineKind::Rapier, ContactModel::Solver) => (RAPIER_STEPS_PER_S_PER_THREAD, RAPIER_BYTES_PER_PARTICLE, 0.0),
     };
     let others = n - balls;
     Estimate {
