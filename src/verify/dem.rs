@@ -20,10 +20,10 @@ use std::sync::Arc;
 
 const G: f64 = crate::units::GRAVITY_M_PER_S2;
 /// Diameter of the verification hulls, m.
-const D: f64 = 0.01;
+pub(super) const D: f64 = 0.01;
 
 /// The scene on the rapier engine with the DEM law, class 0 made of `shape` if given.
-fn on_rapier(mut s: Scene, shape: Option<Arc<Hull>>) -> Scene {
+pub(super) fn on_rapier(mut s: Scene, shape: Option<Arc<Hull>>) -> Scene {
     s.file.engine = EngineChoice::Rapier;
     s.engine = EngineKind::Rapier;
     if let Some(h) = shape {
@@ -32,7 +32,7 @@ fn on_rapier(mut s: Scene, shape: Option<Arc<Hull>>) -> Scene {
     s
 }
 
-fn dem(s: &Scene, ps: &[NewParticle]) -> DemEngine {
+pub(super) fn dem(s: &Scene, ps: &[NewParticle]) -> DemEngine {
     let mut e = DemEngine::new(s).unwrap_or_else(|err| panic!("{err}"));
     assert_eq!(e.insert(ps).rejected, 0, "verification particles rejected");
     e
@@ -158,7 +158,7 @@ fn depth_below(h: &Hull, q: &[f64; 4]) -> f64 {
 }
 
 /// Largest distance of a vertex from the centroid, m (the rim of a spin), at diameter `D`.
-fn circumradius(h: &Hull) -> f64 {
+pub(super) fn circumradius(h: &Hull) -> f64 {
     h.circumradius() * (D / h.equivalent_diameter())
 }
 

@@ -1,11 +1,12 @@
 //! `hopper-dem verify`: the sphere engine against analytic answers (Hertz impact, restitution,
 //! oblique impact, rolling resistance, Coulomb slip, incline, energy conservation, a bed at
 //! rest), the rapier engine's DEM law (`dem`: the same sphere scenes on both engines, and
-//! hulls) and its solver model (`hulls`), printed as a table of expected, measured, error and
-//! tolerance.
+//! hulls; `dem_pairs`: elastic collisions of hull pairs) and its solver model (`hulls`),
+//! printed as a table of expected, measured, error and tolerance.
 
 pub mod cases;
 pub mod dem;
+pub mod dem_pairs;
 pub mod harness;
 pub mod hulls;
 
@@ -79,7 +80,7 @@ impl Check {
 }
 
 /// Names of the case groups, in table order.
-pub const GROUPS: [&str; 19] = [
+pub const GROUPS: [&str; 20] = [
     "hertz",
     "restitution",
     "oblique",
@@ -99,6 +100,7 @@ pub const GROUPS: [&str; 19] = [
     "dem-rest",
     "dem-gas",
     "dem-impacts",
+    "dem-pairs",
 ];
 
 /// Runs one group of cases.
@@ -148,6 +150,7 @@ pub fn group(name: &str) -> Vec<Check> {
         "dem-rest" => dem::no_rocking(),
         "dem-gas" => dem::hull_gases(),
         "dem-impacts" => dem::elastic_hull_impacts(200),
+        "dem-pairs" => dem_pairs::elastic_hull_pairs(200),
         _ => vec![],
     }
 }

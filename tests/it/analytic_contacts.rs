@@ -163,6 +163,11 @@ fn rapier_dem_law_elastic_hull_impacts_keep_their_energy() {
     assert_group("dem-impacts");
 }
 
+#[test]
+fn rapier_dem_law_elastic_hull_pairs_keep_their_energy() {
+    assert_group("dem-pairs");
+}
+
 /// Open in issue #15: a bed of 144 coke-a hulls is nearly at rest after 0.4 s (KE / m 7.9e-9
 /// J/kg, peak over the next 0.1 s 8.5e-9), but one hull still creeps 11.9 µm in that 0.1 s
 /// (the check allows 10 µm).
