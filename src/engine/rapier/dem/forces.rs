@@ -168,8 +168,7 @@ impl DemEngine {
     /// walls analytically), so it is skipped, once a detection has run without hulls (which
     /// drops the pairs of the last ones removed).
     fn detect(&mut self) {
-        let classes = &self.classes;
-        let hulls = self.p.class.iter().any(|&c| !classes[c as usize].ball);
+        let hulls = self.hulls > 0;
         if !hulls && !self.hulls_detected {
             return;
         }

@@ -168,6 +168,8 @@ pub struct DemEngine {
     ball_hits: Vec<balls::BallHit>,
     /// Whether the last detection saw a hull (without one, detection is skipped).
     hulls_detected: bool,
+    /// How many of the particles are hulls (kept by insert, remove and restore).
+    hulls: usize,
     gravity: V3,
     /// Prediction distance of detection, in detection units.
     prediction: f64,
@@ -196,6 +198,11 @@ fn pose(x: &V3, q: &[f64; 4], k: f64) -> Pose {
 fn detection_settings(world: &mut PhysicsWorld, dispatcher: dispatcher::CoherentManifolds) {
     world.narrow_phase.set_query_dispatcher(dispatcher);
     world.narrow_phase.set_detection_only(true);
+}
+
+/// How many particles of classes `class` are hulls.
+fn count_hulls(class: &[u16], classes: &[DClass]) -> usize {
+    class.iter().filter(|&&c| !classes[c as usize].ball).count()
 }
 
 /// A particle collider's groups: a ball meets hulls, a hull meets every particle and the walls.
@@ -300,6 +307,7 @@ impl DemEngine {
             near_wall: vec![],
             ball_hits: vec![],
             hulls_detected: true,
+            hulls: 0,
             gravity: V3::new(g[0], g[1], g[2]),
             // Gaps are measured from the current poses every step, so pairs only need to be
             // found before they touch: a tenth of the smallest diameter (detection units).
@@ -399,6 +407,7 @@ impl Engine for DemEngine {
             p.f.push(self.gravity * c.mass_kg);
             p.t.push(V3::zeros());
             p.wall_hist.push(WallHistory::default());
+            self.hulls += usize::from(!c.ball);
             self.next_id += 1;
             rep.placed += 1;
         }
@@ -434,6 +443,7 @@ impl Engine for DemEngine {
         retain(&mut p.f, &keep);
         retain(&mut p.t, &keep);
         retain(&mut p.wall_hist, &keep);
+        self.hulls = count_hulls(&p.class, &self.classes);
         // Slots moved: retag the colliders so that contacts find their particles.
         for (slot, h) in p.collider.iter().enumerate() {
             if let Some(c) = w.colliders.get_mut(*h) {
@@ -577,6 +587,7 @@ impl Engine for DemEngine {
             hist.into_iter().partition(|(k, _)| ball_ids.contains(&k.0) && ball_ids.contains(&k.1));
         self.balls.restore(of_balls.into_iter());
         self.hulls_detected = true;
+        self.hulls = count_hulls(&self.p.class, &self.classes);
         self.history = rest.into_iter().collect();
         for ((w, a), ps) in self.walls.iter_mut().zip(active).zip(pieces) {
             w.active = a;
