@@ -10,9 +10,11 @@ use crate::engine::{Engine, Frame};
 use crate::scene::schema::TimeStep;
 
 /// Elastic (e = 1, μ = 0) collisions of two coke-a hulls, no gravity, `n` of them: random
-/// orientations, spins up to 40 rad/s each, approach at 1 m/s along x with sideways offsets up
-/// to 0.4 diameters. Each collision's relative change of the kinetic energy from before to the
-/// first step without contact after it: the mean, the RMS and the worst over those that touch.
+/// orientations, spins of up to 40 rad/s about each axis, approach at 1 m/s along x with
+/// sideways offsets up to 0.4 diameters. Each collision's relative change of the kinetic energy
+/// from before to the first step without contact after it: the mean, the RMS and the worst
+/// over those that touch; and how many still touched after 0.05 s (none may: an elastic pair
+/// parts within a contact time, about 1 ms here).
 ///
 /// The elastic law is the gradient of its energy while a manifold keeps its points, so what
 /// moves the energy is where parry's clipping adds or drops a point at non-zero overlap (a
@@ -29,7 +31,7 @@ pub fn elastic_hull_pairs(n: usize) -> Vec<Check> {
     let s = on_rapier(base, Some(coke.clone()));
     let mut rng = rand_pcg::Pcg64::new(7, 0xa02bdbf7bb3c0a7);
     let reach = circumradius(&coke);
-    let mut changes = vec![];
+    let (mut changes, mut unfinished) = (vec![], 0);
     for _ in 0..n {
         let q = [(); 4].map(|_| crate::insert::random_orientation(&mut rng));
         let spin = |r: &[f64; 4], k: usize| [40.0 * r[k % 4], 40.0 * r[(k + 1) % 4], 40.0 * r[(k + 2) % 4]];
@@ -42,16 +44,18 @@ pub fn elastic_hull_pairs(n: usize) -> Vec<Check> {
         let mut f = Frame::default();
         e.frame(&mut f);
         let e0 = f.kinetic_energy_j();
-        let mut touched = false;
+        let (mut touched, mut parted) = (false, false);
         for _ in 0..(0.05 / dt) as u64 {
             let st = e.step(dt).unwrap_or_else(|err| panic!("{err}"));
             touched |= st.contacts > 0;
             if touched && st.contacts == 0 {
                 e.frame(&mut f);
                 changes.push(f.kinetic_energy_j() / e0 - 1.0);
+                parted = true;
                 break;
             }
         }
+        unfinished += usize::from(touched && !parted);
     }
     let k = changes.len();
     let mean = changes.iter().sum::<f64>() / k as f64;
@@ -62,5 +66,6 @@ pub fn elastic_hull_pairs(n: usize) -> Vec<Check> {
         Check::abs(name("mean energy change"), "-", 0.0, mean, 1e-3),
         Check::abs(name("RMS energy change"), "-", 0.0, rms, 5e-3),
         Check::abs(name("worst energy change"), "-", 0.0, worst, 3e-2),
+        Check::abs(name("pairs still touching after 0.05 s"), "-", 0.0, unfinished as f64, 0.5),
     ]
 }
