@@ -484,6 +484,41 @@ fn hull_gas(seed: u64) -> (usize, f64, f64) {
     (ps.len(), e0, end.expect("a step without contact after 0.5 s"))
 }
 
+/// How an isolated contact of a verification run ended.
+pub(super) enum Contact {
+    /// The bodies never touched.
+    Missed,
+    /// They touched and parted; relative change of the kinetic energy from the start to the
+    /// first step without contact.
+    Parted {
+        /// (KE after) / (KE before) - 1.
+        energy_change: f64,
+    },
+    /// They still touched at the end of the run.
+    Held,
+}
+
+/// Steps `e` by `dt` for at most `seconds` (s) until its bodies, having touched, part.
+pub(super) fn one_contact(e: &mut DemEngine, dt: f64, seconds: f64) -> Contact {
+    let mut f = Frame::default();
+    e.frame(&mut f);
+    let e0 = f.kinetic_energy_j();
+    let mut touched = false;
+    for _ in 0..(seconds / dt) as u64 {
+        let st = e.step(dt).unwrap_or_else(|err| panic!("{err}"));
+        touched |= st.contacts > 0;
+        if touched && st.contacts == 0 {
+            e.frame(&mut f);
+            return Contact::Parted { energy_change: f.kinetic_energy_j() / e0 - 1.0 };
+        }
+    }
+    if touched {
+        Contact::Held
+    } else {
+        Contact::Missed
+    }
+}
+
 /// Elastic (e = 1, μ = 0) single impacts of a coke-a hull on a floor at 1 m/s, in `n` random
 /// orientations, spins (up to 40 rad/s) and sideways speeds, no gravity: the relative change
 /// of the kinetic energy from before to after an impact, at worst within 1% and on average
@@ -504,21 +539,11 @@ pub fn elastic_hull_impacts(n: usize) -> Vec<Check> {
         let r = crate::insert::random_orientation(&mut rng);
         let mut p = particle([0.0, 0.0, reach + 1e-4], [0.3 * r[1], 0.3 * r[2], -1.0], [40.0 * r[3], 40.0 * r[0], 0.0]);
         p.orientation = q;
-        let mut e = dem(&s, &[p]);
-        let mut f = Frame::default();
-        e.frame(&mut f);
-        let e0 = f.kinetic_energy_j();
-        let (mut touched, mut e1) = (false, f64::NAN);
-        for _ in 0..(0.05 / dt) as u64 {
-            let st = e.step(dt).unwrap_or_else(|err| panic!("{err}"));
-            touched |= st.contacts > 0;
-            if touched && st.contacts == 0 {
-                e.frame(&mut f);
-                e1 = f.kinetic_energy_j();
-                break;
-            }
-        }
-        let rel = e1 / e0 - 1.0;
+        // An impact that misses or never ends counts as NaN, which fails the mean.
+        let rel = match one_contact(&mut dem(&s, &[p]), dt, 0.05) {
+            Contact::Parted { energy_change } => energy_change,
+            Contact::Missed | Contact::Held => f64::NAN,
+        };
         worst = if rel.abs() > worst.abs() { rel } else { worst };
         sum += rel;
     }

@@ -2,11 +2,10 @@
 //! engine's DEM law: isolated pairs, each collision measured on its own, where the gas of
 //! [`super::dem::hull_gases`] sums a few hundred collisions and walls into one figure per run.
 
-use super::dem::{circumradius, dem, on_rapier, D};
+use super::dem::{circumradius, dem, on_rapier, one_contact, Contact, D};
 use super::harness::{particle, scene, Coeffs, SOFT, STEEL};
 use super::hulls::builtin_shape;
 use super::Check;
-use crate::engine::{Engine, Frame};
 use crate::scene::schema::TimeStep;
 
 /// Elastic (e = 1, μ = 0) collisions of two coke-a hulls, no gravity, `n` of them: random
@@ -40,22 +39,11 @@ pub fn elastic_hull_pairs(n: usize) -> Vec<Check> {
         let side = [2.0 * reach + 1e-4, 0.4 * D * q[2][1], 0.4 * D * q[2][2]];
         let mut b = particle(side, [-0.5, 0.0, 0.0], spin(&q[3], 1));
         b.orientation = q[1];
-        let mut e = dem(&s, &[a, b]);
-        let mut f = Frame::default();
-        e.frame(&mut f);
-        let e0 = f.kinetic_energy_j();
-        let (mut touched, mut parted) = (false, false);
-        for _ in 0..(0.05 / dt) as u64 {
-            let st = e.step(dt).unwrap_or_else(|err| panic!("{err}"));
-            touched |= st.contacts > 0;
-            if touched && st.contacts == 0 {
-                e.frame(&mut f);
-                changes.push(f.kinetic_energy_j() / e0 - 1.0);
-                parted = true;
-                break;
-            }
+        match one_contact(&mut dem(&s, &[a, b]), dt, 0.05) {
+            Contact::Parted { energy_change } => changes.push(energy_change),
+            Contact::Held => unfinished += 1,
+            Contact::Missed => {}
         }
-        unfinished += usize::from(touched && !parted);
     }
     let k = changes.len();
     let mean = changes.iter().sum::<f64>() / k as f64;
