@@ -133,7 +133,7 @@ pub fn report(s: &Scene) -> CheckReport {
     let fill_mass: f64 = s.classes.iter().map(|c| c.fill_count as f64 * c.mass_kg).sum();
     let placed_mass: f64 =
         s.file.particles.iter().filter_map(|p| s.class_id(&p.class).map(|i| s.classes[i].mass_kg)).sum();
-    let total_particles = s.classes.iter().map(|c| c.fill_count).sum::<u64>() + s.file.particles.len() as u64;
+    let total_particles = particle_count(s, |_| true);
     CheckReport {
         scene: s.file.name.clone(),
         engine: s.engine,
@@ -267,7 +267,8 @@ fn estimate(s: &Scene, n: f64, fill_mass: f64) -> Estimate {
     let (rate, bytes, balls) = match (s.engine, s.file.contact) {
         (EngineKind::Sphere, _) => (SPHERE_STEPS_PER_S_PER_THREAD, SPHERE_BYTES_PER_PARTICLE, 0.0),
         (EngineKind::Rapier, ContactModel::Dem) => {
-            (RAPIER_DEM_STEPS_PER_S_PER_THREAD, RAPIER_BYTES_PER_PARTICLE, ball_count(s).min(n))
+            let balls = particle_count(s, |c| matches!(c.shape, ClassShape::Sphere)) as f64;
+            (RAPIER_DEM_STEPS_PER_S_PER_THREAD, RAPIER_BYTES_PER_PARTICLE, balls.min(n))
         }
         (EngineKind::Rapier, ContactModel::Solver) => (RAPIER_STEPS_PER_S_PER_THREAD, RAPIER_BYTES_PER_PARTICLE, 0.0),
     };
@@ -281,12 +282,12 @@ fn estimate(s: &Scene, n: f64, fill_mass: f64) -> Estimate {
     }
 }
 
-/// Particles of sphere classes, filled and placed.
-fn ball_count(s: &Scene) -> f64 {
-    let ball = |c: &hopper_dem::scene::Class| matches!(c.shape, ClassShape::Sphere);
-    let filled: u64 = s.classes.iter().filter(|c| ball(c)).map(|c| c.fill_count).sum();
-    let placed = s.file.particles.iter().filter(|p| s.class_id(&p.class).is_some_and(|i| ball(&s.classes[i]))).count();
-    (filled + placed as u64) as f64
+/// Particles of the classes `keep` selects, filled and placed (a checked scene's placed
+/// particles all name a class).
+fn particle_count(s: &Scene, keep: impl Fn(&hopper_dem::scene::Class) -> bool) -> u64 {
+    let filled: u64 = s.classes.iter().filter(|c| keep(c)).map(|c| c.fill_count).sum();
+    let placed = s.file.particles.iter().filter(|p| s.class_id(&p.class).is_some_and(|i| keep(&s.classes[i]))).count();
+    filled + placed as u64
 }
 
 fn describe_stage(st: &StageSpec) -> String {
