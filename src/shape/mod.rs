@@ -5,6 +5,7 @@
 //! diameter (a sphere of diameter 1 has the same volume), so that a class's `diameter` scales
 //! it and its mass is ρ π d³/6 whatever the shape. The hull is recomputed with parry.
 
+pub mod convex;
 pub mod gen;
 pub mod lever;
 
