@@ -221,10 +221,10 @@ fn contact_text(s: &Scene) -> String {
     match (s.engine, s.file.contact) {
         (EngineKind::Sphere, _) => format!("{law} (the sphere engine's only law)"),
         (EngineKind::Rapier, ContactModel::Dem) => format!(
-            "DEM law (`contact: Dem`, the default): {law}, the sphere engine's, on Rapier's broad phase; ball pairs and balls on walls from the centres and the analytic walls{}; explicit, so dt is bound by the Rayleigh step as well as by the travel limit",
+            "DEM law (`contact: Dem`, the default): {law}, the sphere engine's; ball pairs and balls on walls from the centres and the analytic walls{}; explicit, so dt is bound by the Rayleigh step as well as by the travel limit",
             if any_hull {
                 format!(
-                    ", hulls on parry's contact manifolds (the sphere law's energy at the {}-norm of the points' overlaps, the force its gradient)",
+                    ", balls on hulls at the hull's surface point nearest the centre, hull pairs and hulls on walls on Rapier's broad phase and parry's contact manifolds (the sphere law's energy at the {}-norm of the points' overlaps, the force its gradient)",
                     hopper_dem::material::manifold::NORM_EXPONENT
                 )
             } else {

@@ -31,9 +31,9 @@ pub struct EnergyRef {
 }
 
 /// Version of the checkpoint format; bump it whenever a saved type or the meaning of a saved
-/// value changes (7: the sphere engine saves wall history for the particles near a wall only,
-/// and a settle stage's cursor its last energy only).
-pub const FORMAT_VERSION: u32 = 7;
+/// value changes (8: the rapier engine's balls have no collider, and the springs of its
+/// hull-ball pairs are saved under the lists' (owner, partner) ids, evaluated from the hull).
+pub const FORMAT_VERSION: u32 = 8;
 /// First bytes of every checkpoint file.
 pub const MAGIC: &[u8; 8] = b"HDEMCKPT";
 /// Checkpoints kept in a run's folder (older ones are deleted after a new one is in place).

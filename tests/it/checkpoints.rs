@@ -110,6 +110,20 @@ fn rapier_dem_bed_resumed_ends_bit_identical_to_the_straight_run() {
     assert_eq!(fingerprint(&straight), fingerprint(&resumed));
 }
 
+/// Sphere fines and hulls: the springs of the pairs with a ball are saved by the lists' ids
+/// and taken back into lists built afresh, so a run stopped while balls rest on hulls (after
+/// the pour, 0.08 s) goes on as the straight run.
+#[test]
+fn rapier_dem_balls_on_hulls_resumed_end_bit_identical_to_the_straight_run() {
+    let s = load("small-pour-mixed-dem.ron");
+    let straight = one_thread(|| run(&s, &opts(None, None, None))).unwrap_or_else(|e| panic!("{e}"));
+    let dir = fresh_dir("ckpt-rapier-dem-mixed");
+    expect_interrupted(one_thread(|| run(&s, &opts(Some(&dir), None, Some(0.08)))));
+    let resumed = resume_latest(&dir, None).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(straight.frame.len(), 264);
+    assert_eq!(fingerprint(&straight), fingerprint(&resumed));
+}
+
 /// The particles held by the newest checkpoint of `dir`, as text (equal text is equal bits).
 fn checkpoint_frame(s: &Scene, dir: &Path) -> String {
     let (c, _) = checkpoint::load_latest(dir).unwrap_or_else(|e| panic!("{e}"));

@@ -66,3 +66,16 @@ fn rapier_dem_law_is_bit_identical_run_to_run_and_across_threads() {
     assert_eq!(bits(&a), bits(&c), "rapier DEM: one against two threads");
     assert_eq!(a.wall_force_n, c.wall_force_n);
 }
+
+/// Sphere fines and hulls poured together: the pairs with a ball are evaluated from the lists
+/// in parallel blocks and summed in (owner, partner) order, before Rapier's hull pairs, so one
+/// and two threads agree to the bit here too.
+#[test]
+fn rapier_dem_law_with_balls_and_hulls_is_bit_identical_run_to_run_and_across_threads() {
+    let a = final_frame_of("small-pour-mixed-dem.ron", 1);
+    let b = final_frame_of("small-pour-mixed-dem.ron", 1);
+    let c = final_frame_of("small-pour-mixed-dem.ron", 2);
+    assert_eq!(a.len(), 264, "the pour should insert every particle");
+    assert_eq!(bits(&a), bits(&b), "rapier DEM, balls and hulls: run to run");
+    assert_eq!(bits(&a), bits(&c), "rapier DEM, balls and hulls: one against two threads");
+}

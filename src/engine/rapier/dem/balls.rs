@@ -1,23 +1,27 @@
-//! Ball-ball contacts of the DEM rapier engine, found and kept as the sphere engine keeps them:
-//! Verlet lists with a skin over the balls alone ([`crate::engine::sphere::neighbors::PairLists`]),
-//! rebuilt when a ball has moved half a skin since the last build or the particles changed,
-//! with each pair's tangential and rolling springs stored in the lists.
+//! The contacts of the DEM rapier engine's pairs with a ball (ball-ball and hull-ball), found
+//! and kept as the sphere engine keeps them: Verlet lists with a skin
+//! ([`crate::engine::sphere::neighbors::PairLists`]) over the balls, and over the hulls too
+//! while the particles hold both (a hull by its bounding sphere about its centre of mass, which
+//! turning does not move), rebuilt when a listed particle has moved half a skin since the last
+//! build or the particles changed, with each pair's tangential and rolling springs stored in
+//! the lists.
 //!
-//! Rapier's collision groups keep ball pairs out of its broad and narrow phase (a ball's
-//! collider meets hulls only), so a scene of sphere fines and hull coarse grains pays parry and
-//! Rapier's pair bookkeeping only for the pairs with a hull, and no hash map for the fines'
-//! springs. Each pair is owned as on the sphere engine (the larger ball, the lower id between
-//! equal ones) and evaluated from the owner, so the normal points the same way on both engines.
+//! Balls have no Rapier collider, so a scene of sphere fines and hull coarse grains pays parry
+//! and Rapier's pair bookkeeping only for the pairs of hulls, and no hash map for the fines'
+//! springs. The lists also hold the hull pairs within the skin, which Rapier's pairs evaluate:
+//! they are passed over. Each pair is owned as on the sphere engine (the larger, by the radius
+//! the lists use, the lower id between equal ones) and evaluated from the owner, so the normal
+//! of a ball pair points the same way on both engines.
 //! The lists hold every pair within the skin whenever a pair can touch, and the touching pairs
 //! are summed in (owner, partner) order, so the forces do not depend on when the lists were
 //! built. A rebuild with the same balls carries the springs by index (the lists' merge); after
 //! particles were inserted, removed or restored, by the pair's ids: a restored run, which
 //! builds the lists afresh from the saved springs, goes on bit for bit.
 
-use super::{DClass, PairKey, Parts};
+use super::{DClass, DemEngine, PairKey, Parts};
 use crate::engine::sphere::neighbors::{block_starts, split_at_ends, PairLists};
-use crate::material::contact::{ContactOut, Springs};
-use crate::material::manifold::History;
+use crate::material::contact::{evaluate, ContactOut, Kin, Springs};
+use crate::material::manifold::{self, History, Point};
 use crate::math::V3;
 use rayon::prelude::*;
 use std::collections::HashMap;
@@ -25,7 +29,7 @@ use std::collections::HashMap;
 /// A pair's springs: tangential ξ (m) and rolling θ (rad).
 type Held = ([f64; 3], [f64; 3]);
 
-/// One touching ball pair of a step.
+/// One touching pair with a ball of a step.
 #[derive(Debug, Clone, Copy)]
 pub(super) struct BallHit {
     /// Owner's slot.
@@ -41,13 +45,14 @@ pub(super) struct BallHit {
 /// The balls' Verlet lists and what they were built from.
 #[derive(Debug, Default)]
 pub(super) struct BallPairs {
-    /// Lists over the balls, indexed by ball (position in `slots`), with each pair's springs.
+    /// Lists over the listed particles (position in `slots`), with each pair's springs.
     lists: PairLists,
-    /// Particle slot of each ball.
+    /// Particle slot of each listed particle: the balls, and the hulls if there are balls.
     slots: Vec<u32>,
-    /// Particle id of each ball at the last build (the springs' keys, whatever changed since).
+    /// Particle id of each listed particle at the last build (the springs' keys, whatever
+    /// changed since).
     ids: Vec<u64>,
-    /// Centres of the balls at the last build, m.
+    /// Centres of the listed particles at the last build, m.
     built_at: Vec<V3>,
     /// Springs by pair ids, given by a restore, taken into the lists at the next build.
     pending: HashMap<PairKey, Held>,
@@ -71,8 +76,8 @@ impl BallPairs {
     }
 
     /// Rebuilds the lists if they may miss a touching pair: after a change of the particles, or
-    /// once some ball has moved more than half a skin since the last build (two balls closing
-    /// from the skin's edge need a full skin between them). Returns whether it rebuilt.
+    /// once some listed particle has moved more than half a skin since the last build (two
+    /// closing from the skin's edge need a full skin between them). Returns whether it rebuilt.
     pub fn refresh(&mut self, p: &Parts, classes: &[DClass]) -> bool {
         if !self.stale {
             let half = 0.5 * self.skin_m;
@@ -92,7 +97,9 @@ impl BallPairs {
         }
         let mut carried = std::mem::take(&mut self.pending);
         carried.extend(self.held());
-        self.slots = (0..p.id.len()).filter(|&k| classes[p.class[k] as usize].ball).map(|k| k as u32).collect();
+        let ball = |k: usize| classes[p.class[k] as usize].ball;
+        let with_hulls = (0..p.id.len()).any(ball) && !(0..p.id.len()).all(ball);
+        self.slots = (0..p.id.len()).filter(|&k| with_hulls || ball(k)).map(|k| k as u32).collect();
         self.ids = self.slots.iter().map(|&s| p.id[s as usize].0).collect();
         self.built_at = self.slots.iter().map(|&s| p.x[s as usize]).collect();
         self.lists = PairLists::new(self.slots.len(), true);
@@ -117,9 +124,10 @@ impl BallPairs {
         self.skin_m
     }
 
-    /// Each ball's radius, m.
+    /// Each listed particle's radius, m: a ball's, a hull's bounding radius.
     fn radii(&self, p: &Parts, classes: &[DClass]) -> Vec<f64> {
-        self.slots.iter().map(|&s| classes[p.class[s as usize] as usize].radius_m).collect()
+        let reach = |c: &DClass| c.solid.as_ref().map_or(c.radius_m, |s| s.bounding_radius_m);
+        self.slots.iter().map(|&s| reach(&classes[p.class[s as usize] as usize])).collect()
     }
 
     /// Evaluates every listed pair by `eval(owner slot, partner slot, springs)`, which returns
@@ -188,14 +196,14 @@ impl BallPairs {
         })
     }
 
-    /// Starts afresh from a snapshot's ball-pair histories (slot 0 of each); the next refresh
-    /// rebuilds the lists and takes them.
+    /// Starts afresh from a snapshot's histories of pairs with a ball (slot 0 of each); the next
+    /// refresh rebuilds the lists and takes them.
     pub fn restore(&mut self, saved: impl Iterator<Item = (PairKey, History)>) {
         *self = BallPairs { builds: self.builds, ..BallPairs::new(self.skin_m) };
         self.pending = saved.map(|(k, h)| (k, (h.xi[0], h.theta))).collect();
     }
 
-    /// Number of touching ball pairs (springs held).
+    /// Number of touching pairs (springs held).
     pub fn touching(&self) -> usize {
         self.lists.active.iter().filter(|&&a| a).count() + self.pending.len()
     }
@@ -203,6 +211,80 @@ impl BallPairs {
     /// Bytes held, for memory reports.
     pub fn bytes(&self) -> usize {
         self.lists.bytes() + self.slots.capacity() * 4 + self.ids.capacity() * 8 + self.built_at.capacity() * 24
+    }
+}
+
+/// Feature key of a ball's one point on a hull: the same whatever feature of the hull is
+/// nearest, so the pair's spring carries over as the ball rolls from a face over an edge.
+const BALL_POINT: u64 = 1;
+
+impl DemEngine {
+    /// The contact of listed particles `i` (the owner) and `j` with springs `springs`, and its
+    /// overlap over the smaller diameter, if they touch: two balls by [`DemEngine::ball_pair`],
+    /// a ball and a hull by [`DemEngine::ball_on_hull`]; two hulls are Rapier's pair.
+    pub(super) fn listed_pair(&self, i: usize, j: usize, springs: Springs, dt: f64) -> Option<(ContactOut, f64)> {
+        let (ci, cj) = (&self.classes[self.p.class[i] as usize], &self.classes[self.p.class[j] as usize]);
+        match (ci.ball, cj.ball) {
+            (true, true) => self.ball_pair(i, j, springs, dt),
+            (false, true) => self.ball_on_hull(i, j, springs, dt),
+            (true, false) => self.ball_on_hull(j, i, springs, dt).map(|(c, r)| {
+                // Evaluated from the hull: the owner's force and torque are the ball's.
+                (ContactOut { f: -c.f, ti: c.tj, tj: c.ti }, r)
+            }),
+            (false, false) => None,
+        }
+    }
+
+    /// The contact of hull `h` and ball `b` (force and torques on the hull, `ti`, and on the
+    /// ball, `tj`), if the ball reaches the hull's surface: one point, the surface point nearest
+    /// the ball's centre, overlap the radius less the centre's distance to the surface, normal
+    /// from the surface point to the centre (the face normal while the centre is inside), and
+    /// the polyhedral law on that one point (the sphere law, with the hull's lever arm in the
+    /// dashpot's mass). The springs are the pair's whatever feature of the hull is nearest.
+    fn ball_on_hull(&self, h: usize, b: usize, springs: Springs, dt: f64) -> Option<(ContactOut, f64)> {
+        let p = &self.p;
+        let (ch, cb) = (&self.classes[p.class[h] as usize], &self.classes[p.class[b] as usize]);
+        let solid = ch.solid.as_ref()?;
+        let rb = cb.radius_m;
+        let d = p.x[b] - p.x[h];
+        let reach = solid.bounding_radius_m + rb;
+        if d.norm_squared() >= reach * reach {
+            return None;
+        }
+        let q = &p.q[h];
+        let turn = nalgebra::UnitQuaternion::new_unchecked(nalgebra::Quaternion::new(q[0], q[1], q[2], q[3]));
+        let near = solid.closest(&turn.inverse_transform_vector(&d), rb)?;
+        let overlap_m = rb - near.distance_m;
+        let n = turn * near.normal;
+        let surface = p.x[h] + turn * near.point;
+        let at = (surface + p.x[b] - n * rb) * 0.5;
+        let pc = &self.pair_consts[p.class[h] as usize * self.n_class + p.class[b] as usize];
+        let mut hist = History { theta: *springs.theta, ..Default::default() };
+        (hist.features[0], hist.xi[0]) = (BALL_POINT, *springs.xi);
+        let point = Point { at, overlap_m, features: BALL_POINT };
+        let out = manifold::evaluate(pc, n, &[point], &self.motion(h), &self.motion(b), &mut hist, dt);
+        (*springs.xi, *springs.theta) = (hist.xi[0], hist.theta);
+        let c = ContactOut { f: out.f, ti: out.ti, tj: out.tj };
+        Some((c, overlap_m / (2.0 * ch.radius_m.min(rb))))
+    }
+
+    /// The contact of balls `i` (the owner) and `j` with springs `springs`, the sphere engine's
+    /// from the centres, and its overlap over the smaller diameter, if they touch.
+    fn ball_pair(&self, i: usize, j: usize, springs: Springs, dt: f64) -> Option<(ContactOut, f64)> {
+        let p = &self.p;
+        let (ci, cj) = (&self.classes[p.class[i] as usize], &self.classes[p.class[j] as usize]);
+        let (ri, rj) = (ci.radius_m, cj.radius_m);
+        let d = p.x[j] - p.x[i];
+        let rs = ri + rj;
+        if d.norm_squared() >= rs * rs {
+            return None;
+        }
+        let pc = &self.pair_consts[p.class[i] as usize * self.n_class + p.class[j] as usize];
+        let dist = d.norm_squared().sqrt();
+        let overlap = rs - dist;
+        let (bi, bj) = (Kin { v: p.v[i], w: p.w[i], lever: ri }, Kin { v: p.v[j], w: p.w[j], lever: rj });
+        let c = evaluate(pc, d * (1.0 / dist), overlap, &bi, &bj, springs, dt);
+        Some((c, overlap / (2.0 * ri.min(rj))))
     }
 }
 
@@ -217,6 +299,7 @@ mod tests {
         DClass {
             shape: SharedShape::ball(1.0),
             faces: vec![],
+            solid: None,
             ball,
             material: 0,
             radius_m,
@@ -226,7 +309,7 @@ mod tests {
         }
     }
 
-    /// Touching ball pairs (slot pairs, owner first) by testing every pair.
+    /// Touching pairs with a ball (slot pairs, owner first) by testing every pair.
     fn touching_brute(p: &Parts, classes: &[DClass]) -> Vec<(usize, usize)> {
         let mut out = vec![];
         for i in 0..p.id.len() {
@@ -234,7 +317,7 @@ mod tests {
                 let (ci, cj) = (&classes[p.class[i] as usize], &classes[p.class[j] as usize]);
                 let owns = ci.radius_m > cj.radius_m || (ci.radius_m == cj.radius_m && p.id[i].0 < p.id[j].0);
                 let rs = ci.radius_m + cj.radius_m;
-                if i != j && ci.ball && cj.ball && owns && (p.x[j] - p.x[i]).norm_squared() < rs * rs {
+                if i != j && (ci.ball || cj.ball) && owns && (p.x[j] - p.x[i]).norm_squared() < rs * rs {
                     out.push((i, j));
                 }
             }
@@ -243,11 +326,11 @@ mod tests {
         out
     }
 
-    /// Balls of two sizes (and a few hulls, which the lists leave out) jiggle and drift through
-    /// a box for 400 steps, with particles removed and added and the springs saved and
-    /// restored on the way: at every step the lists give exactly the touching pairs that
-    /// testing every pair gives, and each touching pair's springs have seen every step of its
-    /// contact.
+    /// Balls of two sizes and hulls (here spheres of their class's radius: the lists list a
+    /// hull by its bounding sphere) jiggle and drift through a box for 400 steps, with
+    /// particles removed and added and the springs saved and restored on the way: at every step
+    /// the lists give exactly the touching pairs with a ball that testing every pair gives, and
+    /// each touching pair's springs have seen every step of its contact.
     #[test]
     fn the_lists_hold_every_touching_pair_at_every_step() {
         let classes = [class(1.0e-3, true), class(2.5e-3, true), class(2.0e-3, false)];
@@ -292,10 +375,12 @@ mod tests {
             }
             pairs.refresh(&p, &classes);
             let rs = |a: usize, b: usize| classes[p.class[a] as usize].radius_m + classes[p.class[b] as usize].radius_m;
-            // Each touching pair's spring counts the steps it has touched without a break.
+            let with_ball = |a: usize, b: usize| classes[p.class[a] as usize].ball || classes[p.class[b] as usize].ball;
+            // Each touching pair's spring counts the steps it has touched without a break (pairs
+            // of hulls are listed too, and passed over, as the engine passes them to Rapier).
             pairs.evaluate(
                 |i, j, s| {
-                    ((p.x[j] - p.x[i]).norm_squared() < rs(i, j).powi(2)).then(|| {
+                    (with_ball(i, j) && (p.x[j] - p.x[i]).norm_squared() < rs(i, j).powi(2)).then(|| {
                         s.xi[0] += 1.0;
                         s.theta[2] -= 1.0;
                         (ContactOut { f: V3::zeros(), ti: V3::zeros(), tj: V3::zeros() }, 0.0)

@@ -9,7 +9,7 @@ use crate::engine::motion::{angular_velocity, drift_rotation, integrate_orientat
 use crate::engine::wall_contact::{ball_on_walls, may_reach, WallHistory};
 use crate::engine::{EngineError, StepStats, MAX_OVERLAP_RATIO};
 use crate::geometry::WallHit;
-use crate::material::contact::{evaluate, ContactOut, Kin, Springs};
+use crate::material::contact::{ContactOut, Kin};
 use crate::material::manifold::{self, History, Motion, Point};
 use crate::math::V3;
 use rapier3d_f64::parry::shape::PackedFeatureId;
@@ -318,9 +318,9 @@ impl DemEngine {
             .collect();
         keyed.sort_unstable_by_key(|k| k.0);
         let pairs: Vec<&ContactPair> = keyed.into_iter().map(|k| k.1).collect();
-        // Ball pairs first, in (owner, partner) order, then the narrow phase's.
+        // Pairs with a ball first, in (owner, partner) order, then the narrow phase's.
         let (mut balls, mut touching) = (std::mem::take(&mut self.balls), std::mem::take(&mut self.ball_hits));
-        balls.evaluate(|i, j, springs| self.ball_pair(i, j, springs, dt), &mut touching);
+        balls.evaluate(|i, j, springs| self.listed_pair(i, j, springs, dt), &mut touching);
         self.balls = balls;
         let out: Vec<Contribution> = pairs.par_iter().map(|pair| self.contribution(pair, dt)).collect();
         let mut next = Histories::with_capacity_and_hasher(self.history.len(), Default::default());
@@ -374,7 +374,7 @@ impl DemEngine {
         }
     }
 
-    fn motion(&self, k: usize) -> Motion {
+    pub(super) fn motion(&self, k: usize) -> Motion {
         let c = &self.classes[self.p.class[k] as usize];
         Motion {
             x: self.p.x[k],
@@ -400,8 +400,8 @@ impl DemEngine {
             return Contribution::None;
         }
         let (ci, cj) = (&self.classes[p.class[i] as usize], &self.classes[p.class[j] as usize]);
-        if ci.ball && cj.ball {
-            // Ball pairs are the balls' own lists' (the collision groups keep them out of Rapier).
+        if ci.ball || cj.ball {
+            // Pairs with a ball are the lists' (balls have no collider).
             return Contribution::None;
         }
         let pc = &self.pair_consts[p.class[i] as usize * self.n_class + p.class[j] as usize];
@@ -423,25 +423,6 @@ impl DemEngine {
         let out = manifold::evaluate(pc, to_v3(n), &points, &self.motion(i), &self.motion(j), &mut hist, dt);
         let c = ContactOut { f: out.f, ti: out.ti, tj: out.tj };
         Contribution::Pair { i, j, c, key, hist, ratio: deepest / d_min }
-    }
-
-    /// The contact of balls `i` (the owner) and `j` with springs `springs`, the sphere engine's
-    /// from the centres, and its overlap over the smaller diameter, if they touch.
-    fn ball_pair(&self, i: usize, j: usize, springs: Springs, dt: f64) -> Option<(ContactOut, f64)> {
-        let p = &self.p;
-        let (ci, cj) = (&self.classes[p.class[i] as usize], &self.classes[p.class[j] as usize]);
-        let (ri, rj) = (ci.radius_m, cj.radius_m);
-        let d = p.x[j] - p.x[i];
-        let rs = ri + rj;
-        if d.norm_squared() >= rs * rs {
-            return None;
-        }
-        let pc = &self.pair_consts[p.class[i] as usize * self.n_class + p.class[j] as usize];
-        let dist = d.norm_squared().sqrt();
-        let overlap = rs - dist;
-        let (bi, bj) = (Kin { v: p.v[i], w: p.w[i], lever: ri }, Kin { v: p.v[j], w: p.w[j], lever: rj });
-        let c = evaluate(pc, d * (1.0 / dist), overlap, &bi, &bj, springs, dt);
-        Some((c, overlap / (2.0 * ri.min(rj))))
     }
 
     /// The manifolds of a hull (collider `ci`) with a piece of wall (collider `cw`); `flip`

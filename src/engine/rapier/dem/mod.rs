@@ -3,8 +3,8 @@
 //! computes the forces, the same law as on the sphere engine.
 //!
 //! # What runs where
-//! - Detection: every particle is a collider without a rigid body; after each drift the
-//!   colliders take the particles' poses and Rapier's `CollisionPipeline` runs the broad phase
+//! - Detection: every hull is a collider without a rigid body; after each drift the
+//!   colliders take the hulls' poses and Rapier's `CollisionPipeline` runs the broad phase
 //!   (BVH) and the narrow phase (parry manifolds) on them. Every point's gap is measured from
 //!   the current poses, never a step stale; a manifold's points are kept from step to step
 //!   only while that changes no gap by more than [`dispatcher::GAP_ERROR`]. No hook is
@@ -12,13 +12,16 @@
 //!   only (`set_detection_only`, no solver contacts). Pairs recorded apart are not searched
 //!   again until their relative motion could have closed the gap ([`dispatcher`]). While the
 //!   scene holds no hull, nothing can meet in Rapier and detection is skipped.
-//! - Ball-ball pairs never reach Rapier: the balls' own Verlet lists find them ([`balls`]), and
-//!   the sphere kernel ([`crate::material::contact::evaluate`]) computes them from the centres,
-//!   as on the sphere engine, with their springs kept in those lists. Balls meet walls through
+//! - Balls never reach Rapier (they have no collider): Verlet lists over the balls, and the
+//!   hulls when the scene holds both, find every pair with a ball ([`balls`]), with the pair's
+//!   springs kept in those lists. Ball pairs get the sphere kernel
+//!   ([`crate::material::contact::evaluate`]) from the centres, as on the sphere engine; a ball
+//!   on a hull gets the one point of the hull's surface nearest its centre
+//!   ([`crate::shape::convex::ConvexSolid::closest`], exact, no GJK) and the polyhedral law with
+//!   that point, which is the sphere law with the hull's lever arm. Balls meet walls through
 //!   the analytic walls and the shared [`crate::engine::wall_contact::ball_on_walls`], tested
-//!   only when within reach of one at the lists' last build; collision groups keep walls'
-//!   colliders away from balls.
-//! - Pairs with a hull (hull-hull, hull-ball, hull-wall) go through parry's manifolds and the
+//!   only when within reach of one at the lists' last build.
+//! - Hull-hull and hull-wall pairs go through parry's manifolds and the
 //!   polyhedral law of [`crate::material::manifold`] (its docs give the normal law, the
 //!   equivalent radius and how a manifold's points share the force). A hull touching two facets
 //!   of a faceted wall at a seam meets the same vertex in both manifolds: only the deeper point
@@ -27,7 +30,7 @@
 //!   half-step velocities, half kick. Balls turn by [`crate::engine::motion::integrate_orientation`]
 //!   with ω kicked by T / I; hulls carry their angular momentum, and ω follows from it and the
 //!   orientation ([`crate::engine::motion::drift_rotation`]).
-//! - Tangential and rolling springs are kept per contact (ball pairs in the balls' lists,
+//! - Tangential and rolling springs are kept per contact (pairs with a ball in the lists,
 //!   manifolds by the pair's particle ids, hulls' wall contacts by wall and piece) and dropped
 //!   when the contact ends.
 //!
@@ -55,17 +58,19 @@ use crate::material::manifold::History;
 use crate::math::V3;
 use crate::scene::schema::RollingModel;
 use crate::scene::{ClassShape, Scene};
+use crate::shape::convex::ConvexSolid;
 use rapier3d_f64::glamx::{DQuat, DVec3};
 use rapier3d_f64::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::borrow::Cow;
 use std::collections::HashMap;
+use std::sync::Arc;
 
 /// Collider user data bit that marks a wall piece (else the data is the particle's slot).
 const WALL_BIT: u128 = 1 << 100;
-/// Collision groups: balls, hulls and walls. Walls meet hulls only (balls meet the analytic
-/// walls), and balls meet hulls only (ball pairs are found by [`balls::BallPairs`]).
-const BALLS: Group = Group::GROUP_1;
+/// Collision groups of the colliders, hulls and walls (balls have none). Walls meet hulls
+/// only (balls meet the analytic walls), and pairs with a ball are found by
+/// [`balls::BallPairs`].
 const HULLS: Group = Group::GROUP_2;
 const WALLS: Group = Group::GROUP_3;
 
@@ -83,6 +88,8 @@ struct DClass {
     shape: SharedShape,
     /// Outward face normals of the hull, body frame (none for a ball).
     faces: Vec<DVec3>,
+    /// The hull in metres, body frame, for balls' contacts (none for a ball).
+    solid: Option<Arc<ConvexSolid>>,
     ball: bool,
     material: u16,
     radius_m: f64,
@@ -205,15 +212,6 @@ fn count_hulls(class: &[u16], classes: &[DClass]) -> usize {
     class.iter().filter(|&&c| !classes[c as usize].ball).count()
 }
 
-/// A particle collider's groups: a ball meets hulls, a hull meets every particle and the walls.
-fn particle_groups(ball: bool) -> InteractionGroups {
-    if ball {
-        InteractionGroups::new(BALLS, HULLS, InteractionTestMode::And)
-    } else {
-        InteractionGroups::new(HULLS, BALLS | HULLS | WALLS, InteractionTestMode::And)
-    }
-}
-
 /// A collider builder's shape and position scaled by `k` (walls are built in metres).
 fn scaled(b: ColliderBuilder, k: f64) -> Option<ColliderBuilder> {
     let sh = &b.shape;
@@ -253,8 +251,10 @@ fn build_class(c: &crate::scene::Class, k: f64) -> Result<DClass, EngineError> {
             what: format!("class \"{}\": its hull could not be scaled for detection", c.name),
         })?)
     };
+    let solid = shape.as_convex_polyhedron().filter(|_| !ball).map(|p| Arc::new(ConvexSolid::from_parry(p)));
     Ok(DClass {
         faces: manifolds::face_normals(&*shape),
+        solid,
         shape: detect,
         ball,
         material: c.material as u16,
@@ -385,17 +385,22 @@ impl Engine for DemEngine {
             let q = if n > 0.0 { np.orientation.map(|c| c / n) } else { [1.0, 0.0, 0.0, 0.0] };
             let v3 = |a: &[f64; 3]| V3::new(a[0], a[1], a[2]);
             let x = v3(&np.position_m);
-            let groups = particle_groups(c.ball);
             let slot = self.p.id.len();
-            let col = ColliderBuilder::new(c.shape.clone())
-                .position(pose(&x, &q, self.scale))
-                .user_data(slot as u128)
-                .collision_groups(groups)
-                .solver_groups(InteractionGroups::none())
-                .active_collision_types(ActiveCollisionTypes::all());
+            // A ball has no collider: every pair with a ball is the lists'.
+            let handle = if c.ball {
+                ColliderHandle::invalid()
+            } else {
+                let col = ColliderBuilder::new(c.shape.clone())
+                    .position(pose(&x, &q, self.scale))
+                    .user_data(slot as u128)
+                    .collision_groups(InteractionGroups::new(HULLS, HULLS | WALLS, InteractionTestMode::And))
+                    .solver_groups(InteractionGroups::none())
+                    .active_collision_types(ActiveCollisionTypes::all());
+                self.world.colliders.insert(col)
+            };
             let w = v3(&np.angular_velocity_rad_per_s);
             let p = &mut self.p;
-            p.collider.push(self.world.colliders.insert(col));
+            p.collider.push(handle);
             p.id.push(ParticleId(self.next_id));
             p.class.push(np.class);
             p.x.push(x);
@@ -515,7 +520,7 @@ impl Engine for DemEngine {
 
     fn memory_bytes(&self) -> usize {
         use std::mem::size_of;
-        let per = size_of::<Collider>() + 11 * 24 + size_of::<WallHistory>() + 16;
+        let per = 11 * 24 + size_of::<WallHistory>() + 16;
         // Every narrow-phase pair as held: the pair, its manifolds, their points and solver
         // contacts, and a separation record's boxed poses.
         let manifold = |m: &ContactManifold| {
@@ -530,7 +535,11 @@ impl Engine for DemEngine {
             .contact_pairs()
             .map(|pair| size_of::<ContactPair>() + pair.manifolds().iter().map(manifold).sum::<usize>())
             .sum();
-        self.p.id.len() * per + self.history.len() * (size_of::<(PairKey, History)>() + 8) + pairs + self.balls.bytes()
+        self.p.id.len() * per
+            + self.hulls * size_of::<Collider>()
+            + self.history.len() * (size_of::<(PairKey, History)>() + 8)
+            + pairs
+            + self.balls.bytes()
     }
 
     fn snapshot(&self) -> Result<Vec<u8>, EngineError> {
@@ -570,7 +579,7 @@ impl Engine for DemEngine {
         let lens = [p.class.len(), p.collider.len(), p.x.len(), p.v.len(), p.w.len(), p.l.len(), p.q.len()];
         if lens.iter().chain(&[p.f.len(), p.t.len(), p.wall_hist.len()]).any(|&l| l != n)
             || p.class.iter().any(|&c| c as usize >= self.classes.len())
-            || p.collider.iter().any(|h| world.colliders.get(*h).is_none())
+            || (0..n).any(|k| !self.classes[p.class[k] as usize].ball && world.colliders.get(p.collider[k]).is_none())
         {
             return Err(bad("particle classes or colliders do not fit the scene".into()));
         }
@@ -578,13 +587,13 @@ impl Engine for DemEngine {
         // The dispatcher and the detection-only switch are not part of the state.
         detection_settings(&mut self.world, self.dispatcher);
         self.p = p.into_owned();
-        // Ball pairs' springs go back to the balls' lists, the rest to the history map.
+        // The springs of pairs with a ball go back to the lists, the rest to the history map.
         let ball_ids: std::collections::HashSet<u64> = (0..self.p.id.len())
             .filter(|&k| self.classes[self.p.class[k] as usize].ball)
             .map(|k| self.p.id[k].0)
             .collect();
         let (of_balls, rest): (Vec<_>, Vec<_>) =
-            hist.into_iter().partition(|(k, _)| ball_ids.contains(&k.0) && ball_ids.contains(&k.1));
+            hist.into_iter().partition(|(k, _)| ball_ids.contains(&k.0) || ball_ids.contains(&k.1));
         self.balls.restore(of_balls.into_iter());
         self.hulls_detected = true;
         self.hulls = count_hulls(&self.p.class, &self.classes);
