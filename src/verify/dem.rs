@@ -39,7 +39,7 @@ pub(super) fn dem(s: &Scene, ps: &[NewParticle]) -> DemEngine {
 }
 
 /// Steps `e` `n` times, calling `each` after every step; returns the last frame.
-fn run(e: &mut dyn Engine, dt: f64, n: u64, mut each: impl FnMut(&Frame, &StepStats)) -> Frame {
+pub(super) fn run(e: &mut dyn Engine, dt: f64, n: u64, mut each: impl FnMut(&Frame, &StepStats)) -> Frame {
     let mut f = Frame::default();
     for _ in 0..n {
         let st = e.step(dt).unwrap_or_else(|err| panic!("verification run failed: {err}"));

@@ -1,12 +1,18 @@
-//! Verification of the energy an elastic collision of two hulls keeps under the rapier
-//! engine's DEM law: isolated pairs, each collision measured on its own, where the gas of
-//! [`super::dem::hull_gases`] sums a few hundred collisions and walls into one figure per run.
+//! Verification of isolated pairs under the rapier engine's DEM law, each collision measured on
+//! its own: the energy an elastic collision of two hulls keeps (where the gas of
+//! [`super::dem::hull_gases`] sums a few hundred collisions and walls into one figure per run),
+//! and a ball's contact with a hull (the nearest surface point, one point of the sphere law):
+//! its energy, its restitution and the pair's momentum.
 
-use super::dem::{circumradius, dem, on_rapier, one_contact, Contact, D};
-use super::harness::{particle, scene, Coeffs, SOFT, STEEL};
+use super::dem::{circumradius, dem, on_rapier, one_contact, run, Contact, D};
+use super::harness::{particle, scene, scene_file, Coeffs, SOFT, STEEL};
 use super::hulls::builtin_shape;
 use super::Check;
-use crate::scene::schema::TimeStep;
+use crate::engine::{Engine, Frame};
+use crate::scene::schema::{RollingModel, TimeStep};
+use crate::scene::{ClassShape, Scene};
+use crate::shape::Hull;
+use std::sync::Arc;
 
 /// Elastic (e = 1, μ = 0) collisions of two coke-a hulls, no gravity, `n` of them: random
 /// orientations, spins of up to 40 rad/s about each axis, approach at 1 m/s along x with
@@ -55,5 +61,139 @@ pub fn elastic_hull_pairs(n: usize) -> Vec<Check> {
         Check::abs(name("RMS energy change"), "-", 0.0, rms, 5e-3),
         Check::abs(name("worst energy change"), "-", 0.0, worst, 3e-2),
         Check::abs(name("pairs still touching after 0.05 s"), "-", 0.0, unfinished as f64, 0.5),
+    ]
+}
+
+/// A scene of balls of diameter D (class 0) and particles of `hull_d` (m, class 1), hulls of
+/// `hull` if given (else balls), on the rapier engine with the DEM law.
+fn ball_and_hull(c: Coeffs, hull: Option<Arc<Hull>>, hull_d: f64, dt: TimeStep) -> Scene {
+    let mut f = scene_file(SOFT, STEEL, D, c, vec![], [0.0; 3], dt);
+    let mut big = f.classes[0].clone();
+    (big.name, big.diameter) = ("hull".into(), hull_d);
+    f.classes.push(big);
+    let mut placed = f.particles[0].clone();
+    placed.class = "hull".into();
+    f.particles.push(placed);
+    let mut s = crate::scene::from_file(std::path::Path::new("<verify>"), f)
+        .unwrap_or_else(|e| panic!("verification scene is invalid: {e}"));
+    if let Some(h) = hull {
+        s.classes[1].shape = ClassShape::Hull(h);
+    }
+    on_rapier(s, None)
+}
+
+/// Elastic (e = 1, μ = 0) collisions of a ball of diameter D with a coke-a hull of 2 D, no
+/// gravity, `n` of them: random orientations of the hull, its spin up to 40 rad/s about each
+/// axis, the ball's approach at 1 m/s with sideways offsets up to the hull's size, so that it
+/// meets faces, edges and vertices. Each collision's relative change of the kinetic energy:
+/// mean, RMS and worst, and how many still touched after 0.05 s (none may).
+///
+/// The ball's one point is the hull's surface point nearest its centre, and its overlap the
+/// radius less the centre's distance to the hull: a distance to a convex solid, continuously
+/// differentiable outside it, so the elastic force is the gradient of its energy throughout
+/// and what is left is the integrator's error, of order (ω dt)² at the step used (0.05 T_R).
+/// Measured: mean -2.0e-7, RMS 1.1e-5, worst -4.4e-5 over the 184 of 200 that meet; tolerances
+/// 2e-6, 3e-5 and 1e-4 just above (the hull pairs' RMS is 300 times larger).
+pub fn elastic_ball_hull_pairs(n: usize) -> Vec<Check> {
+    let coke = builtin_shape("coke-a");
+    let s = ball_and_hull(Coeffs::ELASTIC, Some(coke.clone()), 2.0 * D, TimeStep::RayleighFraction(0.05));
+    let dt = s.dt_s;
+    let mut rng = rand_pcg::Pcg64::new(11, 0xa02bdbf7bb3c0a7);
+    let reach = 2.0 * circumradius(&coke);
+    let (mut changes, mut unfinished) = (vec![], 0);
+    for _ in 0..n {
+        let q = [(); 3].map(|_| crate::insert::random_orientation(&mut rng));
+        let mut hull = particle([0.0; 3], [0.0; 3], [40.0 * q[1][0], 40.0 * q[1][1], 40.0 * q[1][2]]);
+        (hull.class, hull.orientation) = (1, q[0]);
+        let side = [reach + 0.5 * D + 1e-4, 1.6 * D * q[2][1], 1.6 * D * q[2][2]];
+        let ball = particle(side, [-1.0, 0.0, 0.0], [40.0 * q[2][3], 0.0, 0.0]);
+        match one_contact(&mut dem(&s, &[ball, hull]), dt, 0.05) {
+            Contact::Parted { energy_change } => changes.push(energy_change),
+            Contact::Held => unfinished += 1,
+            Contact::Missed => {}
+        }
+    }
+    let k = changes.len();
+    let mean = changes.iter().sum::<f64>() / k as f64;
+    let rms = (changes.iter().map(|c| c * c).sum::<f64>() / k as f64).sqrt();
+    let worst = changes.iter().copied().fold(0.0f64, |w, c| if c.abs() > w.abs() { c } else { w });
+    let name = |what: &str| format!("rapier (DEM) {k} elastic collisions of a ball with a coke-a hull: {what}");
+    // Most offsets must hit: the statistics are over the collisions, not the misses.
+    assert!(k > n / 2, "only {k} of {n} balls met the hull");
+    vec![
+        Check::abs(name("mean energy change"), "-", 0.0, mean, 2e-6),
+        Check::abs(name("RMS energy change"), "-", 0.0, rms, 3e-5),
+        Check::abs(name("worst energy change"), "-", 0.0, worst, 1e-4),
+        Check::abs(name("pairs still touching after 0.05 s"), "-", 0.0, unfinished as f64, 0.5),
+    ]
+}
+
+/// A ball of diameter D striking the centre of a face of a cube of 2 D head-on at 1 m/s: one
+/// point on the line of centres (no lever arm, so the contact moves the mass m*), which is the
+/// sphere law, so the rebound is that of the same ball striking a ball of the cube's
+/// equivalent diameter and mass, to round-off (1e-9: the overlaps of the two pairs follow the
+/// same sequence from the same gap), and the input e within the sphere engine's restitution
+/// tolerance (0.01: the calibration's error at this step, 0.05 T_R, is 4e-3 at e = 0.2 on both).
+/// Then offset by half the cube's half-size, with friction and EPSD rolling resistance, so that
+/// the cube turns: the pair's linear and angular momentum change by round-off only, as for two
+/// hulls (1e-9 of m v and m v D; the cube's inertia is isotropic, so its angular momentum is
+/// I ω). CDT gives each body its own lever arm (model A), which does not conserve angular
+/// momentum between unequal bodies by design; EPSD's torques are equal and opposite.
+pub fn ball_on_cube(e_in: f64) -> Vec<Check> {
+    let c = Coeffs { e: e_in, mu: 0.5, mu_r: 0.1, rolling: RollingModel::Epsd };
+    let cube = builtin_shape("cube");
+    // Half the side, as the engine scales the file (the same gap as the balls' to round-off).
+    let half = cube.vertices.iter().map(|v| v.x - cube.centroid().x).fold(0.0, f64::max) * 2.0 * D
+        / cube.equivalent_diameter();
+    let dt_rule = TimeStep::RayleighFraction(0.05);
+    let (s, balls) = (ball_and_hull(c, Some(cube), 2.0 * D, dt_rule), ball_and_hull(c, None, 2.0 * D, dt_rule));
+    let dt = s.dt_s;
+    let pair = |offset: f64, big_half: f64| {
+        let mut big = particle([0.0; 3], [0.0; 3], [0.0; 3]);
+        big.class = 1;
+        [particle([big_half + 0.5 * D + 1e-4, offset, 0.0], [-1.0, 0.0, 0.0], [0.0; 3]), big]
+    };
+    let rebound = |s: &Scene, big_half: f64| {
+        let mut e = dem(s, &pair(0.0, big_half));
+        let mut f = Frame::default();
+        match one_contact(&mut e, dt, 0.05) {
+            Contact::Parted { .. } => {
+                e.frame(&mut f);
+                f.velocity_m_per_s[0][0] - f.velocity_m_per_s[1][0]
+            }
+            Contact::Held | Contact::Missed => f64::NAN,
+        }
+    };
+    let (on_cube, on_ball) = (rebound(&s, half), rebound(&balls, D));
+    let momentum = |f: &Frame| {
+        let (mut p, mut l) = (nalgebra::Vector3::zeros(), nalgebra::Vector3::zeros());
+        for i in 0..f.len() {
+            let v = nalgebra::Vector3::from(f.velocity_m_per_s[i]) * f.mass_kg[i];
+            p += v;
+            l += nalgebra::Vector3::from(f.position_m[i]).cross(&v)
+                + nalgebra::Vector3::from(f.angular_velocity_rad_per_s[i]) * f.inertia_kg_m2[i];
+        }
+        (p, l)
+    };
+    let mut e = dem(&s, &pair(0.5 * half, half));
+    let f0 = run(&mut e, dt, 1, |_, _| {});
+    let (p0, l0) = momentum(&f0);
+    let f1 = run(&mut e, dt, (0.01 / dt) as u64, |_, _| {});
+    let (p1, l1) = momentum(&f1);
+    let turned = f1.angular_velocity_rad_per_s[1].iter().map(|w| w.abs()).fold(0.0, f64::max);
+    assert!(turned > 1.0, "the offset impact should turn the cube");
+    let m = f1.mass_kg[0];
+    let name = |what: &str| format!("rapier (DEM) ball on a cube's face, e = {e_in}: {what}");
+    vec![
+        Check::abs(name("head-on rebound against a ball's of the same size"), "-", on_ball, on_cube, 1e-9),
+        Check::abs(name("restitution, head-on"), "-", e_in, on_cube, 0.01),
+        Check::abs(name("offset impact, change of momentum / (m v)"), "-", 0.0, (p1 - p0).norm() / m, 1e-9),
+        Check::abs(
+            name("offset impact, change of angular momentum / (m v D)"),
+            "-",
+            0.0,
+            (l1 - l0).norm() / (m * D),
+            1e-9,
+        ),
     ]
 }

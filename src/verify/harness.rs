@@ -43,6 +43,20 @@ pub fn scene(
     gravity: Vec3,
     dt: TimeStep,
 ) -> Scene {
+    let file = scene_file(grain, wall, diameter_m, c, walls, gravity, dt);
+    scene::from_file(Path::new("<verify>"), file).unwrap_or_else(|e| panic!("verification scene is invalid: {e}"))
+}
+
+/// The file of [`scene`], for a case that adds to it (a second class, say).
+pub fn scene_file(
+    grain: MaterialSpec,
+    wall: MaterialSpec,
+    diameter_m: f64,
+    c: Coeffs,
+    walls: Vec<WallSpec>,
+    gravity: Vec3,
+    dt: TimeStep,
+) -> SceneFile {
     let mut materials = BTreeMap::new();
     materials.insert("grain".to_string(), grain);
     materials.insert("wall".to_string(), wall);
@@ -53,7 +67,7 @@ pub fn scene(
         friction: c.mu,
         rolling_friction: c.mu_r,
     };
-    let file = SceneFile {
+    SceneFile {
         name: "verify".into(),
         seed: 1,
         engine: EngineChoice::Sphere,
@@ -83,8 +97,7 @@ pub fn scene(
         measure: MeasureSpec::default(),
         output: OutputSpec::default(),
         neighbor_skin: None,
-    };
-    scene::from_file(Path::new("<verify>"), file).unwrap_or_else(|e| panic!("verification scene is invalid: {e}"))
+    }
 }
 
 /// A floor plane at z = 0 of the wall material.

@@ -1,7 +1,7 @@
 //! `hopper-dem verify`: the sphere engine against analytic answers (Hertz impact, restitution,
 //! oblique impact, rolling resistance, Coulomb slip, incline, energy conservation, a bed at
 //! rest), the rapier engine's DEM law (`dem`: the same sphere scenes on both engines, and
-//! hulls; `dem_pairs`: elastic collisions of hull pairs) and its solver model (`hulls`),
+//! hulls; `dem_pairs`: isolated hull pairs and balls on hulls) and its solver model (`hulls`),
 //! printed as a table of expected, measured, error and tolerance.
 
 pub mod cases;
@@ -150,7 +150,12 @@ pub fn group(name: &str) -> Vec<Check> {
         "dem-rest" => dem::no_rocking(),
         "dem-gas" => dem::hull_gases(),
         "dem-impacts" => dem::elastic_hull_impacts(200),
-        "dem-pairs" => dem_pairs::elastic_hull_pairs(200),
+        "dem-pairs" => {
+            let mut v = dem_pairs::elastic_hull_pairs(200);
+            v.extend(dem_pairs::elastic_ball_hull_pairs(200));
+            v.extend([0.2, 0.5, 0.9].into_iter().flat_map(dem_pairs::ball_on_cube));
+            v
+        }
         _ => vec![],
     }
 }
