@@ -4,7 +4,21 @@ mod cli;
 
 fn main() -> std::process::ExitCode {
     fixed_mmap_threshold();
+    quiet_on_closed_pipe();
     cli::main()
+}
+
+/// Ends the process quietly, as other command-line tools do, when what reads its output
+/// closes the pipe (`hopper-dem run ... | head`): Rust ignores SIGPIPE, so a print to a closed
+/// pipe panicked with a backtrace. Output files are written before the report is printed, and
+/// the process writes to no other pipe or socket, so no work is lost.
+fn quiet_on_closed_pipe() {
+    #[cfg(all(target_os = "linux", target_env = "gnu"))]
+    // SAFETY: sets one signal's disposition to its default; called first in main, before any
+    // other thread exists.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
 }
 
 /// Makes glibc serve every allocation of 128 KiB or more from its own mapping, returned to the

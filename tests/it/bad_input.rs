@@ -59,3 +59,23 @@ fn a_write_that_fails_half_way_leaves_no_file_under_either_name() {
     assert!(!tmp.exists());
     assert_eq!(std::fs::read(&path).unwrap(), b"{}");
 }
+
+/// A reader that closes the pipe early (`hopper-dem check ... | head`) ends the process as
+/// other tools end, by SIGPIPE, without a panic and its backtrace on stderr.
+#[test]
+#[cfg(all(target_os = "linux", target_env = "gnu"))]
+fn a_closed_output_pipe_ends_the_process_without_a_panic() {
+    use std::os::unix::process::ExitStatusExt;
+    let mut child = exe()
+        .args(["check", &minimal()])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    // Closed before the child can have written: its first print meets a closed pipe.
+    drop(child.stdout.take());
+    let o = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!err.contains("panicked"), "{err}");
+    assert_eq!(o.status.signal(), Some(libc::SIGPIPE), "{:?}: {err}", o.status);
+}
