@@ -247,6 +247,19 @@ pub fn vertex_contact_duration() -> Check {
     )
 }
 
+/// Linear momentum (kg m/s) and angular momentum about the origin (kg m²/s) of a frame whose
+/// bodies have isotropic inertia (balls, cubes), so that a spin's angular momentum is I ω.
+pub(super) fn momentum(f: &Frame) -> (nalgebra::Vector3<f64>, nalgebra::Vector3<f64>) {
+    let (mut p, mut l) = (nalgebra::Vector3::zeros(), nalgebra::Vector3::zeros());
+    for i in 0..f.len() {
+        let v = nalgebra::Vector3::from(f.velocity_m_per_s[i]) * f.mass_kg[i];
+        p += v;
+        l += nalgebra::Vector3::from(f.position_m[i]).cross(&v)
+            + nalgebra::Vector3::from(f.angular_velocity_rad_per_s[i]) * f.inertia_kg_m2[i];
+    }
+    (p, l)
+}
+
 /// Two cubes meeting face to face at 1 m/s each, aligned: the relative rebound against e, as
 /// for the plate (0.02). Offset sideways by a fifth of their size, so that the impact turns
 /// them: linear and angular momentum of the pair, which the law conserves to round-off (the
@@ -271,17 +284,6 @@ pub fn cube_pair(e_in: f64) -> Vec<Check> {
     let rebound = f.velocity_m_per_s[1][0] - f.velocity_m_per_s[0][0];
     let mut e = dem(&s, &pair(0.2 * D));
     let f0 = run(&mut e, dt, 1, |_, _| {});
-    // A cube's inertia is isotropic, so its spin's angular momentum is I ω.
-    let momentum = |f: &Frame| {
-        let (mut p, mut l) = (nalgebra::Vector3::zeros(), nalgebra::Vector3::zeros());
-        for i in 0..f.len() {
-            let v = nalgebra::Vector3::from(f.velocity_m_per_s[i]) * f.mass_kg[i];
-            p += v;
-            l += nalgebra::Vector3::from(f.position_m[i]).cross(&v)
-                + nalgebra::Vector3::from(f.angular_velocity_rad_per_s[i]) * f.inertia_kg_m2[i];
-        }
-        (p, l)
-    };
     let (p0, l0) = momentum(&f0);
     let f1 = run(&mut e, dt, steps, |_, _| {});
     let (p1, l1) = momentum(&f1);

@@ -4,7 +4,7 @@
 //! and a ball's contact with a hull (the nearest surface point, one point of the sphere law):
 //! its energy, its restitution and the pair's momentum.
 
-use super::dem::{circumradius, dem, on_rapier, one_contact, run, Contact, D};
+use super::dem::{circumradius, dem, momentum, on_rapier, one_contact, run, Contact, D};
 use super::harness::{particle, scene, scene_file, Coeffs, SOFT, STEEL};
 use super::hulls::builtin_shape;
 use super::Check;
@@ -36,7 +36,7 @@ pub fn elastic_hull_pairs(n: usize) -> Vec<Check> {
     let s = on_rapier(base, Some(coke.clone()));
     let mut rng = rand_pcg::Pcg64::new(7, 0xa02bdbf7bb3c0a7);
     let reach = circumradius(&coke);
-    let (mut changes, mut unfinished) = (vec![], 0);
+    let mut tally = Tally::default();
     for _ in 0..n {
         let q = [(); 4].map(|_| crate::insert::random_orientation(&mut rng));
         let spin = |r: &[f64; 4], k: usize| [40.0 * r[k % 4], 40.0 * r[(k + 1) % 4], 40.0 * r[(k + 2) % 4]];
@@ -45,23 +45,45 @@ pub fn elastic_hull_pairs(n: usize) -> Vec<Check> {
         let side = [2.0 * reach + 1e-4, 0.4 * D * q[2][1], 0.4 * D * q[2][2]];
         let mut b = particle(side, [-0.5, 0.0, 0.0], spin(&q[3], 1));
         b.orientation = q[1];
-        match one_contact(&mut dem(&s, &[a, b]), dt, 0.05) {
-            Contact::Parted { energy_change } => changes.push(energy_change),
-            Contact::Held => unfinished += 1,
+        tally.add(one_contact(&mut dem(&s, &[a, b]), dt, 0.05));
+    }
+    tally.checks("two coke-a hulls", [1e-3, 5e-3, 3e-2])
+}
+
+/// How a set of isolated elastic collisions ended.
+#[derive(Default)]
+struct Tally {
+    /// Relative energy change of each collision that parted.
+    changes: Vec<f64>,
+    /// Collisions still touching at the end.
+    unfinished: usize,
+}
+
+impl Tally {
+    fn add(&mut self, c: Contact) {
+        match c {
+            Contact::Parted { energy_change } => self.changes.push(energy_change),
+            Contact::Held => self.unfinished += 1,
             Contact::Missed => {}
         }
     }
-    let k = changes.len();
-    let mean = changes.iter().sum::<f64>() / k as f64;
-    let rms = (changes.iter().map(|c| c * c).sum::<f64>() / k as f64).sqrt();
-    let worst = changes.iter().copied().fold(0.0f64, |w, c| if c.abs() > w.abs() { c } else { w });
-    let name = |what: &str| format!("rapier (DEM) {k} elastic collisions of two coke-a hulls: {what}");
-    vec![
-        Check::abs(name("mean energy change"), "-", 0.0, mean, 1e-3),
-        Check::abs(name("RMS energy change"), "-", 0.0, rms, 5e-3),
-        Check::abs(name("worst energy change"), "-", 0.0, worst, 3e-2),
-        Check::abs(name("pairs still touching after 0.05 s"), "-", 0.0, unfinished as f64, 0.5),
-    ]
+
+    /// The mean, RMS and worst energy change of the collisions of `what` within `tol`, and
+    /// none still touching.
+    fn checks(&self, what: &str, tol: [f64; 3]) -> Vec<Check> {
+        let c = &self.changes;
+        let k = c.len();
+        let mean = c.iter().sum::<f64>() / k as f64;
+        let rms = (c.iter().map(|c| c * c).sum::<f64>() / k as f64).sqrt();
+        let worst = c.iter().copied().fold(0.0f64, |w, c| if c.abs() > w.abs() { c } else { w });
+        let name = |m: &str| format!("rapier (DEM) {k} elastic collisions of {what}: {m}");
+        vec![
+            Check::abs(name("mean energy change"), "-", 0.0, mean, tol[0]),
+            Check::abs(name("RMS energy change"), "-", 0.0, rms, tol[1]),
+            Check::abs(name("worst energy change"), "-", 0.0, worst, tol[2]),
+            Check::abs(name("pairs still touching after 0.05 s"), "-", 0.0, self.unfinished as f64, 0.5),
+        ]
+    }
 }
 
 /// A scene of balls of diameter D (class 0) and particles of `hull_d` (m, class 1), hulls of
@@ -100,32 +122,18 @@ pub fn elastic_ball_hull_pairs(n: usize) -> Vec<Check> {
     let dt = s.dt_s;
     let mut rng = rand_pcg::Pcg64::new(11, 0xa02bdbf7bb3c0a7);
     let reach = 2.0 * circumradius(&coke);
-    let (mut changes, mut unfinished) = (vec![], 0);
+    let mut tally = Tally::default();
     for _ in 0..n {
         let q = [(); 3].map(|_| crate::insert::random_orientation(&mut rng));
         let mut hull = particle([0.0; 3], [0.0; 3], [40.0 * q[1][0], 40.0 * q[1][1], 40.0 * q[1][2]]);
         (hull.class, hull.orientation) = (1, q[0]);
         let side = [reach + 0.5 * D + 1e-4, 1.6 * D * q[2][1], 1.6 * D * q[2][2]];
         let ball = particle(side, [-1.0, 0.0, 0.0], [40.0 * q[2][3], 0.0, 0.0]);
-        match one_contact(&mut dem(&s, &[ball, hull]), dt, 0.05) {
-            Contact::Parted { energy_change } => changes.push(energy_change),
-            Contact::Held => unfinished += 1,
-            Contact::Missed => {}
-        }
+        tally.add(one_contact(&mut dem(&s, &[ball, hull]), dt, 0.05));
     }
-    let k = changes.len();
-    let mean = changes.iter().sum::<f64>() / k as f64;
-    let rms = (changes.iter().map(|c| c * c).sum::<f64>() / k as f64).sqrt();
-    let worst = changes.iter().copied().fold(0.0f64, |w, c| if c.abs() > w.abs() { c } else { w });
-    let name = |what: &str| format!("rapier (DEM) {k} elastic collisions of a ball with a coke-a hull: {what}");
     // Most offsets must hit: the statistics are over the collisions, not the misses.
-    assert!(k > n / 2, "only {k} of {n} balls met the hull");
-    vec![
-        Check::abs(name("mean energy change"), "-", 0.0, mean, 2e-6),
-        Check::abs(name("RMS energy change"), "-", 0.0, rms, 3e-5),
-        Check::abs(name("worst energy change"), "-", 0.0, worst, 1e-4),
-        Check::abs(name("pairs still touching after 0.05 s"), "-", 0.0, unfinished as f64, 0.5),
-    ]
+    assert!(tally.changes.len() > n / 2, "only {} of {n} balls met the hull", tally.changes.len());
+    tally.checks("a ball with a coke-a hull", [2e-6, 3e-5, 1e-4])
 }
 
 /// A ball of diameter D striking the centre of a face of a cube of 2 D head-on at 1 m/s: one
@@ -165,16 +173,6 @@ pub fn ball_on_cube(e_in: f64) -> Vec<Check> {
         }
     };
     let (on_cube, on_ball) = (rebound(&s, half), rebound(&balls, D));
-    let momentum = |f: &Frame| {
-        let (mut p, mut l) = (nalgebra::Vector3::zeros(), nalgebra::Vector3::zeros());
-        for i in 0..f.len() {
-            let v = nalgebra::Vector3::from(f.velocity_m_per_s[i]) * f.mass_kg[i];
-            p += v;
-            l += nalgebra::Vector3::from(f.position_m[i]).cross(&v)
-                + nalgebra::Vector3::from(f.angular_velocity_rad_per_s[i]) * f.inertia_kg_m2[i];
-        }
-        (p, l)
-    };
     let mut e = dem(&s, &pair(0.5 * half, half));
     let f0 = run(&mut e, dt, 1, |_, _| {});
     let (p0, l0) = momentum(&f0);
