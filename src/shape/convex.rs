@@ -142,13 +142,14 @@ impl ConvexSolid {
             return Some(Closest { distance_m: top, normal: f.normal, point: on_top });
         }
         let mut best: Option<(f64, V3)> = None;
-        for f in &self.faces {
+        for (k, f) in self.faces.iter().enumerate() {
             let d = f.normal.dot(c) - f.offset_m;
             if d <= 0.0 {
                 continue;
             }
             let on_plane = c - f.normal * d;
-            if self.within(f, &on_plane) {
+            // The top face's outline was tested above; its edges are still candidates.
+            if k != top_k && self.within(f, &on_plane) {
                 return Some(Closest { distance_m: d, normal: f.normal, point: on_plane });
             }
             for (a, b) in self.edges(f) {

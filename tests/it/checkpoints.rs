@@ -86,13 +86,20 @@ fn sphere_hopper_resumed_twice_ends_bit_identical_to_the_straight_run() {
     assert_eq!(checkpoint::list(&dir).len(), checkpoint::KEEP);
 }
 
+/// Scene `name` run straight, and run again into folder `dir` until interrupted at `stop_at_s`
+/// (s simulated) and resumed from its newest checkpoint, both on one thread.
+fn straight_and_resumed(name: &str, dir: &str, stop_at_s: f64) -> (Outcome, Outcome) {
+    let s = load(name);
+    let straight = one_thread(|| run(&s, &opts(None, None, None))).unwrap_or_else(|e| panic!("{e}"));
+    let dir = fresh_dir(dir);
+    expect_interrupted(one_thread(|| run(&s, &opts(Some(&dir), None, Some(stop_at_s)))));
+    let resumed = resume_latest(&dir, None).unwrap_or_else(|e| panic!("{e}"));
+    (straight, resumed)
+}
+
 #[test]
 fn rapier_bed_resumed_ends_bit_identical_to_the_straight_run() {
-    let s = load("small-bed-hulls.ron");
-    let straight = one_thread(|| run(&s, &opts(None, None, None))).unwrap_or_else(|e| panic!("{e}"));
-    let dir = fresh_dir("ckpt-rapier-bed");
-    expect_interrupted(one_thread(|| run(&s, &opts(Some(&dir), None, Some(0.02)))));
-    let resumed = resume_latest(&dir, None).unwrap_or_else(|e| panic!("{e}"));
+    let (straight, resumed) = straight_and_resumed("small-bed-hulls.ron", "ckpt-rapier-bed", 0.02);
     assert!(straight.frame.len() > 100);
     assert_eq!(fingerprint(&straight), fingerprint(&resumed));
 }
@@ -101,11 +108,7 @@ fn rapier_bed_resumed_ends_bit_identical_to_the_straight_run() {
 /// and narrow phase) and every contact's springs, so a resumed run is the straight run.
 #[test]
 fn rapier_dem_bed_resumed_ends_bit_identical_to_the_straight_run() {
-    let s = load("small-bed-hulls-dem.ron");
-    let straight = one_thread(|| run(&s, &opts(None, None, None))).unwrap_or_else(|e| panic!("{e}"));
-    let dir = fresh_dir("ckpt-rapier-dem-bed");
-    expect_interrupted(one_thread(|| run(&s, &opts(Some(&dir), None, Some(0.01)))));
-    let resumed = resume_latest(&dir, None).unwrap_or_else(|e| panic!("{e}"));
+    let (straight, resumed) = straight_and_resumed("small-bed-hulls-dem.ron", "ckpt-rapier-dem-bed", 0.01);
     assert!(straight.frame.len() > 100);
     assert_eq!(fingerprint(&straight), fingerprint(&resumed));
 }
@@ -115,11 +118,7 @@ fn rapier_dem_bed_resumed_ends_bit_identical_to_the_straight_run() {
 /// the pour, 0.08 s) goes on as the straight run.
 #[test]
 fn rapier_dem_balls_on_hulls_resumed_end_bit_identical_to_the_straight_run() {
-    let s = load("small-pour-mixed-dem.ron");
-    let straight = one_thread(|| run(&s, &opts(None, None, None))).unwrap_or_else(|e| panic!("{e}"));
-    let dir = fresh_dir("ckpt-rapier-dem-mixed");
-    expect_interrupted(one_thread(|| run(&s, &opts(Some(&dir), None, Some(0.08)))));
-    let resumed = resume_latest(&dir, None).unwrap_or_else(|e| panic!("{e}"));
+    let (straight, resumed) = straight_and_resumed("small-pour-mixed-dem.ron", "ckpt-rapier-dem-mixed", 0.08);
     assert_eq!(straight.frame.len(), 264);
     assert_eq!(fingerprint(&straight), fingerprint(&resumed));
 }
