@@ -6,6 +6,7 @@
 //! only its own particles or pairs; reductions are summed in block order. Results are
 //! therefore bit-identical for any thread count, and from run to run.
 
+pub(crate) mod batch;
 mod lanes;
 pub(crate) mod neighbors;
 mod pairs;

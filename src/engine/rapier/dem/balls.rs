@@ -17,10 +17,15 @@
 //! built. A rebuild with the same balls carries the springs by index (the lists' merge); after
 //! particles were inserted, removed or restored, by the pair's ids: a restored run, which
 //! builds the lists afresh from the saved springs, goes on bit for bit.
+//!
+//! Pairs of two balls go through the sphere engine's lane kernel, four contacts at a time
+//! ([`crate::engine::sphere::batch`]), as on the sphere engine; under EPSD rolling, whose
+//! rolling spring the lane kernel lacks, through the scalar kernel. Both give the same bits.
 
 use super::{DClass, DemEngine, PairKey, Parts};
+use crate::engine::sphere::batch::{evaluate_batch, in_lanes, BallContact, BallResult};
 use crate::engine::sphere::neighbors::{block_starts, split_at_ends, PairLists};
-use crate::material::contact::{evaluate, ContactOut, Kin, Springs};
+use crate::material::contact::{evaluate, ContactOut, Kin, PairConst, Springs};
 use crate::material::manifold::{self, History, Point};
 use crate::math::V3;
 use rayon::prelude::*;
@@ -62,6 +67,70 @@ pub(super) struct BallPairs {
     skin_m: f64,
     /// Builds so far.
     builds: u64,
+    /// Each block of owners' buffers of the last evaluation.
+    blocks: Vec<BlockBuffers>,
+}
+
+/// One block of owners' touching pairs and its contacts for the lane kernel.
+#[derive(Debug, Default)]
+struct BlockBuffers {
+    /// The block's touching pairs, in (owner, partner) order.
+    hits: Vec<BallHit>,
+    /// (hit, pair within the block) of each contact in `batch`.
+    lanes: Vec<(u32, u32)>,
+    /// Touching pairs of two balls for the lane kernel.
+    batch: Vec<BallContact>,
+    /// Their results.
+    results: Vec<BallResult>,
+}
+
+/// No force and no torques: a hit whose contact the lane kernel has yet to evaluate.
+const NO_FORCE: ContactOut =
+    ContactOut { f: V3::new(0.0, 0.0, 0.0), ti: V3::new(0.0, 0.0, 0.0), tj: V3::new(0.0, 0.0, 0.0) };
+
+/// What the lane kernel's pairs are read from: the particles, their classes and the pair
+/// constants (`consts[class_i * n_class + class_j]`), and the step, s.
+pub(super) struct BallsView<'a> {
+    /// The particles.
+    pub p: &'a Parts,
+    /// Their classes.
+    pub classes: &'a [DClass],
+    /// Pair constants by classes.
+    pub consts: &'a [PairConst],
+    /// Classes.
+    pub n_class: usize,
+    /// Step, s.
+    pub dt: f64,
+}
+
+impl BallsView<'_> {
+    /// The index of the pair constants of listed particles `i` (the owner) and `j` if they are
+    /// two balls whose law the lane kernel has ([`in_lanes`]): a lane pair.
+    fn lane_pair(&self, i: usize, j: usize) -> Option<u32> {
+        let (ci, cj) = (self.p.class[i] as usize, self.p.class[j] as usize);
+        let konst = ci * self.n_class + cj;
+        (self.classes[ci].ball && self.classes[cj].ball && in_lanes(&self.consts[konst])).then_some(konst as u32)
+    }
+
+    /// The lane kernel's contact of lane pair `i` (the owner) and `j` (constants `konst`), with
+    /// spring `xi`, if they touch (the test of [`DemEngine::ball_pair`]).
+    fn touching(&self, i: usize, j: usize, konst: u32, xi: [f64; 3]) -> Option<BallContact> {
+        let p = self.p;
+        let (ri, rj) = (self.classes[p.class[i] as usize].radius_m, self.classes[p.class[j] as usize].radius_m);
+        let d = p.x[j] - p.x[i];
+        let rs = ri + rj;
+        (d.norm_squared() < rs * rs).then_some(BallContact {
+            d,
+            vi: p.v[i],
+            wi: p.w[i],
+            vj: p.v[j],
+            wj: p.w[j],
+            xi,
+            ri,
+            rj,
+            konst,
+        })
+    }
 }
 
 impl BallPairs {
@@ -130,13 +199,15 @@ impl BallPairs {
         self.slots.iter().map(|&s| reach(&classes[p.class[s as usize] as usize])).collect()
     }
 
-    /// Evaluates every listed pair by `eval(owner slot, partner slot, springs)`, which returns
-    /// the contact and its overlap ratio if the pair touches (advancing the springs) and `None`
-    /// otherwise; a pair not touching has its springs cleared. Owners go in parallel blocks;
-    /// the touching pairs come back in `hits`, in (owner, partner) order (the buffer is reused
-    /// from step to step: allocated afresh, it would be mapped and zeroed by the system at every
-    /// step).
-    pub fn evaluate<F>(&mut self, eval: F, hits: &mut Vec<BallHit>)
+    /// Evaluates every listed pair: two balls whose law is in the lane kernel by
+    /// [`evaluate_batch`] (the sphere engine's kernel, four contacts at a time), every other pair
+    /// by `eval(owner slot, partner slot, springs)`, which returns the contact and its overlap
+    /// ratio if the pair touches (advancing the springs) and `None` otherwise. A pair not
+    /// touching has its springs cleared. Owners go in parallel blocks; the touching pairs are
+    /// then [`BallPairs::hits`], in (owner, partner) order. Each block's buffers are kept from
+    /// step to step: allocated afresh, they would be mapped and zeroed by the system at every
+    /// step.
+    pub fn evaluate<F>(&mut self, on: &BallsView, eval: F)
     where
         F: Fn(usize, usize, Springs) -> Option<(ContactOut, f64)> + Sync,
     {
@@ -147,32 +218,52 @@ impl BallPairs {
         let xi_b = split_at_ends(&mut l.xi, &bounds);
         let th_b = split_at_ends(&mut l.theta, &bounds);
         let act_b = split_at_ends(&mut l.active, &bounds);
-        let blocks: Vec<Vec<BallHit>> = xi_b
-            .into_par_iter()
-            .zip(th_b)
-            .zip(act_b)
-            .enumerate()
-            .map(|(blk, ((xi, theta), active))| {
-                let mut hits = vec![];
+        self.blocks.resize_with(owners.len().saturating_sub(1), Default::default);
+        self.blocks.par_iter_mut().zip(xi_b).zip(th_b).zip(act_b).enumerate().for_each(
+            |(blk, (((buf, xi), theta), active))| {
+                buf.hits.clear();
+                buf.lanes.clear();
+                buf.batch.clear();
                 for b in owners[blk]..owners[blk + 1] {
                     let i = slots[b] as usize;
                     for q in start[b] as usize..start[b + 1] as usize {
                         let k = q - bounds[blk];
                         let jj = slots[j[q] as usize] as usize;
+                        if let Some(konst) = on.lane_pair(i, jj) {
+                            match on.touching(i, jj, konst, xi[k]) {
+                                Some(c) => {
+                                    // The contact goes to the batch; its hit waits for it.
+                                    active[k] = true;
+                                    buf.lanes.push((buf.hits.len() as u32, k as u32));
+                                    buf.batch.push(c);
+                                    buf.hits.push(BallHit { i, j: jj, c: NO_FORCE, ratio: 0.0 });
+                                }
+                                None => (xi[k], theta[k], active[k]) = ([0.0; 3], [0.0; 3], false),
+                            }
+                            continue;
+                        }
                         match eval(i, jj, Springs { xi: &mut xi[k], theta: &mut theta[k] }) {
                             Some((c, ratio)) => {
                                 active[k] = true;
-                                hits.push(BallHit { i, j: jj, c, ratio });
+                                buf.hits.push(BallHit { i, j: jj, c, ratio });
                             }
                             None => (xi[k], theta[k], active[k]) = ([0.0; 3], [0.0; 3], false),
                         }
                     }
                 }
-                hits
-            })
-            .collect();
-        hits.clear();
-        blocks.into_iter().for_each(|b| hits.extend(b));
+                evaluate_batch(&buf.batch, on.consts, on.dt, &mut buf.results);
+                for ((&(h, k), r), c) in buf.lanes.iter().zip(&buf.results).zip(&buf.batch) {
+                    let hit = &mut buf.hits[h as usize];
+                    (hit.c, hit.ratio) = (r.c, r.overlap_m / (2.0 * c.ri.min(c.rj)));
+                    xi[k as usize] = r.xi;
+                }
+            },
+        );
+    }
+
+    /// The touching pairs of the last [`BallPairs::evaluate`], in (owner, partner) order.
+    pub fn hits(&self) -> impl Iterator<Item = &BallHit> + '_ {
+        self.blocks.iter().flat_map(|b| &b.hits)
     }
 
     /// The springs of the pairs touching at the last evaluation (and those a restore handed
@@ -210,7 +301,21 @@ impl BallPairs {
 
     /// Bytes held, for memory reports.
     pub fn bytes(&self) -> usize {
-        self.lists.bytes() + self.slots.capacity() * 4 + self.ids.capacity() * 8 + self.built_at.capacity() * 24
+        let blocks: usize = self
+            .blocks
+            .iter()
+            .map(|b| {
+                b.hits.capacity() * size_of::<BallHit>()
+                    + b.lanes.capacity() * 8
+                    + b.batch.capacity() * size_of::<BallContact>()
+                    + b.results.capacity() * size_of::<BallResult>()
+            })
+            .sum();
+        self.lists.bytes()
+            + self.slots.capacity() * 4
+            + self.ids.capacity() * 8
+            + self.built_at.capacity() * 24
+            + blocks
     }
 }
 
@@ -269,7 +374,8 @@ impl DemEngine {
     }
 
     /// The contact of balls `i` (the owner) and `j` with springs `springs`, the sphere engine's
-    /// from the centres, and its overlap over the smaller diameter, if they touch.
+    /// from the centres, and its overlap over the smaller diameter, if they touch: the scalar
+    /// kernel, for the pairs the lane kernel does not take (EPSD rolling).
     fn ball_pair(&self, i: usize, j: usize, springs: Springs, dt: f64) -> Option<(ContactOut, f64)> {
         let p = &self.p;
         let (ci, cj) = (&self.classes[p.class[i] as usize], &self.classes[p.class[j] as usize]);
@@ -289,131 +395,5 @@ impl DemEngine {
 }
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-    use crate::engine::motion::Inertia;
-    use crate::engine::ParticleId;
-    use rapier3d_f64::prelude::SharedShape;
-
-    fn class(radius_m: f64, ball: bool) -> DClass {
-        DClass {
-            shape: SharedShape::ball(1.0),
-            faces: vec![],
-            solid: None,
-            ball,
-            material: 0,
-            radius_m,
-            mass_kg: 1.0,
-            inertia: Inertia { moments_kg_m2: V3::repeat(1.0), axes: nalgebra::UnitQuaternion::identity() },
-            ball_inertia_kg_m2: 1.0,
-        }
-    }
-
-    /// Touching pairs with a ball (slot pairs, owner first) by testing every pair.
-    fn touching_brute(p: &Parts, classes: &[DClass]) -> Vec<(usize, usize)> {
-        let mut out = vec![];
-        for i in 0..p.id.len() {
-            for j in 0..p.id.len() {
-                let (ci, cj) = (&classes[p.class[i] as usize], &classes[p.class[j] as usize]);
-                let owns = ci.radius_m > cj.radius_m || (ci.radius_m == cj.radius_m && p.id[i].0 < p.id[j].0);
-                let rs = ci.radius_m + cj.radius_m;
-                if i != j && (ci.ball || cj.ball) && owns && (p.x[j] - p.x[i]).norm_squared() < rs * rs {
-                    out.push((i, j));
-                }
-            }
-        }
-        out.sort_unstable();
-        out
-    }
-
-    /// Balls of two sizes and hulls (here spheres of their class's radius: the lists list a
-    /// hull by its bounding sphere) jiggle and drift through a box for 400 steps, with
-    /// particles removed and added and the springs saved and restored on the way: at every step
-    /// the lists give exactly the touching pairs with a ball that testing every pair gives, and
-    /// each touching pair's springs have seen every step of its contact.
-    #[test]
-    fn the_lists_hold_every_touching_pair_at_every_step() {
-        let classes = [class(1.0e-3, true), class(2.5e-3, true), class(2.0e-3, false)];
-        let mut rng = rand_pcg::Pcg64::new(7, 0xa02bdbf7bb3c0a7);
-        use rand::Rng;
-        let mut p = Parts::default();
-        let mut next_id = 0;
-        let add = |p: &mut Parts, rng: &mut rand_pcg::Pcg64, next_id: &mut u64| {
-            p.id.push(ParticleId(*next_id));
-            *next_id += 1;
-            p.class.push(rng.random_range(0..3u16));
-            p.x.push(V3::new(rng.random::<f64>(), rng.random::<f64>(), rng.random::<f64>()) * 0.02);
-            p.v.push(V3::new(rng.random::<f64>() - 0.5, rng.random::<f64>() - 0.5, rng.random::<f64>() - 0.5) * 0.4);
-        };
-        for _ in 0..300 {
-            add(&mut p, &mut rng, &mut next_id);
-        }
-        let mut pairs = BallPairs::new(1.0e-3);
-        let (mut touching_seen, mut longest) = (0, 0.0f64);
-        let mut streak: HashMap<PairKey, f64> = HashMap::new();
-        let mut hits = vec![];
-        for step in 0..400 {
-            for k in 0..p.id.len() {
-                let jiggle = V3::new(rng.random::<f64>() - 0.5, rng.random::<f64>() - 0.5, rng.random::<f64>() - 0.5);
-                let v = p.v[k];
-                p.x[k] += v * 1.0e-4 + jiggle * 2.0e-5;
-            }
-            if step % 97 == 50 {
-                let keep: Vec<bool> = (0..p.id.len()).map(|k| k % 7 != 3).collect();
-                let mut it = keep.iter();
-                p.id.retain(|_| *it.next().unwrap());
-                for v in [&mut p.x, &mut p.v] {
-                    let mut it = keep.iter();
-                    v.retain(|_| *it.next().unwrap());
-                }
-                let mut it = keep.iter();
-                p.class.retain(|_| *it.next().unwrap());
-                for _ in 0..20 {
-                    add(&mut p, &mut rng, &mut next_id);
-                }
-                pairs.invalidate();
-            }
-            pairs.refresh(&p, &classes);
-            let rs = |a: usize, b: usize| classes[p.class[a] as usize].radius_m + classes[p.class[b] as usize].radius_m;
-            let with_ball = |a: usize, b: usize| classes[p.class[a] as usize].ball || classes[p.class[b] as usize].ball;
-            // Each touching pair's spring counts the steps it has touched without a break (pairs
-            // of hulls are listed too, and passed over, as the engine passes them to Rapier).
-            pairs.evaluate(
-                |i, j, s| {
-                    (with_ball(i, j) && (p.x[j] - p.x[i]).norm_squared() < rs(i, j).powi(2)).then(|| {
-                        s.xi[0] += 1.0;
-                        s.theta[2] -= 1.0;
-                        (ContactOut { f: V3::zeros(), ti: V3::zeros(), tj: V3::zeros() }, 0.0)
-                    })
-                },
-                &mut hits,
-            );
-            let mut found: Vec<(usize, usize)> = hits.iter().map(|h| (h.i, h.j)).collect();
-            assert!(found.windows(2).all(|w| w[0] < w[1]), "step {step}: hits not in (owner, partner) order");
-            found.sort_unstable();
-            let expected = touching_brute(&p, &classes);
-            assert_eq!(found, expected, "step {step}");
-            touching_seen += expected.len();
-            let key = |(i, j): (usize, usize)| (p.id[i].0, p.id[j].0);
-            streak = expected.iter().map(|&ij| (key(ij), streak.get(&key(ij)).unwrap_or(&0.0) + 1.0)).collect();
-            let held: HashMap<PairKey, History> = pairs.histories().collect();
-            assert_eq!(held.len(), streak.len(), "step {step}");
-            for (k, n) in &streak {
-                let h = held.get(k).unwrap_or_else(|| panic!("step {step}: no springs for {k:?}"));
-                assert_eq!((h.xi[0][0], h.theta[2]), (*n, -*n), "step {step}, pair {k:?}");
-                longest = longest.max(*n);
-            }
-            // A checkpoint and restore now and then: the springs come back by ids.
-            if step % 61 == 30 {
-                let saved: Vec<(PairKey, History)> = pairs.histories().collect();
-                pairs.restore(saved.into_iter());
-                pairs.invalidate();
-            }
-        }
-        // The test means something only if pairs touched and the lists were rebuilt on the way.
-        // Rebuilt by motion too, not only after the removals (4 of them).
-        assert!(touching_seen > 1000 && pairs.builds > 8, "{touching_seen} touching, {} builds", pairs.builds);
-        // And springs were carried through rebuilds, removals and restores.
-        assert!(longest > 100.0, "longest contact {longest} steps");
-    }
-}
+#[path = "balls_tests.rs"]
+mod tests;

@@ -2,7 +2,7 @@
 //! contact forces (balls on walls, every pair of the narrow phase, hulls on wall pieces), the
 //! closing half kick and the stability checks.
 
-use super::balls::BallHit;
+use super::balls::{BallHit, BallsView};
 use super::manifolds::{penetrating_points, to_v3, Body};
 use super::{pose, DemEngine, Histories, PairKey, WALL_BIT};
 use crate::engine::motion::{angular_velocity, drift_rotation, integrate_orientation, inverse_inertia};
@@ -319,14 +319,14 @@ impl DemEngine {
         keyed.sort_unstable_by_key(|k| k.0);
         let pairs: Vec<&ContactPair> = keyed.into_iter().map(|k| k.1).collect();
         // Pairs with a ball first, in (owner, partner) order, then the narrow phase's.
-        let (mut balls, mut touching) = (std::mem::take(&mut self.balls), std::mem::take(&mut self.ball_hits));
-        balls.evaluate(|i, j, springs| self.listed_pair(i, j, springs, dt), &mut touching);
-        self.balls = balls;
+        let mut balls = std::mem::take(&mut self.balls);
+        let on = BallsView { p: &self.p, classes: &self.classes, consts: &self.pair_consts, n_class: self.n_class, dt };
+        balls.evaluate(&on, |i, j, springs| self.listed_pair(i, j, springs, dt));
         let out: Vec<Contribution> = pairs.par_iter().map(|pair| self.contribution(pair, dt)).collect();
         let mut next = Histories::with_capacity_and_hasher(self.history.len(), Default::default());
         let (mut count, mut worst, mut on_walls) = (0, Worst::default(), vec![]);
         let p = &mut self.p;
-        for &BallHit { i, j, c, ratio } in &touching {
+        for &BallHit { i, j, c, ratio } in balls.hits() {
             p.f[i] += c.f;
             p.t[i] += c.ti;
             p.f[j] -= c.f;
@@ -334,7 +334,7 @@ impl DemEngine {
             count += 1;
             worst.note(ratio, i, j as i64);
         }
-        self.ball_hits = touching;
+        self.balls = balls;
         for c in out {
             match c {
                 Contribution::None => {}

@@ -15,7 +15,8 @@
 //! - Balls never reach Rapier (they have no collider): Verlet lists over the balls, and the
 //!   hulls when the scene holds both, find every pair with a ball ([`balls`]), with the pair's
 //!   springs kept in those lists. Ball pairs get the sphere kernel
-//!   ([`crate::material::contact::evaluate`]) from the centres, as on the sphere engine; a ball
+//!   ([`crate::material::contact::evaluate`], four at a time in the sphere engine's lane
+//!   kernel) from the centres, as on the sphere engine; a ball
 //!   on a hull gets the one point of the hull's surface nearest its centre
 //!   ([`crate::shape::convex::ConvexSolid::closest`], exact, no GJK) and the polyhedral law with
 //!   that point, which is the sphere law with the hull's lever arm. Balls meet walls through
@@ -171,8 +172,6 @@ pub struct DemEngine {
     /// Per particle, whether it is a ball within reach of an active wall until the balls' next
     /// list build (marked at each build, not part of the state).
     near_wall: Vec<bool>,
-    /// The touching ball pairs of the step (a buffer kept from step to step).
-    ball_hits: Vec<balls::BallHit>,
     /// Whether the last detection saw a hull (without one, detection is skipped).
     hulls_detected: bool,
     /// How many of the particles are hulls (kept by insert, remove and restore).
@@ -305,7 +304,6 @@ impl DemEngine {
             balls: balls::BallPairs::new(scene.skin_m()),
             inv_inertia: vec![],
             near_wall: vec![],
-            ball_hits: vec![],
             hulls_detected: true,
             hulls: 0,
             gravity: V3::new(g[0], g[1], g[2]),
