@@ -7,9 +7,11 @@
 //! non-negative sum of the normals of the faces through q, and |c − q|² = Σ λ_f (n_f·c − o_f)
 //! then needs one of those faces to have c above its plane), either inside that face's outline
 //! or on one of its edges. So only the faces c lies above are searched, and a point farther
-//! above some face plane than the reach asked for is refused at that plane. The plane tried
-//! first is the one facing c's direction from the origin (looked up in a cube map), which
-//! refuses most points out of reach alone.
+//! above some face plane than the reach asked for is refused at that plane. The face tried
+//! first is the one facing c's direction from the origin (looked up in a cube map): its plane
+//! alone refuses most points out of reach, and a point above it whose foot on its plane falls
+//! within its outline is answered by it alone (no point of the solid, which lies below that
+//! plane, can be nearer).
 
 use crate::math::V3;
 use parry3d_f64::shape::ConvexPolyhedron;
@@ -117,9 +119,17 @@ impl ConvexSolid {
     /// The surface point nearest `c` (body frame, m), if `c` is less than `reach_m` above the
     /// surface; `None` otherwise.
     pub fn closest(&self, c: &V3, reach_m: f64) -> Option<Closest> {
-        let first = self.facing.get(cube_cell(c)).and_then(|&k| self.faces.get(k as usize));
-        if first.is_some_and(|f| f.normal.dot(c) - f.offset_m >= reach_m) {
-            return None;
+        if let Some(f) = self.facing.get(cube_cell(c)).and_then(|&k| self.faces.get(k as usize)) {
+            let d = f.normal.dot(c) - f.offset_m;
+            if d >= reach_m {
+                return None;
+            }
+            // Above the face and over its outline: the solid lies below the face's plane, so no
+            // point of it is nearer than d, and the foot of the perpendicular is one at d.
+            let on_plane = c - f.normal * d;
+            if d > 0.0 && self.within(f, &on_plane) {
+                return Some(Closest { distance_m: d, normal: f.normal, point: on_plane });
+            }
         }
         let (mut top, mut top_k) = (f64::NEG_INFINITY, 0);
         for (k, f) in self.faces.iter().enumerate() {
