@@ -23,9 +23,9 @@
 //! rolling spring the lane kernel lacks, through the scalar kernel. Both give the same bits.
 
 use super::{DClass, DemEngine, PairKey, Parts};
-use crate::engine::sphere::batch::{evaluate_batch, in_lanes, BallContact, BallResult};
+use crate::engine::sphere::batch::{evaluate_batch, in_lanes, BallContact, BallResult, Balls};
 use crate::engine::sphere::neighbors::{block_starts, split_at_ends, PairLists};
-use crate::material::contact::{evaluate, ContactOut, Kin, PairConst, Springs};
+use crate::material::contact::{evaluate, ContactOut, Kin, Springs};
 use crate::material::manifold::{self, History, Point};
 use crate::math::V3;
 use rayon::prelude::*;
@@ -88,48 +88,30 @@ struct BlockBuffers {
 const NO_FORCE: ContactOut =
     ContactOut { f: V3::new(0.0, 0.0, 0.0), ti: V3::new(0.0, 0.0, 0.0), tj: V3::new(0.0, 0.0, 0.0) };
 
-/// What the lane kernel's pairs are read from: the particles, their classes and the pair
-/// constants (`consts[class_i * n_class + class_j]`), and the step, s.
+/// What the lane kernel's pairs are read from: the particles as [`Balls`], which classes are
+/// balls, and the step, s.
 pub(super) struct BallsView<'a> {
-    /// The particles.
-    pub p: &'a Parts,
-    /// Their classes.
-    pub classes: &'a [DClass],
-    /// Pair constants by classes.
-    pub consts: &'a [PairConst],
-    /// Classes.
-    pub n_class: usize,
+    /// The particles, their classes' radii and the pair constants.
+    pub balls: Balls<'a>,
+    /// Whether each class is a ball.
+    pub ball: &'a [bool],
     /// Step, s.
     pub dt: f64,
 }
 
 impl BallsView<'_> {
-    /// The index of the pair constants of listed particles `i` (the owner) and `j` if they are
-    /// two balls whose law the lane kernel has ([`in_lanes`]): a lane pair.
-    fn lane_pair(&self, i: usize, j: usize) -> Option<u32> {
-        let (ci, cj) = (self.p.class[i] as usize, self.p.class[j] as usize);
-        let konst = ci * self.n_class + cj;
-        (self.classes[ci].ball && self.classes[cj].ball && in_lanes(&self.consts[konst])).then_some(konst as u32)
+    /// Whether listed particles `i` (the owner) and `j` are two balls whose law the lane kernel
+    /// has ([`in_lanes`]): a lane pair.
+    fn lane_pair(&self, i: usize, j: usize) -> bool {
+        let b = &self.balls;
+        self.ball[b.class[i] as usize] && self.ball[b.class[j] as usize] && in_lanes(b.konst(i, j))
     }
 
-    /// The lane kernel's contact of lane pair `i` (the owner) and `j` (constants `konst`), with
-    /// spring `xi`, if they touch (the test of [`DemEngine::ball_pair`]).
-    fn touching(&self, i: usize, j: usize, konst: u32, xi: [f64; 3]) -> Option<BallContact> {
-        let p = self.p;
-        let (ri, rj) = (self.classes[p.class[i] as usize].radius_m, self.classes[p.class[j] as usize].radius_m);
-        let d = p.x[j] - p.x[i];
-        let rs = ri + rj;
-        (d.norm_squared() < rs * rs).then_some(BallContact {
-            d,
-            vi: p.v[i],
-            wi: p.w[i],
-            vj: p.v[j],
-            wj: p.w[j],
-            xi,
-            ri,
-            rj,
-            konst,
-        })
+    /// Whether lane pair `i`, `j` touches (the test of [`DemEngine::ball_pair`]).
+    fn touching(&self, i: usize, j: usize) -> bool {
+        let b = &self.balls;
+        let rs = b.radius(i) + b.radius(j);
+        (b.x[j] - b.x[i]).norm_squared() < rs * rs
     }
 }
 
@@ -229,16 +211,15 @@ impl BallPairs {
                     for q in start[b] as usize..start[b + 1] as usize {
                         let k = q - bounds[blk];
                         let jj = slots[j[q] as usize] as usize;
-                        if let Some(konst) = on.lane_pair(i, jj) {
-                            match on.touching(i, jj, konst, xi[k]) {
-                                Some(c) => {
-                                    // The contact goes to the batch; its hit waits for it.
-                                    active[k] = true;
-                                    buf.lanes.push((buf.hits.len() as u32, k as u32));
-                                    buf.batch.push(c);
-                                    buf.hits.push(BallHit { i, j: jj, c: NO_FORCE, ratio: 0.0 });
-                                }
-                                None => (xi[k], theta[k], active[k]) = ([0.0; 3], [0.0; 3], false),
+                        if on.lane_pair(i, jj) {
+                            if on.touching(i, jj) {
+                                // The contact goes to the batch; its hit waits for it.
+                                active[k] = true;
+                                buf.lanes.push((buf.hits.len() as u32, k as u32));
+                                buf.batch.push(BallContact { i: i as u32, j: jj as u32, xi: xi[k] });
+                                buf.hits.push(BallHit { i, j: jj, c: NO_FORCE, ratio: 0.0 });
+                            } else {
+                                (xi[k], theta[k], active[k]) = ([0.0; 3], [0.0; 3], false);
                             }
                             continue;
                         }
@@ -251,10 +232,11 @@ impl BallPairs {
                         }
                     }
                 }
-                evaluate_batch(&buf.batch, on.consts, on.dt, &mut buf.results);
-                for ((&(h, k), r), c) in buf.lanes.iter().zip(&buf.results).zip(&buf.batch) {
+                evaluate_batch(&on.balls, &buf.batch, on.dt, &mut buf.results);
+                for (&(h, k), r) in buf.lanes.iter().zip(&buf.results) {
                     let hit = &mut buf.hits[h as usize];
-                    (hit.c, hit.ratio) = (r.c, r.overlap_m / (2.0 * c.ri.min(c.rj)));
+                    let d_min = 2.0 * on.balls.radius(hit.i).min(on.balls.radius(hit.j));
+                    (hit.c, hit.ratio) = (r.c, r.overlap_m / d_min);
                     xi[k as usize] = r.xi;
                 }
             },

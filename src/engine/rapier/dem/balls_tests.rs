@@ -2,8 +2,9 @@
 
 use super::*;
 use crate::engine::motion::Inertia;
+use crate::engine::sphere::batch::Balls;
 use crate::engine::ParticleId;
-use crate::material::contact::Law;
+use crate::material::contact::{Law, PairConst};
 use crate::scene::schema::RollingModel;
 use rapier3d_f64::prelude::SharedShape;
 
@@ -27,6 +28,13 @@ fn pair_consts(rolling: RollingModel) -> Vec<PairConst> {
     let r = [1.0e-3, 2.5e-3, 2.0e-3];
     let m = r.map(|r: f64| 1000.0 * 4.19 * r.powi(3));
     (0..9).map(|k| PairConst::new(&law, r[k / 3], m[k / 3], r[k % 3], m[k % 3])).collect()
+}
+
+/// The lane kernel's view of the test's particles, with their classes' radii (m) and kinds
+/// (`tables`), at a step of 1e-4 s.
+fn view<'a>(p: &'a Parts, tables: &'a ([f64; 3], [bool; 3]), consts: &'a [PairConst]) -> BallsView<'a> {
+    let balls = Balls { x: &p.x, v: &p.v, w: &p.w, class: &p.class, radius_m: &tables.0, consts, n_class: 3 };
+    BallsView { balls, ball: &tables.1, dt: 1.0e-4 }
 }
 
 /// Touching pairs with a ball (slot pairs, owner first) by testing every pair.
@@ -54,6 +62,7 @@ fn touching_brute(p: &Parts, classes: &[DClass]) -> Vec<(usize, usize)> {
 #[test]
 fn the_lists_hold_every_touching_pair_at_every_step() {
     let classes = [class(1.0e-3, true), class(2.5e-3, true), class(2.0e-3, false)];
+    let tables = ([1.0e-3, 2.5e-3, 2.0e-3], [true, true, false]);
     let mut rng = rand_pcg::Pcg64::new(7, 0xa02bdbf7bb3c0a7);
     use rand::Rng;
     let mut p = Parts::default();
@@ -99,7 +108,7 @@ fn the_lists_hold_every_touching_pair_at_every_step() {
         // Each touching pair's spring counts the steps it has touched without a break (pairs
         // of hulls are listed too, and passed over, as the engine passes them to Rapier).
         // Under EPSD no pair goes to the lane kernel: every pair with a ball is `eval`'s.
-        let on = BallsView { p: &p, classes: &classes, consts: &epsd, n_class: 3, dt: 1.0e-4 };
+        let on = view(&p, &tables, &epsd);
         pairs.evaluate(&on, |i, j, s| {
             (with_ball(i, j) && (p.x[j] - p.x[i]).norm_squared() < rs(i, j).powi(2)).then(|| {
                 s.xi[0] += 1.0;
@@ -145,6 +154,7 @@ fn the_lists_hold_every_touching_pair_at_every_step() {
 fn pairs_of_balls_in_the_lanes_are_the_scalar_kernel_bit_for_bit() {
     use rand::{Rng, SeedableRng};
     let classes = [class(1.0e-3, true), class(2.5e-3, true), class(2.0e-3, false)];
+    let tables = ([1.0e-3, 2.5e-3, 2.0e-3], [true, true, false]);
     let consts = pair_consts(RollingModel::Cdt);
     let mut rng = rand_pcg::Pcg64::seed_from_u64(9);
     let mut p = Parts::default();
@@ -165,7 +175,7 @@ fn pairs_of_balls_in_the_lanes_are_the_scalar_kernel_bit_for_bit() {
         }
         pairs.refresh(&p, &classes);
         let before: HashMap<PairKey, History> = pairs.histories().collect();
-        let on = BallsView { p: &p, classes: &classes, consts: &consts, n_class: 3, dt: 1.0e-4 };
+        let on = view(&p, &tables, &consts);
         let marker = ContactOut { f: V3::new(1.0, 2.0, 3.0), ..NO_FORCE };
         let rs = |a: usize, b: usize| classes[p.class[a] as usize].radius_m + classes[p.class[b] as usize].radius_m;
         let with_ball = |a: usize, b: usize| classes[p.class[a] as usize].ball || classes[p.class[b] as usize].ball;

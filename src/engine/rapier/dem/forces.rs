@@ -6,6 +6,7 @@ use super::balls::{BallHit, BallsView};
 use super::manifolds::{penetrating_points, to_v3, Body};
 use super::{pose, DemEngine, Histories, PairKey, WALL_BIT};
 use crate::engine::motion::{angular_velocity, drift_rotation, integrate_orientation, inverse_inertia};
+use crate::engine::sphere::batch::Balls;
 use crate::engine::wall_contact::{ball_on_walls, may_reach, WallHistory};
 use crate::engine::{EngineError, StepStats, MAX_OVERLAP_RATIO};
 use crate::geometry::WallHit;
@@ -319,14 +320,19 @@ impl DemEngine {
         keyed.sort_unstable_by_key(|k| k.0);
         let pairs: Vec<&ContactPair> = keyed.into_iter().map(|k| k.1).collect();
         // Pairs with a ball first, in (owner, partner) order, then the narrow phase's.
-        let mut balls = std::mem::take(&mut self.balls);
-        let on = BallsView { p: &self.p, classes: &self.classes, consts: &self.pair_consts, n_class: self.n_class, dt };
-        balls.evaluate(&on, |i, j, springs| self.listed_pair(i, j, springs, dt));
+        let mut listed = std::mem::take(&mut self.balls);
+        let radius_m: Vec<f64> = self.classes.iter().map(|c| c.radius_m).collect();
+        let ball: Vec<bool> = self.classes.iter().map(|c| c.ball).collect();
+        let p = &self.p;
+        let (consts, n_class) = (&self.pair_consts, self.n_class);
+        let balls = Balls { x: &p.x, v: &p.v, w: &p.w, class: &p.class, radius_m: &radius_m, consts, n_class };
+        let on = BallsView { balls, ball: &ball, dt };
+        listed.evaluate(&on, |i, j, springs| self.listed_pair(i, j, springs, dt));
         let out: Vec<Contribution> = pairs.par_iter().map(|pair| self.contribution(pair, dt)).collect();
         let mut next = Histories::with_capacity_and_hasher(self.history.len(), Default::default());
         let (mut count, mut worst, mut on_walls) = (0, Worst::default(), vec![]);
         let p = &mut self.p;
-        for &BallHit { i, j, c, ratio } in balls.hits() {
+        for &BallHit { i, j, c, ratio } in listed.hits() {
             p.f[i] += c.f;
             p.t[i] += c.ti;
             p.f[j] -= c.f;
@@ -334,7 +340,7 @@ impl DemEngine {
             count += 1;
             worst.note(ratio, i, j as i64);
         }
-        self.balls = balls;
+        self.balls = listed;
         for c in out {
             match c {
                 Contribution::None => {}
