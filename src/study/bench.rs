@@ -9,6 +9,12 @@
 //! 1e-4 s, the step the solver is used at. Since their steps differ, each row also gives the
 //! simulated seconds per wall hour. `bed-rapier-ball-10k` is Rapier balls with the solver.
 //!
+//! `bed-tri-10k` (3 / 9 / 14.16 mm spheres, equal mass fractions) is timed on the rapier engine
+//! too, with the DEM law: `bed-tri-10k-rapier` the same settled spheres, and
+//! `bed-tri-10k-mixed` with coke-a medium and large grains among the sphere fines (the shape
+//! study's mixed variant), packed and settled with the DEM law itself. Against `bed-tri-10k`
+//! they give what the rapier engine costs for sphere fines, alone and among hulls.
+//!
 //! `bin-discharge-20k` is the flowing counterpart (the LIGGGHTS deck B2 in `peers/liggghts`):
 //! 20,000 spheres of 3 mm, same material, packed in a cylinder of 0.05 m radius, settled on a
 //! closed floor; then the gate over a 20 mm central orifice is removed, the flow runs 0.1 s
@@ -62,11 +68,13 @@ pub struct BenchResult {
 }
 
 /// Bed names `hopper-dem bench` knows, in order.
-pub const BEDS: [&str; 9] = [
+pub const BEDS: [&str; 11] = [
     "bed-mono-10k",
     "bed-mono-10k-norolling",
     "bed-mono-10k-epsd",
     "bed-tri-10k",
+    "bed-tri-10k-rapier",
+    "bed-tri-10k-mixed",
     "bed-hull-10k",
     "bed-hull-10k-solver",
     "bed-hull-10k-plain",
@@ -84,7 +92,7 @@ const FLOW_WARM_UP_S: f64 = 0.1;
 /// The scene of a bed, or why it cannot be built.
 pub fn bed_scene(name: &str) -> Result<Scene, StudyError> {
     let (rolling, mu_r) = match name {
-        "bed-mono-10k" | "bed-tri-10k" => (RollingModel::Cdt, 0.2),
+        "bed-mono-10k" | "bed-tri-10k" | "bed-tri-10k-rapier" | "bed-tri-10k-mixed" => (RollingModel::Cdt, 0.2),
         "bed-mono-10k-norolling" => (RollingModel::None, 0.0),
         "bed-mono-10k-epsd" => (RollingModel::Epsd, 0.2),
         "bed-hull-10k" | "bed-hull-10k-solver" | "bed-rapier-ball-10k" => (RollingModel::Cdt, 0.2),
@@ -97,7 +105,8 @@ pub fn bed_scene(name: &str) -> Result<Scene, StudyError> {
             })
         }
     };
-    let classes = if name == "bed-tri-10k" {
+    let tri = name.starts_with("bed-tri-10k");
+    let classes = if tri {
         // Equal mass fractions of 3 / 9 / 14.16 mm, N = 10,000 (gen_init.py b1_poly).
         vec![("small", 3.0e-3, 9555), ("medium", 9.0e-3, 354), ("large", 14.16e-3, 91)]
     } else if name == "bin-discharge-20k" {
@@ -105,17 +114,19 @@ pub fn bed_scene(name: &str) -> Result<Scene, StudyError> {
     } else {
         vec![("small", 3.0e-3, 10_000)]
     };
-    let rapier = name.starts_with("bed-hull") || name.starts_with("bed-rapier");
+    let mixed = name == "bed-tri-10k-mixed";
+    let rapier = name.starts_with("bed-hull") || name.starts_with("bed-rapier") || (tri && name != "bed-tri-10k");
     let hull = name.starts_with("bed-hull");
     // Hulls are packed by their bounding spheres (coke-a: 0.77 d), so they need a taller region.
     let z_top = match name {
-        "bed-tri-10k" => 0.16,
+        "bed-tri-10k-mixed" => 0.3,
+        _ if tri => 0.16,
         _ if hull => 0.15,
         _ => 0.06,
     };
     // Rapier's constraint solver holds this bed at 1e-4 s (its geometric limit here is 1.07e-4 s);
-    // the DEM law runs at the bed of record's 1e-5 s.
-    let solver = rapier && name != "bed-hull-10k";
+    // the DEM law (every tri bed's) runs at the bed of record's 1e-5 s.
+    let solver = rapier && name != "bed-hull-10k" && !tri;
     let dt = if solver { 1.0e-4 } else { 1.0e-5 };
     let mut materials = BTreeMap::new();
     materials.insert("grain".to_string(), MaterialSpec { density: 1000.0, shear_modulus: 2.5e7 / 2.5, poisson: 0.25 });
@@ -158,8 +169,14 @@ pub fn bed_scene(name: &str) -> Result<Scene, StudyError> {
         neighbor_skin: Some(1.5e-3),
     };
     let mut scene = scene::from_file(Path::new(name), file)?;
+    let coke_a = || crate::scene::ClassShape::Hull(crate::verify::hulls::builtin_shape("coke-a"));
     if hull {
-        scene.classes[0].shape = crate::scene::ClassShape::Hull(crate::verify::hulls::builtin_shape("coke-a"));
+        scene.classes[0].shape = coke_a();
+    }
+    if mixed {
+        // Sphere fines with coke-a medium and large grains, the shape study's mixed variant.
+        scene.classes[1].shape = coke_a();
+        scene.classes[2].shape = coke_a();
     }
     Ok(scene)
 }
@@ -226,6 +243,10 @@ pub fn peak_rss_bytes() -> u64 {
 fn settled_bed(s: &Scene) -> Result<Frame, StudyError> {
     if s.file.name.starts_with("bed-hull") && s.file.name != "bed-hull-10k-solver" {
         return settled_bed(&bed_scene("bed-hull-10k-solver")?);
+    }
+    // The same spheres under the same law: the sphere engine's settled bed.
+    if s.file.name == "bed-tri-10k-rapier" {
+        return settled_bed(&bed_scene("bed-tri-10k")?);
     }
     let dir = std::env::temp_dir().join("hopper-dem-bench");
     let path = dir.join(format!("{}-v{}.json", s.file.name, env!("CARGO_PKG_VERSION")));
@@ -304,10 +325,7 @@ pub fn run_bed(name: &str, threads: usize, steps: u64) -> Result<BenchResult, St
         Ok(BenchResult {
             name: name.to_string(),
             engine: engine.name().to_string(),
-            shape: match &s.classes[0].shape {
-                crate::scene::ClassShape::Sphere => "sphere".into(),
-                crate::scene::ClassShape::Hull(h) => h.name.clone(),
-            },
+            shape: shapes(&s),
             particles: n0,
             threads,
             steps,
@@ -324,6 +342,21 @@ pub fn run_bed(name: &str, threads: usize, steps: u64) -> Result<BenchResult, St
             simulated_s_per_wall_hour: steps as f64 * s.dt_s / wall * 3600.0,
         })
     })
+}
+
+/// The shapes of a bed's classes, each once, in class order ("sphere+coke-a").
+fn shapes(s: &Scene) -> String {
+    let mut names: Vec<String> = vec![];
+    for c in &s.classes {
+        let n = match &c.shape {
+            crate::scene::ClassShape::Sphere => "sphere".to_string(),
+            crate::scene::ClassShape::Hull(h) => h.name.clone(),
+        };
+        if !names.contains(&n) {
+            names.push(n);
+        }
+    }
+    names.join("+")
 }
 
 /// Prints results as a table.

@@ -102,14 +102,22 @@ fn every_bed_is_a_valid_scene_on_its_engine() {
                 hopper_dem::scene::schema::WallSpec::Disk { hole_radius: Some(h), .. } if *h == 0.01)));
         }
         let hull = name.starts_with("bed-hull");
-        let rapier = hull || name == "bed-rapier-ball-10k";
-        let solver = rapier && name != "bed-hull-10k";
+        let tri_on_rapier = name == "bed-tri-10k-rapier" || name == "bed-tri-10k-mixed";
+        let rapier = hull || name == "bed-rapier-ball-10k" || tri_on_rapier;
+        let solver = rapier && name != "bed-hull-10k" && !tri_on_rapier;
         assert_eq!(s.engine, if rapier { EngineKind::Rapier } else { EngineKind::Sphere }, "{name}");
         assert_eq!(s.file.contact == ContactModel::Solver, solver, "{name}");
         // The solver beds run at that model's step; the DEM law at the peer decks' 1e-5 s.
         assert_eq!(s.dt_s, if solver { 1.0e-4 } else { 1.0e-5 }, "{name}");
         assert!(s.dt_s <= s.limit.max_dt_s, "{name}: dt above the engine's limit");
         assert_eq!(matches!(s.classes[0].shape, ClassShape::Hull(_)), hull, "{name}");
+        // The mixed bed: sphere fines, coke-a medium and large grains.
+        let hulls: Vec<bool> = s.classes.iter().map(|c| matches!(c.shape, ClassShape::Hull(_))).collect();
+        if name == "bed-tri-10k-mixed" {
+            assert_eq!(hulls, [false, true, true], "{name}");
+        } else if !hull {
+            assert!(hulls.iter().all(|h| !h), "{name}");
+        }
         if !rapier {
             assert_eq!(s.skin_m(), 1.5e-3);
         }
