@@ -141,7 +141,8 @@ mod tests {
 
     /// Random touching contacts of balls of several sizes under three pair laws (no rolling
     /// resistance and CDT, springs that stick and that slide), in batches of every length from 0 to
-    /// 11 (full and short groups): every result equals the scalar kernel's bit for bit.
+    /// 11 (full and short groups): every result equals the scalar kernel's bit for bit, on the
+    /// processor's lanes and on the portable ones.
     #[test]
     fn the_batch_is_the_scalar_kernel_bit_for_bit() {
         let mut g = rand_pcg::Pcg64::seed_from_u64(11);
@@ -181,6 +182,13 @@ mod tests {
             let mut out = vec![];
             evaluate_batch(&balls, &contacts, 2.3e-5, &mut out);
             assert_eq!(out.len(), len);
+            // The portable lanes give the same bits as the processor's (AVX2 where present).
+            let mut portable = vec![];
+            batch::<Portable>((), &balls, &contacts, 2.3e-5, &mut portable);
+            for (p, r) in portable.iter().zip(&out) {
+                assert_eq!((p.c.f, p.c.ti, p.c.tj, p.xi), (r.c.f, r.c.ti, r.c.tj, r.xi));
+                assert_eq!(p.overlap_m.to_bits(), r.overlap_m.to_bits());
+            }
             for (c, r) in contacts.iter().zip(&out) {
                 let (i, j) = (c.i as usize, c.j as usize);
                 let pc = balls.konst(i, j);
