@@ -10,7 +10,7 @@
 //! scalar kernel's on the same inputs. Rolling is CDT or none: EPSD's rolling spring is not in
 //! the lane kernel, and its contacts must go to the scalar kernel.
 
-use super::lanes::{kernel, In4, Lane, Portable, K4, LANES, V};
+use super::lanes::{by_lane, kernel, In4, Lane, Portable, K4, LANES, V};
 use crate::material::contact::{ContactOut, PairConst};
 use crate::math::V3;
 use crate::scene::schema::RollingModel;
@@ -125,12 +125,6 @@ fn batch<L: Lane>(t: L::Token, b: &Balls, contacts: &[BallContact], dt: f64, out
             out.push(BallResult { c, xi: o.xi.get(l), overlap_m: o.overlap[l] });
         }
     }
-}
-
-/// `[f(a[0]), .., f(a[3])]`, inlined where `array::map` is not.
-#[inline(always)]
-fn by_lane<T: Copy, U>(a: &[T; LANES], f: impl Fn(T) -> U) -> [U; LANES] {
-    [f(a[0]), f(a[1]), f(a[2]), f(a[3])]
 }
 
 #[cfg(test)]

@@ -284,6 +284,13 @@ fn mindlin_force<L: Lane>(t: L::Token, x: V<L>, vt: V<L>, st: L, gamma_t: L, cap
     (f, x)
 }
 
+/// `[f(a[0]), .., f(a[3])]`, inlined where `array::map` is not (the gathers into lanes of the
+/// pair pass and of [`super::batch`]).
+#[inline(always)]
+pub fn by_lane<T: Copy, U>(a: &[T; LANES], f: impl Fn(T) -> U) -> [U; LANES] {
+    [f(a[0]), f(a[1]), f(a[2]), f(a[3])]
+}
+
 #[cfg(test)]
 mod tests {
     #[cfg(target_arch = "x86_64")]

@@ -9,7 +9,7 @@
 //! block function is compiled a second time for AVX2 and chosen at run time; both versions
 //! perform the same operations, so results do not depend on the processor either.
 
-use super::lanes::{kernel, In4, Lane, Portable, K4, LANES, V};
+use super::lanes::{by_lane, kernel, In4, Lane, Portable, K4, LANES, V};
 use super::neighbors::{block_starts, split_at_ends};
 use super::step::BlockStats;
 use super::{Reaction, SphereEngine};
@@ -289,10 +289,4 @@ fn four_contacts<L: Lane>(
         blk.xi[lp] = out.xi.get(l);
         note_overlap(st, out.overlap[l], sh.r[i], sh.r[j], i, j);
     }
-}
-
-/// `[f(a[0]), .., f(a[3])]`, inlined where `array::map` is not.
-#[inline(always)]
-fn by_lane<T: Copy, U>(a: &[T; LANES], f: impl Fn(T) -> U) -> [U; LANES] {
-    [f(a[0]), f(a[1]), f(a[2]), f(a[3])]
 }
