@@ -107,12 +107,19 @@ impl BallsView<'_> {
         self.ball[b.class[i] as usize] && self.ball[b.class[j] as usize] && in_lanes(b.konst(i, j))
     }
 
-    /// Whether lane pair `i`, `j` touches (the test of [`DemEngine::ball_pair`]).
+    /// Whether lane pair `i`, `j` touches.
     fn touching(&self, i: usize, j: usize) -> bool {
         let b = &self.balls;
-        let rs = b.radius(i) + b.radius(j);
-        (b.x[j] - b.x[i]).norm_squared() < rs * rs
+        overlapping(&(b.x[j] - b.x[i]), b.radius(i) + b.radius(j))
     }
+}
+
+/// Whether two balls whose centres are `d` apart (m) and whose radii sum to `rs_m` overlap: the
+/// test of both ball kernels, the lane kernel's ([`BallsView::touching`]) and the scalar one's
+/// ([`DemEngine::ball_pair`]).
+#[inline(always)]
+fn overlapping(d: &V3, rs_m: f64) -> bool {
+    d.norm_squared() < rs_m * rs_m
 }
 
 impl BallPairs {
@@ -364,7 +371,7 @@ impl DemEngine {
         let (ri, rj) = (ci.radius_m, cj.radius_m);
         let d = p.x[j] - p.x[i];
         let rs = ri + rj;
-        if d.norm_squared() >= rs * rs {
+        if !overlapping(&d, rs) {
             return None;
         }
         let pc = &self.pair_consts[p.class[i] as usize * self.n_class + p.class[j] as usize];

@@ -220,18 +220,18 @@ impl DemEngine {
     fn mark_near_walls(&mut self) {
         let skin_m = self.balls.skin_m();
         let (classes, walls, p) = (&self.classes, &self.walls, &mut self.p);
-        let near_wall = &mut self.near_wall;
-        let mut tmp = vec![];
-        near_wall.clear();
-        near_wall.extend((0..p.id.len()).map(|k| {
-            let c = &classes[p.class[k] as usize];
-            c.ball && walls.iter().any(|w| w.active && may_reach(&w.wall, &p.x[k], c.radius_m, skin_m, &mut tmp))
-        }));
-        for (h, near) in p.wall_hist.iter_mut().zip(near_wall.iter()) {
-            if !near {
-                *h = WallHistory::default();
-            }
-        }
+        self.near_wall.resize(p.id.len(), false);
+        self.near_wall
+            .par_iter_mut()
+            .zip(p.wall_hist.par_iter_mut())
+            .zip(p.x.par_iter().zip(p.class.par_iter()))
+            .for_each_init(Vec::new, |tmp, ((near, hist), (x, c))| {
+                let c = &classes[*c as usize];
+                *near = c.ball && walls.iter().any(|w| w.active && may_reach(&w.wall, x, c.radius_m, skin_m, tmp));
+                if !*near {
+                    *hist = WallHistory::default();
+                }
+            });
     }
 
     /// Gravity for every particle, and the contacts with the analytic walls of the balls that
@@ -406,10 +406,7 @@ impl DemEngine {
             return Contribution::None;
         }
         let (ci, cj) = (&self.classes[p.class[i] as usize], &self.classes[p.class[j] as usize]);
-        if ci.ball || cj.ball {
-            // Pairs with a ball are the lists' (balls have no collider).
-            return Contribution::None;
-        }
+        debug_assert!(!ci.ball && !cj.ball, "balls have no collider: their pairs are the lists'");
         let pc = &self.pair_consts[p.class[i] as usize * self.n_class + p.class[j] as usize];
         let key = (p.id[i].0, p.id[j].0);
         let mut hist = self.history.get(&key).copied().unwrap_or_default();
