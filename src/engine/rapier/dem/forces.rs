@@ -66,6 +66,17 @@ enum Contribution {
     Walls(Vec<WallManifold>),
 }
 
+/// One thread's buffers of the pair pass, kept across its pairs: a manifold's points with
+/// their features, and the points alone (allocated per pair, they cost two heap allocations
+/// for every pair and step).
+#[derive(Default)]
+struct Scratch {
+    /// Points with the features they join.
+    pts: Vec<(PackedFeatureId, PackedFeatureId, Point)>,
+    /// The points alone, for the law.
+    points: Vec<Point>,
+}
+
 /// The deepest contact of a step.
 #[derive(Clone, Copy, Default)]
 struct Worst {
@@ -328,7 +339,8 @@ impl DemEngine {
         let balls = Balls { x: &p.x, v: &p.v, w: &p.w, class: &p.class, radius_m: &radius_m, consts, n_class };
         let on = BallsView { balls, ball: &ball, dt };
         listed.evaluate(&on, |i, j, springs| self.listed_pair(i, j, springs, dt));
-        let out: Vec<Contribution> = pairs.par_iter().map(|pair| self.contribution(pair, dt)).collect();
+        let out: Vec<Contribution> =
+            pairs.par_iter().map_init(Scratch::default, |s, pair| self.contribution(pair, dt, s)).collect();
         let mut next = Histories::with_capacity_and_hasher(self.history.len(), Default::default());
         let (mut count, mut worst, mut on_walls) = (0, Worst::default(), vec![]);
         let p = &mut self.p;
@@ -362,19 +374,19 @@ impl DemEngine {
         PairPass { count, worst, on_walls, wall_history }
     }
 
-    /// What one narrow-phase pair contributes.
-    fn contribution(&self, pair: &ContactPair, dt: f64) -> Contribution {
+    /// What one narrow-phase pair contributes (`s`: this thread's buffers).
+    fn contribution(&self, pair: &ContactPair, dt: f64, s: &mut Scratch) -> Contribution {
         let cols = &self.world.colliders;
         let (Some(c1), Some(c2)) = (cols.get(pair.collider1), cols.get(pair.collider2)) else {
             return Contribution::None;
         };
         match (side(c1.user_data), side(c2.user_data)) {
-            (Side::Particle(i), Side::Particle(j)) => self.particle_pair(i, j, pair, c1, c2, dt),
+            (Side::Particle(i), Side::Particle(j)) => self.particle_pair(i, j, pair, (c1, c2), dt, s),
             (Side::Particle(i), Side::Wall(w, piece)) => {
-                self.wall_manifolds(HullOnWall { i, w, piece }, pair, c1, c2, false)
+                self.wall_manifolds(HullOnWall { i, w, piece }, pair, c1, c2, false, &mut s.pts)
             }
             (Side::Wall(w, piece), Side::Particle(i)) => {
-                self.wall_manifolds(HullOnWall { i, w, piece }, pair, c2, c1, true)
+                self.wall_manifolds(HullOnWall { i, w, piece }, pair, c2, c1, true, &mut s.pts)
             }
             (Side::Wall(..), Side::Wall(..)) => Contribution::None,
         }
@@ -397,9 +409,9 @@ impl DemEngine {
         i: usize,
         j: usize,
         pair: &ContactPair,
-        c1: &Collider,
-        c2: &Collider,
+        (c1, c2): (&Collider, &Collider),
         dt: f64,
+        s: &mut Scratch,
     ) -> Contribution {
         let p = &self.p;
         if i >= p.id.len() || j >= p.id.len() {
@@ -417,13 +429,14 @@ impl DemEngine {
         };
         let b1 = Body { pose: *c1.position(), shape: c1.shape(), faces: &ci.faces };
         let b2 = Body { pose: *c2.position(), shape: c2.shape(), faces: &cj.faces };
-        let mut pts = Vec::with_capacity(m.points.len());
-        let Some(n) = penetrating_points(m, &b1, &b2, 1.0 / self.scale, &mut pts) else {
+        let Some(n) = penetrating_points(m, &b1, &b2, 1.0 / self.scale, &mut s.pts) else {
             return Contribution::None;
         };
-        let points: Vec<Point> = pts.iter().map(|p| p.2).collect();
+        s.points.clear();
+        s.points.extend(s.pts.iter().map(|p| p.2));
+        let points = &s.points;
         let deepest = points.iter().map(|p| p.overlap_m).fold(0.0, f64::max);
-        let out = manifold::evaluate(pc, to_v3(n), &points, &self.motion(i), &self.motion(j), &mut hist, dt);
+        let out = manifold::evaluate(pc, to_v3(n), points, &self.motion(i), &self.motion(j), &mut hist, dt);
         let c = ContactOut { f: out.f, ti: out.ti, tj: out.tj };
         Contribution::Pair { i, j, c, key, hist, ratio: deepest / d_min }
     }
@@ -437,6 +450,7 @@ impl DemEngine {
         ci: &Collider,
         cw: &Collider,
         flip: bool,
+        pts: &mut Vec<(PackedFeatureId, PackedFeatureId, Point)>,
     ) -> Contribution {
         let HullOnWall { i, w, piece } = at;
         if i >= self.p.id.len() || !self.walls.get(w).is_some_and(|w| w.active) {
@@ -447,13 +461,12 @@ impl DemEngine {
         let bi = Body { pose: *ci.position(), shape: ci.shape(), faces: &cl.faces };
         let bw = Body { pose: *cw.position(), shape: cw.shape(), faces };
         let mut out = vec![];
-        let mut pts = vec![];
         for m in pair.manifolds() {
             // The manifold's normal points from its first collider to its second.
             let (n, subshape) = if flip {
-                (penetrating_points(m, &bw, &bi, 1.0 / self.scale, &mut pts).map(|n| -n), m.subshape1)
+                (penetrating_points(m, &bw, &bi, 1.0 / self.scale, pts).map(|n| -n), m.subshape1)
             } else {
-                (penetrating_points(m, &bi, &bw, 1.0 / self.scale, &mut pts), m.subshape2)
+                (penetrating_points(m, &bi, &bw, 1.0 / self.scale, pts), m.subshape2)
             };
             let Some(n) = n else { continue };
             let points = pts.iter().map(|(f1, f2, p)| ((if flip { f2 } else { f1 }).0, *p)).collect();
