@@ -1,17 +1,17 @@
-//! The contacts of the DEM rapier engine's pairs with a ball (ball-ball and hull-ball), found
-//! and kept as the sphere engine keeps them: Verlet lists with a skin
-//! ([`crate::engine::sphere::neighbors::PairLists`]) over the balls, and over the hulls too
-//! while the particles hold both (a hull by its bounding sphere about its centre of mass, which
-//! turning does not move), rebuilt when a listed particle has moved half a skin since the last
-//! build or the particles changed, with each pair's tangential and rolling springs stored in
-//! the lists.
+//! The particles' Verlet lists, and the contacts of the DEM rapier engine's pairs with a ball
+//! (ball-ball and hull-ball), found and kept as the sphere engine keeps them: lists with a skin
+//! ([`crate::engine::sphere::neighbors::PairLists`]) over every particle (a hull by its bounding
+//! sphere about its centre of mass, which turning does not move), rebuilt when a particle has
+//! moved half a skin since the last build or the particles changed, with each ball pair's
+//! tangential and rolling springs stored in the lists.
 //!
 //! Balls have no Rapier collider, so a scene of sphere fines and hull coarse grains pays parry
-//! and Rapier's pair bookkeeping only for the pairs of hulls, and no hash map for the fines'
-//! springs. The lists also hold the hull pairs within the skin, which Rapier's pairs evaluate:
-//! they are passed over. Each pair is owned as on the sphere engine (the larger, by the radius
-//! the lists use, the lower id between equal ones) and evaluated from the owner, so the normal
-//! of a ball pair points the same way on both engines.
+//! only for the pairs of hulls, and no hash map for the fines' springs. The lists' pairs of two
+//! hulls are passed over here: they are the candidates of the hull pair table
+//! ([`super::hulls`]), which [`BallPairs::hull_pairs`] hands them to at each build. Each pair
+//! is owned as on the sphere engine (the larger, by the radius the lists use, the lower id
+//! between equal ones) and evaluated from the owner, so the normal of a ball pair points the
+//! same way on both engines.
 //! The lists hold every pair within the skin whenever a pair can touch, and the touching pairs
 //! are summed in (owner, partner) order, so the forces do not depend on when the lists were
 //! built. A rebuild with the same balls carries the springs by index (the lists' merge); after
@@ -52,7 +52,7 @@ pub(super) struct BallHit {
 pub(super) struct BallPairs {
     /// Lists over the listed particles (position in `slots`), with each pair's springs.
     lists: PairLists,
-    /// Particle slot of each listed particle: the balls, and the hulls if there are balls.
+    /// Particle slot of each listed particle (every particle, in slot order).
     slots: Vec<u32>,
     /// Particle id of each listed particle at the last build (the springs' keys, whatever
     /// changed since).
@@ -155,9 +155,7 @@ impl BallPairs {
         }
         let mut carried = std::mem::take(&mut self.pending);
         carried.extend(self.held());
-        let ball = |k: usize| classes[p.class[k] as usize].ball;
-        let with_hulls = (0..p.id.len()).any(ball) && !(0..p.id.len()).all(ball);
-        self.slots = (0..p.id.len()).filter(|&k| with_hulls || ball(k)).map(|k| k as u32).collect();
+        self.slots = (0..p.id.len() as u32).collect();
         self.ids = self.slots.iter().map(|&s| p.id[s as usize].0).collect();
         self.built_at = self.slots.iter().map(|&s| p.x[s as usize]).collect();
         self.lists = PairLists::new(self.slots.len(), true);
@@ -218,6 +216,10 @@ impl BallPairs {
                     for q in start[b] as usize..start[b + 1] as usize {
                         let k = q - bounds[blk];
                         let jj = slots[j[q] as usize] as usize;
+                        if !on.ball[on.balls.class[i] as usize] && !on.ball[on.balls.class[jj] as usize] {
+                            // Two hulls: the hull pair table's.
+                            continue;
+                        }
                         if on.lane_pair(i, jj) {
                             if on.touching(i, jj) {
                                 // The contact goes to the batch; its hit waits for it.
@@ -248,6 +250,24 @@ impl BallPairs {
                 }
             },
         );
+    }
+
+    /// The listed pairs of two hulls as (owner slot, partner slot, (owner id, partner id)), in
+    /// (owner, partner) order: every pair of hulls whose bounding spheres can overlap before
+    /// the next build.
+    pub fn hull_pairs<'a>(
+        &'a self,
+        p: &'a Parts,
+        classes: &'a [DClass],
+    ) -> impl Iterator<Item = (u32, u32, PairKey)> + 'a {
+        let l = &self.lists;
+        let hull = move |s: u32| !classes[p.class[s as usize] as usize].ball;
+        (0..self.slots.len()).filter(move |&b| hull(self.slots[b])).flat_map(move |b| {
+            (l.start[b] as usize..l.start[b + 1] as usize)
+                .map(move |q| l.j[q] as usize)
+                .filter(move |&j| hull(self.slots[j]))
+                .map(move |j| (self.slots[b], self.slots[j], (self.ids[b], self.ids[j])))
+        })
     }
 
     /// The touching pairs of the last [`BallPairs::evaluate`], in (owner, partner) order.
@@ -315,7 +335,7 @@ const BALL_POINT: u64 = 1;
 impl DemEngine {
     /// The contact of listed particles `i` (the owner) and `j` with springs `springs`, and its
     /// overlap over the smaller diameter, if they touch: two balls by [`DemEngine::ball_pair`],
-    /// a ball and a hull by [`DemEngine::ball_on_hull`]; two hulls are Rapier's pair.
+    /// a ball and a hull by [`DemEngine::ball_on_hull`]; two hulls are the hull pair table's.
     pub(super) fn listed_pair(&self, i: usize, j: usize, springs: Springs, dt: f64) -> Option<(ContactOut, f64)> {
         let (ci, cj) = (&self.classes[self.p.class[i] as usize], &self.classes[self.p.class[j] as usize]);
         match (ci.ball, cj.ball) {

@@ -1,5 +1,5 @@
-//! The narrow phase's query dispatcher: parry's own, with manifold reuse bounded by the gap
-//! error it may cause.
+//! The query dispatcher of the hull pair table and of the narrow phase's hull-wall pairs:
+//! parry's own, with manifold reuse bounded by the gap error it may cause.
 //!
 //! Parry reuses a polyhedral manifold (keeps its points, updates their gaps) while each point
 //! slid less than 1e-3 length units and the normal turned less than 1°. Those bounds assume a
@@ -21,9 +21,14 @@
 //! - A point that changes between touching and apart rebuilds the manifold (parry's own rule).
 //!
 //! A pair of polyhedra whose manifold came out empty (farther apart than the prediction
-//! distance, though their boxes overlap: half the pairs of a bed) keeps its GJK distance and
-//! is not searched again while its relative motion since could not have closed that gap
-//! ([`still_apart`]); the manifold it would have got is the same empty one. The search
+//! distance, though their bounding volumes overlap: half the candidate pairs of a bed) keeps
+//! its GJK distance and is not searched again while its relative motion since could not have
+//! closed that gap to the prediction distance ([`still_apart`]); the manifold a search would
+//! give is the same empty one. Under [`CoherentManifolds::recording_near`] (pairs of two
+//! hulls), a manifold whose points are all apart (within the prediction distance, a quarter of
+//! a bed's candidates) is recorded too, and not searched again while the gap could not have
+//! closed to contact: its gaps are left as they were, positive, where a search would give other
+//! positive gaps, so no force either way. The search
 //! direction parry caches in an empty manifold is older when the pair is searched again, so a
 //! new contact's normal can differ within GJK's tolerance from searching at every step: a
 //! flowing charge is another realisation, a bed at rest stays bit-identical.
@@ -32,7 +37,6 @@
 //! every roll, and composite shapes (mesh walls) keep a manifold per triangle: both are rebuilt
 //! from the current poses every step.
 
-use rapier3d_f64::geometry::{ContactData, ContactManifoldData};
 use rapier3d_f64::parry::math::{Pose, Real, Vector};
 use rapier3d_f64::parry::query::details::NormalConstraints;
 use rapier3d_f64::parry::query::{
@@ -51,13 +55,25 @@ pub struct CoherentManifolds {
     cos_tilt: Real,
     /// Square of the largest slide of a point over which a manifold is reused, units².
     slide_sq: Real,
+    /// Whether a manifold with points none of which touches is recorded apart too (the hull
+    /// pair table's dispatcher), not only an empty one.
+    near: bool,
 }
 
 impl CoherentManifolds {
     /// The dispatcher for hulls of at most `max_radius` (bounding radius, detection units).
     pub fn new(max_radius: Real) -> CoherentManifolds {
         let tilt = GAP_ERROR / (2.0 * max_radius.max(GAP_ERROR));
-        CoherentManifolds { cos_tilt: tilt.cos(), slide_sq: GAP_ERROR * GAP_ERROR }
+        CoherentManifolds { cos_tilt: tilt.cos(), slide_sq: GAP_ERROR * GAP_ERROR, near: false }
+    }
+
+    /// The same dispatcher recording apart manifolds with points none of which touches, not
+    /// only empty ones: for pairs of two hulls. With hull-wall pairs recorded so, the reduced
+    /// hopper at 5% of its charge on coke-a hulls blew up at 0.22 s (a hull driven at 21 m/s)
+    /// where it runs through with hull pairs alone; the cause was not found, so Rapier's
+    /// hull-wall pairs keep the rule for empty manifolds only.
+    pub fn recording_near(self) -> CoherentManifolds {
+        CoherentManifolds { near: true, ..self }
     }
 }
 
@@ -67,17 +83,25 @@ fn polyhedral(g: &dyn Shape) -> bool {
     g.as_polygonal_feature_map().is_some()
 }
 
-type Manifold = ContactManifold<ContactManifoldData, ContactData>;
+/// What a manifold's points and the manifold itself may carry: Rapier's narrow phase keeps its
+/// solver data there, the engine's own pair table nothing.
+pub trait Data: Default + Clone + Send + Sync {}
+impl<T: Default + Clone + Send + Sync> Data for T {}
 
 /// Marks the second pose of a separation record (a finite value no sub-shape pose has as its
 /// third coordinate, since sub-shape poses are never stored for two convex shapes).
 const APART: Real = -1.0e300;
 
-/// Records in an empty manifold of two convex shapes how far apart they are: their distance
+/// Records in a manifold of two convex shapes that do not touch how far apart they are: their distance
 /// `d` (GJK), the relative pose it was measured at, and the reach `r` of shape 2 about its
 /// origin. Parry keeps sub-shape poses only for composite shapes, so the manifold's sub-shape
 /// slot is free to hold the record, as (pos12, (d, r, [`APART`])).
-fn remember_separation(m: &mut Manifold, pos12: &Pose, g1: &dyn Shape, g2: &dyn Shape) {
+fn remember_separation<M: Data, C: Data + Copy>(
+    m: &mut ContactManifold<M, C>,
+    pos12: &Pose,
+    g1: &dyn Shape,
+    g2: &dyn Shape,
+) {
     let Ok(d) = DefaultQueryDispatcher.distance(pos12, g1, g2).map(|s| s.distance) else { return };
     let b = g2.compute_local_bounding_sphere();
     let reach = b.center.length() + b.radius;
@@ -88,30 +112,34 @@ fn remember_separation(m: &mut Manifold, pos12: &Pose, g1: &dyn Shape, g2: &dyn 
 }
 
 /// Whether the pair recorded apart by [`remember_separation`] is still farther apart than
-/// `prediction`: no point of shape 2 moved (in shape 1's frame) by more than |Δt| + 2 sin(θ/2) r
+/// `prediction` (a manifold without points) or than touching (one with points): no point of shape 2 moved (in shape 1's frame) by more than |Δt| + 2 sin(θ/2) r
 /// since, θ the relative turn, so their distance is at least d minus that.
-fn still_apart(m: &Manifold, pos12: &Pose, prediction: Real) -> bool {
+fn still_apart<M, C>(m: &ContactManifold<M, C>, pos12: &Pose, prediction: Real) -> bool {
     let (Some(then), Some(record)) = (m.subshape_pos1(), m.subshape_pos2()) else {
         return false;
     };
-    if record.translation.z != APART || !m.points.is_empty() {
+    if record.translation.z != APART {
         return false;
     }
     let (d, reach) = (record.translation.x, record.translation.y);
     let turn = then.rotation.inverse() * pos12.rotation;
     let chord = 2.0 * Vector::new(turn.x, turn.y, turn.z).length();
     let moved = (pos12.translation - then.translation).length() + chord * reach;
-    d - moved > prediction * (1.0 + 1.0e-9)
+    // Without points: nothing may have come within the prediction distance (the empty manifold
+    // is what a search would give). With points: nothing may touch (their gaps stay positive,
+    // as a search's would), GJK's tolerance well inside the margin.
+    let margin = if m.points.is_empty() { prediction * (1.0 + 1.0e-9) } else { GAP_ERROR };
+    d - moved > margin
 }
 
-impl PersistentQueryDispatcher<ContactManifoldData, ContactData> for CoherentManifolds {
+impl<M: Data, C: Data + Copy> PersistentQueryDispatcher<M, C> for CoherentManifolds {
     fn contact_manifolds(
         &self,
         pos12: &Pose,
         g1: &dyn Shape,
         g2: &dyn Shape,
         prediction: Real,
-        manifolds: &mut Vec<Manifold>,
+        manifolds: &mut Vec<ContactManifold<M, C>>,
         workspace: &mut Option<ContactManifoldsWorkspace>,
     ) -> Result<(), Unsupported> {
         let convex = polyhedral(g1) && polyhedral(g2);
@@ -119,6 +147,8 @@ impl PersistentQueryDispatcher<ContactManifoldData, ContactData> for CoherentMan
             if still_apart(m, pos12, prediction) {
                 return Ok(());
             }
+            // A separation record is not a sub-shape pose (parry sets those for composites).
+            m.subshape_poses = None;
             if m.try_update_contacts_eps(pos12, self.cos_tilt, self.slide_sq) {
                 return Ok(());
             }
@@ -132,7 +162,7 @@ impl PersistentQueryDispatcher<ContactManifoldData, ContactData> for CoherentMan
         }
         DefaultQueryDispatcher.contact_manifolds(pos12, g1, g2, prediction, manifolds, workspace)?;
         if let ([m], true) = (&mut manifolds[..], convex) {
-            if m.points.is_empty() {
+            if m.points.is_empty() || (self.near && m.points.iter().all(|p| p.dist > 0.0)) {
                 remember_separation(m, pos12, g1, g2);
             }
         }
@@ -147,7 +177,7 @@ impl PersistentQueryDispatcher<ContactManifoldData, ContactData> for CoherentMan
         normal_constraints1: Option<&dyn NormalConstraints>,
         normal_constraints2: Option<&dyn NormalConstraints>,
         prediction: Real,
-        manifold: &mut Manifold,
+        manifold: &mut ContactManifold<M, C>,
     ) -> Result<(), Unsupported> {
         manifold.mark_shapes_deformed();
         DefaultQueryDispatcher.contact_manifold_convex_convex(
@@ -255,7 +285,7 @@ mod tests {
         let (a, b) = (cube(), cube());
         let d = CoherentManifolds::new(1.0);
         let prediction = 0.1;
-        let mut ms: Vec<Manifold> = vec![];
+        let mut ms: Vec<ContactManifold<(), ()>> = vec![];
         let mut ws = None;
         let (mut skipped, mut touching) = (0, 0);
         for k in 0..400 {
@@ -264,9 +294,9 @@ mod tests {
             let pos12 = Pose::from_parts(Vector::new(x, 0.05, 0.0), DQuat::from_rotation_z(0.001 * k as f64));
             let before = ms.first().and_then(|m| m.subshape_pos1().copied());
             d.contact_manifolds(&pos12, &a, &b, prediction, &mut ms, &mut ws).expect("convex pair");
-            let mut fresh: Vec<Manifold> = vec![];
+            let mut fresh: Vec<ContactManifold<(), ()>> = vec![];
             DefaultQueryDispatcher.contact_manifolds(&pos12, &a, &b, prediction, &mut fresh, &mut None).unwrap();
-            let has = |v: &Vec<Manifold>| v.iter().any(|m| !m.points.is_empty());
+            let has = |v: &Vec<ContactManifold<(), ()>>| v.iter().any(|m| !m.points.is_empty());
             assert_eq!(has(&ms), has(&fresh), "step {k}, x = {x}");
             touching += has(&ms) as u32;
             // A skipped step leaves the record of an earlier pose in place.
@@ -276,6 +306,36 @@ mod tests {
         // The gap closes by 0.002 per step and the turn adds at most 0.001 * reach: a record of
         // a gap g lasts about (g - 0.1) / 0.003 steps, so most apart steps are skipped.
         assert!(skipped > 100, "only {skipped} steps skipped");
+        assert!(touching > 100, "only {touching} steps touching");
+    }
+
+    /// The same approach under [`CoherentManifolds::recording_near`]: a pair whose manifold has
+    /// points none of which touches is skipped too, yet it touches exactly when parry's own
+    /// manifold of the same poses does, and the steps within the prediction distance but apart
+    /// are skipped (most of the 50 such steps: the gap closes by 0.002 + 0.001 * reach a step).
+    #[test]
+    fn a_pair_near_but_apart_is_searched_again_before_it_can_touch() {
+        let (a, b) = (cube(), cube());
+        let d = CoherentManifolds::new(1.0).recording_near();
+        let prediction = 0.1;
+        let mut ms: Vec<ContactManifold<(), ()>> = vec![];
+        let mut ws = None;
+        let (mut near_skipped, mut touching) = (0, 0);
+        for k in 0..400 {
+            let x = 1.6 - 0.002 * k as f64;
+            let pos12 = Pose::from_parts(Vector::new(x, 0.05, 0.0), DQuat::from_rotation_z(0.001 * k as f64));
+            let before = ms.first().and_then(|m| m.subshape_pos1().copied());
+            d.contact_manifolds(&pos12, &a, &b, prediction, &mut ms, &mut ws).expect("convex pair");
+            let mut fresh: Vec<ContactManifold<(), ()>> = vec![];
+            DefaultQueryDispatcher.contact_manifolds(&pos12, &a, &b, prediction, &mut fresh, &mut None).unwrap();
+            let touches = |v: &Vec<ContactManifold<(), ()>>| v.iter().any(|m| m.points.iter().any(|p| p.dist < 0.0));
+            assert_eq!(touches(&ms), touches(&fresh), "step {k}, x = {x}");
+            touching += touches(&ms) as u32;
+            let after = ms.first().and_then(|m| m.subshape_pos1().copied());
+            let has_points = ms.iter().any(|m| !m.points.is_empty());
+            near_skipped += (before.is_some() && after == before && has_points) as u32;
+        }
+        assert!(near_skipped > 10, "only {near_skipped} steps near but apart skipped");
         assert!(touching > 100, "only {touching} steps touching");
     }
 }

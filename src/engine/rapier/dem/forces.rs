@@ -1,6 +1,6 @@
 //! One step of the DEM rapier engine: half kick and drift, detection on the new poses, the
-//! contact forces (balls on walls, every pair of the narrow phase, hulls on wall pieces), the
-//! closing half kick and the stability checks.
+//! contact forces (balls on walls, the lists' pairs with a ball, the hull pair table, hulls on
+//! wall pieces from Rapier's narrow phase), the closing half kick and the stability checks.
 
 use super::balls::{BallHit, BallsView};
 use super::manifolds::{penetrating_points, to_v3, Body};
@@ -37,7 +37,7 @@ fn side(tag: u128) -> Side {
 }
 
 /// A hull's manifold with a wall piece, before the seam duplicates are dropped.
-struct WallManifold {
+pub(super) struct WallManifold {
     slot: usize,
     wall: usize,
     /// Piece index and sub-shape (triangle of a mesh), for the history key.
@@ -51,7 +51,7 @@ struct WallManifold {
 /// What one narrow-phase pair contributes. `Pair` carries its history by value (a manifold's
 /// springs, about 350 bytes): boxing it would allocate for every pair and step.
 #[allow(clippy::large_enum_variant)]
-enum Contribution {
+pub(super) enum Contribution {
     None,
     /// A particle pair: forces on i and j, its history after the step, its overlap ratio.
     Pair {
@@ -70,11 +70,11 @@ enum Contribution {
 /// their features, and the points alone (allocated per pair, they cost two heap allocations
 /// for every pair and step).
 #[derive(Default)]
-struct Scratch {
+pub(super) struct Scratch {
     /// Points with the features they join.
-    pts: Vec<(PackedFeatureId, PackedFeatureId, Point)>,
+    pub pts: Vec<(PackedFeatureId, PackedFeatureId, Point)>,
     /// The points alone, for the law.
-    points: Vec<Point>,
+    pub points: Vec<Point>,
 }
 
 /// The deepest contact of a step.
@@ -207,6 +207,7 @@ impl DemEngine {
     /// contact count and the deepest contact.
     fn forces(&mut self, dt: f64) -> (usize, Worst) {
         if self.balls.refresh(&self.p, &self.classes) {
+            self.hull_pairs.rebuild(self.balls.hull_pairs(&self.p, &self.classes));
             self.mark_near_walls();
         }
         let (classes, p) = (&self.classes, &self.p);
@@ -306,9 +307,11 @@ impl DemEngine {
         total
     }
 
-    /// Every narrow-phase pair of particles, evaluated in parallel and summed in pair order.
-    /// The history keeps the pairs met this step; hulls' manifolds with wall pieces and the wall
-    /// contacts' histories of the last step are returned for [`DemEngine::hull_wall_pass`].
+    /// Every pair of particles (the lists' pairs with a ball, then the hull pair table's) and
+    /// every narrow-phase pair of a hull with a wall piece, evaluated in parallel and summed in
+    /// that order. The history keeps the pairs met this step; hulls' manifolds with wall pieces
+    /// and the wall contacts' histories of the last step are returned for
+    /// [`DemEngine::hull_wall_pass`].
     fn pair_pass(&mut self, dt: f64) -> PairPass {
         // Summed in the order of the pairs' collider handles, not the narrow phase's order: that
         // order follows the broad phase's history, which a restored world does not repeat.
@@ -330,7 +333,8 @@ impl DemEngine {
             .collect();
         keyed.sort_unstable_by_key(|k| k.0);
         let pairs: Vec<&ContactPair> = keyed.into_iter().map(|k| k.1).collect();
-        // Pairs with a ball first, in (owner, partner) order, then the narrow phase's.
+        // Pairs with a ball first, in (owner, partner) order, then the hull pairs', then the
+        // narrow phase's.
         let mut listed = std::mem::take(&mut self.balls);
         let radius_m: Vec<f64> = self.classes.iter().map(|c| c.radius_m).collect();
         let ball: Vec<bool> = self.classes.iter().map(|c| c.ball).collect();
@@ -339,8 +343,18 @@ impl DemEngine {
         let balls = Balls { x: &p.x, v: &p.v, w: &p.w, class: &p.class, radius_m: &radius_m, consts, n_class };
         let on = BallsView { balls, ball: &ball, dt };
         listed.evaluate(&on, |i, j, springs| self.listed_pair(i, j, springs, dt));
-        let out: Vec<Contribution> =
-            pairs.par_iter().map_init(Scratch::default, |s, pair| self.contribution(pair, dt, s)).collect();
+        // Only what contributes is kept (in order): most listed hull pairs do not touch, and a
+        // contribution is some 400 bytes.
+        let some = |c: &Contribution| !matches!(c, Contribution::None);
+        let mut hulls = std::mem::take(&mut self.hull_pairs);
+        let mut out: Vec<Contribution> = hulls
+            .pairs
+            .par_iter_mut()
+            .map_init(Scratch::default, |s, hp| self.hull_pair(hp, dt, s))
+            .filter(some)
+            .collect();
+        self.hull_pairs = hulls;
+        out.par_extend(pairs.par_iter().map_init(Scratch::default, |s, pair| self.contribution(pair, s)).filter(some));
         let mut next = Histories::with_capacity_and_hasher(self.history.len(), Default::default());
         let (mut count, mut worst, mut on_walls) = (0, Worst::default(), vec![]);
         let p = &mut self.p;
@@ -374,14 +388,16 @@ impl DemEngine {
         PairPass { count, worst, on_walls, wall_history }
     }
 
-    /// What one narrow-phase pair contributes (`s`: this thread's buffers).
-    fn contribution(&self, pair: &ContactPair, dt: f64, s: &mut Scratch) -> Contribution {
+    /// What one narrow-phase pair, a hull and a wall piece, contributes (`s`: this thread's
+    /// buffers).
+    fn contribution(&self, pair: &ContactPair, s: &mut Scratch) -> Contribution {
         let cols = &self.world.colliders;
         let (Some(c1), Some(c2)) = (cols.get(pair.collider1), cols.get(pair.collider2)) else {
             return Contribution::None;
         };
         match (side(c1.user_data), side(c2.user_data)) {
-            (Side::Particle(i), Side::Particle(j)) => self.particle_pair(i, j, pair, (c1, c2), dt, s),
+            // Hulls do not meet hulls in Rapier (collision groups): the hull pair table's.
+            (Side::Particle(_), Side::Particle(_)) => Contribution::None,
             (Side::Particle(i), Side::Wall(w, piece)) => {
                 self.wall_manifolds(HullOnWall { i, w, piece }, pair, c1, c2, false, &mut s.pts)
             }
@@ -402,43 +418,6 @@ impl DemEngine {
             inv_mass: 1.0 / c.mass_kg,
             inv_inertia: self.inv_inertia[k],
         }
-    }
-
-    fn particle_pair(
-        &self,
-        i: usize,
-        j: usize,
-        pair: &ContactPair,
-        (c1, c2): (&Collider, &Collider),
-        dt: f64,
-        s: &mut Scratch,
-    ) -> Contribution {
-        let p = &self.p;
-        if i >= p.id.len() || j >= p.id.len() {
-            return Contribution::None;
-        }
-        let (ci, cj) = (&self.classes[p.class[i] as usize], &self.classes[p.class[j] as usize]);
-        debug_assert!(!ci.ball && !cj.ball, "balls have no collider: their pairs are the lists'");
-        let pc = &self.pair_consts[p.class[i] as usize * self.n_class + p.class[j] as usize];
-        let key = (p.id[i].0, p.id[j].0);
-        let mut hist = self.history.get(&key).copied().unwrap_or_default();
-        let d_min = 2.0 * ci.radius_m.min(cj.radius_m);
-        // Convex shapes: one manifold at most.
-        let Some(m) = pair.manifolds().first() else {
-            return Contribution::None;
-        };
-        let b1 = Body { pose: *c1.position(), shape: c1.shape(), faces: &ci.faces };
-        let b2 = Body { pose: *c2.position(), shape: c2.shape(), faces: &cj.faces };
-        let Some(n) = penetrating_points(m, &b1, &b2, 1.0 / self.scale, &mut s.pts) else {
-            return Contribution::None;
-        };
-        s.points.clear();
-        s.points.extend(s.pts.iter().map(|p| p.2));
-        let points = &s.points;
-        let deepest = points.iter().map(|p| p.overlap_m).fold(0.0, f64::max);
-        let out = manifold::evaluate(pc, to_v3(n), points, &self.motion(i), &self.motion(j), &mut hist, dt);
-        let c = ContactOut { f: out.f, ti: out.ti, tj: out.tj };
-        Contribution::Pair { i, j, c, key, hist, ratio: deepest / d_min }
     }
 
     /// The manifolds of a hull (collider `ci`) with a piece of wall (collider `cw`); `flip`

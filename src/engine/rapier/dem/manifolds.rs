@@ -20,8 +20,8 @@
 
 use crate::material::manifold::Point;
 use crate::math::V3;
-use rapier3d_f64::geometry::ContactManifold;
 use rapier3d_f64::glamx::DVec3;
+use rapier3d_f64::parry::query::ContactManifold;
 use rapier3d_f64::parry::shape::{PackedFeatureId, Shape};
 use rapier3d_f64::prelude::*;
 
@@ -55,8 +55,8 @@ pub struct Body<'a> {
 /// The penetrating points of `m` (side 1 and side 2 as in the manifold) with their side-1 and
 /// side-2 feature ids, into `out`, in metres (`unit`: metres per detection unit); returns the
 /// unit normal from 1 to 2, world frame, or `None` when nothing penetrates.
-pub fn penetrating_points(
-    m: &ContactManifold,
+pub fn penetrating_points<M, C>(
+    m: &ContactManifold<M, C>,
     b1: &Body,
     b2: &Body,
     unit: f64,
@@ -192,7 +192,14 @@ fn complete(
 
 /// The face normal of either body nearest to `n` if within [`SNAP_COS`], with the body it is a
 /// face of and its index in that body's faces; else `n`.
-fn snap(n: DVec3, p1: &Pose, p2: &Pose, b1: &Body, b2: &Body, m: &ContactManifold) -> (DVec3, Option<(Owner, usize)>) {
+fn snap<M, C>(
+    n: DVec3,
+    p1: &Pose,
+    p2: &Pose,
+    b1: &Body,
+    b2: &Body,
+    m: &ContactManifold<M, C>,
+) -> (DVec3, Option<(Owner, usize)>) {
     let n = n.normalize();
     let mut best = (SNAP_COS, n);
     let mut owner = None;

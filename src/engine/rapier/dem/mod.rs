@@ -3,18 +3,21 @@
 //! computes the forces, the same law as on the sphere engine.
 //!
 //! # What runs where
-//! - Detection: every hull is a collider without a rigid body; after each drift the
-//!   colliders take the hulls' poses and Rapier's `CollisionPipeline` runs the broad phase
-//!   (BVH) and the narrow phase (parry manifolds) on them. Every point's gap is measured from
-//!   the current poses, never a step stale; a manifold's points are kept from step to step
-//!   only while that changes no gap by more than [`dispatcher::GAP_ERROR`]. No hook is
-//!   installed, and no Rapier solver or integrator runs: the narrow phase computes manifolds
-//!   only (`set_detection_only`, no solver contacts). Pairs recorded apart are not searched
-//!   again until their relative motion could have closed the gap ([`dispatcher`]). While the
-//!   scene holds no hull, nothing can meet in Rapier and detection is skipped.
-//! - Balls never reach Rapier (they have no collider): Verlet lists over the balls, and the
-//!   hulls when the scene holds both, find every pair with a ball ([`balls`]), with the pair's
-//!   springs kept in those lists. Ball pairs get the sphere kernel
+//! - Detection: Verlet lists over every particle (a hull by its bounding sphere) find the
+//!   candidate pairs ([`balls`]). Pairs of two hulls get their parry manifolds in the engine's
+//!   own pair table ([`hulls`]), from the particles' poses. For hulls on walls, every hull is
+//!   also a collider without a rigid body; after each drift the colliders take the hulls' poses
+//!   and Rapier's `CollisionPipeline` runs the broad phase (BVH) and the narrow phase (parry
+//!   manifolds) on the pairs of a hull and a wall piece, the only pairs its collision groups
+//!   allow. Every point's gap is measured from the current poses, never a step stale; a
+//!   manifold's points are kept from step to step only while that changes no gap by more than
+//!   [`dispatcher::GAP_ERROR`]. No hook is installed, and no Rapier solver or integrator runs:
+//!   the narrow phase computes manifolds only (`set_detection_only`, no solver contacts). Pairs
+//!   recorded apart are not searched again until their relative motion could have closed the
+//!   gap ([`dispatcher`]). While the scene holds no hull, nothing can meet in Rapier and
+//!   detection is skipped.
+//! - Balls never reach Rapier (they have no collider): the lists find every pair with a ball,
+//!   with the pair's springs kept in them. Ball pairs get the sphere kernel
 //!   ([`crate::material::contact::evaluate`], four at a time in the sphere engine's lane
 //!   kernel) from the centres, as on the sphere engine; a ball
 //!   on a hull gets the one point of the hull's surface nearest its centre
@@ -41,12 +44,14 @@
 //! points moved less than 1e-3). At the millimetre scale unscaled, a 10 mm hull in a 10 cm box
 //! paired with nearly every other hull and a bed of 10,000 took gigabytes.
 //!
-//! Contacts are summed in the narrow phase's pair order after a parallel evaluation, so a run
-//! is bit-identical for any thread count and after a restore.
+//! Contacts are summed in a fixed order after a parallel evaluation (the lists' pairs with a
+//! ball, the hull pair table's, then the hull-wall pairs by collider handles), so a run is
+//! bit-identical for any thread count and after a restore.
 
 mod balls;
 mod dispatcher;
 mod forces;
+mod hulls;
 mod manifolds;
 
 use super::walls;
@@ -70,8 +75,8 @@ use std::sync::Arc;
 /// Collider user data bit that marks a wall piece (else the data is the particle's slot).
 const WALL_BIT: u128 = 1 << 100;
 /// Collision groups of the colliders, hulls and walls (balls have none). Walls meet hulls
-/// only (balls meet the analytic walls), and pairs with a ball are found by
-/// [`balls::BallPairs`].
+/// and hulls meet walls only: pairs with a ball are found by [`balls::BallPairs`], pairs of
+/// two hulls are [`hulls::HullPairs`], balls meet the analytic walls.
 const HULLS: Group = Group::GROUP_2;
 const WALLS: Group = Group::GROUP_3;
 
@@ -119,6 +124,8 @@ struct Snapshot<'a, W> {
     p: Cow<'a, Parts>,
     /// The contact history, sorted by pair (ball pairs' springs in slot 0).
     history: Vec<(PairKey, History)>,
+    /// The manifolds of the hull pairs that hold one, sorted by pair.
+    hull_manifolds: Vec<(PairKey, Vec<hulls::Manifold>)>,
     walls_active: Vec<bool>,
     /// Each wall's colliders.
     pieces: Vec<Cow<'a, [ColliderHandle]>>,
@@ -164,8 +171,10 @@ pub struct DemEngine {
     n_class: usize,
     n_mat: usize,
     history: Histories,
-    /// The balls' own Verlet lists (ball pairs never reach Rapier).
+    /// The particles' Verlet lists, holding the pairs with a ball (which never reach Rapier).
     balls: balls::BallPairs,
+    /// The pairs of two hulls with their manifolds (they never reach Rapier either).
+    hull_pairs: hulls::HullPairs,
     /// Inverse inertia tensors at this step's orientations, world frame (filled by the force
     /// pass, not part of the state).
     inv_inertia: Vec<nalgebra::Matrix3<f64>>,
@@ -181,7 +190,8 @@ pub struct DemEngine {
     prediction: f64,
     /// Detection coordinates per metre (1 / the smallest diameter).
     pub scale: f64,
-    /// The narrow phase's dispatcher (kept to set it again on a restored world).
+    /// The dispatcher of the hull pair table and the narrow phase (kept to set it again on a
+    /// restored world).
     dispatcher: dispatcher::CoherentManifolds,
     time_s: f64,
     steps: u64,
@@ -302,6 +312,7 @@ impl DemEngine {
             n_mat,
             history: Histories::default(),
             balls: balls::BallPairs::new(scene.skin_m()),
+            hull_pairs: hulls::HullPairs::default(),
             inv_inertia: vec![],
             near_wall: vec![],
             hulls_detected: true,
@@ -391,7 +402,7 @@ impl Engine for DemEngine {
                 let col = ColliderBuilder::new(c.shape.clone())
                     .position(pose(&x, &q, self.scale))
                     .user_data(slot as u128)
-                    .collision_groups(InteractionGroups::new(HULLS, HULLS | WALLS, InteractionTestMode::And))
+                    .collision_groups(InteractionGroups::new(HULLS, WALLS, InteractionTestMode::And))
                     .solver_groups(InteractionGroups::none())
                     .active_collision_types(ActiveCollisionTypes::all());
                 self.world.colliders.insert(col)
@@ -519,8 +530,8 @@ impl Engine for DemEngine {
     fn memory_bytes(&self) -> usize {
         use std::mem::size_of;
         let per = 11 * 24 + size_of::<WallHistory>() + 16;
-        // Every narrow-phase pair as held: the pair, its manifolds, their points and solver
-        // contacts, and a separation record's boxed poses.
+        // Every narrow-phase pair (hulls on wall pieces) as held: the pair, its manifolds, their
+        // points and solver contacts, and a separation record's boxed poses.
         let manifold = |m: &ContactManifold| {
             size_of::<ContactManifold>()
                 + m.points.capacity() * size_of::<TrackedContact<ContactData>>()
@@ -538,6 +549,7 @@ impl Engine for DemEngine {
             + self.history.len() * (size_of::<(PairKey, History)>() + 8)
             + pairs
             + self.balls.bytes()
+            + self.hull_pairs.bytes()
     }
 
     fn snapshot(&self) -> Result<Vec<u8>, EngineError> {
@@ -555,6 +567,7 @@ impl Engine for DemEngine {
             world: &self.world,
             p: Cow::Borrowed(&self.p),
             history,
+            hull_manifolds: self.hull_pairs.saved(),
             walls_active: self.walls.iter().map(|w| w.active).collect(),
             pieces: self.walls.iter().map(|w| Cow::Borrowed(&w.pieces[..])).collect(),
             wall_force: Cow::Borrowed(&self.wall_force),
@@ -568,7 +581,7 @@ impl Engine for DemEngine {
     fn restore(&mut self, bytes: &[u8]) -> Result<(), EngineError> {
         let bad = |what: String| EngineError::Snapshot { engine: "rapier", what };
         let s: Snapshot<PhysicsWorld> = postcard::from_bytes(bytes).map_err(|e| bad(e.to_string()))?;
-        let Snapshot { world, p, history: hist, walls_active: active, pieces, wall_force, clock } = s;
+        let Snapshot { world, p, history: hist, hull_manifolds, walls_active: active, pieces, wall_force, clock } = s;
         if active.len() != self.walls.len() || pieces.len() != self.walls.len() || wall_force.len() != self.walls.len()
         {
             return Err(bad(format!("{} walls saved, the scene has {}", active.len(), self.walls.len())));
@@ -593,6 +606,7 @@ impl Engine for DemEngine {
         let (of_balls, rest): (Vec<_>, Vec<_>) =
             hist.into_iter().partition(|(k, _)| ball_ids.contains(&k.0) || ball_ids.contains(&k.1));
         self.balls.restore(of_balls.into_iter());
+        self.hull_pairs.restore(hull_manifolds);
         self.hulls_detected = true;
         self.hulls = count_hulls(&self.p.class, &self.classes);
         self.history = rest.into_iter().collect();
