@@ -277,32 +277,40 @@ mod tests {
         ConvexPolyhedron::from_convex_hull(&c).expect("a cube's hull")
     }
 
-    /// Two unit cubes approaching along x while the second turns: whether or not the dispatcher
-    /// searches a pair it recorded apart, its manifold has points exactly when parry's own has
-    /// (nothing within the prediction distance is ever skipped), and it does skip.
-    #[test]
-    fn a_pair_recorded_apart_is_searched_again_before_it_can_touch() {
+    type M = ContactManifold<(), ()>;
+
+    /// Two unit cubes approaching along x while the second turns, from a gap of 0.6 to an
+    /// overlap of 0.2 (turning up to 0.4 rad about z), under dispatcher `d`: at each of the 400
+    /// steps, `seen(step, manifolds, parry's own manifolds of the same pose, whether the step
+    /// left the record of an earlier pose in place)`.
+    fn approach(d: CoherentManifolds, mut seen: impl FnMut(usize, &Vec<M>, &Vec<M>, bool)) {
         let (a, b) = (cube(), cube());
-        let d = CoherentManifolds::new(1.0);
         let prediction = 0.1;
-        let mut ms: Vec<ContactManifold<(), ()>> = vec![];
-        let mut ws = None;
-        let (mut skipped, mut touching) = (0, 0);
+        let (mut ms, mut ws): (Vec<M>, _) = (vec![], None);
         for k in 0..400 {
-            // From a gap of 0.6 to an overlap of 0.2, turning up to 0.4 rad about z.
             let x = 1.6 - 0.002 * k as f64;
             let pos12 = Pose::from_parts(Vector::new(x, 0.05, 0.0), DQuat::from_rotation_z(0.001 * k as f64));
             let before = ms.first().and_then(|m| m.subshape_pos1().copied());
             d.contact_manifolds(&pos12, &a, &b, prediction, &mut ms, &mut ws).expect("convex pair");
-            let mut fresh: Vec<ContactManifold<(), ()>> = vec![];
+            let mut fresh: Vec<M> = vec![];
             DefaultQueryDispatcher.contact_manifolds(&pos12, &a, &b, prediction, &mut fresh, &mut None).unwrap();
-            let has = |v: &Vec<ContactManifold<(), ()>>| v.iter().any(|m| !m.points.is_empty());
-            assert_eq!(has(&ms), has(&fresh), "step {k}, x = {x}");
-            touching += has(&ms) as u32;
-            // A skipped step leaves the record of an earlier pose in place.
             let after = ms.first().and_then(|m| m.subshape_pos1().copied());
-            skipped += (before.is_some() && after == before && !has(&ms)) as u32;
+            seen(k, &ms, &fresh, before.is_some() && after == before);
         }
+    }
+
+    /// Whether or not the dispatcher searches a pair it recorded apart, its manifold has points
+    /// exactly when parry's own has (nothing within the prediction distance is ever skipped),
+    /// and it does skip.
+    #[test]
+    fn a_pair_recorded_apart_is_searched_again_before_it_can_touch() {
+        let (mut skipped, mut touching) = (0, 0);
+        let has = |v: &Vec<M>| v.iter().any(|m| !m.points.is_empty());
+        approach(CoherentManifolds::new(1.0), |k, ms, fresh, kept| {
+            assert_eq!(has(ms), has(fresh), "step {k}");
+            touching += has(ms) as u32;
+            skipped += (kept && !has(ms)) as u32;
+        });
         // The gap closes by 0.002 per step and the turn adds at most 0.001 * reach: a record of
         // a gap g lasts about (g - 0.1) / 0.003 steps, so most apart steps are skipped.
         assert!(skipped > 100, "only {skipped} steps skipped");
@@ -313,29 +321,22 @@ mod tests {
     /// points none of which touches is skipped too, yet it touches exactly when parry's own
     /// manifold of the same poses does, and the steps within the prediction distance but apart
     /// are skipped (most of the 50 such steps: the gap closes by 0.002 + 0.001 * reach a step).
+    /// Without near records no such step is skipped.
     #[test]
     fn a_pair_near_but_apart_is_searched_again_before_it_can_touch() {
-        let (a, b) = (cube(), cube());
-        let d = CoherentManifolds::new(1.0).recording_near();
-        let prediction = 0.1;
-        let mut ms: Vec<ContactManifold<(), ()>> = vec![];
-        let mut ws = None;
-        let (mut near_skipped, mut touching) = (0, 0);
-        for k in 0..400 {
-            let x = 1.6 - 0.002 * k as f64;
-            let pos12 = Pose::from_parts(Vector::new(x, 0.05, 0.0), DQuat::from_rotation_z(0.001 * k as f64));
-            let before = ms.first().and_then(|m| m.subshape_pos1().copied());
-            d.contact_manifolds(&pos12, &a, &b, prediction, &mut ms, &mut ws).expect("convex pair");
-            let mut fresh: Vec<ContactManifold<(), ()>> = vec![];
-            DefaultQueryDispatcher.contact_manifolds(&pos12, &a, &b, prediction, &mut fresh, &mut None).unwrap();
-            let touches = |v: &Vec<ContactManifold<(), ()>>| v.iter().any(|m| m.points.iter().any(|p| p.dist < 0.0));
-            assert_eq!(touches(&ms), touches(&fresh), "step {k}, x = {x}");
-            touching += touches(&ms) as u32;
-            let after = ms.first().and_then(|m| m.subshape_pos1().copied());
-            let has_points = ms.iter().any(|m| !m.points.is_empty());
-            near_skipped += (before.is_some() && after == before && has_points) as u32;
-        }
-        assert!(near_skipped > 10, "only {near_skipped} steps near but apart skipped");
-        assert!(touching > 100, "only {touching} steps touching");
+        let touches = |v: &Vec<M>| v.iter().any(|m| m.points.iter().any(|p| p.dist < 0.0));
+        let near_skips = |d: CoherentManifolds| {
+            let (mut near_skipped, mut touching) = (0, 0);
+            approach(d, |k, ms, fresh, kept| {
+                assert_eq!(touches(ms), touches(fresh), "step {k}");
+                touching += touches(ms) as u32;
+                near_skipped += (kept && ms.iter().any(|m| !m.points.is_empty())) as u32;
+            });
+            assert!(touching > 100, "only {touching} steps touching");
+            near_skipped
+        };
+        let n = near_skips(CoherentManifolds::new(1.0).recording_near());
+        assert!(n > 10, "only {n} steps near but apart skipped");
+        assert_eq!(near_skips(CoherentManifolds::new(1.0)), 0);
     }
 }
