@@ -31,6 +31,10 @@ pub fn block_starts(n: usize) -> Vec<usize> {
     (0..=n.div_ceil(BLOCK)).map(|b| (b * BLOCK).min(n)).collect()
 }
 
+/// One block of owners' pairs from a build: each owner's count of listed partners, the
+/// partners, and the (owner, partner) pairs set aside.
+type BlockPairs = (Vec<u32>, Vec<u32>, Vec<(u32, u32)>);
+
 /// Half Verlet lists with history.
 #[derive(Debug, Clone, Default, serde::Serialize, serde::Deserialize)]
 pub struct PairLists {
@@ -81,31 +85,57 @@ impl PairLists {
     /// Rebuilds the lists for positions `x` and radii `r`, keeping the history of every pair
     /// that persists.
     pub fn rebuild(&mut self, x: &[V3], r: &[f64], id: &[u64], skin_m: f64) {
+        let aside = self.rebuild_keeping(x, r, id, skin_m, |_, _| false);
+        debug_assert!(aside.is_empty());
+    }
+
+    /// [`PairLists::rebuild`], leaving out of the lists the pairs (owner, partner) for which
+    /// `aside` holds, which it returns instead, owners ascending and each owner's partners
+    /// ascending: pairs another table keeps (the rapier engine's pairs of two hulls), so the
+    /// lists hold no springs for them.
+    pub fn rebuild_keeping<F>(&mut self, x: &[V3], r: &[f64], id: &[u64], skin_m: f64, aside: F) -> Vec<(u32, u32)>
+    where
+        F: Fn(usize, usize) -> bool + Sync,
+    {
         let n = x.len();
         let grid = Grid::new(x, r, skin_m);
-        let blocks: Vec<(Vec<u32>, Vec<u32>)> = (0..n.div_ceil(BLOCK))
+        let blocks: Vec<BlockPairs> = (0..n.div_ceil(BLOCK))
             .into_par_iter()
             .map(|b| {
                 let (lo, hi) = (b * BLOCK, ((b + 1) * BLOCK).min(n));
                 let mut counts = Vec::with_capacity(hi - lo);
                 let mut js = Vec::with_capacity((hi - lo) * 8);
+                let mut set = vec![];
                 for i in lo..hi {
                     let before = js.len();
                     grid.partners(i, x, r, id, skin_m, &mut js);
                     js[before..].sort_unstable();
+                    let mut kept = before;
+                    for k in before..js.len() {
+                        let jj = js[k];
+                        if aside(i, jj as usize) {
+                            set.push((i as u32, jj));
+                        } else {
+                            js[kept] = jj;
+                            kept += 1;
+                        }
+                    }
+                    js.truncate(kept);
                     counts.push((js.len() - before) as u32);
                 }
-                (counts, js)
+                (counts, js, set)
             })
             .collect();
+        let mut set = Vec::with_capacity(blocks.iter().map(|b| b.2.len()).sum());
         let mut start = Vec::with_capacity(n + 1);
         start.push(0u32);
         let mut j = Vec::with_capacity(blocks.iter().map(|b| b.1.len()).sum());
-        for (counts, js) in blocks {
+        for (counts, js, aside) in blocks {
             for c in counts {
                 start.push(start.last().copied().unwrap_or(0) + c);
             }
             j.extend_from_slice(&js);
+            set.extend_from_slice(&aside);
         }
         let (xi, theta, active) = self.carry_history(&start, &j);
         self.start = start;
@@ -114,6 +144,7 @@ impl PairLists {
         self.theta = theta;
         self.active = active;
         self.build_reverse(n);
+        set
     }
 
     /// Renumbers particles: `order[new] = old`, `inv[old] = new`. Each owner keeps its pairs
@@ -427,6 +458,37 @@ mod tests {
         let mut rev: Vec<u32> = l.rev_pair.clone();
         rev.sort_unstable();
         assert_eq!(rev, (0..l.len() as u32).collect::<Vec<_>>());
+    }
+
+    #[test]
+    fn pairs_set_aside_and_pairs_kept_are_the_whole_lists_and_kept_springs_carry_over() {
+        use rand::{Rng, SeedableRng};
+        let mut g = rand_pcg::Pcg64::seed_from_u64(4242);
+        let n = 500;
+        let x: Vec<V3> = (0..n).map(|_| V3::new(g.random(), g.random(), 0.5 * g.random::<f64>()) * 0.08).collect();
+        let r: Vec<f64> = (0..n).map(|i| [0.0015, 0.0045, 0.00708][i % 3]).collect();
+        let ids: Vec<u64> = (0..n as u64).collect();
+        // Every fourth particle is set apart (the rapier engine's hulls): their pairs together.
+        let apart = |i: usize, j: usize| i % 4 == 0 && j % 4 == 0;
+        let mut l = PairLists::new(n, true);
+        let aside = l.rebuild_keeping(&x, &r, &ids, 0.001, apart);
+        let listed: Vec<(u32, u32)> = (0..n)
+            .flat_map(|i| (l.start[i]..l.start[i + 1]).map(move |p| (i as u32, p)))
+            .map(|(i, p)| (i, l.j[p as usize]))
+            .collect();
+        let all = brute(&x, &r, 0.001);
+        let (want_aside, want_listed): (Vec<_>, Vec<_>) =
+            all.iter().partition(|&&(i, j)| apart(i as usize, j as usize));
+        assert!(want_aside.len() > 20 && want_listed.len() > 200, "{} {}", want_aside.len(), want_listed.len());
+        assert_eq!((aside, listed), (want_aside, want_listed));
+        assert_eq!((l.xi.len(), l.theta.len(), l.active.len(), l.rev_pair.len()), (l.len(), l.len(), l.len(), l.len()));
+        // A kept pair's springs carry over a rebuild that sets the same pairs aside.
+        let q = l.len() / 2;
+        (l.xi[q], l.theta[q], l.active[q]) = ([1.0, 2.0, 3.0], [4.0, 5.0, 6.0], true);
+        let (i, j) = ((0..n).find(|&i| l.start[i + 1] as usize > q).unwrap(), l.j[q]);
+        l.rebuild_keeping(&x, &r, &ids, 0.001, apart);
+        let p = (l.start[i]..l.start[i + 1]).find(|&p| l.j[p as usize] == j).unwrap() as usize;
+        assert_eq!((l.xi[p], l.theta[p], l.active[p]), ([1.0, 2.0, 3.0], [4.0, 5.0, 6.0], true));
     }
 
     #[test]

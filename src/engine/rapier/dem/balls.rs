@@ -6,9 +6,10 @@
 //! tangential and rolling springs stored in the lists.
 //!
 //! Balls have no Rapier collider, so a scene of sphere fines and hull coarse grains pays parry
-//! only for the pairs of hulls, and no hash map for the fines' springs. The lists' pairs of two
-//! hulls are passed over here: they are the candidates of the hull pair table
-//! ([`super::hulls`]), which [`BallPairs::hull_pairs`] hands them to at each build. Each pair
+//! only for the pairs of hulls, and no hash map for the fines' springs. The pairs of two hulls
+//! a build finds are left out of the lists (their springs live in the manifold histories):
+//! they are the candidates of the hull pair table ([`super::hulls`]), which
+//! [`BallPairs::take_hull_pairs`] hands them to after each build. Each pair
 //! is owned as on the sphere engine (the larger, by the radius the lists use, the lower id
 //! between equal ones) and evaluated from the owner, so the normal of a ball pair points the
 //! same way on both engines.
@@ -69,6 +70,9 @@ pub(super) struct BallPairs {
     builds: u64,
     /// Each block of owners' buffers of the last evaluation.
     blocks: Vec<BlockBuffers>,
+    /// The pairs of two hulls of the last build, as (owner, partner) positions in `slots`,
+    /// until [`BallPairs::take_hull_pairs`] takes them.
+    hulls: Vec<(u32, u32)>,
 }
 
 /// One block of owners' touching pairs and its contacts for the lane kernel.
@@ -149,8 +153,7 @@ impl BallPairs {
             }
             // The same balls in the same slots: the lists carry the springs by index.
             self.built_at = self.slots.iter().map(|&s| p.x[s as usize]).collect();
-            self.lists.rebuild(&self.built_at, &self.radii(p, classes), &self.ids, self.skin_m);
-            self.builds += 1;
+            self.build(p, classes);
             return true;
         }
         let mut carried = std::mem::take(&mut self.pending);
@@ -159,7 +162,7 @@ impl BallPairs {
         self.ids = self.slots.iter().map(|&s| p.id[s as usize].0).collect();
         self.built_at = self.slots.iter().map(|&s| p.x[s as usize]).collect();
         self.lists = PairLists::new(self.slots.len(), true);
-        self.lists.rebuild(&self.built_at, &self.radii(p, classes), &self.ids, self.skin_m);
+        self.build(p, classes);
         if !carried.is_empty() {
             let l = &mut self.lists;
             for b in 0..self.slots.len() {
@@ -171,8 +174,17 @@ impl BallPairs {
             }
         }
         self.stale = false;
-        self.builds += 1;
         true
+    }
+
+    /// Builds the lists at `built_at`, the pairs of two hulls set aside for the hull pair table.
+    fn build(&mut self, p: &Parts, classes: &[DClass]) {
+        let slots = &self.slots;
+        let hull = |b: usize| !classes[p.class[slots[b] as usize] as usize].ball;
+        let radii = self.radii(p, classes);
+        self.hulls =
+            self.lists.rebuild_keeping(&self.built_at, &radii, &self.ids, self.skin_m, |i, j| hull(i) && hull(j));
+        self.builds += 1;
     }
 
     /// Skin, m: no ball moves more than half of it between two builds.
@@ -186,7 +198,7 @@ impl BallPairs {
         self.slots.iter().map(|&s| reach(&classes[p.class[s as usize] as usize])).collect()
     }
 
-    /// Evaluates every listed pair: two balls whose law is in the lane kernel by
+    /// Evaluates every listed pair (each has a ball): two balls whose law is in the lane kernel by
     /// [`evaluate_batch`] (the sphere engine's kernel, four contacts at a time), every other pair
     /// by `eval(owner slot, partner slot, springs)`, which returns the contact and its overlap
     /// ratio if the pair touches (advancing the springs) and `None` otherwise. A pair not
@@ -216,10 +228,10 @@ impl BallPairs {
                     for q in start[b] as usize..start[b + 1] as usize {
                         let k = q - bounds[blk];
                         let jj = slots[j[q] as usize] as usize;
-                        if !on.ball[on.balls.class[i] as usize] && !on.ball[on.balls.class[jj] as usize] {
-                            // Two hulls: the hull pair table's.
-                            continue;
-                        }
+                        debug_assert!(
+                            on.ball[on.balls.class[i] as usize] || on.ball[on.balls.class[jj] as usize],
+                            "pairs of two hulls are the hull pair table's"
+                        );
                         if on.lane_pair(i, jj) {
                             if on.touching(i, jj) {
                                 // The contact goes to the batch; its hit waits for it.
@@ -252,22 +264,16 @@ impl BallPairs {
         );
     }
 
-    /// The listed pairs of two hulls as (owner slot, partner slot, (owner id, partner id)), in
-    /// (owner, partner) order: every pair of hulls whose bounding spheres can overlap before
-    /// the next build.
-    pub fn hull_pairs<'a>(
-        &'a self,
-        p: &'a Parts,
-        classes: &'a [DClass],
-    ) -> impl Iterator<Item = (u32, u32, PairKey)> + 'a {
-        let l = &self.lists;
-        let hull = move |s: u32| !classes[p.class[s as usize] as usize].ball;
-        (0..self.slots.len()).filter(move |&b| hull(self.slots[b])).flat_map(move |b| {
-            (l.start[b] as usize..l.start[b + 1] as usize)
-                .map(move |q| l.j[q] as usize)
-                .filter(move |&j| hull(self.slots[j]))
-                .map(move |j| (self.slots[b], self.slots[j], (self.ids[b], self.ids[j])))
-        })
+    /// The pairs of two hulls the last build found, as (owner slot, partner slot), owners'
+    /// positions ascending: every pair of hulls whose bounding spheres can overlap before the
+    /// next build. Taken once per build (empty until the next one).
+    pub fn take_hull_pairs(&mut self) -> Vec<(u32, u32)> {
+        let slots = &self.slots;
+        let mut out = std::mem::take(&mut self.hulls);
+        for (i, j) in &mut out {
+            (*i, *j) = (slots[*i as usize], slots[*j as usize]);
+        }
+        out
     }
 
     /// The touching pairs of the last [`BallPairs::evaluate`], in (owner, partner) order.
@@ -321,6 +327,7 @@ impl BallPairs {
             })
             .sum();
         self.lists.bytes()
+            + self.hulls.capacity() * 8
             + self.slots.capacity() * 4
             + self.ids.capacity() * 8
             + self.built_at.capacity() * 24

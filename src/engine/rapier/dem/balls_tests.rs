@@ -39,13 +39,18 @@ fn view<'a>(p: &'a Parts, tables: &'a ([f64; 3], [bool; 3]), consts: &'a [PairCo
 
 /// Touching pairs with a ball (slot pairs, owner first) by testing every pair.
 fn touching_brute(p: &Parts, classes: &[DClass]) -> Vec<(usize, usize)> {
+    touching_where(p, classes, |a, b| a || b)
+}
+
+/// Touching pairs (slot pairs, owner first) whose classes' ball flags pass `kinds`.
+fn touching_where(p: &Parts, classes: &[DClass], kinds: fn(bool, bool) -> bool) -> Vec<(usize, usize)> {
     let mut out = vec![];
     for i in 0..p.id.len() {
         for j in 0..p.id.len() {
             let (ci, cj) = (&classes[p.class[i] as usize], &classes[p.class[j] as usize]);
             let owns = ci.radius_m > cj.radius_m || (ci.radius_m == cj.radius_m && p.id[i].0 < p.id[j].0);
             let rs = ci.radius_m + cj.radius_m;
-            if i != j && (ci.ball || cj.ball) && owns && (p.x[j] - p.x[i]).norm_squared() < rs * rs {
+            if i != j && kinds(ci.ball, cj.ball) && owns && (p.x[j] - p.x[i]).norm_squared() < rs * rs {
                 out.push((i, j));
             }
         }
@@ -57,8 +62,9 @@ fn touching_brute(p: &Parts, classes: &[DClass]) -> Vec<(usize, usize)> {
 /// Balls of two sizes and hulls (here spheres of their class's radius: the lists list a
 /// hull by its bounding sphere) jiggle and drift through a box for 400 steps, with
 /// particles removed and added and the springs saved and restored on the way: at every step
-/// the lists give exactly the touching pairs with a ball that testing every pair gives, and
-/// each touching pair's springs have seen every step of its contact.
+/// the lists give exactly the touching pairs with a ball that testing every pair gives, the
+/// pairs of two hulls set aside at the last build hold every touching pair of hulls, and each
+/// touching pair's springs have seen every step of its contact.
 #[test]
 fn the_lists_hold_every_touching_pair_at_every_step() {
     let classes = [class(1.0e-3, true), class(2.5e-3, true), class(2.0e-3, false)];
@@ -78,7 +84,8 @@ fn the_lists_hold_every_touching_pair_at_every_step() {
         add(&mut p, &mut rng, &mut next_id);
     }
     let mut pairs = BallPairs::new(1.0e-3);
-    let (mut touching_seen, mut longest) = (0, 0.0f64);
+    let (mut touching_seen, mut longest, mut hulls_seen) = (0, 0.0f64, 0);
+    let mut hull_pairs = std::collections::HashSet::new();
     let mut streak: HashMap<PairKey, f64> = HashMap::new();
     let epsd = pair_consts(RollingModel::Epsd);
     for step in 0..400 {
@@ -102,11 +109,16 @@ fn the_lists_hold_every_touching_pair_at_every_step() {
             }
             pairs.invalidate();
         }
-        pairs.refresh(&p, &classes);
+        if pairs.refresh(&p, &classes) {
+            hull_pairs = pairs.take_hull_pairs().into_iter().map(|(i, j)| (i as usize, j as usize)).collect();
+        }
+        for ij in touching_where(&p, &classes, |a, b| !a && !b) {
+            assert!(hull_pairs.contains(&ij), "step {step}: touching hulls {ij:?} not set aside");
+            hulls_seen += 1;
+        }
         let rs = |a: usize, b: usize| classes[p.class[a] as usize].radius_m + classes[p.class[b] as usize].radius_m;
         let with_ball = |a: usize, b: usize| classes[p.class[a] as usize].ball || classes[p.class[b] as usize].ball;
-        // Each touching pair's spring counts the steps it has touched without a break (pairs
-        // of hulls are listed too, and passed over, as the engine passes them to Rapier).
+        // Each touching pair's spring counts the steps it has touched without a break.
         // Under EPSD no pair goes to the lane kernel: every pair with a ball is `eval`'s.
         let on = view(&p, &tables, &epsd);
         pairs.evaluate(&on, |i, j, s| {
@@ -141,6 +153,7 @@ fn the_lists_hold_every_touching_pair_at_every_step() {
     // The test means something only if pairs touched and the lists were rebuilt on the way.
     // Rebuilt by motion too, not only after the removals (4 of them).
     assert!(touching_seen > 1000 && pairs.builds > 8, "{touching_seen} touching, {} builds", pairs.builds);
+    assert!(hulls_seen > 100, "{hulls_seen} touching pairs of hulls");
     // And springs were carried through rebuilds, removals and restores.
     assert!(longest > 100.0, "longest contact {longest} steps");
 }

@@ -11,7 +11,7 @@ use crate::engine::wall_contact::{ball_on_walls, may_reach, WallHistory};
 use crate::engine::{EngineError, StepStats, MAX_OVERLAP_RATIO};
 use crate::geometry::WallHit;
 use crate::material::contact::{ContactOut, Kin};
-use crate::material::manifold::{self, History, Motion, Point};
+use crate::material::manifold::{self, Motion, Point};
 use crate::math::V3;
 use rapier3d_f64::parry::shape::PackedFeatureId;
 use rapier3d_f64::prelude::*;
@@ -48,20 +48,12 @@ pub(super) struct WallManifold {
     points: Vec<(u32, Point)>,
 }
 
-/// What one narrow-phase pair contributes. `Pair` carries its history by value (a manifold's
-/// springs, about 350 bytes): boxing it would allocate for every pair and step.
-#[allow(clippy::large_enum_variant)]
+/// What a pair of the hull pair table or a narrow-phase pair contributes this step.
 pub(super) enum Contribution {
+    /// Nothing: not touching.
     None,
-    /// A particle pair: forces on i and j, its history after the step, its overlap ratio.
-    Pair {
-        i: usize,
-        j: usize,
-        c: ContactOut,
-        key: PairKey,
-        hist: History,
-        ratio: f64,
-    },
+    /// A pair of hulls: forces on i and j, its overlap ratio (its history stays in the table).
+    Pair { i: usize, j: usize, c: ContactOut, ratio: f64 },
     /// A hull against wall pieces.
     Walls(Vec<WallManifold>),
 }
@@ -75,6 +67,8 @@ pub(super) struct Scratch {
     pub pts: Vec<(PackedFeatureId, PackedFeatureId, Point)>,
     /// The points alone, for the law.
     pub points: Vec<Point>,
+    /// A hull pair's manifold, for the dispatcher.
+    pub manifolds: Vec<super::hulls::Manifold>,
 }
 
 /// The deepest contact of a step.
@@ -207,7 +201,8 @@ impl DemEngine {
     /// contact count and the deepest contact.
     fn forces(&mut self, dt: f64) -> (usize, Worst) {
         if self.balls.refresh(&self.p, &self.classes) {
-            self.hull_pairs.rebuild(self.balls.hull_pairs(&self.p, &self.classes));
+            let ids = self.p.id.iter().map(|id| id.0).collect();
+            self.hull_pairs.rebuild(self.balls.take_hull_pairs(), ids);
             self.mark_near_walls();
         }
         let (classes, p) = (&self.classes, &self.p);
@@ -309,9 +304,8 @@ impl DemEngine {
 
     /// Every pair of particles (the lists' pairs with a ball, then the hull pair table's) and
     /// every narrow-phase pair of a hull with a wall piece, evaluated in parallel and summed in
-    /// that order. The history keeps the pairs met this step; hulls' manifolds with wall pieces
-    /// and the wall contacts' histories of the last step are returned for
-    /// [`DemEngine::hull_wall_pass`].
+    /// that order. Hulls' manifolds with wall pieces and the wall contacts' histories of the last
+    /// step are returned for [`DemEngine::hull_wall_pass`].
     fn pair_pass(&mut self, dt: f64) -> PairPass {
         // Summed in the order of the pairs' collider handles, not the narrow phase's order: that
         // order follows the broad phase's history, which a restored world does not repeat.
@@ -355,7 +349,6 @@ impl DemEngine {
             .collect();
         self.hull_pairs = hulls;
         out.par_extend(pairs.par_iter().map_init(Scratch::default, |s, pair| self.contribution(pair, s)).filter(some));
-        let mut next = Histories::with_capacity_and_hasher(self.history.len(), Default::default());
         let (mut count, mut worst, mut on_walls) = (0, Worst::default(), vec![]);
         let p = &mut self.p;
         for &BallHit { i, j, c, ratio } in listed.hits() {
@@ -370,21 +363,21 @@ impl DemEngine {
         for c in out {
             match c {
                 Contribution::None => {}
-                Contribution::Pair { i, j, c, key, hist, ratio } => {
+                Contribution::Pair { i, j, c, ratio } => {
                     p.f[i] += c.f;
                     p.t[i] += c.ti;
                     p.f[j] -= c.f;
                     p.t[j] += c.tj;
-                    next.insert(key, hist);
                     count += 1;
                     worst.note(ratio, i, j as i64);
                 }
                 Contribution::Walls(w) => on_walls.extend(w),
             }
         }
-        // Pair contacts not met this step end with it; wall contacts are the wall pass's.
-        let wall_history =
-            std::mem::replace(&mut self.history, next).into_iter().filter(|(k, _)| is_wall_key(k)).collect();
+        // The map holds the hulls' wall contacts only (pairs keep theirs): the wall pass's.
+        let wall_history = std::mem::take(&mut self.history);
+        debug_assert!(wall_history.keys().all(is_wall_key));
+        self.history = Histories::with_capacity_and_hasher(wall_history.len(), Default::default());
         PairPass { count, worst, on_walls, wall_history }
     }
 
@@ -538,7 +531,8 @@ fn wall_key(wall: usize, piece: u64) -> u64 {
     u64::MAX - ((wall as u64) << 48 | (piece & 0xFFFF_FFFF_FFFF))
 }
 
-fn is_wall_key(k: &PairKey) -> bool {
+/// Whether history key `k` is a hull's contact with a wall piece (else a pair of particles).
+pub(super) fn is_wall_key(k: &PairKey) -> bool {
     k.1 > u64::MAX / 2
 }
 

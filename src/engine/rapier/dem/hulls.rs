@@ -3,13 +3,17 @@
 //! ([`super::dispatcher::CoherentManifolds`]) straight from the particles' poses.
 //!
 //! Rapier's narrow phase is left the hulls' pairs with wall pieces. A pair of the table holds
-//! the pair's ids and slots and one manifold without solver data (88 bytes and 64 per point)
-//! where a Rapier pair held its graph edge, solver contacts and per-collider records, and the
-//! pass reads the table in order instead of the narrow phase's pair and collider arenas.
+//! its two slots, while the bounding spheres overlap one boxed manifold without solver data,
+//! and while it touches its boxed contact history (24 bytes a pair, 88 bytes and 64 per point a
+//! manifold, 280 bytes a history), where a Rapier pair held its graph edge, solver contacts and
+//! per-collider records and the history lived in a map rebuilt at every step. The pass reads
+//! and updates the table in order. Most listed pairs are apart (in a settled hull bed 158,000
+//! listed, 66,000 with overlapping spheres, 22,000 touching), so the table keeps no key, no
+//! manifold and no history for them: a key is the two slots' ids at the table's build.
 //!
-//! - The table is rebuilt with the lists, from their hull pairs, carrying each manifold by the
-//!   pair's ids; it is read in (owner id, partner id) order, so the sum over its pairs does not
-//!   depend on the slots.
+//! - The table is rebuilt with the lists, from the pairs of two hulls they set aside, carrying
+//!   each manifold by the pair's ids; it is read in (owner id, partner id) order, so the sum over
+//!   its pairs does not depend on the slots.
 //! - A pair whose bounding spheres do not overlap cannot touch: its manifold is dropped. So a
 //!   manifold exists only while its pair is certainly in the lists (no particle moves half a
 //!   skin between builds), and it depends only on the poses since the bounding spheres last
@@ -20,26 +24,25 @@ use super::forces::{Contribution, Scratch};
 use super::manifolds::{penetrating_points, to_v3, Body};
 use super::{pose, DemEngine, PairKey};
 use crate::material::contact::ContactOut;
-use crate::material::manifold;
+use crate::material::manifold::{self, History};
 use rapier3d_f64::parry::query::{ContactManifold, PersistentQueryDispatcher};
-use serde::{Deserialize, Serialize};
 use std::collections::HashMap;
 
 /// A hull pair's manifold: points without solver data.
 pub(super) type Manifold = ContactManifold<(), ()>;
 
 /// One pair of hulls in the lists.
-#[derive(Debug, Clone, Serialize, Deserialize)]
+#[derive(Debug)]
 pub(super) struct HullPair {
-    /// (owner id, partner id): the history's key, the table's order.
-    pub key: PairKey,
     /// Owner's slot (the manifold's first body).
     pub i: u32,
     /// Partner's slot.
     pub j: u32,
-    /// The pair's manifold (one at most for two convex shapes; none while the bounding spheres
-    /// are apart).
-    pub manifolds: Vec<Manifold>,
+    /// The pair's manifold (one for two convex shapes), none while the bounding spheres are
+    /// apart.
+    pub manifold: Option<Box<Manifold>>,
+    /// The contact's history after the last step, none while the pair does not touch.
+    pub history: Option<Box<History>>,
 }
 
 /// The table of hull pairs.
@@ -47,35 +50,73 @@ pub(super) struct HullPair {
 pub(super) struct HullPairs {
     /// The pairs, by key.
     pub pairs: Vec<HullPair>,
+    /// Particle id of each slot at the last build: the pairs' keys whatever changed since.
+    pub ids: Vec<u64>,
     /// Manifolds by pair ids, given by a restore, taken at the next build.
     pending: Vec<(PairKey, Vec<Manifold>)>,
+    /// Histories by pair ids, given by a restore, taken at the next build.
+    pending_histories: Vec<(PairKey, History)>,
+}
+
+/// What a pair carries across a rebuild.
+type Held = (Option<Box<Manifold>>, Option<Box<History>>);
+
+/// Key of pair `hp` from each slot's particle id `ids`: (owner id, partner id).
+pub(super) fn key(ids: &[u64], hp: &HullPair) -> PairKey {
+    (ids[hp.i as usize], ids[hp.j as usize])
 }
 
 impl HullPairs {
-    /// The table of `found` (owner slot, partner slot, key), each pair with the manifold it had
-    /// (or a restore gave it) if any.
-    pub fn rebuild(&mut self, found: impl Iterator<Item = (u32, u32, PairKey)>) {
-        let mut held: HashMap<PairKey, Vec<Manifold>, foldhash::fast::FixedState> = std::mem::take(&mut self.pending)
-            .into_iter()
-            .chain(self.pairs.drain(..).filter(|p| !p.manifolds.is_empty()).map(|p| (p.key, p.manifolds)))
-            .collect();
-        self.pairs =
-            found.map(|(i, j, key)| HullPair { key, i, j, manifolds: held.remove(&key).unwrap_or_default() }).collect();
-        self.pairs.sort_unstable_by_key(|p| p.key);
+    /// The table of `found` (owner slot, partner slot) for particles of ids `ids` (by slot), each
+    /// pair with the manifold and history it had (or a restore gave it) if any.
+    pub fn rebuild(&mut self, found: Vec<(u32, u32)>, ids: Vec<u64>) {
+        let old = std::mem::replace(&mut self.ids, ids);
+        let mut held: HashMap<PairKey, Held, foldhash::fast::FixedState> = HashMap::default();
+        for (k, ms) in std::mem::take(&mut self.pending) {
+            held.entry(k).or_default().0 = ms.into_iter().next().map(Box::new);
+        }
+        for (k, h) in std::mem::take(&mut self.pending_histories) {
+            held.entry(k).or_default().1 = Some(Box::new(h));
+        }
+        for p in self.pairs.drain(..).filter(|p| p.manifold.is_some() || p.history.is_some()) {
+            held.insert(key(&old, &p), (p.manifold, p.history));
+        }
+        let mut keyed: Vec<(PairKey, u32, u32)> =
+            found.into_iter().map(|(i, j)| ((self.ids[i as usize], self.ids[j as usize]), i, j)).collect();
+        keyed.sort_unstable();
+        // Sized exactly: collected in place, the table would keep the keyed pairs' larger
+        // allocation.
+        self.pairs = Vec::with_capacity(keyed.len());
+        self.pairs.extend(keyed.into_iter().map(|(k, i, j)| {
+            let (manifold, history) = held.remove(&k).unwrap_or_default();
+            HullPair { i, j, manifold, history }
+        }));
     }
 
     /// The pairs that hold a manifold, by key, for a snapshot.
     pub fn saved(&self) -> Vec<(PairKey, Vec<Manifold>)> {
-        let mut out: Vec<_> =
-            self.pairs.iter().filter(|p| !p.manifolds.is_empty()).map(|p| (p.key, p.manifolds.clone())).collect();
-        out.extend(self.pending.iter().cloned());
+        let held = self.pairs.iter().filter_map(|p| Some((key(&self.ids, p), vec![(**p.manifold.as_ref()?).clone()])));
+        let mut out: Vec<_> = held.chain(self.pending.iter().cloned()).collect();
         out.sort_by_key(|p| p.0);
         out
     }
 
-    /// Starts afresh from a snapshot's manifolds: the next build takes them.
-    pub fn restore(&mut self, saved: Vec<(PairKey, Vec<Manifold>)>) {
-        *self = HullPairs { pairs: vec![], pending: saved };
+    /// The touching pairs' histories by key (and those a restore gave, until a build takes
+    /// them), for a snapshot.
+    pub fn histories(&self) -> impl Iterator<Item = (PairKey, History)> + '_ {
+        let held = self.pairs.iter().filter_map(|p| Some((key(&self.ids, p), **p.history.as_ref()?)));
+        held.chain(self.pending_histories.iter().copied())
+    }
+
+    /// Number of touching pairs (histories held).
+    pub fn touching(&self) -> usize {
+        self.pairs.iter().filter(|p| p.history.is_some()).count() + self.pending_histories.len()
+    }
+
+    /// Starts afresh from a snapshot's manifolds and histories of hull pairs: the next build
+    /// takes them.
+    pub fn restore(&mut self, saved: Vec<(PairKey, Vec<Manifold>)>, histories: Vec<(PairKey, History)>) {
+        *self = HullPairs { pairs: vec![], ids: vec![], pending: saved, pending_histories: histories };
     }
 
     /// Bytes held, for memory reports.
@@ -85,45 +126,74 @@ impl HullPairs {
                 + m.points.capacity() * size_of::<rapier3d_f64::parry::query::TrackedContact<()>>()
                 + m.subshape_poses.as_ref().map_or(0, |_| 2 * size_of::<Option<rapier3d_f64::parry::math::Pose>>())
         };
-        let of = |ms: &Vec<Manifold>| {
-            ms.capacity().saturating_sub(ms.len()) * size_of::<Manifold>() + ms.iter().map(manifold).sum::<usize>()
-        };
         self.pairs.capacity() * size_of::<HullPair>()
-            + self.pairs.iter().map(|p| of(&p.manifolds)).sum::<usize>()
-            + self.pending.iter().map(|p| size_of::<(PairKey, Vec<Manifold>)>() + of(&p.1)).sum::<usize>()
+            + self.ids.capacity() * 8
+            + self.pairs.iter().filter_map(|p| p.manifold.as_deref()).map(manifold).sum::<usize>()
+            + self.touching() * size_of::<History>()
+            + self
+                .pending
+                .iter()
+                .map(|p| size_of::<(PairKey, Vec<Manifold>)>() + p.1.iter().map(manifold).sum::<usize>())
+                .sum::<usize>()
     }
 }
 
 impl DemEngine {
     /// What hull pair `hp` contributes this step (`s`: this thread's buffers): its manifold
-    /// brought to the current poses, and the polyhedral law on its penetrating points.
+    /// brought to the current poses, and the polyhedral law on its penetrating points, which
+    /// updates the pair's history; a pair that does not touch drops its history.
     pub(super) fn hull_pair(&self, hp: &mut HullPair, dt: f64, s: &mut Scratch) -> Contribution {
+        let c = self.hull_contact(hp, dt, s);
+        if matches!(c, Contribution::None) {
+            hp.history = None;
+        }
+        c
+    }
+
+    /// [`DemEngine::hull_pair`] but for dropping the history of a pair that does not touch.
+    fn hull_contact(&self, hp: &mut HullPair, dt: f64, s: &mut Scratch) -> Contribution {
         let p = &self.p;
         let (i, j) = (hp.i as usize, hp.j as usize);
         let (ci, cj) = (&self.classes[p.class[i] as usize], &self.classes[p.class[j] as usize]);
         let (Some(si), Some(sj)) = (&ci.solid, &cj.solid) else {
-            return Contribution::None;
+            unreachable!("the table holds pairs of two hulls only");
         };
         let reach = si.bounding_radius_m + sj.bounding_radius_m;
         if (p.x[j] - p.x[i]).norm_squared() >= reach * reach {
-            if !hp.manifolds.is_empty() {
-                hp.manifolds = Vec::new();
-            }
+            hp.manifold = None;
             return Contribution::None;
         }
         let (p1, p2) = (pose(&p.x[i], &p.q[i], self.scale), pose(&p.x[j], &p.q[j], self.scale));
         let pos12 = p1.inv_mul(&p2);
         let (g1, g2) = (&*ci.shape, &*cj.shape);
+        // The dispatcher works on a vector of manifolds: the boxed one goes through this
+        // thread's, and comes back into its box.
+        s.manifolds.clear();
+        if let Some(m) = hp.manifold.as_deref_mut() {
+            s.manifolds.push(std::mem::replace(m, Manifold::new()));
+        }
         // Two convex shapes: the dispatcher supports them and needs no workspace.
         let _ = self.dispatcher.recording_near().contact_manifolds(
             &pos12,
             g1,
             g2,
             self.prediction,
-            &mut hp.manifolds,
+            &mut s.manifolds,
             &mut None,
         );
-        let Some(m) = hp.manifolds.first() else {
+        debug_assert!(s.manifolds.len() <= 1, "two convex shapes have one manifold");
+        if let Some(m) = s.manifolds.first_mut() {
+            // Points are pushed one by one, so their vector's capacity doubles past what it
+            // holds (a third of the points' bytes in a hull bed); it is trimmed, which
+            // reallocates only when a manifold's point count falls. Nothing reads a capacity.
+            m.points.shrink_to_fit();
+        }
+        match (s.manifolds.pop(), hp.manifold.as_deref_mut()) {
+            (Some(m), Some(b)) => *b = m,
+            (Some(m), None) => hp.manifold = Some(Box::new(m)),
+            (None, _) => hp.manifold = None,
+        }
+        let Some(m) = hp.manifold.as_deref() else {
             return Contribution::None;
         };
         let b1 = Body { pose: p1, shape: g1, faces: &ci.faces };
@@ -135,11 +205,58 @@ impl DemEngine {
         s.points.extend(s.pts.iter().map(|p| p.2));
         let points = &s.points;
         let pc = &self.pair_consts[p.class[i] as usize * self.n_class + p.class[j] as usize];
-        let mut hist = self.history.get(&hp.key).copied().unwrap_or_default();
+        let mut hist = hp.history.as_deref().copied().unwrap_or_default();
         let deepest = points.iter().map(|p| p.overlap_m).fold(0.0, f64::max);
         let out = manifold::evaluate(pc, to_v3(n), points, &self.motion(i), &self.motion(j), &mut hist, dt);
         let c = ContactOut { f: out.f, ti: out.ti, tj: out.tj };
         let ratio = deepest / (2.0 * ci.radius_m.min(cj.radius_m));
-        Contribution::Pair { i, j, c, key: hp.key, hist, ratio }
+        match hp.history.as_deref_mut() {
+            Some(h) => *h = hist,
+            None => hp.history = Some(Box::new(hist)),
+        }
+        Contribution::Pair { i, j, c, ratio }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A history told apart by its first spring.
+    fn marked(x: f64) -> History {
+        let mut h = History::default();
+        h.xi[0] = [x, 0.0, 0.0];
+        h
+    }
+
+    /// Particles are removed and the slots shift: a rebuild carries each pair's manifold and
+    /// history by the ids at the last build, orders the pairs by key, and a pair that left the
+    /// lists takes its state with it; a restore's state comes back at the next build.
+    #[test]
+    fn a_rebuild_carries_manifolds_and_histories_by_ids_and_orders_by_key() {
+        let mut t = HullPairs::default();
+        t.rebuild(vec![(0, 1), (2, 1), (0, 2)], vec![30, 10, 20]);
+        let keys: Vec<PairKey> = t.pairs.iter().map(|p| key(&t.ids, p)).collect();
+        assert_eq!(keys, vec![(20, 10), (30, 10), (30, 20)]);
+        t.pairs[1].manifold = Some(Box::new(Manifold::with_data(7, 9, ())));
+        t.pairs[1].history = Some(Box::new(marked(1.5)));
+        t.pairs[2].history = Some(Box::new(marked(2.5)));
+        assert_eq!(t.touching(), 2);
+        // Id 20 is removed: ids 30 and 10 move to slots 1 and 0; (30, 10) is listed again.
+        t.rebuild(vec![(1, 0)], vec![10, 30]);
+        assert_eq!(t.pairs.len(), 1);
+        let p = &t.pairs[0];
+        assert_eq!((key(&t.ids, p), p.i, p.j), ((30, 10), 1, 0));
+        assert_eq!(p.manifold.as_ref().map(|m| (m.subshape1, m.subshape2)), Some((7, 9)));
+        assert_eq!(p.history.as_deref(), Some(&marked(1.5)));
+        let (saved, histories): (Vec<_>, Vec<_>) = (t.saved(), t.histories().collect());
+        assert_eq!((saved.len(), histories), (1, vec![((30, 10), marked(1.5))]));
+        // A restore: nothing is listed until the next build, which takes the saved state.
+        t.restore(saved, vec![((30, 10), marked(1.5))]);
+        assert_eq!((t.pairs.len(), t.touching(), t.histories().count()), (0, 1, 1));
+        t.rebuild(vec![(0, 1)], vec![30, 10]);
+        let p = &t.pairs[0];
+        assert!(p.manifold.is_some());
+        assert_eq!(p.history.as_deref(), Some(&marked(1.5)));
     }
 }

@@ -35,7 +35,7 @@
 //!   with ω kicked by T / I; hulls carry their angular momentum, and ω follows from it and the
 //!   orientation ([`crate::engine::motion::drift_rotation`]).
 //! - Tangential and rolling springs are kept per contact (pairs with a ball in the lists,
-//!   manifolds by the pair's particle ids, hulls' wall contacts by wall and piece) and dropped
+//!   hull pairs in their table, hulls' wall contacts by wall and piece) and dropped
 //!   when the contact ends.
 //!
 //! Detection runs in coordinates scaled by [`DemEngine::scale`] (1 / the smallest diameter), so
@@ -122,7 +122,8 @@ struct DWall {
 struct Snapshot<'a, W> {
     world: W,
     p: Cow<'a, Parts>,
-    /// The contact history, sorted by pair (ball pairs' springs in slot 0).
+    /// Every contact history (pairs with a ball, hull pairs, hulls' wall contacts), sorted by
+    /// key (ball pairs' springs in slot 0).
     history: Vec<(PairKey, History)>,
     /// The manifolds of the hull pairs that hold one, sorted by pair.
     hull_manifolds: Vec<(PairKey, Vec<hulls::Manifold>)>,
@@ -170,10 +171,12 @@ pub struct DemEngine {
     wall_consts: Vec<PairConst>,
     n_class: usize,
     n_mat: usize,
+    /// The hulls' wall contacts' histories.
     history: Histories,
     /// The particles' Verlet lists, holding the pairs with a ball (which never reach Rapier).
     balls: balls::BallPairs,
-    /// The pairs of two hulls with their manifolds (they never reach Rapier either).
+    /// The pairs of two hulls with their manifolds and histories (they never reach Rapier
+    /// either).
     hull_pairs: hulls::HullPairs,
     /// Inverse inertia tensors at this step's orientations, world frame (filled by the force
     /// pass, not part of the state).
@@ -368,7 +371,7 @@ impl DemEngine {
     /// Contacts with springs held: particle pairs and hulls on wall pieces (balls on walls keep
     /// theirs per particle).
     pub fn contact_count(&self) -> usize {
-        self.history.len() + self.balls.touching()
+        self.history.len() + self.balls.touching() + self.hull_pairs.touching()
     }
 }
 
@@ -546,7 +549,7 @@ impl Engine for DemEngine {
             .sum();
         self.p.id.len() * per
             + self.hulls * size_of::<Collider>()
-            + self.history.len() * (size_of::<(PairKey, History)>() + 8)
+            + self.history.capacity() * (size_of::<(PairKey, History)>() + 1)
             + pairs
             + self.balls.bytes()
             + self.hull_pairs.bytes()
@@ -560,8 +563,13 @@ impl Engine for DemEngine {
 
     fn write_snapshot(&self, out: &mut dyn std::io::Write) -> Result<(), EngineError> {
         // Sorted, so the file does not depend on the hash map's order.
-        let mut history: Vec<(PairKey, History)> =
-            self.history.iter().map(|(k, v)| (*k, *v)).chain(self.balls.histories()).collect();
+        let mut history: Vec<(PairKey, History)> = self
+            .history
+            .iter()
+            .map(|(k, v)| (*k, *v))
+            .chain(self.balls.histories())
+            .chain(self.hull_pairs.histories())
+            .collect();
         history.sort_by_key(|(k, _)| *k);
         let snap = Snapshot {
             world: &self.world,
@@ -598,7 +606,8 @@ impl Engine for DemEngine {
         // The dispatcher and the detection-only switch are not part of the state.
         detection_settings(&mut self.world, self.dispatcher);
         self.p = p.into_owned();
-        // The springs of pairs with a ball go back to the lists, the rest to the history map.
+        // The springs of pairs with a ball go back to the lists, those of hull pairs to their
+        // table, hulls' wall contacts to the history map.
         let ball_ids: std::collections::HashSet<u64> = (0..self.p.id.len())
             .filter(|&k| self.classes[self.p.class[k] as usize].ball)
             .map(|k| self.p.id[k].0)
@@ -606,10 +615,11 @@ impl Engine for DemEngine {
         let (of_balls, rest): (Vec<_>, Vec<_>) =
             hist.into_iter().partition(|(k, _)| ball_ids.contains(&k.0) || ball_ids.contains(&k.1));
         self.balls.restore(of_balls.into_iter());
-        self.hull_pairs.restore(hull_manifolds);
+        let (on_walls, of_hulls): (Vec<_>, Vec<_>) = rest.into_iter().partition(|(k, _)| forces::is_wall_key(k));
+        self.hull_pairs.restore(hull_manifolds, of_hulls);
         self.hulls_detected = true;
         self.hulls = count_hulls(&self.p.class, &self.classes);
-        self.history = rest.into_iter().collect();
+        self.history = on_walls.into_iter().collect();
         for ((w, a), ps) in self.walls.iter_mut().zip(active).zip(pieces) {
             w.active = a;
             w.pieces = ps.into_owned();
