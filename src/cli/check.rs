@@ -14,8 +14,9 @@ pub const SPHERE_STEPS_PER_S_PER_THREAD: f64 = 2.0e6;
 /// bed without hook: 5.4e4 on one thread).
 pub const RAPIER_STEPS_PER_S_PER_THREAD: f64 = 5.5e4;
 /// Body-steps per second per thread assumed for the rapier engine's DEM law (the 10k hull bed:
-/// 3.6e4 on one thread).
-pub const RAPIER_DEM_STEPS_PER_S_PER_THREAD: f64 = 3.5e4;
+/// 1.1e5 on one thread; the reduced hopper at 5% of its charge on coke-a hulls, flowing:
+/// 1.2e5).
+pub const RAPIER_DEM_STEPS_PER_S_PER_THREAD: f64 = 1.0e5;
 /// Ball-steps per second per thread assumed for balls on the rapier engine's DEM law (their
 /// own lists and the sphere kernel: hopper-small, all balls, measured 2.8e6 on one thread).
 pub const RAPIER_DEM_BALL_STEPS_PER_S_PER_THREAD: f64 = 1.0e6;
@@ -25,8 +26,12 @@ pub const RAPIER_DEM_BYTES_PER_BALL: f64 = 8_000.0;
 /// Bytes per particle assumed for memory estimates, sphere engine (measured 890 to 1,050 on
 /// the benchmark beds; frames and records add some).
 pub const SPHERE_BYTES_PER_PARTICLE: f64 = 1200.0;
-/// Bytes per body assumed for memory estimates, rapier engine (`docs/RAPIER-NOTES.md`: 240-300 MB / 10k).
+/// Bytes per body assumed for memory estimates, rapier engine's solver model
+/// (`docs/RAPIER-NOTES.md`: 240-300 MB / 10k).
 pub const RAPIER_BYTES_PER_PARTICLE: f64 = 30_000.0;
+/// Bytes per hull assumed for memory estimates, rapier engine's DEM law (the 10k hull bed: 82 MB
+/// peak with the program, 8.3 kB per hull).
+pub const RAPIER_DEM_BYTES_PER_HULL: f64 = 10_000.0;
 
 /// One class as `check` reports it.
 #[derive(Debug, Serialize)]
@@ -268,7 +273,7 @@ fn estimate(s: &Scene, n: f64, fill_mass: f64) -> Estimate {
         (EngineKind::Sphere, _) => (SPHERE_STEPS_PER_S_PER_THREAD, SPHERE_BYTES_PER_PARTICLE, 0.0),
         (EngineKind::Rapier, ContactModel::Dem) => {
             let balls = particle_count(s, |c| matches!(c.shape, ClassShape::Sphere)) as f64;
-            (RAPIER_DEM_STEPS_PER_S_PER_THREAD, RAPIER_BYTES_PER_PARTICLE, balls.min(n))
+            (RAPIER_DEM_STEPS_PER_S_PER_THREAD, RAPIER_DEM_BYTES_PER_HULL, balls.min(n))
         }
         (EngineKind::Rapier, ContactModel::Solver) => (RAPIER_STEPS_PER_S_PER_THREAD, RAPIER_BYTES_PER_PARTICLE, 0.0),
     };

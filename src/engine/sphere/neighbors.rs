@@ -460,14 +460,20 @@ mod tests {
         assert_eq!(rev, (0..l.len() as u32).collect::<Vec<_>>());
     }
 
+    /// `n` particles of three sizes (the bed of record's radii) at random in a flat box of side
+    /// `side_m`, with ids 0..n, and the generator for more.
+    fn cloud(seed: u64, n: usize, side_m: f64) -> (Vec<V3>, Vec<f64>, Vec<u64>, rand_pcg::Pcg64) {
+        use rand::{Rng, SeedableRng};
+        let mut g = rand_pcg::Pcg64::seed_from_u64(seed);
+        let x = (0..n).map(|_| V3::new(g.random(), g.random(), 0.5 * g.random::<f64>()) * side_m).collect();
+        let r = (0..n).map(|i| [0.0015, 0.0045, 0.00708][i % 3]).collect();
+        (x, r, (0..n as u64).collect(), g)
+    }
+
     #[test]
     fn pairs_set_aside_and_pairs_kept_are_the_whole_lists_and_kept_springs_carry_over() {
-        use rand::{Rng, SeedableRng};
-        let mut g = rand_pcg::Pcg64::seed_from_u64(4242);
         let n = 500;
-        let x: Vec<V3> = (0..n).map(|_| V3::new(g.random(), g.random(), 0.5 * g.random::<f64>()) * 0.08).collect();
-        let r: Vec<f64> = (0..n).map(|i| [0.0015, 0.0045, 0.00708][i % 3]).collect();
-        let ids: Vec<u64> = (0..n as u64).collect();
+        let (x, r, ids, _) = cloud(4242, n, 0.08);
         // Every fourth particle is set apart (the rapier engine's hulls): their pairs together.
         let apart = |i: usize, j: usize| i % 4 == 0 && j % 4 == 0;
         let mut l = PairLists::new(n, true);
@@ -493,12 +499,9 @@ mod tests {
 
     #[test]
     fn compaction_in_place_equals_copying_the_kept_pairs() {
-        use rand::{Rng, SeedableRng};
-        let mut g = rand_pcg::Pcg64::seed_from_u64(777);
+        use rand::Rng;
         let n = 400;
-        let x: Vec<V3> = (0..n).map(|_| V3::new(g.random(), g.random(), 0.5 * g.random::<f64>()) * 0.05).collect();
-        let r: Vec<f64> = (0..n).map(|i| [0.0015, 0.0045, 0.00708][i % 3]).collect();
-        let ids: Vec<u64> = (0..n as u64).collect();
+        let (x, r, ids, mut g) = cloud(777, n, 0.05);
         let mut l = PairLists::new(n, true);
         l.rebuild(&x, &r, &ids, 0.001);
         for p in 0..l.len() {

@@ -337,8 +337,7 @@ impl DemEngine {
         let balls = Balls { x: &p.x, v: &p.v, w: &p.w, class: &p.class, radius_m: &radius_m, consts, n_class };
         let on = BallsView { balls, ball: &ball, dt };
         listed.evaluate(&on, |i, j, springs| self.listed_pair(i, j, springs, dt));
-        // Only what contributes is kept (in order): most listed hull pairs do not touch, and a
-        // contribution is some 400 bytes.
+        // Only what contributes is kept (in order): most listed hull pairs do not touch.
         let some = |c: &Contribution| !matches!(c, Contribution::None);
         let mut hulls = std::mem::take(&mut self.hull_pairs);
         let mut out: Vec<Contribution> = hulls

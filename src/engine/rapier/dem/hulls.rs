@@ -156,7 +156,7 @@ impl DemEngine {
         let (i, j) = (hp.i as usize, hp.j as usize);
         let (ci, cj) = (&self.classes[p.class[i] as usize], &self.classes[p.class[j] as usize]);
         let (Some(si), Some(sj)) = (&ci.solid, &cj.solid) else {
-            unreachable!("the table holds pairs of two hulls only");
+            unreachable!("the table holds pairs of two hulls, and every hull class has its solid");
         };
         let reach = si.bounding_radius_m + sj.bounding_radius_m;
         if (p.x[j] - p.x[i]).norm_squared() >= reach * reach {
