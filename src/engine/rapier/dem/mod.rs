@@ -53,11 +53,12 @@ mod dispatcher;
 mod forces;
 mod hulls;
 mod manifolds;
+mod state;
 
 use super::walls;
 use crate::engine::motion::{angular_momentum, Inertia};
 use crate::engine::wall_contact::WallHistory;
-use crate::engine::{Clock, Engine, EngineError, Frame, InsertReport, NewParticle, ParticleId, StepStats, WallCommand};
+use crate::engine::{Engine, EngineError, Frame, InsertReport, NewParticle, ParticleId, StepStats, WallCommand};
 use crate::geometry::Wall;
 use crate::material::contact::{Law, PairConst};
 use crate::material::manifold::History;
@@ -68,7 +69,6 @@ use crate::shape::convex::ConvexSolid;
 use rapier3d_f64::glamx::{DQuat, DVec3};
 use rapier3d_f64::prelude::*;
 use serde::{Deserialize, Serialize};
-use std::borrow::Cow;
 use std::collections::HashMap;
 use std::sync::Arc;
 
@@ -114,25 +114,6 @@ struct DWall {
     /// Outward face normals of each piece, in the piece's frame.
     faces: Vec<Vec<DVec3>>,
     active: bool,
-}
-
-/// The dynamic state (what a checkpoint holds; the rest comes from the scene): written with
-/// everything borrowed (`W = &PhysicsWorld`), read back owned (`W = PhysicsWorld`).
-#[derive(Serialize, Deserialize)]
-struct Snapshot<'a, W> {
-    world: W,
-    p: Cow<'a, Parts>,
-    /// Every contact history (pairs with a ball, hull pairs, hulls' wall contacts), sorted by
-    /// key (ball pairs' springs in slot 0).
-    history: Vec<(PairKey, History)>,
-    /// The manifolds of the hull pairs that hold one, sorted by pair.
-    hull_manifolds: Vec<(PairKey, Vec<hulls::Manifold>)>,
-    walls_active: Vec<bool>,
-    /// Each wall's colliders.
-    pieces: Vec<Cow<'a, [ColliderHandle]>>,
-    /// Force on each wall, N.
-    wall_force: Cow<'a, [V3]>,
-    clock: Clock,
 }
 
 /// Particle state, struct-of-arrays, SI.
@@ -562,70 +543,10 @@ impl Engine for DemEngine {
     }
 
     fn write_snapshot(&self, out: &mut dyn std::io::Write) -> Result<(), EngineError> {
-        // Sorted, so the file does not depend on the hash map's order.
-        let mut history: Vec<(PairKey, History)> = self
-            .history
-            .iter()
-            .map(|(k, v)| (*k, *v))
-            .chain(self.balls.histories())
-            .chain(self.hull_pairs.histories())
-            .collect();
-        history.sort_by_key(|(k, _)| *k);
-        let snap = Snapshot {
-            world: &self.world,
-            p: Cow::Borrowed(&self.p),
-            history,
-            hull_manifolds: self.hull_pairs.saved(),
-            walls_active: self.walls.iter().map(|w| w.active).collect(),
-            pieces: self.walls.iter().map(|w| Cow::Borrowed(&w.pieces[..])).collect(),
-            wall_force: Cow::Borrowed(&self.wall_force),
-            clock: Clock { time_s: self.time_s, steps: self.steps, next_id: self.next_id },
-        };
-        postcard::to_io(&snap, out)
-            .map(|_| ())
-            .map_err(|e| EngineError::Snapshot { engine: "rapier", what: e.to_string() })
+        self.write_state(out)
     }
 
     fn restore(&mut self, bytes: &[u8]) -> Result<(), EngineError> {
-        let bad = |what: String| EngineError::Snapshot { engine: "rapier", what };
-        let s: Snapshot<PhysicsWorld> = postcard::from_bytes(bytes).map_err(|e| bad(e.to_string()))?;
-        let Snapshot { world, p, history: hist, hull_manifolds, walls_active: active, pieces, wall_force, clock } = s;
-        if active.len() != self.walls.len() || pieces.len() != self.walls.len() || wall_force.len() != self.walls.len()
-        {
-            return Err(bad(format!("{} walls saved, the scene has {}", active.len(), self.walls.len())));
-        }
-        let n = p.id.len();
-        let lens = [p.class.len(), p.collider.len(), p.x.len(), p.v.len(), p.w.len(), p.l.len(), p.q.len()];
-        if lens.iter().chain(&[p.f.len(), p.t.len(), p.wall_hist.len()]).any(|&l| l != n)
-            || p.class.iter().any(|&c| c as usize >= self.classes.len())
-            || (0..n).any(|k| !self.classes[p.class[k] as usize].ball && world.colliders.get(p.collider[k]).is_none())
-        {
-            return Err(bad("particle classes or colliders do not fit the scene".into()));
-        }
-        self.world = world;
-        // The dispatcher and the detection-only switch are not part of the state.
-        detection_settings(&mut self.world, self.dispatcher);
-        self.p = p.into_owned();
-        // The springs of pairs with a ball go back to the lists, those of hull pairs to their
-        // table, hulls' wall contacts to the history map.
-        let ball_ids: std::collections::HashSet<u64> = (0..self.p.id.len())
-            .filter(|&k| self.classes[self.p.class[k] as usize].ball)
-            .map(|k| self.p.id[k].0)
-            .collect();
-        let (of_balls, rest): (Vec<_>, Vec<_>) =
-            hist.into_iter().partition(|(k, _)| ball_ids.contains(&k.0) || ball_ids.contains(&k.1));
-        self.balls.restore(of_balls.into_iter());
-        let (on_walls, of_hulls): (Vec<_>, Vec<_>) = rest.into_iter().partition(|(k, _)| forces::is_wall_key(k));
-        self.hull_pairs.restore(hull_manifolds, of_hulls);
-        self.hulls_detected = true;
-        self.hulls = count_hulls(&self.p.class, &self.classes);
-        self.history = on_walls.into_iter().collect();
-        for ((w, a), ps) in self.walls.iter_mut().zip(active).zip(pieces) {
-            w.active = a;
-            w.pieces = ps.into_owned();
-        }
-        self.wall_force = wall_force.into_owned();
-        Clock { time_s: self.time_s, steps: self.steps, next_id: self.next_id } = clock;
-        Ok(())
+        self.restore_state(bytes)
     }
 }
