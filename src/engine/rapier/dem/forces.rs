@@ -7,7 +7,7 @@ use super::manifolds::{penetrating_points, to_v3, Body};
 use super::{pose, DemEngine, Histories, PairKey, WALL_BIT};
 use crate::engine::motion::{angular_velocity, drift_rotation, integrate_orientation, inverse_inertia};
 use crate::engine::sphere::batch::Balls;
-use crate::engine::wall_contact::{ball_on_walls, may_reach, WallHistory};
+use crate::engine::wall_contact::{ball_on_walls, may_reach};
 use crate::engine::{EngineError, StepStats, MAX_OVERLAP_RATIO};
 use crate::geometry::WallHit;
 use crate::material::contact::{ContactOut, Kin};
@@ -222,8 +222,8 @@ impl DemEngine {
     }
 
     /// Marks the balls that can touch an active wall before the balls' next list build
-    /// ([`may_reach`]). The others are out of every wall's reach, so their wall history is
-    /// cleared, as their first step out of contact would clear it.
+    /// ([`may_reach`]), each holding a wall history. The others are out of every wall's reach,
+    /// so their wall history is dropped, as their first step out of contact would clear it.
     fn mark_near_walls(&mut self) {
         let skin_m = self.balls.skin_m();
         let (classes, walls, p) = (&self.classes, &self.walls, &mut self.p);
@@ -236,7 +236,9 @@ impl DemEngine {
                 let c = &classes[*c as usize];
                 *near = c.ball && walls.iter().any(|w| w.active && may_reach(&w.wall, x, c.radius_m, skin_m, tmp));
                 if !*near {
-                    *hist = WallHistory::default();
+                    *hist = None;
+                } else if hist.is_none() {
+                    *hist = Some(Box::default());
                 }
             });
     }
@@ -281,7 +283,9 @@ impl DemEngine {
                             &mut hits,
                             pc,
                             &Kin { v: v[i], w: w[i], lever: c.radius_m },
-                            &mut hb[k],
+                            // Held since the mark; the default is what a ball that just
+                            // came within reach starts from.
+                            hb[k].get_or_insert_with(Box::default),
                             dt,
                             (fb[k], tb[k]),
                             seen,

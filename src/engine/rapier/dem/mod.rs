@@ -136,8 +136,9 @@ pub(crate) struct Parts {
     f: Vec<V3>,
     /// Torques of the last evaluation, N·m.
     t: Vec<V3>,
-    /// Balls' wall-contact history.
-    wall_hist: Vec<WallHistory>,
+    /// Wall-contact history of the balls within reach of a wall until the next list build
+    /// (none for hulls, whose wall contacts are Rapier's, nor for balls out of reach).
+    wall_hist: Vec<Option<Box<WallHistory>>>,
 }
 
 /// The rapier engine with the DEM law.
@@ -404,7 +405,7 @@ impl Engine for DemEngine {
             // Inserted without contacts: the first half kick sees gravity alone.
             p.f.push(self.gravity * c.mass_kg);
             p.t.push(V3::zeros());
-            p.wall_hist.push(WallHistory::default());
+            p.wall_hist.push(None);
             self.hulls += usize::from(!c.ball);
             self.next_id += 1;
             rep.placed += 1;
@@ -513,7 +514,8 @@ impl Engine for DemEngine {
 
     fn memory_bytes(&self) -> usize {
         use std::mem::size_of;
-        let per = 11 * 24 + size_of::<WallHistory>() + 16;
+        let per = 11 * 24 + size_of::<Option<Box<WallHistory>>>() + 16;
+        let wall_histories = self.p.wall_hist.iter().filter(|h| h.is_some()).count() * size_of::<WallHistory>();
         // Every narrow-phase pair (hulls on wall pieces) as held: the pair, its manifolds, their
         // points and solver contacts, and a separation record's boxed poses.
         let manifold = |m: &ContactManifold| {
@@ -529,6 +531,7 @@ impl Engine for DemEngine {
             .map(|pair| size_of::<ContactPair>() + pair.manifolds().iter().map(manifold).sum::<usize>())
             .sum();
         self.p.id.len() * per
+            + wall_histories
             + self.hulls * size_of::<Collider>()
             + self.history.capacity() * (size_of::<(PairKey, History)>() + 1)
             + pairs
