@@ -44,6 +44,7 @@ use rapier3d_f64::parry::query::{
     PersistentQueryDispatcher, QueryDispatcher, ShapeCastHit, ShapeCastOptions, Unsupported,
 };
 use rapier3d_f64::parry::shape::Shape;
+use serde::{Deserialize, Serialize};
 
 /// Largest gap error that manifold reuse may cause, detection units.
 pub const GAP_ERROR: f64 = 1.0e-5;
@@ -88,15 +89,69 @@ fn polyhedral(g: &dyn Shape) -> bool {
 pub trait Data: Default + Clone + Send + Sync {}
 impl<T: Default + Clone + Send + Sync> Data for T {}
 
-/// Marks the second pose of a separation record (a finite value no sub-shape pose has as its
-/// third coordinate, since sub-shape poses are never stored for two convex shapes).
+/// How far apart two convex shapes that do not touch were found: the relative pose the
+/// distance was measured at, their distance (GJK) and the reach of shape 2 about its origin,
+/// detection units.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Separation {
+    /// Pose of shape 2 in shape 1's frame when measured.
+    pub then: Pose,
+    /// Distance between the shapes then, units.
+    pub distance: Real,
+    /// Largest distance of a point of shape 2 from its origin, units.
+    pub reach: Real,
+}
+
+/// Marks the second pose of a separation record kept in the sub-shape slot (a finite value no
+/// sub-shape pose has as its third coordinate, since sub-shape poses are never stored for two
+/// convex shapes).
 const APART: Real = -1.0e300;
 
-/// Records in a manifold of two convex shapes that do not touch how far apart they are: their distance
-/// `d` (GJK), the relative pose it was measured at, and the reach `r` of shape 2 about its
-/// origin. Parry keeps sub-shape poses only for composite shapes, so the manifold's sub-shape
-/// slot is free to hold the record, as (pos12, (d, r, [`APART`])).
-fn remember_separation<M: Data, C: Data + Copy>(
+/// Where a manifold of two convex shapes keeps its [`Separation`] record. By default in the
+/// sub-shape slot, which parry fills only for composite shapes, as (then, (d, r, [`APART`])):
+/// 128 bytes boxed, for Rapier's narrow phase, whose manifold data is its own. [`Apart`], the
+/// hull pair table's manifold data, holds the record itself instead: 72 bytes boxed.
+pub trait RecordSlot: Data {
+    /// The record `m` holds, if any.
+    fn record<C>(m: &ContactManifold<Self, C>) -> Option<Separation> {
+        let (Some(then), Some(r)) = (m.subshape_pos1(), m.subshape_pos2()) else { return None };
+        let t = r.translation;
+        (t.z == APART).then_some(Separation { then: *then, distance: t.x, reach: t.y })
+    }
+
+    /// Replaces the record of `m` (of two convex shapes: no sub-shape poses of parry's).
+    fn set_record<C>(m: &mut ContactManifold<Self, C>, r: Option<Separation>) {
+        m.subshape_poses = None;
+        if let Some(r) = r {
+            m.set_subshape_pos1(Some(r.then));
+            m.set_subshape_pos2(Some(Pose::from_translation(Vector::new(r.distance, r.reach, APART))));
+        }
+    }
+}
+
+impl RecordSlot for () {}
+impl RecordSlot for rapier3d_f64::geometry::ContactManifoldData {}
+
+/// Manifold data that holds the manifold's separation record, if any, and nothing else.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct Apart(pub Option<Box<Separation>>);
+
+impl RecordSlot for Apart {
+    fn record<C>(m: &ContactManifold<Self, C>) -> Option<Separation> {
+        m.data.0.as_deref().copied()
+    }
+
+    fn set_record<C>(m: &mut ContactManifold<Self, C>, r: Option<Separation>) {
+        match (&mut m.data.0, r) {
+            (Some(b), Some(r)) => **b = r,
+            (slot, r) => *slot = r.map(Box::new),
+        }
+    }
+}
+
+/// Records in a manifold of two convex shapes that do not touch how far apart they are
+/// ([`Separation`]) at relative pose `pos12`.
+fn remember_separation<M: RecordSlot, C: Data + Copy>(
     m: &mut ContactManifold<M, C>,
     pos12: &Pose,
     g1: &dyn Shape,
@@ -106,22 +161,18 @@ fn remember_separation<M: Data, C: Data + Copy>(
     let b = g2.compute_local_bounding_sphere();
     let reach = b.center.length() + b.radius;
     if d.is_finite() && reach.is_finite() {
-        m.set_subshape_pos1(Some(*pos12));
-        m.set_subshape_pos2(Some(Pose::from_translation(Vector::new(d, reach, APART))));
+        M::set_record(m, Some(Separation { then: *pos12, distance: d, reach }));
     }
 }
 
 /// Whether the pair recorded apart by [`remember_separation`] is still farther apart than
-/// `prediction` (a manifold without points) or than touching (one with points): no point of shape 2 moved (in shape 1's frame) by more than |Δt| + 2 sin(θ/2) r
-/// since, θ the relative turn, so their distance is at least d minus that.
-fn still_apart<M, C>(m: &ContactManifold<M, C>, pos12: &Pose, prediction: Real) -> bool {
-    let (Some(then), Some(record)) = (m.subshape_pos1(), m.subshape_pos2()) else {
+/// `prediction` (a manifold without points) or than touching (one with points): no point of
+/// shape 2 moved (in shape 1's frame) by more than |Δt| + 2 sin(θ/2) r since, θ the relative
+/// turn, so their distance is at least d minus that.
+fn still_apart<M: RecordSlot, C>(m: &ContactManifold<M, C>, pos12: &Pose, prediction: Real) -> bool {
+    let Some(Separation { then, distance: d, reach }) = M::record(m) else {
         return false;
     };
-    if record.translation.z != APART {
-        return false;
-    }
-    let (d, reach) = (record.translation.x, record.translation.y);
     let turn = then.rotation.inverse() * pos12.rotation;
     let chord = 2.0 * Vector::new(turn.x, turn.y, turn.z).length();
     let moved = (pos12.translation - then.translation).length() + chord * reach;
@@ -132,7 +183,7 @@ fn still_apart<M, C>(m: &ContactManifold<M, C>, pos12: &Pose, prediction: Real) 
     d - moved > margin
 }
 
-impl<M: Data, C: Data + Copy> PersistentQueryDispatcher<M, C> for CoherentManifolds {
+impl<M: RecordSlot, C: Data + Copy> PersistentQueryDispatcher<M, C> for CoherentManifolds {
     fn contact_manifolds(
         &self,
         pos12: &Pose,
@@ -147,8 +198,7 @@ impl<M: Data, C: Data + Copy> PersistentQueryDispatcher<M, C> for CoherentManifo
             if still_apart(m, pos12, prediction) {
                 return Ok(());
             }
-            // A separation record is not a sub-shape pose (parry sets those for composites).
-            m.subshape_poses = None;
+            M::set_record(m, None);
             if m.try_update_contacts_eps(pos12, self.cos_tilt, self.slide_sq) {
                 return Ok(());
             }
@@ -156,8 +206,7 @@ impl<M: Data, C: Data + Copy> PersistentQueryDispatcher<M, C> for CoherentManifo
         for m in manifolds.iter_mut() {
             m.mark_shapes_deformed();
             if convex {
-                // A separation record is not a sub-shape pose (parry sets those for composites).
-                m.subshape_poses = None;
+                M::set_record(m, None);
             }
         }
         DefaultQueryDispatcher.contact_manifolds(pos12, g1, g2, prediction, manifolds, workspace)?;
@@ -277,26 +326,34 @@ mod tests {
         ConvexPolyhedron::from_convex_hull(&c).expect("a cube's hull")
     }
 
-    type M = ContactManifold<(), ()>;
+    type M<D> = ContactManifold<D, ()>;
 
     /// Two unit cubes approaching along x while the second turns, from a gap of 0.6 to an
-    /// overlap of 0.2 (turning up to 0.4 rad about z), under dispatcher `d`: at each of the 400
-    /// steps, `seen(step, manifolds, parry's own manifolds of the same pose, whether the step
-    /// left the record of an earlier pose in place)`.
-    fn approach(d: CoherentManifolds, mut seen: impl FnMut(usize, &Vec<M>, &Vec<M>, bool)) {
+    /// overlap of 0.2 (turning up to 0.4 rad about z), under dispatcher `d`, the records kept
+    /// in manifold data `D`'s slot: at each of the 400 steps, `seen(step, manifolds, parry's own
+    /// manifolds of the same pose, whether the step left the record of an earlier pose in
+    /// place)`.
+    fn approach<D: RecordSlot>(d: CoherentManifolds, mut seen: impl FnMut(usize, &Vec<M<D>>, &Vec<M<D>>, bool)) {
         let (a, b) = (cube(), cube());
         let prediction = 0.1;
-        let (mut ms, mut ws): (Vec<M>, _) = (vec![], None);
+        let (mut ms, mut ws): (Vec<M<D>>, _) = (vec![], None);
         for k in 0..400 {
             let x = 1.6 - 0.002 * k as f64;
             let pos12 = Pose::from_parts(Vector::new(x, 0.05, 0.0), DQuat::from_rotation_z(0.001 * k as f64));
-            let before = ms.first().and_then(|m| m.subshape_pos1().copied());
+            let before = ms.first().and_then(D::record);
             d.contact_manifolds(&pos12, &a, &b, prediction, &mut ms, &mut ws).expect("convex pair");
-            let mut fresh: Vec<M> = vec![];
+            let mut fresh: Vec<M<D>> = vec![];
             DefaultQueryDispatcher.contact_manifolds(&pos12, &a, &b, prediction, &mut fresh, &mut None).unwrap();
-            let after = ms.first().and_then(|m| m.subshape_pos1().copied());
+            let after = ms.first().and_then(D::record);
             seen(k, &ms, &fresh, before.is_some() && after == before);
         }
+    }
+
+    /// The skips `approach` counts, the same whichever slot keeps the records.
+    fn same_in_both_slots(count: impl Fn(CoherentManifolds, bool) -> u32, d: CoherentManifolds) -> u32 {
+        let (in_subshapes, in_data) = (count(d, false), count(d, true));
+        assert_eq!(in_subshapes, in_data);
+        in_data
     }
 
     /// Whether or not the dispatcher searches a pair it recorded apart, its manifold has points
@@ -304,17 +361,22 @@ mod tests {
     /// and it does skip.
     #[test]
     fn a_pair_recorded_apart_is_searched_again_before_it_can_touch() {
-        let (mut skipped, mut touching) = (0, 0);
-        let has = |v: &Vec<M>| v.iter().any(|m| !m.points.is_empty());
-        approach(CoherentManifolds::new(1.0), |k, ms, fresh, kept| {
-            assert_eq!(has(ms), has(fresh), "step {k}");
-            touching += has(ms) as u32;
-            skipped += (kept && !has(ms)) as u32;
-        });
+        fn skips<D: RecordSlot>(d: CoherentManifolds) -> u32 {
+            let (mut skipped, mut touching) = (0, 0);
+            let has = |v: &Vec<M<D>>| v.iter().any(|m| !m.points.is_empty());
+            approach::<D>(d, |k, ms, fresh, kept| {
+                assert_eq!(has(ms), has(fresh), "step {k}");
+                touching += has(ms) as u32;
+                skipped += (kept && !has(ms)) as u32;
+            });
+            assert!(touching > 100, "only {touching} steps touching");
+            skipped
+        }
+        let count = |d, in_data: bool| if in_data { skips::<Apart>(d) } else { skips::<()>(d) };
+        let skipped = same_in_both_slots(count, CoherentManifolds::new(1.0));
         // The gap closes by 0.002 per step and the turn adds at most 0.001 * reach: a record of
         // a gap g lasts about (g - 0.1) / 0.003 steps, so most apart steps are skipped.
         assert!(skipped > 100, "only {skipped} steps skipped");
-        assert!(touching > 100, "only {touching} steps touching");
     }
 
     /// The same approach under [`CoherentManifolds::recording_near`]: a pair whose manifold has
@@ -324,19 +386,20 @@ mod tests {
     /// Without near records no such step is skipped.
     #[test]
     fn a_pair_near_but_apart_is_searched_again_before_it_can_touch() {
-        let touches = |v: &Vec<M>| v.iter().any(|m| m.points.iter().any(|p| p.dist < 0.0));
-        let near_skips = |d: CoherentManifolds| {
+        fn near_skips<D: RecordSlot>(d: CoherentManifolds) -> u32 {
+            let touches = |v: &Vec<M<D>>| v.iter().any(|m| m.points.iter().any(|p| p.dist < 0.0));
             let (mut near_skipped, mut touching) = (0, 0);
-            approach(d, |k, ms, fresh, kept| {
+            approach::<D>(d, |k, ms, fresh, kept| {
                 assert_eq!(touches(ms), touches(fresh), "step {k}");
                 touching += touches(ms) as u32;
                 near_skipped += (kept && ms.iter().any(|m| !m.points.is_empty())) as u32;
             });
             assert!(touching > 100, "only {touching} steps touching");
             near_skipped
-        };
-        let n = near_skips(CoherentManifolds::new(1.0).recording_near());
+        }
+        let count = |d, in_data: bool| if in_data { near_skips::<Apart>(d) } else { near_skips::<()>(d) };
+        let n = same_in_both_slots(count, CoherentManifolds::new(1.0).recording_near());
         assert!(n > 10, "only {n} steps near but apart skipped");
-        assert_eq!(near_skips(CoherentManifolds::new(1.0)), 0);
+        assert_eq!(same_in_both_slots(count, CoherentManifolds::new(1.0)), 0);
     }
 }

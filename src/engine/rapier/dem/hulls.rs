@@ -3,9 +3,10 @@
 //! ([`super::dispatcher::CoherentManifolds`]) straight from the particles' poses.
 //!
 //! Rapier's narrow phase is left the hulls' pairs with wall pieces. A pair of the table holds
-//! its two slots, while the bounding spheres overlap one boxed manifold without solver data,
-//! and while it touches its boxed contact history (24 bytes a pair, 88 bytes and 64 per point a
-//! manifold, 280 bytes a history), where a Rapier pair held its graph edge, solver contacts and
+//! its two slots, while the bounding spheres overlap one boxed manifold without solver data
+//! (with a boxed separation record while it is recorded apart), and while it touches its boxed
+//! contact history (24 bytes a pair, 96 bytes and 64 per point a manifold, 72 bytes a record,
+//! 280 bytes a history), where a Rapier pair held its graph edge, solver contacts and
 //! per-collider records and the history lived in a map rebuilt at every step. The pass reads
 //! and updates the table in order. Most listed pairs are apart (in a settled hull bed 158,000
 //! listed, 66,000 with overlapping spheres, 22,000 touching), so the table keeps no key, no
@@ -20,6 +21,7 @@
 //!   came to overlap, not on when the lists were built: a restored run, whose lists are built
 //!   at the restore, goes on bit for bit from the saved manifolds.
 
+use super::dispatcher::{Apart, Separation};
 use super::forces::{Contribution, Scratch};
 use super::manifolds::{penetrating_points, to_v3, Body};
 use super::{pose, DemEngine, PairKey};
@@ -28,8 +30,9 @@ use crate::material::manifold::{self, History};
 use rapier3d_f64::parry::query::{ContactManifold, PersistentQueryDispatcher};
 use std::collections::HashMap;
 
-/// A hull pair's manifold: points without solver data.
-pub(super) type Manifold = ContactManifold<(), ()>;
+/// A hull pair's manifold: points without solver data, and the pair's separation record while
+/// it is recorded apart.
+pub(super) type Manifold = ContactManifold<Apart, ()>;
 
 /// One pair of hulls in the lists.
 #[derive(Debug)]
@@ -124,7 +127,7 @@ impl HullPairs {
         let manifold = |m: &Manifold| {
             size_of::<Manifold>()
                 + m.points.capacity() * size_of::<rapier3d_f64::parry::query::TrackedContact<()>>()
-                + m.subshape_poses.as_ref().map_or(0, |_| 2 * size_of::<Option<rapier3d_f64::parry::math::Pose>>())
+                + m.data.0.as_ref().map_or(0, |_| size_of::<Separation>())
         };
         self.pairs.capacity() * size_of::<HullPair>()
             + self.ids.capacity() * 8
@@ -229,6 +232,16 @@ mod tests {
         h
     }
 
+    /// The sizes the module doc gives (what the memory figures of `hopper-dem bench` are made
+    /// of), so that a change of layout here or in parry shows.
+    #[test]
+    fn a_pair_manifold_record_and_history_have_the_sizes_the_doc_gives() {
+        let point = size_of::<rapier3d_f64::parry::query::TrackedContact<()>>();
+        let sizes = (size_of::<HullPair>(), size_of::<Manifold>(), point, size_of::<Separation>());
+        assert_eq!(sizes, (24, 96, 64, 72));
+        assert_eq!(size_of::<History>(), 280);
+    }
+
     /// Particles are removed and the slots shift: a rebuild carries each pair's manifold and
     /// history by the ids at the last build, orders the pairs by key, and a pair that left the
     /// lists takes its state with it; a restore's state comes back at the next build.
@@ -238,7 +251,7 @@ mod tests {
         t.rebuild(vec![(0, 1), (2, 1), (0, 2)], vec![30, 10, 20]);
         let keys: Vec<PairKey> = t.pairs.iter().map(|p| key(&t.ids, p)).collect();
         assert_eq!(keys, vec![(20, 10), (30, 10), (30, 20)]);
-        t.pairs[1].manifold = Some(Box::new(Manifold::with_data(7, 9, ())));
+        t.pairs[1].manifold = Some(Box::new(Manifold::with_data(7, 9, Apart::default())));
         t.pairs[1].history = Some(Box::new(marked(1.5)));
         t.pairs[2].history = Some(Box::new(marked(2.5)));
         assert_eq!(t.touching(), 2);
