@@ -29,8 +29,8 @@ pub const SPHERE_BYTES_PER_PARTICLE: f64 = 1200.0;
 /// Bytes per body assumed for memory estimates, rapier engine's solver model
 /// (`docs/RAPIER-NOTES.md`: 240-300 MB / 10k).
 pub const RAPIER_BYTES_PER_PARTICLE: f64 = 30_000.0;
-/// Bytes per hull assumed for memory estimates, rapier engine's DEM law (the 10k hull bed: 82 MB
-/// peak with the program, 8.3 kB per hull).
+/// Bytes per hull assumed for memory estimates, rapier engine's DEM law (the 10k hull bed: 77 MB
+/// peak with the program, 7.7 kB per hull).
 pub const RAPIER_DEM_BYTES_PER_HULL: f64 = 10_000.0;
 
 /// One class as `check` reports it.
