@@ -130,12 +130,12 @@ impl PairLists {
         let mut start = Vec::with_capacity(n + 1);
         start.push(0u32);
         let mut j = Vec::with_capacity(blocks.iter().map(|b| b.1.len()).sum());
-        for (counts, js, aside) in blocks {
+        for (counts, js, block_set) in blocks {
             for c in counts {
                 start.push(start.last().copied().unwrap_or(0) + c);
             }
             j.extend_from_slice(&js);
-            set.extend_from_slice(&aside);
+            set.extend_from_slice(&block_set);
         }
         let (xi, theta, active) = self.carry_history(&start, &j);
         self.start = start;

@@ -222,8 +222,8 @@ impl DemEngine {
     }
 
     /// Marks the balls that can touch an active wall before the balls' next list build
-    /// ([`may_reach`]), each holding a wall history. The others are out of every wall's reach,
-    /// so their wall history is dropped, as their first step out of contact would clear it.
+    /// ([`may_reach`]). The others are out of every wall's reach, so their wall history is
+    /// dropped, as their first step out of contact would clear it.
     fn mark_near_walls(&mut self) {
         let skin_m = self.balls.skin_m();
         let (classes, walls, p) = (&self.classes, &self.walls, &mut self.p);
@@ -237,8 +237,6 @@ impl DemEngine {
                 *near = c.ball && walls.iter().any(|w| w.active && may_reach(&w.wall, x, c.radius_m, skin_m, tmp));
                 if !*near {
                     *hist = None;
-                } else if hist.is_none() {
-                    *hist = Some(Box::default());
                 }
             });
     }
@@ -283,8 +281,7 @@ impl DemEngine {
                             &mut hits,
                             pc,
                             &Kin { v: v[i], w: w[i], lever: c.radius_m },
-                            // Held since the mark; the default is what a ball that just
-                            // came within reach starts from.
+                            // A ball that just came within reach starts from the default.
                             hb[k].get_or_insert_with(Box::default),
                             dt,
                             (fb[k], tb[k]),
