@@ -127,6 +127,13 @@ pub trait RecordSlot: Data {
             m.set_subshape_pos2(Some(Pose::from_translation(Vector::new(r.distance, r.reach, APART))));
         }
     }
+
+    /// Makes `m` hold no record until [`RecordSlot::set_record`] gives it one or none, keeping
+    /// what held the record if that can hold the next one: for a search, after which a pair
+    /// still apart is recorded again.
+    fn stale_record<C>(m: &mut ContactManifold<Self, C>) {
+        Self::set_record(m, None);
+    }
 }
 
 impl RecordSlot for () {}
@@ -138,7 +145,7 @@ pub struct Apart(pub Option<Box<Separation>>);
 
 impl RecordSlot for Apart {
     fn record<C>(m: &ContactManifold<Self, C>) -> Option<Separation> {
-        m.data.0.as_deref().copied()
+        m.data.0.as_deref().copied().filter(|r| !r.distance.is_nan())
     }
 
     fn set_record<C>(m: &mut ContactManifold<Self, C>, r: Option<Separation>) {
@@ -147,22 +154,32 @@ impl RecordSlot for Apart {
             (slot, r) => *slot = r.map(Box::new),
         }
     }
+
+    /// Keeps the box, its distance NaN: a stale record is none.
+    fn stale_record<C>(m: &mut ContactManifold<Self, C>) {
+        if let Some(b) = m.data.0.as_deref_mut() {
+            b.distance = Real::NAN;
+        }
+    }
 }
 
 /// Records in a manifold of two convex shapes that do not touch how far apart they are
-/// ([`Separation`]) at relative pose `pos12`.
+/// ([`Separation`]) at relative pose `pos12`; false, and `m` left as it was, if that distance
+/// could not be measured.
 fn remember_separation<M: RecordSlot, C: Data + Copy>(
     m: &mut ContactManifold<M, C>,
     pos12: &Pose,
     g1: &dyn Shape,
     g2: &dyn Shape,
-) {
-    let Ok(d) = DefaultQueryDispatcher.distance(pos12, g1, g2).map(|s| s.distance) else { return };
+) -> bool {
+    let Ok(d) = DefaultQueryDispatcher.distance(pos12, g1, g2).map(|s| s.distance) else { return false };
     let b = g2.compute_local_bounding_sphere();
     let reach = b.center.length() + b.radius;
-    if d.is_finite() && reach.is_finite() {
+    let measured = d.is_finite() && reach.is_finite();
+    if measured {
         M::set_record(m, Some(Separation { then: *pos12, distance: d, reach }));
     }
+    measured
 }
 
 /// Whether the pair recorded apart by [`remember_separation`] is still farther apart than
@@ -198,21 +215,22 @@ impl<M: RecordSlot, C: Data + Copy> PersistentQueryDispatcher<M, C> for Coherent
             if still_apart(m, pos12, prediction) {
                 return Ok(());
             }
-            M::set_record(m, None);
             if m.try_update_contacts_eps(pos12, self.cos_tilt, self.slide_sq) {
+                M::set_record(m, None);
                 return Ok(());
             }
         }
         for m in manifolds.iter_mut() {
             m.mark_shapes_deformed();
             if convex {
-                M::set_record(m, None);
+                M::stale_record(m);
             }
         }
         DefaultQueryDispatcher.contact_manifolds(pos12, g1, g2, prediction, manifolds, workspace)?;
         if let ([m], true) = (&mut manifolds[..], convex) {
-            if m.points.is_empty() || (self.near && m.points.iter().all(|p| p.dist > 0.0)) {
-                remember_separation(m, pos12, g1, g2);
+            let apart = m.points.is_empty() || (self.near && m.points.iter().all(|p| p.dist > 0.0));
+            if !(apart && remember_separation(m, pos12, g1, g2)) {
+                M::set_record(m, None);
             }
         }
         Ok(())
@@ -401,5 +419,31 @@ mod tests {
         let n = same_in_both_slots(count, CoherentManifolds::new(1.0).recording_near());
         assert!(n > 10, "only {n} steps near but apart skipped");
         assert_eq!(same_in_both_slots(count, CoherentManifolds::new(1.0)), 0);
+    }
+
+    /// A pair recorded apart and searched again while still apart is recorded again in the box
+    /// it had (a search allocates nothing), and the records kept in the manifold data are at
+    /// every step those kept in the sub-shape slot.
+    #[test]
+    fn a_pair_recorded_again_keeps_its_record_box() {
+        let d = CoherentManifolds::new(1.0).recording_near();
+        let mut in_subshapes: Vec<Option<Separation>> = vec![];
+        approach::<()>(d, |_, ms, _, _| in_subshapes.push(ms.first().and_then(<()>::record)));
+        let (mut again, mut last): (u32, Option<*const Separation>) = (0, None);
+        approach::<Apart>(d, |k, ms, _, kept| {
+            let record = ms.first().and_then(Apart::record);
+            assert_eq!(record, in_subshapes[k], "step {k}");
+            let held = ms.first().and_then(|m| m.data.0.as_deref()).map(|r| r as *const Separation);
+            if let (Some(before), Some(now), Some(_), false) = (last, held, record, kept) {
+                assert_eq!(before, now, "step {k}: recorded again in another box");
+                again += 1;
+            }
+            last = held.filter(|_| record.is_some());
+        });
+        // The gap closes by 0.002 a step and the record's bound by 0.002 + 0.001 * reach (reach
+        // 0.87), so a pair is searched again with about 0.3 of its excess over the margin left,
+        // still apart: recorded again a few times on the way in (6 at this build), each a test
+        // of the box above.
+        assert!(again >= 4, "recorded again only {again} times");
     }
 }
