@@ -20,6 +20,9 @@ use rayon::prelude::*;
 /// Particles per block of the parallel ball-wall pass.
 const BLOCK: usize = 256;
 
+/// Pairs of the hull pair table a thread takes at a time.
+const RUN: usize = 256;
+
 /// One side of a narrow-phase pair.
 #[derive(Clone, Copy, PartialEq)]
 enum Side {
@@ -331,21 +334,19 @@ impl DemEngine {
         // Pairs with a ball first, in (owner, partner) order, then the hull pairs', then the
         // narrow phase's.
         let mut listed = std::mem::take(&mut self.balls);
-        let radius_m: Vec<f64> = self.classes.iter().map(|c| c.radius_m).collect();
-        let ball: Vec<bool> = self.classes.iter().map(|c| c.ball).collect();
         let p = &self.p;
-        let (consts, n_class) = (&self.pair_consts, self.n_class);
-        let balls = Balls { x: &p.x, v: &p.v, w: &p.w, class: &p.class, radius_m: &radius_m, consts, n_class };
-        let on = BallsView { balls, ball: &ball, dt };
+        let (consts, n_class, radius_m) = (&self.pair_consts, self.n_class, &self.class_radius_m);
+        let balls = Balls { x: &p.x, v: &p.v, w: &p.w, class: &p.class, radius_m, consts, n_class };
+        let on = BallsView { balls, ball: &self.class_ball, dt };
         listed.evaluate(&on, |i, j, springs| self.listed_pair(i, j, springs, dt));
         // Only what contributes is kept (in order): most listed hull pairs do not touch.
         let some = |c: &Contribution| !matches!(c, Contribution::None);
         let mut hulls = std::mem::take(&mut self.hull_pairs);
         let mut out: Vec<Contribution> = hulls
             .pairs
-            .par_iter_mut()
-            .map_init(Scratch::default, |s, hp| self.hull_pair(hp, dt, s))
-            .filter(some)
+            .par_chunks_mut(RUN)
+            .map_init(Scratch::default, |s, run| self.hull_run(run, dt, s))
+            .flatten_iter()
             .collect();
         self.hull_pairs = hulls;
         out.par_extend(pairs.par_iter().map_init(Scratch::default, |s, pair| self.contribution(pair, s)).filter(some));

@@ -141,11 +141,58 @@ impl HullPairs {
     }
 }
 
+/// How many pairs ahead of the one evaluated the pass asks for a pair's boxes, and half as
+/// many for the separation record inside its manifold's box.
+const AHEAD: usize = 8;
+
+/// Asks the processor to bring the memory at `p` into its caches and goes on without waiting:
+/// the boxes of the pair table lie all over the heap, and loading them was a fifth of the
+/// pass's time, spent waiting.
+#[inline(always)]
+fn prefetch<T>(p: *const T) {
+    #[cfg(target_arch = "x86_64")]
+    #[allow(unsafe_code)]
+    // SAFETY: SSE is part of the x86_64 baseline, and a prefetch is a hint: it reads nothing the
+    // program sees and does not fault, whatever the address.
+    unsafe {
+        std::arch::x86_64::_mm_prefetch::<{ std::arch::x86_64::_MM_HINT_T0 }>(p.cast())
+    };
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = p;
+}
+
 impl DemEngine {
+    /// What the pairs of `run` contribute this step, in order, without the pairs that do not
+    /// touch ([`DemEngine::hull_pair`] on each; `s`: this thread's buffers). The pairs' boxes are
+    /// asked for [`AHEAD`] pairs ahead, so that loading them overlaps the work on the pairs
+    /// before.
+    pub(super) fn hull_run(&self, run: &mut [HullPair], dt: f64, s: &mut Scratch) -> Vec<Contribution> {
+        // Sized for the run, so that it is allocated once and never grows.
+        let mut out = Vec::with_capacity(run.len());
+        for k in 0..run.len() {
+            if let Some(ahead) = run.get(k + AHEAD) {
+                if let Some(m) = ahead.manifold.as_deref() {
+                    prefetch(m);
+                }
+                if let Some(h) = ahead.history.as_deref() {
+                    prefetch(h);
+                }
+            }
+            if let Some(r) = run.get(k + AHEAD / 2).and_then(|p| p.manifold.as_deref()?.data.0.as_deref()) {
+                prefetch(r);
+            }
+            let c = self.hull_pair(&mut run[k], dt, s);
+            if !matches!(c, Contribution::None) {
+                out.push(c);
+            }
+        }
+        out
+    }
+
     /// What hull pair `hp` contributes this step (`s`: this thread's buffers): its manifold
     /// brought to the current poses, and the polyhedral law on its penetrating points, which
     /// updates the pair's history; a pair that does not touch drops its history.
-    pub(super) fn hull_pair(&self, hp: &mut HullPair, dt: f64, s: &mut Scratch) -> Contribution {
+    fn hull_pair(&self, hp: &mut HullPair, dt: f64, s: &mut Scratch) -> Contribution {
         let c = self.hull_contact(hp, dt, s);
         if matches!(c, Contribution::None) {
             hp.history = None;

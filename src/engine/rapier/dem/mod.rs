@@ -145,6 +145,9 @@ pub(crate) struct Parts {
 pub struct DemEngine {
     world: PhysicsWorld,
     classes: Vec<DClass>,
+    /// Radius of each class, m, and whether it is a ball: the force pass's views of the classes.
+    class_radius_m: Vec<f64>,
+    class_ball: Vec<bool>,
     p: Parts,
     walls: Vec<DWall>,
     /// Contact constants by class pair, `[ci * n_class + cj]`.
@@ -289,6 +292,8 @@ impl DemEngine {
         let mut engine = DemEngine {
             world,
             n_class: classes.len(),
+            class_radius_m: classes.iter().map(|c| c.radius_m).collect(),
+            class_ball: classes.iter().map(|c| c.ball).collect(),
             classes,
             p: Parts::default(),
             walls: vec![],
