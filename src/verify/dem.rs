@@ -433,16 +433,21 @@ pub fn hull_bed_at_rest() -> Vec<Check> {
 const GAS_SEEDS: [u64; 5] = [1, 2, 3, 4, 5];
 
 /// Elastic (e = 1, μ = 0) gases of 27 coke-a hulls in a closed box, no gravity, one per seed
-/// of their orientations: the total energy after 0.5 s, read at the first step from then on
-/// with no contact (so that it is all kinetic), within 1% of the start for each and within
-/// 0.5% on average. The elastic law is the gradient of a potential, so what moves the energy
-/// is the manifold's points that parry adds or drops at non-zero overlap, a random walk of
-/// small jumps: the error is not smaller at a half or a quarter of the step (measured), it
-/// differs in sign from seed to seed, and five seeds measured -0.63% to +0.80%, -0.07% on
-/// average.
+/// of their orientations ([`hull_gases_of`] on [`GAS_SEEDS`]). The elastic law is the gradient
+/// of a potential, so what moves the energy is the manifold's points that parry adds or drops
+/// at non-zero overlap, a random walk of small jumps: the error is not smaller at a half or a
+/// quarter of the step (measured), it differs in sign from seed to seed, and the five seeds
+/// measure -0.45%, -0.42%, -0.16%, -0.10% and +0.39%, -0.15% on average.
 pub fn hull_gases() -> Vec<Check> {
-    let runs: Vec<(usize, f64, f64)> = GAS_SEEDS.iter().map(|&seed| hull_gas(seed)).collect();
-    let mut out: Vec<Check> = GAS_SEEDS
+    hull_gases_of(&GAS_SEEDS)
+}
+
+/// The gases of [`hull_gases`], one per seed of `seeds`: the total energy after 0.5 s, read at
+/// the first step from then on with no contact (so that it is all kinetic), within 1% of the
+/// start for each and within 0.5% on average.
+pub fn hull_gases_of(seeds: &[u64]) -> Vec<Check> {
+    let runs: Vec<(usize, f64, f64)> = seeds.iter().map(|&seed| hull_gas(seed)).collect();
+    let mut out: Vec<Check> = seeds
         .iter()
         .zip(&runs)
         .map(|(seed, (n, e0, e1))| {

@@ -158,6 +158,36 @@ fn rapier_dem_law_elastic_hull_gas_keeps_its_energy() {
     assert_group("dem-gas");
 }
 
+/// The elastic hull gas over 40 more seeds than `verify` runs (6 to 45), each within 1% and the
+/// mean within 0.5%, with the spread printed: how far the five seeds of `verify` stand for the
+/// law's energy error.
+#[test]
+#[ignore = "elastic hull gas over 40 seeds: about 5 minutes; run with --ignored --nocapture"]
+fn rapier_dem_law_elastic_hull_gas_keeps_its_energy_over_forty_seeds() {
+    let seeds: Vec<u64> = (6..46).collect();
+    let checks = verify::dem::hull_gases_of(&seeds);
+    let (runs, mean) = checks.split_at(seeds.len());
+    let mut change: Vec<f64> = runs.iter().map(|c| c.measured / c.expected - 1.0).collect();
+    change.sort_by(f64::total_cmp);
+    let within = |bound: f64| change.iter().filter(|d| d.abs() <= bound).count();
+    let rms = (change.iter().map(|d| d * d).sum::<f64>() / change.len() as f64).sqrt();
+    println!(
+        "elastic hull gas, {} seeds: relative energy change from {:+.3}% to {:+.3}%, median {:+.3}%, mean {:+.3}%, \
+         rms {:.3}%; {} within 0.5%, {} within 1%",
+        change.len(),
+        100.0 * change[0],
+        100.0 * change[change.len() - 1],
+        100.0 * change[change.len() / 2],
+        100.0 * mean[0].measured,
+        100.0 * rms,
+        within(0.005),
+        within(0.01)
+    );
+    for c in checks {
+        assert_check(c);
+    }
+}
+
 #[test]
 fn rapier_dem_law_elastic_hull_impacts_keep_their_energy() {
     assert_group("dem-impacts");
