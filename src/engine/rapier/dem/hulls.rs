@@ -146,8 +146,8 @@ impl HullPairs {
 const AHEAD: usize = 8;
 
 /// Asks the processor to bring the memory at `p` into its caches and goes on without waiting:
-/// the boxes of the pair table lie all over the heap, and loading them was a fifth of the
-/// pass's time, spent waiting.
+/// the boxes of the pair table lie all over the heap, and waiting for them was about 12% of a
+/// flowing charge's step (`docs/RAPIER-NOTES.md`).
 #[inline(always)]
 fn prefetch<T>(p: *const T) {
     #[cfg(target_arch = "x86_64")]
