@@ -158,11 +158,12 @@ fn rapier_dem_law_elastic_hull_gas_keeps_its_energy() {
     assert_group("dem-gas");
 }
 
-/// The elastic hull gas over 40 more seeds than `verify` runs (6 to 45), each within 1% and the
-/// mean within 0.5%, with the spread printed: how far the five seeds of `verify` stand for the
-/// law's energy error.
+/// Open in issue #15: the elastic hull gas over 40 more seeds than `verify` runs (6 to 45), each
+/// within 1% and the mean within 0.5%, with the spread printed. Measured: from -1.88% to +1.57%,
+/// mean +0.02%, rms 0.56%; 29 seeds within 0.5%, 38 within 1% (seed 22 at -1.88% fails). The
+/// mean holds; a single gas's error is a random walk wider than the five seeds of `verify` show.
 #[test]
-#[ignore = "elastic hull gas over 40 seeds: about 5 minutes; run with --ignored --nocapture"]
+#[ignore = "open (#15): 2 of 40 elastic hull gases change energy by more than 1%; about 9 minutes"]
 fn rapier_dem_law_elastic_hull_gas_keeps_its_energy_over_forty_seeds() {
     let seeds: Vec<u64> = (6..46).collect();
     let checks = verify::dem::hull_gases_of(&seeds);
