@@ -437,7 +437,8 @@ const GAS_SEEDS: [u64; 5] = [1, 2, 3, 4, 5];
 /// of a potential, so what moves the energy is the manifold's points that parry adds or drops
 /// at non-zero overlap, a random walk of small jumps: the error is not smaller at a half or a
 /// quarter of the step (measured), it differs in sign from seed to seed, and the five seeds
-/// measure -0.45%, -0.42%, -0.16%, -0.10% and +0.39%, -0.15% on average.
+/// measure -0.45%, -0.42%, -0.16%, -0.10% and +0.39%, -0.15% on average. Seeds 6 to 45 (an
+/// ignored test) spread wider: -1.88% to +1.57%, mean +0.02%, rms 0.56%.
 pub fn hull_gases() -> Vec<Check> {
     hull_gases_of(&GAS_SEEDS)
 }
