@@ -59,13 +59,22 @@ pub struct CoherentManifolds {
     /// Whether a manifold with points none of which touches is recorded apart too (the hull
     /// pair table's dispatcher), not only an empty one.
     near: bool,
+    /// Shape 2's [`reach`], when the caller knows it (else computed at each record).
+    reach2: Option<Real>,
+}
+
+/// Largest distance of a point of `g` from its origin, detection units: the centre's distance
+/// plus the radius of parry's bounding sphere (which walks a hull's vertices).
+pub fn reach(g: &dyn Shape) -> Real {
+    let b = g.compute_local_bounding_sphere();
+    b.center.length() + b.radius
 }
 
 impl CoherentManifolds {
     /// The dispatcher for hulls of at most `max_radius` (bounding radius, detection units).
     pub fn new(max_radius: Real) -> CoherentManifolds {
         let tilt = GAP_ERROR / (2.0 * max_radius.max(GAP_ERROR));
-        CoherentManifolds { cos_tilt: tilt.cos(), slide_sq: GAP_ERROR * GAP_ERROR, near: false }
+        CoherentManifolds { cos_tilt: tilt.cos(), slide_sq: GAP_ERROR * GAP_ERROR, near: false, reach2: None }
     }
 
     /// The same dispatcher recording apart manifolds with points none of which touches, not
@@ -75,6 +84,12 @@ impl CoherentManifolds {
     /// hull-wall pairs keep the rule for empty manifolds only.
     pub fn recording_near(self) -> CoherentManifolds {
         CoherentManifolds { near: true, ..self }
+    }
+
+    /// The same dispatcher for pairs whose shape 2 has [`reach`] `r` (kept per class by the
+    /// hull pair table, so that a separation record does not walk the hull's vertices).
+    pub fn reaching(self, r: Real) -> CoherentManifolds {
+        CoherentManifolds { reach2: Some(r), ..self }
     }
 }
 
@@ -164,17 +179,17 @@ impl RecordSlot for Apart {
 }
 
 /// Records in a manifold of two convex shapes that do not touch how far apart they are
-/// ([`Separation`]) at relative pose `pos12`; false, and `m` left as it was, if that distance
-/// could not be measured.
+/// ([`Separation`]) at relative pose `pos12`, `reach2` the [`reach`] of `g2` if known; false, and
+/// `m` left as it was, if that distance could not be measured.
 fn remember_separation<M: RecordSlot, C: Data + Copy>(
     m: &mut ContactManifold<M, C>,
     pos12: &Pose,
     g1: &dyn Shape,
     g2: &dyn Shape,
+    reach2: Option<Real>,
 ) -> bool {
     let Ok(d) = DefaultQueryDispatcher.distance(pos12, g1, g2).map(|s| s.distance) else { return false };
-    let b = g2.compute_local_bounding_sphere();
-    let reach = b.center.length() + b.radius;
+    let reach = reach2.unwrap_or_else(|| reach(g2));
     let measured = d.is_finite() && reach.is_finite();
     if measured {
         M::set_record(m, Some(Separation { then: *pos12, distance: d, reach }));
@@ -229,7 +244,7 @@ impl<M: RecordSlot, C: Data + Copy> PersistentQueryDispatcher<M, C> for Coherent
         DefaultQueryDispatcher.contact_manifolds(pos12, g1, g2, prediction, manifolds, workspace)?;
         if let ([m], true) = (&mut manifolds[..], convex) {
             let apart = m.points.is_empty() || (self.near && m.points.iter().all(|p| p.dist > 0.0));
-            if !(apart && remember_separation(m, pos12, g1, g2)) {
+            if !(apart && remember_separation(m, pos12, g1, g2, self.reach2)) {
                 M::set_record(m, None);
             }
         }

@@ -61,6 +61,13 @@ pub(super) enum Contribution {
     Walls(Vec<WallManifold>),
 }
 
+impl Contribution {
+    /// Whether it contributes nothing.
+    pub(super) fn is_none(&self) -> bool {
+        matches!(self, Contribution::None)
+    }
+}
+
 /// One thread's buffers of the pair pass, kept across its pairs: a manifold's points with
 /// their features, and the points alone (allocated per pair, they cost two heap allocations
 /// for every pair and step).
@@ -340,7 +347,7 @@ impl DemEngine {
         let on = BallsView { balls, ball: &self.class_ball, dt };
         listed.evaluate(&on, |i, j, springs| self.listed_pair(i, j, springs, dt));
         // Only what contributes is kept (in order): most listed hull pairs do not touch.
-        let some = |c: &Contribution| !matches!(c, Contribution::None);
+        let some = |c: &Contribution| !c.is_none();
         let mut hulls = std::mem::take(&mut self.hull_pairs);
         let mut out: Vec<Contribution> = hulls
             .pairs

@@ -182,7 +182,7 @@ impl DemEngine {
                 prefetch(r);
             }
             let c = self.hull_pair(&mut run[k], dt, s);
-            if !matches!(c, Contribution::None) {
+            if !c.is_none() {
                 out.push(c);
             }
         }
@@ -194,7 +194,7 @@ impl DemEngine {
     /// updates the pair's history; a pair that does not touch drops its history.
     fn hull_pair(&self, hp: &mut HullPair, dt: f64, s: &mut Scratch) -> Contribution {
         let c = self.hull_contact(hp, dt, s);
-        if matches!(c, Contribution::None) {
+        if c.is_none() {
             hp.history = None;
         }
         c
@@ -223,7 +223,7 @@ impl DemEngine {
             s.manifolds.push(std::mem::replace(m, Manifold::new()));
         }
         // Two convex shapes: the dispatcher supports them and needs no workspace.
-        let _ = self.dispatcher.recording_near().contact_manifolds(
+        let _ = self.dispatcher.recording_near().reaching(cj.reach).contact_manifolds(
             &pos12,
             g1,
             g2,

@@ -96,6 +96,8 @@ struct DClass {
     faces: Vec<DVec3>,
     /// The hull in metres, body frame, for balls' contacts (none for a ball).
     solid: Option<Arc<ConvexSolid>>,
+    /// [`dispatcher::reach`] of `shape`, detection units.
+    reach: f64,
     ball: bool,
     material: u16,
     radius_m: f64,
@@ -252,6 +254,7 @@ fn build_class(c: &crate::scene::Class, k: f64) -> Result<DClass, EngineError> {
     Ok(DClass {
         faces: manifolds::face_normals(&*shape),
         solid,
+        reach: dispatcher::reach(&*detect),
         shape: detect,
         ball,
         material: c.material as u16,
