@@ -28,9 +28,11 @@
 //! - A point entering at zero overlap changes nothing (its share is zero), so the force does
 //!   not jump when a vertex reaches a face. A point parry adds at non-zero overlap (an edge
 //!   crossing when the clipped faces change) raises δ by (δ_k / δ)^P / P of itself: the large
-//!   exponent keeps that small unless the new point is nearly the deepest, and those jumps are
-//!   what still moves the energy of an elastic hull gas, by under 1% in 0.5 s
-//!   (`hopper-dem verify --only dem-gas`).
+//!   exponent keeps that small unless the new point is nearly the deepest. What still moves
+//!   the energy of an elastic hull pair is two parts of like size and opposite sign: a loss
+//!   while the points stay (edge crossings' depths are not distances) and the jumps of δ, most
+//!   where parry's normal turns within a step (`hopper-dem verify --only dem-pairs`,
+//!   `dem-gas`; `docs/polyhedral-law-energy.md`).
 //! - Equal overlaps carry equal shares, so a face that lands flat is pushed at the centre of
 //!   its points and rebounds straight. N points at one overlap act as one at N^{1/P} times it:
 //!   a face on a face is N^{5/(2P)} times stiffer than a vertex at the same overlap (1.11 for

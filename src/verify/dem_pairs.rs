@@ -21,11 +21,13 @@ use std::sync::Arc;
 /// over those that touch; and how many still touched after 0.05 s (none may: an elastic pair
 /// parts within a contact time, about 1 ms here).
 ///
-/// The elastic law is the gradient of its energy while a manifold keeps its points, so what
-/// moves the energy is where parry's clipping adds or drops a point at non-zero overlap (a
-/// vertex sliding over an edge, the clipped faces changing): jumps up as often as down, so the
-/// mean is small, and a few collisions carry most of the RMS. Measured on this law: mean
-/// 5.0e-5, RMS 3.4e-3, worst 2.4e-2 over 200 collisions. The tolerances (1e-3, 5e-3 and 3e-2)
+/// What moves the energy is two parts that nearly cancel on average: a loss while a
+/// manifold keeps its points (edge crossings' depths are not distances, so their force is not
+/// the gradient of U), -2.5e-4 of a collision's energy per collision, and the jumps of δ where
+/// parry's clipping adds or drops a point at non-zero overlap, +3.0e-4, most of it at a few
+/// steps where parry's normal turns by 0.1 to 0.45 rad (`docs/polyhedral-law-energy.md`); a
+/// few collisions carry most of the RMS. Measured on this law: mean 5.0e-5, RMS 3.4e-3, worst
+/// 2.4e-2 over 200 collisions. The tolerances (1e-3, 5e-3 and 3e-2)
 /// sit just above, so that a change of the law or of the manifolds that adds energy errors
 /// fails here in 15 s, where the gas's scatter from run to run (0.07% to 0.80% over 12 runs)
 /// hides a change of that size.
