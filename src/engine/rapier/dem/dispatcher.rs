@@ -189,6 +189,7 @@ fn remember_separation<M: RecordSlot, C: Data + Copy>(
     reach2: Option<Real>,
 ) -> bool {
     let Ok(d) = DefaultQueryDispatcher.distance(pos12, g1, g2).map(|s| s.distance) else { return false };
+    debug_assert!(reach2.is_none_or(|r| r == reach(g2)), "the reach handed in is another shape's");
     let reach = reach2.unwrap_or_else(|| reach(g2));
     let measured = d.is_finite() && reach.is_finite();
     if measured {
