@@ -434,13 +434,13 @@ const GAS_SEEDS: [u64; 5] = [1, 2, 3, 4, 5];
 
 /// Elastic (e = 1, μ = 0) gases of 27 coke-a hulls in a closed box, no gravity, one per seed
 /// of their orientations ([`hull_gases_of`] on [`GAS_SEEDS`]). What moves the energy is the
-/// two parts [`super::dem_pairs::elastic_hull_pairs`] measures, a loss while a manifold keeps
-/// its points and the jumps where its points change (most where parry's normal turns within a
-/// step), which nearly cancel on average: summed over a few hundred collisions the error is
-/// not smaller at a half or a quarter of the step (measured), it differs in sign from seed to
-/// seed, and the five seeds
-/// measure -0.45%, -0.42%, -0.16%, -0.10% and +0.39%, -0.15% on average. Seeds 6 to 45 (an
-/// ignored test) spread wider: -1.88% to +1.57%, mean +0.02%, rms 0.56%.
+/// two parts described at [`super::dem_pairs::elastic_hull_pairs`], a loss while a manifold
+/// keeps its points and the jumps where its points change (most where parry's normal turns
+/// within a step), which nearly cancel on average: summed over a few hundred collisions the
+/// error is not smaller at a half or a quarter of the step (measured), it differs in sign from
+/// seed to seed, and the five seeds measure -0.45%, -0.42%, -0.16%, -0.10% and +0.39%, -0.15%
+/// on average. Seeds 6 to 45 (an ignored test) spread wider: -1.88% to +1.57%, mean +0.02%,
+/// rms 0.56%.
 pub fn hull_gases() -> Vec<Check> {
     hull_gases_of(&GAS_SEEDS)
 }
