@@ -63,8 +63,8 @@ pub struct CoherentManifolds {
     reach2: Option<Real>,
 }
 
-/// Largest distance of a point of `g` from its origin, detection units: the centre's distance
-/// plus the radius of parry's bounding sphere (which walks a hull's vertices).
+/// A bound on the distance of any point of `g` from its origin, detection units: the centre's
+/// distance plus the radius of parry's bounding sphere (which walks a hull's vertices).
 pub fn reach(g: &dyn Shape) -> Real {
     let b = g.compute_local_bounding_sphere();
     b.center.length() + b.radius
