@@ -1,5 +1,6 @@
 //! The query dispatcher of the hull pair table and of the narrow phase's hull-wall pairs:
-//! parry's own, with manifold reuse bounded by the gap error it may cause.
+//! parry's own, with manifold reuse bounded by the gap error it may cause, and two convex
+//! polyhedra searched by [`super::search`] (parry's search with fewer allocations).
 //!
 //! Parry reuses a polyhedral manifold (keeps its points, updates their gaps) while each point
 //! slid less than 1e-3 length units and the normal turned less than 1°. Those bounds assume a
@@ -45,6 +46,8 @@ use rapier3d_f64::parry::query::{
 };
 use rapier3d_f64::parry::shape::Shape;
 use serde::{Deserialize, Serialize};
+
+use super::search;
 
 /// Largest gap error that manifold reuse may cause, detection units.
 pub const GAP_ERROR: f64 = 1.0e-5;
@@ -242,7 +245,14 @@ impl<M: RecordSlot, C: Data + Copy> PersistentQueryDispatcher<M, C> for Coherent
                 M::stale_record(m);
             }
         }
-        DefaultQueryDispatcher.contact_manifolds(pos12, g1, g2, prediction, manifolds, workspace)?;
+        if manifolds.len() <= 1 && search::searched_here(g1, g2) {
+            if manifolds.is_empty() {
+                manifolds.push(ContactManifold::new());
+            }
+            search::pfm_pfm(pos12, g1, g2, prediction, &mut manifolds[0]);
+        } else {
+            DefaultQueryDispatcher.contact_manifolds(pos12, g1, g2, prediction, manifolds, workspace)?;
+        }
         if let ([m], true) = (&mut manifolds[..], convex) {
             let apart = m.points.is_empty() || (self.near && m.points.iter().all(|p| p.dist > 0.0));
             if !(apart && remember_separation(m, pos12, g1, g2, self.reach2)) {

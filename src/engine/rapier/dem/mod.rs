@@ -53,6 +53,7 @@ mod dispatcher;
 mod forces;
 mod hulls;
 mod manifolds;
+mod search;
 mod state;
 
 use super::walls;
