@@ -20,7 +20,10 @@ use rayon::prelude::*;
 /// Particles per block of the parallel ball-wall pass.
 const BLOCK: usize = 256;
 
-/// Pairs of the hull pair table a thread takes at a time.
+/// Pairs of the hull pair table a thread takes at a time. Each run is a task of its own
+/// (`with_max_len(1)`): left to itself, rayon splits the table into a few long stretches, and
+/// the pairs' cost varies along it (a touching pair searches its manifold, one recorded apart
+/// does not), so one thread could finish its stretch while the other still had most of one.
 const RUN: usize = 256;
 
 /// One side of a narrow-phase pair.
@@ -352,6 +355,7 @@ impl DemEngine {
         let mut out: Vec<Contribution> = hulls
             .pairs
             .par_chunks_mut(RUN)
+            .with_max_len(1)
             .map_init(Scratch::default, |s, run| self.hull_run(run, dt, s))
             .flatten_iter()
             .collect();
