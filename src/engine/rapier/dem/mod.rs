@@ -11,11 +11,12 @@
 //!   manifolds) on the pairs of a hull and a wall piece, the only pairs its collision groups
 //!   allow. Every point's gap is measured from the current poses, never a step stale; a
 //!   manifold's points are kept from step to step only while that changes no gap by more than
-//!   [`dispatcher::GAP_ERROR`]. No hook is installed, and no Rapier solver or integrator runs:
-//!   the narrow phase computes manifolds only (`set_detection_only`, no solver contacts). Pairs
-//!   recorded apart are not searched again until their relative motion could have closed the
-//!   gap ([`dispatcher`]). While the scene holds no hull, nothing can meet in Rapier and
-//!   detection is skipped.
+//!   [`dispatcher::GAP_ERROR`]; two polyhedra are searched by parry's own steps run in
+//!   [`search`], which allocate less. No hook is installed, and no Rapier solver or integrator
+//!   runs: the narrow phase computes manifolds only (`set_detection_only`, no solver
+//!   contacts). Pairs recorded apart are not searched again until their relative motion could
+//!   have closed the gap ([`dispatcher`]). While the scene holds no hull, nothing can meet in
+//!   Rapier and detection is skipped.
 //! - Balls never reach Rapier (they have no collider): the lists find every pair with a ball,
 //!   with the pair's springs kept in them. Ball pairs get the sphere kernel
 //!   ([`crate::material::contact::evaluate`], four at a time in the sphere engine's lane
