@@ -201,6 +201,17 @@ fn closest_on_segment(c: &V3, a: &V3, b: &V3) -> V3 {
     a + ab * t
 }
 
+/// Shipped shape `name` as a parry hull about its centroid, at the library's unit size (for
+/// tests).
+#[cfg(test)]
+pub(crate) fn shipped_hull(name: &str) -> ConvexPolyhedron {
+    let h = crate::shape::shipped(name).expect("a shipped shape");
+    let com = h.centroid();
+    let pts: Vec<parry3d_f64::math::Vector> =
+        h.vertices.iter().map(|v| parry3d_f64::math::Vector::new(v.x - com.x, v.y - com.y, v.z - com.z)).collect();
+    ConvexPolyhedron::from_convex_hull(&pts).expect("a shipped shape's hull")
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -209,10 +220,7 @@ mod tests {
     use rand::{Rng, SeedableRng};
 
     fn coke_a() -> (ConvexPolyhedron, ConvexSolid) {
-        let h = crate::shape::shipped("coke-a").expect("shipped");
-        let com = h.centroid();
-        let pts: Vec<Vector> = h.vertices.iter().map(|v| Vector::new(v.x - com.x, v.y - com.y, v.z - com.z)).collect();
-        let p = ConvexPolyhedron::from_convex_hull(&pts).expect("coke-a hull");
+        let p = shipped_hull("coke-a");
         let s = ConvexSolid::from_parry(&p);
         (p, s)
     }

@@ -20,8 +20,9 @@ use rapier3d_f64::parry::query::{ContactManifold, TrackedContact};
 use rapier3d_f64::parry::shape::{PackedFeatureId, PolygonalFeature, PolygonalFeatureMap, Shape, ShapeType};
 use std::cell::RefCell;
 
-/// Cosine of 1°, parry's own bound on the normal's turn for reusing a manifold's points.
-const COS_1_DEGREES: Real = 0.999_847_695_156_391_3;
+/// Parry's own bound on the normal's turn for reusing a manifold's points: its
+/// `utils::COS_1_DEGREES` (crate-private), cos 1° to eleven digits, the same literal.
+const COS_1_DEGREES: Real = 0.999_847_695_15;
 
 /// Parry's own bound on a point's slide for reusing a manifold's points, squared, units².
 const SLIDE_SQ: Real = 1.0e-6;
@@ -90,8 +91,9 @@ pub fn pfm_pfm<M, C>(
             let local_n2 = pos12.rotation.inverse() * -dir;
             let mut feature1 = PolygonalFeature::default();
             let mut feature2 = PolygonalFeature::default();
+            let p2 = pos12.inverse_transform_point(p2_1);
             pfm1.local_support_feature_toward(local_n1, p1, &mut feature1);
-            pfm2.local_support_feature_toward(local_n2, pos12.inverse_transform_point(p2_1), &mut feature2);
+            pfm2.local_support_feature_toward(local_n2, p2, &mut feature2);
             PolygonalFeature::contacts(
                 pos12,
                 &pos12.inverse(),
@@ -103,7 +105,6 @@ pub fn pfm_pfm<M, C>(
                 false,
             );
             // The search's own closest points, features unknown, after the clipped ones.
-            let p2 = pos12.inverse_transform_point(p2_1);
             let dist = (p2_1 - p1).dot(local_n1);
             let unknown = PackedFeatureId::UNKNOWN;
             manifold.points.push(TrackedContact::new(p1, p2, unknown, unknown, dist));
@@ -132,15 +133,7 @@ mod tests {
     use rand::{Rng, SeedableRng};
     use rapier3d_f64::parry::math::Rotation;
     use rapier3d_f64::parry::query::{DefaultQueryDispatcher, PersistentQueryDispatcher};
-    use rapier3d_f64::parry::shape::{ConvexPolyhedron, Cuboid};
-
-    /// coke-a at unit size, about its centroid.
-    fn coke_a() -> ConvexPolyhedron {
-        let h = crate::shape::shipped("coke-a").expect("shipped");
-        let com = h.centroid();
-        let pts: Vec<Vector> = h.vertices.iter().map(|v| Vector::new(v.x - com.x, v.y - com.y, v.z - com.z)).collect();
-        ConvexPolyhedron::from_convex_hull(&pts).expect("coke-a hull")
-    }
+    use rapier3d_f64::parry::shape::Cuboid;
 
     /// Manifolds of parry and of [`pfm_pfm`] side by side: the same normals, and the same
     /// points (positions, gaps, features, carried data) in the same order, bit for bit.
@@ -160,7 +153,7 @@ mod tests {
     /// points carry data (a number per point, renewed at each step) to check the carrying too.
     #[test]
     fn the_search_gives_parrys_manifolds_bit_for_bit() {
-        let hull = coke_a();
+        let hull = crate::shape::convex::shipped_hull("coke-a");
         let slab = Cuboid::new(Vector::new(1.0, 0.3, 0.8));
         let pairs: [(&dyn Shape, &dyn Shape); 3] = [(&hull, &hull), (&hull, &slab), (&slab, &hull)];
         let mut rng = rand_pcg::Pcg64::seed_from_u64(5);
