@@ -31,9 +31,9 @@ pub struct EnergyRef {
 }
 
 /// Version of the checkpoint format; bump it whenever a saved type or the meaning of a saved
-/// value changes (10: the rapier engine saves a wall history only for the balls within reach
-/// of a wall).
-pub const FORMAT_VERSION: u32 = 10;
+/// value changes (11: the DEM rapier engine saves its hull-wall pairs' manifolds, no Rapier
+/// world).
+pub const FORMAT_VERSION: u32 = 11;
 /// First bytes of every checkpoint file.
 pub const MAGIC: &[u8; 8] = b"HDEMCKPT";
 /// Checkpoints kept in a run's folder (older ones are deleted after a new one is in place).

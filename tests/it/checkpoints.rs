@@ -104,8 +104,8 @@ fn rapier_bed_resumed_ends_bit_identical_to_the_straight_run() {
     assert_eq!(fingerprint(&straight), fingerprint(&resumed));
 }
 
-/// The DEM law on rapier (issue #15): the snapshot holds the detection world (colliders, broad
-/// and narrow phase) and every contact's springs, so a resumed run is the straight run.
+/// The DEM law on rapier (issue #15): the snapshot holds the manifolds of the hull pairs and
+/// hull-wall pairs and every contact's springs, so a resumed run is the straight run.
 #[test]
 fn rapier_dem_bed_resumed_ends_bit_identical_to_the_straight_run() {
     let (straight, resumed) = straight_and_resumed("small-bed-hulls-dem.ron", "ckpt-rapier-dem-bed", 0.01);

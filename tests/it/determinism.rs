@@ -55,7 +55,7 @@ fn rapier_engine_is_bit_identical_run_to_run_and_across_threads() {
 }
 
 /// The rapier engine's DEM law (issue #15): contacts are evaluated in parallel and summed in
-/// the narrow phase's pair order, so one and two threads agree to the bit.
+/// the pair tables' order, so one and two threads agree to the bit.
 #[test]
 fn rapier_dem_law_is_bit_identical_run_to_run_and_across_threads() {
     let a = final_frame_of("small-bed-hulls-dem.ron", 1);

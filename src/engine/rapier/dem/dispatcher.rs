@@ -1,4 +1,4 @@
-//! The query dispatcher of the hull pair table and of the narrow phase's hull-wall pairs:
+//! The query dispatcher of the hull pair table and of the hull-wall pair table:
 //! parry's own, with manifold reuse bounded by the gap error it may cause, and two convex
 //! polyhedra searched by [`super::search`] (parry's search with fewer allocations).
 //!
@@ -81,10 +81,11 @@ impl CoherentManifolds {
     }
 
     /// The same dispatcher recording apart manifolds with points none of which touches, not
-    /// only empty ones: for pairs of two hulls. With hull-wall pairs recorded so, the reduced
-    /// hopper at 5% of its charge on coke-a hulls blew up at 0.22 s (a hull driven at 21 m/s)
-    /// where it runs through with hull pairs alone; the cause was not found, so Rapier's
-    /// hull-wall pairs keep the rule for empty manifolds only.
+    /// only empty ones: for pairs of two hulls. With hull-wall pairs recorded so (in Rapier's
+    /// narrow phase, which held them then), the reduced hopper at 5% of its charge on coke-a
+    /// hulls blew up at 0.22 s (a hull driven at 21 m/s) where it runs through with hull pairs
+    /// alone; the cause was not found, so hull-wall pairs keep the rule for empty manifolds
+    /// only.
     pub fn recording_near(self) -> CoherentManifolds {
         CoherentManifolds { near: true, ..self }
     }
@@ -102,8 +103,8 @@ fn polyhedral(g: &dyn Shape) -> bool {
     g.as_polygonal_feature_map().is_some()
 }
 
-/// What a manifold's points and the manifold itself may carry: Rapier's narrow phase keeps its
-/// solver data there, the engine's own pair table nothing.
+/// What a manifold's points and the manifold itself may carry (the engine's pair tables: a
+/// separation record, [`Apart`], and nothing per point).
 pub trait Data: Default + Clone + Send + Sync {}
 impl<T: Default + Clone + Send + Sync> Data for T {}
 
@@ -127,8 +128,9 @@ const APART: Real = -1.0e300;
 
 /// Where a manifold of two convex shapes keeps its [`Separation`] record. By default in the
 /// sub-shape slot, which parry fills only for composite shapes, as (then, (d, r, [`APART`])):
-/// 128 bytes boxed, for Rapier's narrow phase, whose manifold data is its own. [`Apart`], the
-/// hull pair table's manifold data, holds the record itself instead: 72 bytes boxed.
+/// 128 bytes boxed, for manifold data that cannot hold a record. [`Apart`], the pair tables'
+/// manifold data, holds the record itself instead: 72 bytes boxed (the tests check that the two
+/// keep the same records).
 pub trait RecordSlot: Data {
     /// The record `m` holds, if any.
     fn record<C>(m: &ContactManifold<Self, C>) -> Option<Separation> {
@@ -155,7 +157,6 @@ pub trait RecordSlot: Data {
 }
 
 impl RecordSlot for () {}
-impl RecordSlot for rapier3d_f64::geometry::ContactManifoldData {}
 
 /// Manifold data that holds the manifold's separation record, if any, and nothing else.
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]

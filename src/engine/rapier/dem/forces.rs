@@ -1,10 +1,10 @@
-//! One step of the DEM rapier engine: half kick and drift, detection on the new poses, the
-//! contact forces (balls on walls, the lists' pairs with a ball, the hull pair table, hulls on
-//! wall pieces from Rapier's narrow phase), the closing half kick and the stability checks.
+//! One step of the DEM rapier engine: half kick and drift, the contact forces on the new poses
+//! (balls on walls, the lists' pairs with a ball, the hull pair table, the hull-wall pair
+//! table), the closing half kick and the stability checks.
 
 use super::balls::{BallHit, BallsView};
-use super::manifolds::{penetrating_points, to_v3, Body};
-use super::{pose, DemEngine, Histories, PairKey, WALL_BIT};
+use super::wall_pairs::Reaching;
+use super::{DemEngine, Histories, PairKey};
 use crate::engine::motion::{angular_velocity, drift_rotation, integrate_orientation, inverse_inertia};
 use crate::engine::sphere::batch::Balls;
 use crate::engine::wall_contact::{ball_on_walls, may_reach};
@@ -14,39 +14,22 @@ use crate::material::contact::{ContactOut, Kin};
 use crate::material::manifold::{self, Motion, Point};
 use crate::math::V3;
 use rapier3d_f64::parry::shape::PackedFeatureId;
-use rapier3d_f64::prelude::*;
 use rayon::prelude::*;
 
 /// Particles per block of the parallel ball-wall pass.
 const BLOCK: usize = 256;
 
-/// Pairs of the hull pair table a thread takes at a time. Each run is a task of its own
-/// (`with_max_len(1)`): left to itself, rayon splits the table into a few long stretches, and
-/// the pairs' cost varies along it (a touching pair searches its manifold, one recorded apart
+/// Pairs of the hull pair table (and of the wall pair table) a thread takes at a time. Each run
+/// is a task of its own (`with_max_len(1)`): left to itself, rayon splits the table into a few
+/// long stretches, and the pairs' cost varies along it (a touching pair searches its manifold, one recorded apart
 /// does not), so one thread could finish its stretch while the other still had most of one.
 const RUN: usize = 256;
-
-/// One side of a narrow-phase pair.
-#[derive(Clone, Copy, PartialEq)]
-enum Side {
-    Particle(usize),
-    /// Wall index and piece index.
-    Wall(usize, u32),
-}
-
-fn side(tag: u128) -> Side {
-    if tag & WALL_BIT != 0 {
-        Side::Wall(((tag >> 32) & 0xFFFF_FFFF) as usize, (tag & 0xFFFF_FFFF) as u32)
-    } else {
-        Side::Particle(tag as usize)
-    }
-}
 
 /// A hull's manifold with a wall piece, before the seam duplicates are dropped.
 pub(super) struct WallManifold {
     slot: usize,
     wall: usize,
-    /// Piece index and sub-shape (triangle of a mesh), for the history key.
+    /// The piece's index among the wall's pieces, for the history key.
     piece: u64,
     /// Normal from the particle towards the wall.
     n: V3,
@@ -54,7 +37,15 @@ pub(super) struct WallManifold {
     points: Vec<(u32, Point)>,
 }
 
-/// What a pair of the hull pair table or a narrow-phase pair contributes this step.
+impl WallManifold {
+    /// Hull `slot`'s manifold with piece `piece` of wall `wall`: normal `n` towards the wall,
+    /// points with the hull-side feature id.
+    pub(super) fn new(slot: usize, wall: usize, piece: u64, n: V3, points: Vec<(u32, Point)>) -> WallManifold {
+        WallManifold { slot, wall, piece, n, points }
+    }
+}
+
+/// What a pair of the hull pair table or of the wall pair table contributes this step.
 pub(super) enum Contribution {
     /// Nothing: not touching.
     None,
@@ -113,23 +104,11 @@ struct PairPass {
     wall_history: Histories,
 }
 
-/// A hull touching a piece of a wall.
-#[derive(Clone, Copy)]
-struct HullOnWall {
-    /// The hull's slot.
-    i: usize,
-    /// The wall.
-    w: usize,
-    /// The piece of the wall (its collider).
-    piece: u32,
-}
-
 impl DemEngine {
     /// Advances the state by `dt` seconds.
     pub(super) fn advance(&mut self, dt: f64) -> Result<StepStats, EngineError> {
         self.kick(0.5 * dt);
         self.drift(dt);
-        self.detect();
         let (contacts, worst) = self.forces(dt);
         self.kick(0.5 * dt);
         self.time_s += dt;
@@ -182,34 +161,6 @@ impl DemEngine {
             });
     }
 
-    /// Moves the colliders to the particles' poses and runs Rapier's broad and narrow phase.
-    /// Without a hull there is nothing to detect (balls meet balls through their lists and
-    /// walls analytically), so it is skipped, once a detection has run without hulls (which
-    /// drops the pairs of the last ones removed).
-    fn detect(&mut self) {
-        let hulls = self.hulls > 0;
-        if !hulls && !self.hulls_detected {
-            return;
-        }
-        self.hulls_detected = hulls;
-        let w = &mut self.world;
-        for ((h, x), q) in self.p.collider.iter().zip(&self.p.x).zip(&self.p.q) {
-            if let Some(c) = w.colliders.get_mut(*h) {
-                c.set_position(pose(x, q, self.scale));
-            }
-        }
-        w.collision_pipeline.step(
-            self.prediction,
-            &mut w.islands,
-            &mut w.broad_phase,
-            &mut w.narrow_phase,
-            &mut w.bodies,
-            &mut w.colliders,
-            &(),
-            &(),
-        );
-    }
-
     /// All contact forces into `p.f`, `p.t` (gravity included) and the walls' loads; returns the
     /// contact count and the deepest contact.
     fn forces(&mut self, dt: f64) -> (usize, Worst) {
@@ -217,6 +168,7 @@ impl DemEngine {
             let ids = self.p.id.iter().map(|id| id.0).collect();
             self.hull_pairs.rebuild(self.balls.take_hull_pairs(), ids);
             self.mark_near_walls();
+            self.rebuild_wall_pairs();
         }
         let (classes, p) = (&self.classes, &self.p);
         self.inv_inertia.resize(p.id.len(), nalgebra::Matrix3::zeros());
@@ -252,6 +204,19 @@ impl DemEngine {
                     *hist = None;
                 }
             });
+    }
+
+    /// The wall pair table for the lists just built: every hull with the pieces of active walls
+    /// it may reach before the next build.
+    fn rebuild_wall_pairs(&mut self) {
+        let (p, classes, k) = (&self.p, &self.classes, self.scale);
+        let hulls: Vec<Reaching> = (0..p.id.len())
+            .filter(|&i| !classes[p.class[i] as usize].ball)
+            .map(|i| Reaching { i: i as u32, c: super::gv(&p.x[i]) * k, r: classes[p.class[i] as usize].reach })
+            .collect();
+        let active: Vec<bool> = self.walls.iter().map(|w| w.active).collect();
+        let ids = p.id.iter().map(|id| id.0).collect();
+        self.wall_pairs.rebuild(&self.pieces, &hulls, self.balls.skin_m() * k, &active, ids);
     }
 
     /// Gravity for every particle, and the contacts with the analytic walls of the balls that
@@ -317,32 +282,12 @@ impl DemEngine {
     }
 
     /// Every pair of particles (the lists' pairs with a ball, then the hull pair table's) and
-    /// every narrow-phase pair of a hull with a wall piece, evaluated in parallel and summed in
-    /// that order. Hulls' manifolds with wall pieces and the wall contacts' histories of the last
-    /// step are returned for [`DemEngine::hull_wall_pass`].
+    /// every pair of the wall pair table, evaluated in parallel and summed in that order. Hulls'
+    /// manifolds with wall pieces and the wall contacts' histories of the last step are
+    /// returned for [`DemEngine::hull_wall_pass`].
     fn pair_pass(&mut self, dt: f64) -> PairPass {
-        // Summed in the order of the pairs' collider handles, not the narrow phase's order: that
-        // order follows the broad phase's history, which a restored world does not repeat.
-        // A pair without a point within the prediction distance contributes nothing. The key
-        // packs each handle's (index, generation), so the sort compares plain integers.
-        let order = |h: ColliderHandle| {
-            let (index, generation) = h.into_raw_parts();
-            (index as u64) << 32 | generation as u64
-        };
-        let mut keyed: Vec<((u64, u64), &ContactPair)> = self
-            .world
-            .narrow_phase
-            .contact_pairs()
-            .filter(|p| p.manifolds().iter().any(|m| !m.points.is_empty()))
-            .map(|p| {
-                let (a, b) = (order(p.collider1), order(p.collider2));
-                ((a.min(b), a.max(b)), p)
-            })
-            .collect();
-        keyed.sort_unstable_by_key(|k| k.0);
-        let pairs: Vec<&ContactPair> = keyed.into_iter().map(|k| k.1).collect();
         // Pairs with a ball first, in (owner, partner) order, then the hull pairs', then the
-        // narrow phase's.
+        // hull-wall pairs'.
         let mut listed = std::mem::take(&mut self.balls);
         let p = &self.p;
         let (consts, n_class, radius_m) = (&self.pair_consts, self.n_class, &self.class_radius_m);
@@ -350,7 +295,6 @@ impl DemEngine {
         let on = BallsView { balls, ball: &self.class_ball, dt };
         listed.evaluate(&on, |i, j, springs| self.listed_pair(i, j, springs, dt));
         // Only what contributes is kept (in order): most listed hull pairs do not touch.
-        let some = |c: &Contribution| !c.is_none();
         let mut hulls = std::mem::take(&mut self.hull_pairs);
         let mut out: Vec<Contribution> = hulls
             .pairs
@@ -360,7 +304,16 @@ impl DemEngine {
             .flatten_iter()
             .collect();
         self.hull_pairs = hulls;
-        out.par_extend(pairs.par_iter().map_init(Scratch::default, |s, pair| self.contribution(pair, s)).filter(some));
+        let mut table = std::mem::take(&mut self.wall_pairs);
+        out.par_extend(
+            table
+                .pairs
+                .par_chunks_mut(RUN)
+                .with_max_len(1)
+                .map_init(Scratch::default, |s, run| self.wall_run(run, s))
+                .flatten_iter(),
+        );
+        self.wall_pairs = table;
         let (mut count, mut worst, mut on_walls) = (0, Worst::default(), vec![]);
         let p = &mut self.p;
         for &BallHit { i, j, c, ratio } in listed.hits() {
@@ -393,26 +346,7 @@ impl DemEngine {
         PairPass { count, worst, on_walls, wall_history }
     }
 
-    /// What one narrow-phase pair, a hull and a wall piece, contributes (`s`: this thread's
-    /// buffers).
-    fn contribution(&self, pair: &ContactPair, s: &mut Scratch) -> Contribution {
-        let cols = &self.world.colliders;
-        let (Some(c1), Some(c2)) = (cols.get(pair.collider1), cols.get(pair.collider2)) else {
-            return Contribution::None;
-        };
-        match (side(c1.user_data), side(c2.user_data)) {
-            // Hulls do not meet hulls in Rapier (collision groups): the hull pair table's.
-            (Side::Particle(_), Side::Particle(_)) => Contribution::None,
-            (Side::Particle(i), Side::Wall(w, piece)) => {
-                self.wall_manifolds(HullOnWall { i, w, piece }, pair, c1, c2, false, &mut s.pts)
-            }
-            (Side::Wall(w, piece), Side::Particle(i)) => {
-                self.wall_manifolds(HullOnWall { i, w, piece }, pair, c2, c1, true, &mut s.pts)
-            }
-            (Side::Wall(..), Side::Wall(..)) => Contribution::None,
-        }
-    }
-
+    /// Particle `k`'s motion as the law sees it.
     pub(super) fn motion(&self, k: usize) -> Motion {
         let c = &self.classes[self.p.class[k] as usize];
         Motion {
@@ -422,50 +356,6 @@ impl DemEngine {
             radius_m: c.radius_m,
             inv_mass: 1.0 / c.mass_kg,
             inv_inertia: self.inv_inertia[k],
-        }
-    }
-
-    /// The manifolds of a hull (collider `ci`) with a piece of wall (collider `cw`); `flip`
-    /// when the wall is the pair's first collider.
-    fn wall_manifolds(
-        &self,
-        at: HullOnWall,
-        pair: &ContactPair,
-        ci: &Collider,
-        cw: &Collider,
-        flip: bool,
-        pts: &mut Vec<(PackedFeatureId, PackedFeatureId, Point)>,
-    ) -> Contribution {
-        let HullOnWall { i, w, piece } = at;
-        if i >= self.p.id.len() || !self.walls.get(w).is_some_and(|w| w.active) {
-            return Contribution::None;
-        }
-        let cl = &self.classes[self.p.class[i] as usize];
-        let faces = self.walls[w].faces.get(piece as usize).map_or(&[][..], |f| &f[..]);
-        let bi = Body { pose: *ci.position(), shape: ci.shape(), faces: &cl.faces };
-        let bw = Body { pose: *cw.position(), shape: cw.shape(), faces };
-        let mut out = vec![];
-        for m in pair.manifolds() {
-            // The manifold's normal points from its first collider to its second.
-            let (n, subshape) = if flip {
-                (penetrating_points(m, &bw, &bi, 1.0 / self.scale, pts).map(|n| -n), m.subshape1)
-            } else {
-                (penetrating_points(m, &bi, &bw, 1.0 / self.scale, pts), m.subshape2)
-            };
-            let Some(n) = n else { continue };
-            let points = pts.iter().map(|(f1, f2, p)| ((if flip { f2 } else { f1 }).0, *p)).collect();
-            out.push(WallManifold {
-                slot: i,
-                wall: w,
-                piece: (piece as u64) << 32 | subshape as u64,
-                n: to_v3(n),
-                points,
-            });
-        }
-        if out.is_empty() {
-            Contribution::None
-        } else {
-            Contribution::Walls(out)
         }
     }
 

@@ -2,7 +2,7 @@
 //! ([`super::balls`]) with its parry contact manifold, found by the engine's dispatcher
 //! ([`super::dispatcher::CoherentManifolds`]) straight from the particles' poses.
 //!
-//! Rapier's narrow phase is left the hulls' pairs with wall pieces. A pair of the table holds
+//! (Hulls' pairs with wall pieces are [`super::wall_pairs`]'.) A pair of the table holds
 //! its two slots, while the bounding spheres overlap one boxed manifold without solver data
 //! (with a boxed separation record while it is recorded apart), and while it touches its boxed
 //! contact history (24 bytes a pair, 96 bytes and 64 per point a manifold, 72 bytes a record,

@@ -1,27 +1,24 @@
-//! The rapier engine with the DEM contact law (`contact: Dem`, the default): Rapier's broad phase
-//! and parry's contact manifolds find the contacts, and the project's own Hertz-Mindlin law
-//! computes the forces, the same law as on the sphere engine.
+//! The rapier engine with the DEM contact law (`contact: Dem`, the default): parry's contact
+//! manifolds find the contacts, and the project's own Hertz-Mindlin law computes the forces,
+//! the same law as on the sphere engine.
 //!
 //! # What runs where
 //! - Detection: Verlet lists over every particle (a hull by its bounding sphere) find the
 //!   candidate pairs ([`balls`]). Pairs of two hulls get their parry manifolds in the engine's
-//!   own pair table ([`hulls`]), from the particles' poses. For hulls on walls, every hull is
-//!   also a collider without a rigid body; after each drift the colliders take the hulls' poses
-//!   and Rapier's `CollisionPipeline` runs the broad phase (BVH) and the narrow phase (parry
-//!   manifolds) on the pairs of a hull and a wall piece, the only pairs its collision groups
-//!   allow. Every point's gap is measured from the current poses, never a step stale; a
-//!   manifold's points are kept from step to step only while that changes no gap by more than
-//!   [`dispatcher::GAP_ERROR`]; two polyhedra are searched by parry's own steps run in
-//!   [`search`], which allocate less. No hook is installed, and no Rapier solver or integrator
-//!   runs: the narrow phase computes manifolds only (`set_detection_only`, no solver
-//!   contacts). Pairs recorded apart are not searched again until their relative motion could
-//!   have closed the gap ([`dispatcher`]). While the scene holds no hull, nothing can meet in
-//!   Rapier and detection is skipped.
-//! - Balls never reach Rapier (they have no collider): the lists find every pair with a ball,
-//!   with the pair's springs kept in them. Ball pairs get the sphere kernel
-//!   ([`crate::material::contact::evaluate`], four at a time in the sphere engine's lane
-//!   kernel) from the centres, as on the sphere engine; a ball
-//!   on a hull gets the one point of the hull's surface nearest its centre
+//!   own pair table ([`hulls`]), from the particles' poses. Hulls meet walls through the walls'
+//!   convex pieces (the facets and slabs of [`super::walls`], indexed once in a parry BVH): at
+//!   each build of the lists every hull takes the pieces it may reach, and the wall pair table
+//!   ([`wall_pairs`]) gets their parry manifolds from the hulls' poses as well. Every point's
+//!   gap is measured from the current poses, never a step stale; a manifold's points are kept
+//!   from step to step only while that changes no gap by more than [`dispatcher::GAP_ERROR`];
+//!   two polyhedra are searched by parry's own steps run in [`search`], which allocate less.
+//!   Pairs recorded apart are not searched again until their relative motion could have closed
+//!   the gap ([`dispatcher`]). No Rapier pipeline runs: no broad phase, narrow phase, solver or
+//!   integrator of Rapier's, and no hook.
+//! - The lists find every pair with a ball, with the pair's springs kept in them. Ball pairs
+//!   get the sphere kernel ([`crate::material::contact::evaluate`], four at a time in the
+//!   sphere engine's lane kernel) from the centres, as on the sphere engine; a ball on a hull
+//!   gets the one point of the hull's surface nearest its centre
 //!   ([`crate::shape::convex::ConvexSolid::closest`], exact, no GJK) and the polyhedral law with
 //!   that point, which is the sphere law with the hull's lever arm. Balls meet walls through
 //!   the analytic walls and the shared [`crate::engine::wall_contact::ball_on_walls`], tested
@@ -40,13 +37,11 @@
 //!   when the contact ends.
 //!
 //! Detection runs in coordinates scaled by [`DemEngine::scale`] (1 / the smallest diameter), so
-//! that particles are about one length unit: Rapier's and parry's tolerances assume that size
-//! (the broad phase pads every leaf by 0.04 length units, parry reuses a manifold while its
-//! points moved less than 1e-3). At the millimetre scale unscaled, a 10 mm hull in a 10 cm box
-//! paired with nearly every other hull and a bed of 10,000 took gigabytes.
+//! that particles are about one length unit: parry's tolerances assume that size (GJK's and
+//! EPA's, and its manifold reuse while the points moved less than 1e-3).
 //!
 //! Contacts are summed in a fixed order after a parallel evaluation (the lists' pairs with a
-//! ball, the hull pair table's, then the hull-wall pairs by collider handles), so a run is
+//! ball, the hull pair table's, then the hull-wall pairs by slot, wall and piece), so a run is
 //! bit-identical for any thread count and after a restore.
 
 mod balls;
@@ -56,6 +51,7 @@ mod hulls;
 mod manifolds;
 mod search;
 mod state;
+mod wall_pairs;
 
 use super::walls;
 use crate::engine::motion::{angular_momentum, Inertia};
@@ -74,16 +70,8 @@ use serde::{Deserialize, Serialize};
 use std::collections::HashMap;
 use std::sync::Arc;
 
-/// Collider user data bit that marks a wall piece (else the data is the particle's slot).
-const WALL_BIT: u128 = 1 << 100;
-/// Collision groups of the colliders, hulls and walls (balls have none). Walls meet hulls
-/// and hulls meet walls only: pairs with a ball are found by [`balls::BallPairs`], pairs of
-/// two hulls are [`hulls::HullPairs`], balls meet the analytic walls.
-const HULLS: Group = Group::GROUP_2;
-const WALLS: Group = Group::GROUP_3;
-
 /// Key of a contact's history: the two particle ids, or a particle id and
-/// `u64::MAX - (wall << 32 | piece)` for a hull's contact with a wall piece.
+/// `u64::MAX - (wall << 48 | piece)` for a hull's contact with a wall piece.
 pub(crate) type PairKey = (u64, u64);
 
 /// Contact histories by pair. The keys are integers the process does not choose, so a fixed
@@ -109,14 +97,12 @@ struct DClass {
     ball_inertia_kg_m2: f64,
 }
 
-/// A wall: its analytic geometry (for balls), its colliders (for hulls), whether present.
+/// A wall: its analytic geometry (for balls), whether present (its pieces, for hulls, are in
+/// [`wall_pairs::Pieces`]).
 struct DWall {
     name: String,
     wall: Wall,
     material: u16,
-    pieces: Vec<ColliderHandle>,
-    /// Outward face normals of each piece, in the piece's frame.
-    faces: Vec<Vec<DVec3>>,
     active: bool,
 }
 
@@ -125,7 +111,6 @@ struct DWall {
 pub(crate) struct Parts {
     id: Vec<ParticleId>,
     class: Vec<u16>,
-    collider: Vec<ColliderHandle>,
     /// Centres, m.
     x: Vec<V3>,
     /// Velocities, m/s.
@@ -141,13 +126,13 @@ pub(crate) struct Parts {
     /// Torques of the last evaluation, N·m.
     t: Vec<V3>,
     /// Wall-contact history of the balls within reach of a wall until the next list build
-    /// (none for hulls, whose wall contacts are Rapier's, nor for balls out of reach).
+    /// (none for hulls, whose wall contacts are the wall pair table's, nor for balls out of
+    /// reach).
     wall_hist: Vec<Option<Box<WallHistory>>>,
 }
 
 /// The rapier engine with the DEM law.
 pub struct DemEngine {
-    world: PhysicsWorld,
     classes: Vec<DClass>,
     /// Radius of each class, m, and whether it is a ball: the force pass's views of the classes.
     class_radius_m: Vec<f64>,
@@ -164,17 +149,19 @@ pub struct DemEngine {
     history: Histories,
     /// The particles' Verlet lists, holding the pairs with a ball (which never reach Rapier).
     balls: balls::BallPairs,
-    /// The pairs of two hulls with their manifolds and histories (they never reach Rapier
-    /// either).
+    /// The pairs of two hulls with their manifolds and histories.
     hull_pairs: hulls::HullPairs,
+    /// The walls' convex pieces, for hulls.
+    pieces: wall_pairs::Pieces,
+    /// The pairs of a hull and a wall piece with their manifolds (their histories are in
+    /// `history`).
+    wall_pairs: wall_pairs::WallPairs,
     /// Inverse inertia tensors at this step's orientations, world frame (filled by the force
     /// pass, not part of the state).
     inv_inertia: Vec<nalgebra::Matrix3<f64>>,
     /// Per particle, whether it is a ball within reach of an active wall until the balls' next
     /// list build (marked at each build, not part of the state).
     near_wall: Vec<bool>,
-    /// Whether the last detection saw a hull (without one, detection is skipped).
-    hulls_detected: bool,
     /// How many of the particles are hulls (kept by insert, remove and restore).
     hulls: usize,
     gravity: V3,
@@ -182,8 +169,7 @@ pub struct DemEngine {
     prediction: f64,
     /// Detection coordinates per metre (1 / the smallest diameter).
     pub scale: f64,
-    /// The dispatcher of the hull pair table and the narrow phase (kept to set it again on a
-    /// restored world).
+    /// The dispatcher of the hull pair table and the wall pair table.
     dispatcher: dispatcher::CoherentManifolds,
     time_s: f64,
     steps: u64,
@@ -201,32 +187,22 @@ fn pose(x: &V3, q: &[f64; 4], k: f64) -> Pose {
     Pose::from_parts(gv(x) * k, DQuat::from_xyzw(q[1], q[2], q[3], q[0]))
 }
 
-/// The narrow phase's settings that are not saved with the world: the reusing dispatcher and
-/// manifolds-only updates (set on a new world and again on a restored one).
-fn detection_settings(world: &mut PhysicsWorld, dispatcher: dispatcher::CoherentManifolds) {
-    world.narrow_phase.set_query_dispatcher(dispatcher);
-    world.narrow_phase.set_detection_only(true);
-}
-
 /// How many particles of classes `class` are hulls.
 fn count_hulls(class: &[u16], classes: &[DClass]) -> usize {
     class.iter().filter(|&&c| !classes[c as usize].ball).count()
 }
 
 /// A collider builder's shape and position scaled by `k` (walls are built in metres).
-fn scaled(b: ColliderBuilder, k: f64) -> Option<ColliderBuilder> {
+fn scaled(b: ColliderBuilder, k: f64) -> Option<(SharedShape, Pose)> {
     let sh = &b.shape;
     let shape = if let Some(p) = sh.as_convex_polyhedron() {
         SharedShape::new(p.clone().scaled(DVec3::splat(k))?)
     } else if let Some(c) = sh.as_cuboid() {
         SharedShape::new(c.scaled(DVec3::splat(k)))
-    } else if let Some(t) = sh.as_trimesh() {
-        SharedShape::new(t.clone().scaled(DVec3::splat(k)))
     } else {
         return None;
     };
-    let at = Pose::from_parts(b.position.translation * k, b.position.rotation);
-    Some(ColliderBuilder::new(shape).position(at))
+    Some((shape, Pose::from_parts(b.position.translation * k, b.position.rotation)))
 }
 
 fn build_class(c: &crate::scene::Class, k: f64) -> Result<DClass, EngineError> {
@@ -290,12 +266,9 @@ impl DemEngine {
             }
         }
         let g = scene.file.gravity;
-        let mut world = PhysicsWorld::new();
         let max_radius = classes.iter().map(|c| c.shape.compute_local_bounding_sphere().radius).fold(0.0, f64::max);
         let dispatch = dispatcher::CoherentManifolds::new(max_radius);
-        detection_settings(&mut world, dispatch);
         let mut engine = DemEngine {
-            world,
             n_class: classes.len(),
             class_radius_m: classes.iter().map(|c| c.radius_m).collect(),
             class_ball: classes.iter().map(|c| c.ball).collect(),
@@ -308,9 +281,10 @@ impl DemEngine {
             history: Histories::default(),
             balls: balls::BallPairs::new(scene.skin_m()),
             hull_pairs: hulls::HullPairs::default(),
+            pieces: wall_pairs::Pieces::default(),
+            wall_pairs: wall_pairs::WallPairs::default(),
             inv_inertia: vec![],
             near_wall: vec![],
-            hulls_detected: true,
             hulls: 0,
             gravity: V3::new(g[0], g[1], g[2]),
             // Gaps are measured from the current poses every step, so pairs only need to be
@@ -332,31 +306,27 @@ impl DemEngine {
         let d_max = scene.classes.iter().map(|c| c.diameter_m).fold(0.0, f64::max);
         let span = super::scene_span_m(scene);
         let any_hull = self.classes.iter().any(|c| !c.ball);
+        let mut pieces = vec![];
         for (i, w) in scene.file.walls.iter().enumerate() {
             let unsupported = |what: String| EngineError::Unsupported { engine: "rapier", what };
             let wall = w
                 .wall()
                 .ok_or_else(|| unsupported(format!("wall \"{}\" of kind {} is not analytic", w.name(), w.kind())))?;
             let material = scene.material_id(w.material()).unwrap_or(0) as u16;
-            let (mut pieces, mut faces) = (vec![], vec![]);
-            // Only hulls meet walls through parry; a scene of balls needs no wall colliders.
+            // Only hulls meet walls through parry; a scene of balls needs no wall pieces.
             if any_hull {
                 let built = walls::colliders(&wall, 2.0 * d_max, span, scene.min_diameter_m())
                     .ok_or_else(|| unsupported(format!("wall \"{}\": a facet hull failed", w.name())))?;
                 for (k, b) in built.into_iter().enumerate() {
-                    faces.push(manifolds::face_normals(&*b.shape));
-                    let b = scaled(b, self.scale)
+                    let piece = scaled(b, self.scale)
+                        .and_then(|(shape, at)| wall_pairs::Piece::new(i, k as u32, shape, at))
                         .ok_or_else(|| unsupported(format!("wall \"{}\": a piece could not be scaled", w.name())))?;
-                    let c = b
-                        .user_data(WALL_BIT | (i as u128) << 32 | k as u128)
-                        .collision_groups(InteractionGroups::new(WALLS, HULLS, InteractionTestMode::And))
-                        .solver_groups(InteractionGroups::none())
-                        .active_collision_types(ActiveCollisionTypes::all());
-                    pieces.push(self.world.colliders.insert(c));
+                    pieces.push(piece);
                 }
             }
-            self.walls.push(DWall { name: w.name().to_string(), wall, material, pieces, faces, active: true });
+            self.walls.push(DWall { name: w.name().to_string(), wall, material, active: true });
         }
+        self.pieces = wall_pairs::Pieces::new(pieces);
         Ok(())
     }
 
@@ -389,22 +359,8 @@ impl Engine for DemEngine {
             let q = if n > 0.0 { np.orientation.map(|c| c / n) } else { [1.0, 0.0, 0.0, 0.0] };
             let v3 = |a: &[f64; 3]| V3::new(a[0], a[1], a[2]);
             let x = v3(&np.position_m);
-            let slot = self.p.id.len();
-            // A ball has no collider: every pair with a ball is the lists'.
-            let handle = if c.ball {
-                ColliderHandle::invalid()
-            } else {
-                let col = ColliderBuilder::new(c.shape.clone())
-                    .position(pose(&x, &q, self.scale))
-                    .user_data(slot as u128)
-                    .collision_groups(InteractionGroups::new(HULLS, WALLS, InteractionTestMode::And))
-                    .solver_groups(InteractionGroups::none())
-                    .active_collision_types(ActiveCollisionTypes::all());
-                self.world.colliders.insert(col)
-            };
             let w = v3(&np.angular_velocity_rad_per_s);
             let p = &mut self.p;
-            p.collider.push(handle);
             p.id.push(ParticleId(self.next_id));
             p.class.push(np.class);
             p.x.push(x);
@@ -430,12 +386,6 @@ impl Engine for DemEngine {
         self.balls.invalidate();
         let gone: std::collections::HashSet<ParticleId> = ids.iter().copied().collect();
         let keep: Vec<bool> = self.p.id.iter().map(|i| !gone.contains(i)).collect();
-        let w = &mut self.world;
-        for (k, h) in self.p.collider.iter().enumerate() {
-            if !keep[k] {
-                w.colliders.remove(*h, &mut w.islands, &mut w.bodies, &mut w.soft_bodies, false);
-            }
-        }
         fn retain<T>(v: &mut Vec<T>, keep: &[bool]) {
             let mut k = keep.iter();
             v.retain(|_| *k.next().unwrap_or(&true));
@@ -443,7 +393,6 @@ impl Engine for DemEngine {
         let p = &mut self.p;
         retain(&mut p.id, &keep);
         retain(&mut p.class, &keep);
-        retain(&mut p.collider, &keep);
         retain(&mut p.x, &keep);
         retain(&mut p.v, &keep);
         retain(&mut p.w, &keep);
@@ -453,12 +402,6 @@ impl Engine for DemEngine {
         retain(&mut p.t, &keep);
         retain(&mut p.wall_hist, &keep);
         self.hulls = count_hulls(&p.class, &self.classes);
-        // Slots moved: retag the colliders so that contacts find their particles.
-        for (slot, h) in p.collider.iter().enumerate() {
-            if let Some(c) = w.colliders.get_mut(*h) {
-                c.user_data = slot as u128;
-            }
-        }
     }
 
     fn command(&mut self, cmd: &WallCommand) -> Result<(), EngineError> {
@@ -469,10 +412,7 @@ impl Engine for DemEngine {
                     .iter_mut()
                     .find(|w| &w.name == name)
                     .ok_or_else(|| EngineError::NoSuchWall(name.clone()))?;
-                let w = &mut self.world;
-                for h in wall.pieces.drain(..) {
-                    w.colliders.remove(h, &mut w.islands, &mut w.bodies, &mut w.soft_bodies, false);
-                }
+                // Its pieces stay indexed; the wall pair table skips them from now on.
                 wall.active = false;
                 Ok(())
             }
@@ -526,27 +466,12 @@ impl Engine for DemEngine {
         use std::mem::size_of;
         let per = 11 * 24 + size_of::<Option<Box<WallHistory>>>() + 16;
         let wall_histories = self.p.wall_hist.iter().filter(|h| h.is_some()).count() * size_of::<WallHistory>();
-        // Every narrow-phase pair (hulls on wall pieces) as held: the pair, its manifolds, their
-        // points and solver contacts, and a separation record's boxed poses.
-        let manifold = |m: &ContactManifold| {
-            size_of::<ContactManifold>()
-                + m.points.capacity() * size_of::<TrackedContact<ContactData>>()
-                + m.data.solver_contacts.capacity() * size_of::<SolverContact>()
-                + m.subshape_poses.as_ref().map_or(0, |_| 2 * size_of::<Option<Pose>>())
-        };
-        let pairs: usize = self
-            .world
-            .narrow_phase
-            .contact_pairs()
-            .map(|pair| size_of::<ContactPair>() + pair.manifolds().iter().map(manifold).sum::<usize>())
-            .sum();
         self.p.id.len() * per
             + wall_histories
-            + self.hulls * size_of::<Collider>()
             + self.history.capacity() * (size_of::<(PairKey, History)>() + 1)
-            + pairs
             + self.balls.bytes()
             + self.hull_pairs.bytes()
+            + self.wall_pairs.bytes()
     }
 
     fn snapshot(&self) -> Result<Vec<u8>, EngineError> {

@@ -1,30 +1,29 @@
-//! The DEM rapier engine's checkpoint state: what a snapshot holds (the world, the particles,
-//! every contact history and the hull pairs' manifolds; the rest comes from the scene), how it
+//! The DEM rapier engine's checkpoint state: what a snapshot holds (the particles, every
+//! contact history and the manifolds of the hull pairs and hull-wall pairs; the rest comes from
+//! the scene), how it
 //! is written, and how a restore checks it against the scene and hands each history back to
 //! the part of the engine that keeps it.
 
-use super::{count_hulls, detection_settings, forces, hulls, DemEngine, PairKey, Parts};
+use super::{count_hulls, forces, hulls, wall_pairs, DemEngine, PairKey, Parts};
 use crate::engine::{Clock, EngineError};
 use crate::material::manifold::History;
 use crate::math::V3;
-use rapier3d_f64::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::borrow::Cow;
 
 /// The dynamic state (what a checkpoint holds; the rest comes from the scene): written with
-/// everything borrowed (`W = &PhysicsWorld`), read back owned (`W = PhysicsWorld`).
+/// everything borrowed, read back owned.
 #[derive(Serialize, Deserialize)]
-struct Snapshot<'a, W> {
-    world: W,
+struct Snapshot<'a> {
     p: Cow<'a, Parts>,
     /// Every contact history (pairs with a ball, hull pairs, hulls' wall contacts), sorted by
     /// key (ball pairs' springs in slot 0).
     history: Vec<(PairKey, History)>,
     /// The manifolds of the hull pairs that hold one, sorted by pair.
     hull_manifolds: Vec<(PairKey, Vec<hulls::Manifold>)>,
+    /// The manifolds of the hull-wall pairs that hold one, sorted by pair.
+    wall_manifolds: Vec<(wall_pairs::WallKey, hulls::Manifold)>,
     walls_active: Vec<bool>,
-    /// Each wall's colliders.
-    pieces: Vec<Cow<'a, [ColliderHandle]>>,
     /// Force on each wall, N.
     wall_force: Cow<'a, [V3]>,
     clock: Clock,
@@ -44,12 +43,11 @@ impl DemEngine {
             .collect();
         history.sort_by_key(|(k, _)| *k);
         let snap = Snapshot {
-            world: &self.world,
             p: Cow::Borrowed(&self.p),
             history,
             hull_manifolds: self.hull_pairs.saved(),
+            wall_manifolds: self.wall_pairs.saved(),
             walls_active: self.walls.iter().map(|w| w.active).collect(),
-            pieces: self.walls.iter().map(|w| Cow::Borrowed(&w.pieces[..])).collect(),
             wall_force: Cow::Borrowed(&self.wall_force),
             clock: Clock { time_s: self.time_s, steps: self.steps, next_id: self.next_id },
         };
@@ -59,26 +57,27 @@ impl DemEngine {
     }
 
     /// Takes the state of a snapshot written by [`DemEngine::write_state`] for this scene;
-    /// refuses one whose walls, particle columns, classes or colliders do not fit it.
+    /// refuses one whose walls, particle columns, classes or wall pieces do not fit it.
     pub(super) fn restore_state(&mut self, bytes: &[u8]) -> Result<(), EngineError> {
         let bad = |what: String| EngineError::Snapshot { engine: "rapier", what };
-        let s: Snapshot<PhysicsWorld> = postcard::from_bytes(bytes).map_err(|e| bad(e.to_string()))?;
-        let Snapshot { world, p, history: hist, hull_manifolds, walls_active: active, pieces, wall_force, clock } = s;
-        if active.len() != self.walls.len() || pieces.len() != self.walls.len() || wall_force.len() != self.walls.len()
-        {
+        let s: Snapshot = postcard::from_bytes(bytes).map_err(|e| bad(e.to_string()))?;
+        let Snapshot { p, history: hist, hull_manifolds, wall_manifolds, walls_active: active, wall_force, clock } = s;
+        if active.len() != self.walls.len() || wall_force.len() != self.walls.len() {
             return Err(bad(format!("{} walls saved, the scene has {}", active.len(), self.walls.len())));
         }
+        if wall_manifolds.iter().any(|((_, k), _)| *k as usize >= self.pieces.all.len()) {
+            return Err(bad(format!(
+                "a hull-wall pair names a wall piece the scene's {} do not",
+                self.pieces.all.len()
+            )));
+        }
         let n = p.id.len();
-        let lens = [p.class.len(), p.collider.len(), p.x.len(), p.v.len(), p.w.len(), p.l.len(), p.q.len()];
+        let lens = [p.class.len(), p.x.len(), p.v.len(), p.w.len(), p.l.len(), p.q.len()];
         if lens.iter().chain(&[p.f.len(), p.t.len(), p.wall_hist.len()]).any(|&l| l != n)
             || p.class.iter().any(|&c| c as usize >= self.classes.len())
-            || (0..n).any(|k| !self.classes[p.class[k] as usize].ball && world.colliders.get(p.collider[k]).is_none())
         {
-            return Err(bad("particle classes or colliders do not fit the scene".into()));
+            return Err(bad("particle columns or classes do not fit the scene".into()));
         }
-        self.world = world;
-        // The dispatcher and the detection-only switch are not part of the state.
-        detection_settings(&mut self.world, self.dispatcher);
         self.p = p.into_owned();
         // The springs of pairs with a ball go back to the lists, those of hull pairs to their
         // table, hulls' wall contacts to the history map.
@@ -91,12 +90,11 @@ impl DemEngine {
         self.balls.restore(of_balls.into_iter());
         let (on_walls, of_hulls): (Vec<_>, Vec<_>) = rest.into_iter().partition(|(k, _)| forces::is_wall_key(k));
         self.hull_pairs.restore(hull_manifolds, of_hulls);
-        self.hulls_detected = true;
+        self.wall_pairs.restore(wall_manifolds);
         self.hulls = count_hulls(&self.p.class, &self.classes);
         self.history = on_walls.into_iter().collect();
-        for ((w, a), ps) in self.walls.iter_mut().zip(active).zip(pieces) {
+        for (w, a) in self.walls.iter_mut().zip(active) {
             w.active = a;
-            w.pieces = ps.into_owned();
         }
         self.wall_force = wall_force.into_owned();
         Clock { time_s: self.time_s, steps: self.steps, next_id: self.next_id } = clock;
