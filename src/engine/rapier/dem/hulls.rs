@@ -21,13 +21,15 @@
 //!   came to overlap, not on when the lists were built: a restored run, whose lists are built
 //!   at the restore, goes on bit for bit from the saved manifolds.
 
-use super::dispatcher::{Apart, Separation};
+use super::dispatcher::{Apart, CoherentManifolds, Separation};
 use super::forces::{Contribution, Scratch};
 use super::manifolds::{penetrating_points, to_v3, Body};
 use super::{pose, DemEngine, PairKey};
 use crate::material::contact::ContactOut;
 use crate::material::manifold::{self, History};
+use rapier3d_f64::parry::math::Pose;
 use rapier3d_f64::parry::query::{ContactManifold, PersistentQueryDispatcher};
+use rapier3d_f64::parry::shape::Shape;
 use std::collections::HashMap;
 
 /// A hull pair's manifold: points without solver data, and the pair's separation record while
@@ -141,6 +143,38 @@ impl HullPairs {
     }
 }
 
+/// Brings the boxed manifold `boxed` of shapes `g1`, `g2` at relative pose `pos12` to that
+/// pose under dispatcher `d` (two convex shapes: one manifold, no workspace), through this
+/// thread's vector `scratch`, since the dispatcher works on a vector of manifolds; the box is
+/// kept when there was one.
+pub(super) fn update_boxed(
+    d: &CoherentManifolds,
+    pos12: &Pose,
+    g1: &dyn Shape,
+    g2: &dyn Shape,
+    prediction: f64,
+    boxed: &mut Option<Box<Manifold>>,
+    scratch: &mut Vec<Manifold>,
+) {
+    scratch.clear();
+    if let Some(m) = boxed.as_deref_mut() {
+        scratch.push(std::mem::replace(m, Manifold::new()));
+    }
+    let _ = d.contact_manifolds(pos12, g1, g2, prediction, scratch, &mut None);
+    debug_assert!(scratch.len() <= 1, "two convex shapes have one manifold");
+    if let Some(m) = scratch.first_mut() {
+        // Points are pushed one by one, so their vector's capacity doubles past what it holds
+        // (a third of the points' bytes in a hull bed); it is trimmed, which reallocates only
+        // when a manifold's point count falls. Nothing reads a capacity.
+        m.points.shrink_to_fit();
+    }
+    match (scratch.pop(), boxed.as_deref_mut()) {
+        (Some(m), Some(b)) => *b = m,
+        (Some(m), None) => *boxed = Some(Box::new(m)),
+        (None, _) => *boxed = None,
+    }
+}
+
 /// How many pairs ahead of the one evaluated the pass asks for a pair's boxes, and half as
 /// many for the separation record inside its manifold's box.
 const AHEAD: usize = 8;
@@ -216,33 +250,9 @@ impl DemEngine {
         let (p1, p2) = (pose(&p.x[i], &p.q[i], self.scale), pose(&p.x[j], &p.q[j], self.scale));
         let pos12 = p1.inv_mul(&p2);
         let (g1, g2) = (&*ci.shape, &*cj.shape);
-        // The dispatcher works on a vector of manifolds: the boxed one goes through this
-        // thread's, and comes back into its box.
-        s.manifolds.clear();
-        if let Some(m) = hp.manifold.as_deref_mut() {
-            s.manifolds.push(std::mem::replace(m, Manifold::new()));
-        }
         // Two convex shapes: the dispatcher supports them and needs no workspace.
-        let _ = self.dispatcher.recording_near().reaching(cj.reach).contact_manifolds(
-            &pos12,
-            g1,
-            g2,
-            self.prediction,
-            &mut s.manifolds,
-            &mut None,
-        );
-        debug_assert!(s.manifolds.len() <= 1, "two convex shapes have one manifold");
-        if let Some(m) = s.manifolds.first_mut() {
-            // Points are pushed one by one, so their vector's capacity doubles past what it
-            // holds (a third of the points' bytes in a hull bed); it is trimmed, which
-            // reallocates only when a manifold's point count falls. Nothing reads a capacity.
-            m.points.shrink_to_fit();
-        }
-        match (s.manifolds.pop(), hp.manifold.as_deref_mut()) {
-            (Some(m), Some(b)) => *b = m,
-            (Some(m), None) => hp.manifold = Some(Box::new(m)),
-            (None, _) => hp.manifold = None,
-        }
+        let d = self.dispatcher.recording_near().reaching(cj.reach);
+        update_boxed(&d, &pos12, g1, g2, self.prediction, &mut hp.manifold, &mut s.manifolds);
         let Some(m) = hp.manifold.as_deref() else {
             return Contribution::None;
         };

@@ -20,14 +20,13 @@
 
 use super::dispatcher;
 use super::forces::{Contribution, Scratch, WallManifold};
-use super::hulls::Manifold;
+use super::hulls::{update_boxed, Manifold};
 use super::manifolds::{face_normals, penetrating_points, to_v3, Body};
 use super::{pose, DemEngine};
 use rapier3d_f64::glamx::DVec3;
 use rapier3d_f64::parry::bounding_volume::Aabb;
 use rapier3d_f64::parry::math::Pose;
 use rapier3d_f64::parry::partitioning::{Bvh, BvhBuildStrategy};
-use rapier3d_f64::parry::query::PersistentQueryDispatcher;
 use rapier3d_f64::parry::shape::SharedShape;
 use std::collections::HashMap;
 
@@ -216,31 +215,15 @@ impl DemEngine {
             return Contribution::None;
         }
         // The piece is the manifold's first shape, the hull its second: parry's search then
-        // works in the piece's frame, and a separation record bounds the motion by the hull's
-        // reach, not by the piece's (a floor slab's is the scene's size).
+        // works in the piece's frame (in the hull's, a floor slab is a huge rotated box, and
+        // a spinning hull went through it unseen in `verify --only dem-impacts`), and a
+        // separation record bounds the motion by the hull's reach, not by the slab's.
         let at = pose(&p.x[i], &p.q[i], self.scale);
         let pos12 = piece.pose.inv_mul(&at);
-        s.manifolds.clear();
-        if let Some(m) = wp.manifold.as_deref_mut() {
-            s.manifolds.push(std::mem::replace(m, Manifold::new()));
-        }
-        // A hull and a convex piece: the dispatcher supports them and needs no workspace. It
-        // records apart empty manifolds only (see `CoherentManifolds::recording_near` for why
-        // not near ones).
-        let _ = self.dispatcher.reaching(cl.reach).contact_manifolds(
-            &pos12,
-            &*piece.shape,
-            &*cl.shape,
-            self.prediction,
-            &mut s.manifolds,
-            &mut None,
-        );
-        debug_assert!(s.manifolds.len() <= 1, "two convex shapes have one manifold");
-        match (s.manifolds.pop(), wp.manifold.as_deref_mut()) {
-            (Some(m), Some(b)) => *b = m,
-            (Some(m), None) => wp.manifold = Some(Box::new(m)),
-            (None, _) => wp.manifold = None,
-        }
+        // It records apart empty manifolds only (see `CoherentManifolds::recording_near` for
+        // why not near ones).
+        let d = self.dispatcher.reaching(cl.reach);
+        update_boxed(&d, &pos12, &*piece.shape, &*cl.shape, self.prediction, &mut wp.manifold, &mut s.manifolds);
         let Some(m) = wp.manifold.as_deref() else {
             return Contribution::None;
         };
