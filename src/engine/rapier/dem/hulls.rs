@@ -126,11 +126,7 @@ impl HullPairs {
 
     /// Bytes held, for memory reports.
     pub fn bytes(&self) -> usize {
-        let manifold = |m: &Manifold| {
-            size_of::<Manifold>()
-                + m.points.capacity() * size_of::<rapier3d_f64::parry::query::TrackedContact<()>>()
-                + m.data.0.as_ref().map_or(0, |_| size_of::<Separation>())
-        };
+        let manifold = manifold_bytes;
         self.pairs.capacity() * size_of::<HullPair>()
             + self.ids.capacity() * 8
             + self.pairs.iter().filter_map(|p| p.manifold.as_deref()).map(manifold).sum::<usize>()
@@ -141,6 +137,13 @@ impl HullPairs {
                 .map(|p| size_of::<(PairKey, Vec<Manifold>)>() + p.1.iter().map(manifold).sum::<usize>())
                 .sum::<usize>()
     }
+}
+
+/// Bytes a boxed manifold holds: the manifold, its points' capacity and its separation record.
+pub(super) fn manifold_bytes(m: &Manifold) -> usize {
+    size_of::<Manifold>()
+        + m.points.capacity() * size_of::<rapier3d_f64::parry::query::TrackedContact<()>>()
+        + m.data.0.as_ref().map_or(0, |_| size_of::<Separation>())
 }
 
 /// Brings the boxed manifold `boxed` of shapes `g1`, `g2` at relative pose `pos12` to that

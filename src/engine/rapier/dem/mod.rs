@@ -162,8 +162,6 @@ pub struct DemEngine {
     /// Per particle, whether it is a ball within reach of an active wall until the balls' next
     /// list build (marked at each build, not part of the state).
     near_wall: Vec<bool>,
-    /// How many of the particles are hulls (kept by insert, remove and restore).
-    hulls: usize,
     gravity: V3,
     /// Prediction distance of detection, in detection units.
     prediction: f64,
@@ -185,11 +183,6 @@ fn gv(v: &V3) -> DVec3 {
 /// The detection pose of a particle at `x` (m) turned by `q`, in coordinates scaled by `k`.
 fn pose(x: &V3, q: &[f64; 4], k: f64) -> Pose {
     Pose::from_parts(gv(x) * k, DQuat::from_xyzw(q[1], q[2], q[3], q[0]))
-}
-
-/// How many particles of classes `class` are hulls.
-fn count_hulls(class: &[u16], classes: &[DClass]) -> usize {
-    class.iter().filter(|&&c| !classes[c as usize].ball).count()
 }
 
 /// A collider builder's shape and position scaled by `k` (walls are built in metres).
@@ -285,7 +278,6 @@ impl DemEngine {
             wall_pairs: wall_pairs::WallPairs::default(),
             inv_inertia: vec![],
             near_wall: vec![],
-            hulls: 0,
             gravity: V3::new(g[0], g[1], g[2]),
             // Gaps are measured from the current poses every step, so pairs only need to be
             // found before they touch: a tenth of the smallest diameter (detection units).
@@ -372,7 +364,6 @@ impl Engine for DemEngine {
             p.f.push(self.gravity * c.mass_kg);
             p.t.push(V3::zeros());
             p.wall_hist.push(None);
-            self.hulls += usize::from(!c.ball);
             self.next_id += 1;
             rep.placed += 1;
         }
@@ -401,7 +392,6 @@ impl Engine for DemEngine {
         retain(&mut p.f, &keep);
         retain(&mut p.t, &keep);
         retain(&mut p.wall_hist, &keep);
-        self.hulls = count_hulls(&p.class, &self.classes);
     }
 
     fn command(&mut self, cmd: &WallCommand) -> Result<(), EngineError> {

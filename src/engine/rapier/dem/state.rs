@@ -4,7 +4,7 @@
 //! is written, and how a restore checks it against the scene and hands each history back to
 //! the part of the engine that keeps it.
 
-use super::{count_hulls, forces, hulls, wall_pairs, DemEngine, PairKey, Parts};
+use super::{forces, hulls, wall_pairs, DemEngine, PairKey, Parts};
 use crate::engine::{Clock, EngineError};
 use crate::material::manifold::History;
 use crate::math::V3;
@@ -91,7 +91,6 @@ impl DemEngine {
         let (on_walls, of_hulls): (Vec<_>, Vec<_>) = rest.into_iter().partition(|(k, _)| forces::is_wall_key(k));
         self.hull_pairs.restore(hull_manifolds, of_hulls);
         self.wall_pairs.restore(wall_manifolds);
-        self.hulls = count_hulls(&self.p.class, &self.classes);
         self.history = on_walls.into_iter().collect();
         for (w, a) in self.walls.iter_mut().zip(active) {
             w.active = a;

@@ -18,9 +18,8 @@
 //!   slot, wall and piece before it sums them.
 //! - Pieces of a removed wall (an opened gate) are skipped, and their manifolds dropped.
 
-use super::dispatcher;
 use super::forces::{Contribution, Scratch, WallManifold};
-use super::hulls::{update_boxed, Manifold};
+use super::hulls::{manifold_bytes, update_boxed, Manifold};
 use super::manifolds::{face_normals, penetrating_points, to_v3, Body};
 use super::{pose, DemEngine};
 use rapier3d_f64::glamx::DVec3;
@@ -184,11 +183,7 @@ impl WallPairs {
 
     /// Bytes held, for memory reports.
     pub fn bytes(&self) -> usize {
-        let manifold = |m: &Manifold| {
-            size_of::<Manifold>()
-                + m.points.capacity() * size_of::<rapier3d_f64::parry::query::TrackedContact<()>>()
-                + m.data.0.as_ref().map_or(0, |_| size_of::<dispatcher::Separation>())
-        };
+        let manifold = manifold_bytes;
         self.pairs.capacity() * size_of::<WallPair>()
             + self.ids.capacity() * 8
             + self.pairs.iter().filter_map(|p| p.manifold.as_deref()).map(manifold).sum::<usize>()
