@@ -215,8 +215,15 @@ impl DemEngine {
                     prefetch(h);
                 }
             }
-            if let Some(r) = run.get(k + AHEAD / 2).and_then(|p| p.manifold.as_deref()?.data.0.as_deref()) {
-                prefetch(r);
+            // The manifold's box came AHEAD / 2 pairs ago: its separation record and the first
+            // of its points (the law's first read of the pair, a miss otherwise).
+            if let Some(m) = run.get(k + AHEAD / 2).and_then(|p| p.manifold.as_deref()) {
+                if let Some(r) = m.data.0.as_deref() {
+                    prefetch(r);
+                }
+                if let Some(pt) = m.points.first() {
+                    prefetch(pt);
+                }
             }
             let c = self.hull_pair(&mut run[k], dt, s);
             if !c.is_none() {

@@ -42,6 +42,10 @@ pub fn face_normals(shape: &dyn Shape) -> Vec<DVec3> {
     }
 }
 
+/// Margin of the completion's quick test of a vertex's gap, detection units: its round-off
+/// (vertices within a few units of the origin) is below 1e-14.
+const SCREEN: f64 = 1.0e-9;
+
 /// One side of a manifold: its collider's pose and shape, and its face normals (local).
 pub struct Body<'a> {
     /// World pose of the collider.
@@ -169,7 +173,15 @@ fn complete(
     let fv = &face.vertices[..face.num_vertices];
     let limit = bound * (1.0 + WITNESS_MARGIN) / unit;
     let to_b = pb.inverse() * *pa;
+    // The gap in a's frame, one dot product a vertex, rejects the vertices clearly above the
+    // plane or too deep; the others are measured as before, in b's frame, so that the points
+    // do not depend on this test (its round-off is far below [`SCREEN`]).
+    let (na, c0) = (to_b.rotation.inverse() * nl, (to_b.translation - fv[0]).dot(nl));
     for (k, v) in hull.points().iter().enumerate() {
+        let screened = v.dot(na) + c0;
+        if screened >= SCREEN || -screened > limit + SCREEN {
+            continue;
+        }
         let vid = PackedFeatureId::vertex(k as u32);
         let (f1, f2) = if a_first { (vid, face.fid) } else { (face.fid, vid) };
         let wl = to_b * *v;
