@@ -42,8 +42,8 @@ pub fn face_normals(shape: &dyn Shape) -> Vec<DVec3> {
     }
 }
 
-/// Margin of the completion's quick test of a vertex's gap, detection units: its round-off
-/// (vertices within a few units of the origin) is below 1e-14.
+/// Margin of the completion's quick test of a vertex's gap, detection units: with vertices and
+/// relative translations below 1e3 units, its round-off is below 1e-12.
 const SCREEN: f64 = 1.0e-9;
 
 /// One side of a manifold: its collider's pose and shape, and its face normals (local).
