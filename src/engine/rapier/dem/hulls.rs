@@ -126,15 +126,14 @@ impl HullPairs {
 
     /// Bytes held, for memory reports.
     pub fn bytes(&self) -> usize {
-        let manifold = manifold_bytes;
         self.pairs.capacity() * size_of::<HullPair>()
             + self.ids.capacity() * 8
-            + self.pairs.iter().filter_map(|p| p.manifold.as_deref()).map(manifold).sum::<usize>()
+            + self.pairs.iter().filter_map(|p| p.manifold.as_deref()).map(manifold_bytes).sum::<usize>()
             + self.touching() * size_of::<History>()
             + self
                 .pending
                 .iter()
-                .map(|p| size_of::<(PairKey, Vec<Manifold>)>() + p.1.iter().map(manifold).sum::<usize>())
+                .map(|p| size_of::<(PairKey, Vec<Manifold>)>() + p.1.iter().map(manifold_bytes).sum::<usize>())
                 .sum::<usize>()
     }
 }

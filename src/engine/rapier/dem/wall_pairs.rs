@@ -183,11 +183,10 @@ impl WallPairs {
 
     /// Bytes held, for memory reports.
     pub fn bytes(&self) -> usize {
-        let manifold = manifold_bytes;
         self.pairs.capacity() * size_of::<WallPair>()
             + self.ids.capacity() * 8
-            + self.pairs.iter().filter_map(|p| p.manifold.as_deref()).map(manifold).sum::<usize>()
-            + self.pending.iter().map(|p| size_of::<(WallKey, Manifold)>() + manifold(&p.1)).sum::<usize>()
+            + self.pairs.iter().filter_map(|p| p.manifold.as_deref()).map(manifold_bytes).sum::<usize>()
+            + self.pending.iter().map(|p| size_of::<(WallKey, Manifold)>() + manifold_bytes(&p.1)).sum::<usize>()
     }
 }
 
@@ -210,9 +209,9 @@ impl DemEngine {
             return Contribution::None;
         }
         // The piece is the manifold's first shape, the hull its second: parry's search then
-        // works in the piece's frame (in the hull's, a floor slab is a huge rotated box, and
-        // a spinning hull went through it unseen in `verify --only dem-impacts`), and a
-        // separation record bounds the motion by the hull's reach, not by the slab's.
+        // works in the piece's frame (in the hull's, a floor slab is a huge rotated box whose
+        // contact with a spinning hull the search misses; `verify --only dem-impacts` checks
+        // it), and a separation record bounds the motion by the hull's reach, not the slab's.
         let at = pose(&p.x[i], &p.q[i], self.scale);
         let pos12 = piece.pose.inv_mul(&at);
         // It records apart empty manifolds only (see `CoherentManifolds::recording_near` for
