@@ -394,10 +394,24 @@ fn lattice(n: usize, pitch: f64, layers: usize, z0: f64, v: f64, seed: u64) -> V
     ps
 }
 
-/// A bed of coke-a hulls settles in a box and stays at rest: kinetic energy per mass after
-/// 0.4 s below 1e-6 J/kg, its peak over the next 0.1 s below that (no jitter), and no centre
-/// drifting more than 10 µm (1e-3 D) over that 0.1 s.
+/// Seed of the orientations of [`hull_bed_at_rest`]'s hulls.
+pub const BED_SEED: u64 = 11;
+
+/// A bed of 144 coke-a hulls settles in a box and stays at rest ([`hull_bed_at_rest_of`] on
+/// [`BED_SEED`]).
 pub fn hull_bed_at_rest() -> Vec<Check> {
+    hull_bed_at_rest_of(BED_SEED)
+}
+
+/// A bed of 144 coke-a hulls, orientations from `seed`, dropped in 4 layers into a box, does not
+/// creep: the sphere bed's checks ([`super::cases::bed_at_rest`]) after the same 1.0 s of
+/// settling, over the next 0.2 s the largest displacement of a centre below 1e-4 D and kinetic
+/// energy per mass below 1e-8 J/kg at the end and at its peak (no jitter). At 0.4 s a bed can
+/// still be settling (seed 11: 3.8e-6 J/kg, the last hulls coming down); it then comes to rest
+/// within 0.3 s, the largest displacement per 0.1 s falling from 2e-7 m to 9e-9 m and 2e-11 m.
+/// Of seeds 1 to 16, 14 pass; in 7 and 9 a hull at its friction and rolling limits still moves
+/// (an ignored test, `docs/hull-bed-at-rest.md`).
+pub fn hull_bed_at_rest_of(seed: u64) -> Vec<Check> {
     let c = Coeffs { e: 0.45, mu: 0.5, mu_r: 0.1, rolling: RollingModel::Epsd };
     let l = 0.1;
     let walls = vec![WallSpec::Box {
@@ -412,20 +426,21 @@ pub fn hull_bed_at_rest() -> Vec<Check> {
     let dt = base.dt_s;
     let s = on_rapier(base, Some(coke));
     let pitch = 1.05 * 2.0 * 0.77 * D;
-    let ps = lattice((l / pitch) as usize, pitch, 4, 0.1 * pitch, 0.0, 11);
+    let ps = lattice((l / pitch) as usize, pitch, 4, 0.1 * pitch, 0.0, seed);
     let mut e = dem(&s, &ps);
     let ke = |f: &Frame| f.kinetic_energy_j() / f.total_mass_kg();
-    let f1 = run(&mut e, dt, (0.4 / dt) as u64, |_, _| {});
+    let f1 = run(&mut e, dt, (1.0 / dt) as u64, |_, _| {});
     let mut peak = 0.0f64;
-    let f2 = run(&mut e, dt, (0.1 / dt) as u64, |f, _| peak = peak.max(ke(f)));
-    let drift = (0..f1.len())
+    let f2 = run(&mut e, dt, (0.2 / dt) as u64, |f, _| peak = peak.max(ke(f)));
+    let moved = (0..f1.len())
         .map(|i| (0..3).map(|k| (f1.position_m[i][k] - f2.position_m[i][k]).powi(2)).sum::<f64>().sqrt())
         .fold(0.0, f64::max);
     let n = ps.len();
+    let name = |what: &str| format!("rapier (DEM) bed of {n} coke-a hulls, seed {seed}, after 1.0 s: {what}");
     vec![
-        Check::abs(format!("rapier (DEM) bed of {n} coke-a hulls after 0.4 s: KE / m"), "J/kg", 0.0, ke(&f1), 1e-6),
-        Check::abs(format!("rapier (DEM) bed of {n} coke-a hulls, next 0.1 s: peak KE / m"), "J/kg", 0.0, peak, 1e-6),
-        Check::abs(format!("rapier (DEM) bed of {n} coke-a hulls: largest drift over 0.1 s"), "m", 0.0, drift, 1e-5),
+        Check::abs(name("largest creep over 0.2 s / D"), "-", 0.0, moved / D, 1e-4),
+        Check::abs(name("KE / m at 1.2 s"), "J/kg", 0.0, ke(&f2), 1e-8),
+        Check::abs(name("peak KE / m over 0.2 s"), "J/kg", 0.0, peak, 1e-8),
     ]
 }
 

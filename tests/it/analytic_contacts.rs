@@ -199,13 +199,27 @@ fn rapier_dem_law_elastic_hull_pairs_keep_their_energy() {
     assert_group("dem-pairs");
 }
 
-/// Open in issue #15: a bed of 144 coke-a hulls is nearly at rest after 0.4 s (KE / m 7.9e-9
-/// J/kg, peak over the next 0.1 s 8.5e-9), but one hull still creeps 11.9 µm in that 0.1 s
-/// (the check allows 10 µm).
+/// Open in issue #15: the bed of 144 coke-a hulls on the DEM law over more seeds of its
+/// orientations than `verify` runs (1 to 16 besides its 11), each to come to rest and not creep.
+/// Measured: 11 seeds end at rest to round-off (largest displacement over 0.2 s below 3e-11 D,
+/// peak KE / m below 1e-21 J/kg), seeds 5 and 13 pass with a hull still settling (1.6e-10 D and
+/// 1.2e-6 D), seeds 7 and 9 fail: one hull each still moves 7.7e-4 D and 6.4e-4 D in those
+/// 0.2 s (`docs/hull-bed-at-rest.md`).
 #[test]
-#[ignore = "open (#15): a coke-a hull bed on the DEM law still creeps"]
-fn rapier_dem_law_hull_bed_comes_to_rest() {
-    for c in verify::dem::hull_bed_at_rest() {
-        assert_check(c);
+#[ignore = "open (#15): 2 of 15 more hull beds still creep after 1 s; about 5 minutes"]
+fn rapier_dem_law_hull_beds_come_to_rest_over_fifteen_seeds() {
+    let mut failed = vec![];
+    for seed in (1..=16).filter(|&s| s != verify::dem::BED_SEED) {
+        for c in verify::dem::hull_bed_at_rest_of(seed) {
+            println!(
+                "{}: {:.3e} (tolerance {:.1e}){}",
+                c.name,
+                c.measured,
+                c.tolerance,
+                if c.pass { "" } else { " FAILS" }
+            );
+            failed.extend((!c.pass).then_some(c.name));
+        }
     }
+    assert!(failed.is_empty(), "{} of the checks fail: {failed:?}", failed.len());
 }
