@@ -103,8 +103,8 @@ fn polyhedral(g: &dyn Shape) -> bool {
     g.as_polygonal_feature_map().is_some()
 }
 
-/// What a manifold's points and the manifold itself may carry (the engine's pair tables: a
-/// separation record, [`Apart`], and nothing per point).
+/// What a manifold's points may carry (the engine's pair tables carry nothing per point; the
+/// manifold itself carries [`Apart`]).
 pub trait Data: Default + Clone + Send + Sync {}
 impl<T: Default + Clone + Send + Sync> Data for T {}
 
@@ -121,61 +121,29 @@ pub struct Separation {
     pub reach: Real,
 }
 
-/// Marks the second pose of a separation record kept in the sub-shape slot (a finite value no
-/// sub-shape pose has as its third coordinate, since sub-shape poses are never stored for two
-/// convex shapes).
-const APART: Real = -1.0e300;
-
-/// Where a manifold of two convex shapes keeps its [`Separation`] record. By default in the
-/// sub-shape slot, which parry fills only for composite shapes, as (then, (d, r, [`APART`])):
-/// 128 bytes boxed, for manifold data that cannot hold a record. [`Apart`], the pair tables'
-/// manifold data, holds the record itself instead: 72 bytes boxed (the tests check that the two
-/// keep the same records).
-pub trait RecordSlot: Data {
-    /// The record `m` holds, if any.
-    fn record<C>(m: &ContactManifold<Self, C>) -> Option<Separation> {
-        let (Some(then), Some(r)) = (m.subshape_pos1(), m.subshape_pos2()) else { return None };
-        let t = r.translation;
-        (t.z == APART).then_some(Separation { then: *then, distance: t.x, reach: t.y })
-    }
-
-    /// Replaces the record of `m` (of two convex shapes: no sub-shape poses of parry's).
-    fn set_record<C>(m: &mut ContactManifold<Self, C>, r: Option<Separation>) {
-        m.subshape_poses = None;
-        if let Some(r) = r {
-            m.set_subshape_pos1(Some(r.then));
-            m.set_subshape_pos2(Some(Pose::from_translation(Vector::new(r.distance, r.reach, APART))));
-        }
-    }
-
-    /// Makes `m` hold no record until [`RecordSlot::set_record`] gives it one or none, keeping
-    /// what held the record if that can hold the next one: for a search, after which a pair
-    /// still apart is recorded again.
-    fn stale_record<C>(m: &mut ContactManifold<Self, C>) {
-        Self::set_record(m, None);
-    }
-}
-
-impl RecordSlot for () {}
-
-/// Manifold data that holds the manifold's separation record, if any, and nothing else.
+/// Manifold data that holds the manifold's separation record, if any, and nothing else (72
+/// bytes boxed; the box is kept while the pair is searched again, a stale record marked by a
+/// NaN distance).
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct Apart(pub Option<Box<Separation>>);
 
-impl RecordSlot for Apart {
-    fn record<C>(m: &ContactManifold<Self, C>) -> Option<Separation> {
+impl Apart {
+    /// The record `m` holds, if any.
+    fn record<C>(m: &ContactManifold<Apart, C>) -> Option<Separation> {
         m.data.0.as_deref().copied().filter(|r| !r.distance.is_nan())
     }
 
-    fn set_record<C>(m: &mut ContactManifold<Self, C>, r: Option<Separation>) {
+    /// Replaces the record of `m`, in the box it has if any.
+    fn set_record<C>(m: &mut ContactManifold<Apart, C>, r: Option<Separation>) {
         match (&mut m.data.0, r) {
             (Some(b), Some(r)) => **b = r,
             (slot, r) => *slot = r.map(Box::new),
         }
     }
 
-    /// Keeps the box, its distance NaN: a stale record is none.
-    fn stale_record<C>(m: &mut ContactManifold<Self, C>) {
+    /// Makes `m` hold no record until [`Apart::set_record`] gives it one or none, keeping the
+    /// box for the next one (for a search, after which a pair still apart is recorded again).
+    fn stale_record<C>(m: &mut ContactManifold<Apart, C>) {
         if let Some(b) = m.data.0.as_deref_mut() {
             b.distance = Real::NAN;
         }
@@ -185,8 +153,8 @@ impl RecordSlot for Apart {
 /// Records in a manifold of two convex shapes that do not touch how far apart they are
 /// ([`Separation`]) at relative pose `pos12`, `reach2` the [`reach`] of `g2` if known; false, and
 /// `m` left as it was, if that distance could not be measured.
-fn remember_separation<M: RecordSlot, C: Data + Copy>(
-    m: &mut ContactManifold<M, C>,
+fn remember_separation<C: Data + Copy>(
+    m: &mut ContactManifold<Apart, C>,
     pos12: &Pose,
     g1: &dyn Shape,
     g2: &dyn Shape,
@@ -197,7 +165,7 @@ fn remember_separation<M: RecordSlot, C: Data + Copy>(
     let reach = reach2.unwrap_or_else(|| reach(g2));
     let measured = d.is_finite() && reach.is_finite();
     if measured {
-        M::set_record(m, Some(Separation { then: *pos12, distance: d, reach }));
+        Apart::set_record(m, Some(Separation { then: *pos12, distance: d, reach }));
     }
     measured
 }
@@ -206,8 +174,8 @@ fn remember_separation<M: RecordSlot, C: Data + Copy>(
 /// `prediction` (a manifold without points) or than touching (one with points): no point of
 /// shape 2 moved (in shape 1's frame) by more than |Δt| + 2 sin(θ/2) r since, θ the relative
 /// turn, so their distance is at least d minus that.
-fn still_apart<M: RecordSlot, C>(m: &ContactManifold<M, C>, pos12: &Pose, prediction: Real) -> bool {
-    let Some(Separation { then, distance: d, reach }) = M::record(m) else {
+fn still_apart<C>(m: &ContactManifold<Apart, C>, pos12: &Pose, prediction: Real) -> bool {
+    let Some(Separation { then, distance: d, reach }) = Apart::record(m) else {
         return false;
     };
     let turn = then.rotation.inverse() * pos12.rotation;
@@ -220,14 +188,14 @@ fn still_apart<M: RecordSlot, C>(m: &ContactManifold<M, C>, pos12: &Pose, predic
     d - moved > margin
 }
 
-impl<M: RecordSlot, C: Data + Copy> PersistentQueryDispatcher<M, C> for CoherentManifolds {
+impl<C: Data + Copy> PersistentQueryDispatcher<Apart, C> for CoherentManifolds {
     fn contact_manifolds(
         &self,
         pos12: &Pose,
         g1: &dyn Shape,
         g2: &dyn Shape,
         prediction: Real,
-        manifolds: &mut Vec<ContactManifold<M, C>>,
+        manifolds: &mut Vec<ContactManifold<Apart, C>>,
         workspace: &mut Option<ContactManifoldsWorkspace>,
     ) -> Result<(), Unsupported> {
         let convex = polyhedral(g1) && polyhedral(g2);
@@ -236,14 +204,14 @@ impl<M: RecordSlot, C: Data + Copy> PersistentQueryDispatcher<M, C> for Coherent
                 return Ok(());
             }
             if m.try_update_contacts_eps(pos12, self.cos_tilt, self.slide_sq) {
-                M::set_record(m, None);
+                Apart::set_record(m, None);
                 return Ok(());
             }
         }
         for m in manifolds.iter_mut() {
             m.mark_shapes_deformed();
             if convex {
-                M::stale_record(m);
+                Apart::stale_record(m);
             }
         }
         if manifolds.len() <= 1 && search::searched_here(g1, g2) {
@@ -257,7 +225,7 @@ impl<M: RecordSlot, C: Data + Copy> PersistentQueryDispatcher<M, C> for Coherent
         if let ([m], true) = (&mut manifolds[..], convex) {
             let apart = m.points.is_empty() || (self.near && m.points.iter().all(|p| p.dist > 0.0));
             if !(apart && remember_separation(m, pos12, g1, g2, self.reach2)) {
-                M::set_record(m, None);
+                Apart::set_record(m, None);
             }
         }
         Ok(())
@@ -271,7 +239,7 @@ impl<M: RecordSlot, C: Data + Copy> PersistentQueryDispatcher<M, C> for Coherent
         normal_constraints1: Option<&dyn NormalConstraints>,
         normal_constraints2: Option<&dyn NormalConstraints>,
         prediction: Real,
-        manifold: &mut ContactManifold<M, C>,
+        manifold: &mut ContactManifold<Apart, C>,
     ) -> Result<(), Unsupported> {
         manifold.mark_shapes_deformed();
         DefaultQueryDispatcher.contact_manifold_convex_convex(
@@ -371,34 +339,26 @@ mod tests {
         ConvexPolyhedron::from_convex_hull(&c).expect("a cube's hull")
     }
 
-    type M<D> = ContactManifold<D, ()>;
+    type M = ContactManifold<Apart, ()>;
 
     /// Two unit cubes approaching along x while the second turns, from a gap of 0.6 to an
-    /// overlap of 0.2 (turning up to 0.4 rad about z), under dispatcher `d`, the records kept
-    /// in manifold data `D`'s slot: at each of the 400 steps, `seen(step, manifolds, parry's own
-    /// manifolds of the same pose, whether the step left the record of an earlier pose in
-    /// place)`.
-    fn approach<D: RecordSlot>(d: CoherentManifolds, mut seen: impl FnMut(usize, &Vec<M<D>>, &Vec<M<D>>, bool)) {
+    /// overlap of 0.2 (turning up to 0.4 rad about z), under dispatcher `d`: at each of the 400
+    /// steps, `seen(step, manifolds, parry's own manifolds of the same pose, whether the step
+    /// left the record of an earlier pose in place)`.
+    fn approach(d: CoherentManifolds, mut seen: impl FnMut(usize, &Vec<M>, &Vec<M>, bool)) {
         let (a, b) = (cube(), cube());
         let prediction = 0.1;
-        let (mut ms, mut ws): (Vec<M<D>>, _) = (vec![], None);
+        let (mut ms, mut ws): (Vec<M>, _) = (vec![], None);
         for k in 0..400 {
             let x = 1.6 - 0.002 * k as f64;
             let pos12 = Pose::from_parts(Vector::new(x, 0.05, 0.0), DQuat::from_rotation_z(0.001 * k as f64));
-            let before = ms.first().and_then(D::record);
+            let before = ms.first().and_then(Apart::record);
             d.contact_manifolds(&pos12, &a, &b, prediction, &mut ms, &mut ws).expect("convex pair");
-            let mut fresh: Vec<M<D>> = vec![];
+            let mut fresh: Vec<M> = vec![];
             DefaultQueryDispatcher.contact_manifolds(&pos12, &a, &b, prediction, &mut fresh, &mut None).unwrap();
-            let after = ms.first().and_then(D::record);
+            let after = ms.first().and_then(Apart::record);
             seen(k, &ms, &fresh, before.is_some() && after == before);
         }
-    }
-
-    /// The skips `approach` counts, the same whichever slot keeps the records.
-    fn same_in_both_slots(count: impl Fn(CoherentManifolds, bool) -> u32, d: CoherentManifolds) -> u32 {
-        let (in_subshapes, in_data) = (count(d, false), count(d, true));
-        assert_eq!(in_subshapes, in_data);
-        in_data
     }
 
     /// Whether or not the dispatcher searches a pair it recorded apart, its manifold has points
@@ -406,19 +366,14 @@ mod tests {
     /// and it does skip.
     #[test]
     fn a_pair_recorded_apart_is_searched_again_before_it_can_touch() {
-        fn skips<D: RecordSlot>(d: CoherentManifolds) -> u32 {
-            let (mut skipped, mut touching) = (0, 0);
-            let has = |v: &Vec<M<D>>| v.iter().any(|m| !m.points.is_empty());
-            approach::<D>(d, |k, ms, fresh, kept| {
-                assert_eq!(has(ms), has(fresh), "step {k}");
-                touching += has(ms) as u32;
-                skipped += (kept && !has(ms)) as u32;
-            });
-            assert!(touching > 100, "only {touching} steps touching");
-            skipped
-        }
-        let count = |d, in_data: bool| if in_data { skips::<Apart>(d) } else { skips::<()>(d) };
-        let skipped = same_in_both_slots(count, CoherentManifolds::new(1.0));
+        let (mut skipped, mut touching) = (0, 0);
+        let has = |v: &Vec<M>| v.iter().any(|m| !m.points.is_empty());
+        approach(CoherentManifolds::new(1.0), |k, ms, fresh, kept| {
+            assert_eq!(has(ms), has(fresh), "step {k}");
+            touching += has(ms) as u32;
+            skipped += (kept && !has(ms)) as u32;
+        });
+        assert!(touching > 100, "only {touching} steps touching");
         // The gap closes by 0.002 per step and the turn adds at most 0.001 * reach: a record of
         // a gap g lasts about (g - 0.1) / 0.003 steps, so most apart steps are skipped.
         assert!(skipped > 100, "only {skipped} steps skipped");
@@ -431,10 +386,10 @@ mod tests {
     /// Without near records no such step is skipped.
     #[test]
     fn a_pair_near_but_apart_is_searched_again_before_it_can_touch() {
-        fn near_skips<D: RecordSlot>(d: CoherentManifolds) -> u32 {
-            let touches = |v: &Vec<M<D>>| v.iter().any(|m| m.points.iter().any(|p| p.dist < 0.0));
+        fn near_skips(d: CoherentManifolds) -> u32 {
+            let touches = |v: &Vec<M>| v.iter().any(|m| m.points.iter().any(|p| p.dist < 0.0));
             let (mut near_skipped, mut touching) = (0, 0);
-            approach::<D>(d, |k, ms, fresh, kept| {
+            approach(d, |k, ms, fresh, kept| {
                 assert_eq!(touches(ms), touches(fresh), "step {k}");
                 touching += touches(ms) as u32;
                 near_skipped += (kept && ms.iter().any(|m| !m.points.is_empty())) as u32;
@@ -442,24 +397,25 @@ mod tests {
             assert!(touching > 100, "only {touching} steps touching");
             near_skipped
         }
-        let count = |d, in_data: bool| if in_data { near_skips::<Apart>(d) } else { near_skips::<()>(d) };
-        let n = same_in_both_slots(count, CoherentManifolds::new(1.0).recording_near());
+        let n = near_skips(CoherentManifolds::new(1.0).recording_near());
         assert!(n > 10, "only {n} steps near but apart skipped");
-        assert_eq!(same_in_both_slots(count, CoherentManifolds::new(1.0)), 0);
+        assert_eq!(near_skips(CoherentManifolds::new(1.0)), 0);
     }
 
     /// A pair recorded apart and searched again while still apart is recorded again in the box
-    /// it had (a search allocates nothing), and the records kept in the manifold data are at
-    /// every step those kept in the sub-shape slot.
+    /// it had (a search allocates nothing), and every record is true: its distance is parry's
+    /// at the pose it holds, and its reach the shape's.
     #[test]
     fn a_pair_recorded_again_keeps_its_record_box() {
         let d = CoherentManifolds::new(1.0).recording_near();
-        let mut in_subshapes: Vec<Option<Separation>> = vec![];
-        approach::<()>(d, |_, ms, _, _| in_subshapes.push(ms.first().and_then(<()>::record)));
+        let c = cube();
         let (mut again, mut last): (u32, Option<*const Separation>) = (0, None);
-        approach::<Apart>(d, |k, ms, _, kept| {
+        approach(d, |k, ms, _, kept| {
             let record = ms.first().and_then(Apart::record);
-            assert_eq!(record, in_subshapes[k], "step {k}");
+            if let Some(r) = record {
+                let truth = DefaultQueryDispatcher.distance(&r.then, &c, &c).expect("convex pair").distance;
+                assert_eq!((r.distance, r.reach), (truth, reach(&c)), "step {k}");
+            }
             let held = ms.first().and_then(|m| m.data.0.as_deref()).map(|r| r as *const Separation);
             if let (Some(before), Some(now), Some(_), false) = (last, held, record, kept) {
                 assert_eq!(before, now, "step {k}: recorded again in another box");

@@ -51,8 +51,8 @@ pub(super) enum Contribution {
     None,
     /// A pair of hulls: forces on i and j, its overlap ratio (its history stays in the table).
     Pair { i: usize, j: usize, c: ContactOut, ratio: f64 },
-    /// A hull against wall pieces.
-    Walls(Vec<WallManifold>),
+    /// A hull against a wall piece.
+    Wall(WallManifold),
 }
 
 impl Contribution {
@@ -336,7 +336,7 @@ impl DemEngine {
                     count += 1;
                     worst.note(ratio, i, j as i64);
                 }
-                Contribution::Walls(w) => on_walls.extend(w),
+                Contribution::Wall(w) => on_walls.push(w),
             }
         }
         // The map holds the hulls' wall contacts only (pairs keep theirs): the wall pass's.

@@ -228,7 +228,7 @@ impl DemEngine {
             return Contribution::None;
         };
         let points = s.pts.iter().map(|(_, f2, q)| (f2.0, *q)).collect();
-        Contribution::Walls(vec![WallManifold::new(i, piece.wall, piece.index as u64, to_v3(-n), points)])
+        Contribution::Wall(WallManifold::new(i, piece.wall, piece.index as u64, to_v3(-n), points))
     }
 }
 
