@@ -274,15 +274,12 @@ impl DemEngine {
         s.points.extend(s.pts.iter().map(|p| p.2));
         let points = &s.points;
         let pc = &self.pair_consts[p.class[i] as usize * self.n_class + p.class[j] as usize];
-        let mut hist = hp.history.as_deref().copied().unwrap_or_default();
+        // The law updates the history in its box (a new contact's starts empty).
+        let hist = hp.history.get_or_insert_with(Box::default);
         let deepest = points.iter().map(|p| p.overlap_m).fold(0.0, f64::max);
-        let out = manifold::evaluate(pc, to_v3(n), points, &self.motion(i), &self.motion(j), &mut hist, dt);
+        let out = manifold::evaluate(pc, to_v3(n), points, &self.motion(i), &self.motion(j), hist, dt);
         let c = ContactOut { f: out.f, ti: out.ti, tj: out.tj };
         let ratio = deepest / (2.0 * ci.radius_m.min(cj.radius_m));
-        match hp.history.as_deref_mut() {
-            Some(h) => *h = hist,
-            None => hp.history = Some(Box::new(hist)),
-        }
         Contribution::Pair { i, j, c, ratio }
     }
 }
