@@ -409,8 +409,9 @@ pub fn hull_bed_at_rest() -> Vec<Check> {
 /// energy per mass below 1e-8 J/kg at the end and at its peak (no jitter). At 0.4 s a bed can
 /// still be settling (seed 11: 3.8e-6 J/kg, the last hulls coming down); it then comes to rest
 /// within 0.3 s, the largest displacement per 0.1 s falling from 2e-7 m to 9e-9 m and 2e-11 m.
-/// Of seeds 1 to 16, 14 pass; in 7 and 9 a hull at its friction and rolling limits still moves
-/// (an ignored test, `docs/hull-bed-at-rest.md`).
+/// Of seeds 1 to 16, 14 pass. In 7 a hull at its friction and rolling limits still moves, and in
+/// 9 a hull spins on one vertex, which the law does not resist (an ignored test,
+/// `docs/hull-bed-at-rest.md`).
 pub fn hull_bed_at_rest_of(seed: u64) -> Vec<Check> {
     let c = Coeffs { e: 0.45, mu: 0.5, mu_r: 0.1, rolling: RollingModel::Epsd };
     let l = 0.1;

@@ -204,7 +204,8 @@ fn rapier_dem_law_elastic_hull_pairs_keep_their_energy() {
 /// Measured: 11 seeds end at rest to round-off (largest displacement over 0.2 s below 3e-11 D,
 /// peak KE / m below 1e-21 J/kg), seeds 5 and 13 pass with a hull still settling (1.6e-10 D and
 /// 1.2e-6 D), seeds 7 and 9 fail: one hull each still moves 7.7e-4 D and 6.4e-4 D in those
-/// 0.2 s (`docs/hull-bed-at-rest.md`).
+/// 0.2 s. Seed 7's slides and rolls at its friction and rolling limits; seed 9's spins on one
+/// vertex, which nothing in the law resists (no twisting resistance; `docs/hull-bed-at-rest.md`).
 #[test]
 #[ignore = "open (#15): 2 of 15 more hull beds still creep after 1 s; about 5 minutes"]
 fn rapier_dem_law_hull_beds_come_to_rest_over_fifteen_seeds() {
