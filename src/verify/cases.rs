@@ -307,9 +307,7 @@ pub fn bed_at_rest() -> Vec<Check> {
     let mut f0 = Frame::default();
     eng.frame(&mut f0);
     let f = run_until(&mut eng, dt, 10_000_000, |f, _| f.time_s >= 1.2);
-    let moved = (0..f.len())
-        .map(|i| (0..3).map(|k| (f.position_m[i][k] - f0.position_m[i][k]).powi(2)).sum::<f64>().sqrt())
-        .fold(0.0, f64::max);
+    let moved = max_drift(&f0, &f);
     vec![
         Check::abs("bed at rest: largest creep over 0.2 s / d".into(), "-", 0.0, moved / d, 1e-4),
         Check::abs(

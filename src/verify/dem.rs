@@ -4,7 +4,7 @@
 //! Hertz contact duration of a vertex, incline stick and slide, momentum of a pair, no rocking,
 //! a bed at rest, an elastic hull gas). Tolerances are justified where they are set.
 
-use super::harness::{closed_box, floor, particle, scene, Coeffs, SOFT, STEEL};
+use super::harness::{closed_box, floor, max_drift, particle, scene, Coeffs, SOFT, STEEL};
 use super::hulls::builtin_shape;
 use super::Check;
 use crate::engine::rapier::dem::DemEngine;
@@ -433,9 +433,7 @@ pub fn hull_bed_at_rest_of(seed: u64) -> Vec<Check> {
     let f1 = run(&mut e, dt, (1.0 / dt) as u64, |_, _| {});
     let mut peak = 0.0f64;
     let f2 = run(&mut e, dt, (0.2 / dt) as u64, |f, _| peak = peak.max(ke(f)));
-    let moved = (0..f1.len())
-        .map(|i| (0..3).map(|k| (f1.position_m[i][k] - f2.position_m[i][k]).powi(2)).sum::<f64>().sqrt())
-        .fold(0.0, f64::max);
+    let moved = max_drift(&f1, &f2);
     let n = ps.len();
     let name = |what: &str| format!("rapier (DEM) bed of {n} coke-a hulls, seed {seed}, after 1.0 s: {what}");
     vec![

@@ -175,3 +175,11 @@ impl ContactClock {
         Some(self.end_s? - self.start_s?)
     }
 }
+
+/// Largest displacement of a particle's centre between frames `a` and `b` of the same
+/// particles, m.
+pub fn max_drift(a: &Frame, b: &Frame) -> f64 {
+    (0..a.len())
+        .map(|i| (0..3).map(|k| (a.position_m[i][k] - b.position_m[i][k]).powi(2)).sum::<f64>().sqrt())
+        .fold(0.0, f64::max)
+}

@@ -3,7 +3,7 @@
 //! incline, a settled hull bed at rest, no tunnelling at the largest pour speed, momentum of
 //! an isolated pair. Tolerances are justified where they are set.
 
-use super::harness::{floor, particle, scene, Coeffs, SOFT, STEEL};
+use super::harness::{floor, max_drift, particle, scene, Coeffs, SOFT, STEEL};
 use super::Check;
 use crate::engine::rapier::RapierEngine;
 use crate::engine::{Engine, Frame, NewParticle};
@@ -182,12 +182,6 @@ pub fn hull_bed_at_rest() -> Vec<Check> {
             1e-5,
         ),
     ]
-}
-
-fn max_drift(a: &Frame, b: &Frame) -> f64 {
-    (0..a.len())
-        .map(|i| (0..3).map(|k| (a.position_m[i][k] - b.position_m[i][k]).powi(2)).sum::<f64>().sqrt())
-        .fold(0.0, f64::max)
 }
 
 /// Hulls fired at a floor and into a cylinder wall at the scene's largest pour speed, at the
