@@ -1,7 +1,7 @@
 //! `hopper-dem check SCENE`: what will run, with the derived figures, as text or JSON.
 
 use hopper_dem::material::normal::linear_beta;
-use hopper_dem::scene::schema::{ContactModel, FillSource, RollingModel, StageSpec};
+use hopper_dem::scene::schema::{ContactModel, FillSource, RollingModel, StageSpec, TwistingModel};
 use hopper_dem::scene::{ClassShape, EngineKind, Problem, Scene, StepLimit};
 use serde::Serialize;
 use std::path::PathBuf;
@@ -103,6 +103,8 @@ pub struct CheckReport {
     pub contact_model: String,
     /// Rolling model in use.
     pub rolling_model: String,
+    /// Twisting model in use.
+    pub twisting_model: String,
     /// Classes.
     pub classes: Vec<ClassReport>,
     /// Particles placed by hand.
@@ -145,6 +147,7 @@ pub fn report(s: &Scene) -> CheckReport {
         engine_reason: s.engine_reason.clone(),
         contact_model: contact_text(s),
         rolling_model: rolling_text(s),
+        twisting_model: twisting_text(s),
         classes: class_reports(s, fill_mass),
         placed_particles: s.file.particles.len(),
         total_particles,
@@ -216,6 +219,19 @@ fn rolling_text(s: &Scene) -> String {
         (_, false) => "none (every rolling_friction is 0)".to_string(),
         (RollingModel::Cdt, true) => "CDT: constant directional torque mu_r Fn R_i".to_string(),
         (RollingModel::Epsd, true) => "EPSD: elastic-plastic rolling spring, limit mu_r R* Fn".to_string(),
+    }
+}
+
+/// The twisting model in words, "none" with the reason when no torque acts.
+fn twisting_text(s: &Scene) -> String {
+    let any_friction = s.file.interactions.iter().any(|i| i.friction > 0.0);
+    match (s.file.twisting_model, any_friction) {
+        (TwistingModel::None, _) => "none (twisting_model: None, the default)".to_string(),
+        (TwistingModel::Patch, false) => "none (every friction is 0)".to_string(),
+        (TwistingModel::Patch, true) => {
+            "Patch: torsion of the Hertz patch, stiffness 16/3 G_t a^3, slip at 3 pi/16 mu Fn a (a = sqrt(R* delta))"
+                .to_string()
+        }
     }
 }
 
@@ -319,6 +335,7 @@ pub fn print_text(r: &CheckReport) {
     println!("engine     {} ({})", r.engine.name(), r.engine_reason);
     println!("contact    {}", r.contact_model);
     println!("rolling    {}", r.rolling_model);
+    println!("twisting   {}", r.twisting_model);
     println!(
         "classes    {:<10} {:<10} {:>12} {:<16} {:>9} {:>12} {:>10}",
         "name", "material", "diameter m", "shape", "count", "mass kg", "fraction"

@@ -1,6 +1,7 @@
 //! The contact kernel of two spheres, or of a sphere and a wall: Hertz normal force with
 //! calibrated damping (no tension), Mindlin tangential spring with Coulomb cap, and CDT or EPSD
-//! rolling resistance (formulas in [`crate::material`]). Both engines call it for every
+//! rolling resistance and, where the pair has it, twisting resistance (formulas in
+//! [`crate::material`]). Both engines call it for every
 //! ball-ball and ball-wall contact, so they run one law; polyhedral contacts use
 //! [`super::manifold`], which reduces to this kernel for a single point.
 //!
@@ -9,7 +10,7 @@
 //! contact point with respect to j's.
 
 use super::RollingModel;
-use super::{rolling, tangential, PairLaw};
+use super::{rolling, tangential, twisting, PairLaw};
 
 use crate::math::V3;
 
@@ -28,6 +29,8 @@ pub struct Law {
     pub mu_r: f64,
     /// Rolling model (None when μ_r = 0).
     pub rolling: RollingModel,
+    /// Twist modulus G_τ, Pa (0: no twisting resistance).
+    pub g_twist: f64,
 }
 
 impl Law {
@@ -40,6 +43,7 @@ impl Law {
             mu: p.friction,
             mu_r: p.rolling_friction,
             rolling: p.rolling,
+            g_twist: p.g_twist_pa,
         }
     }
 }
@@ -70,6 +74,14 @@ pub struct PairConst {
     pub rolling: RollingModel,
     /// Rolling inertia I_r (EPSD), kg·m².
     pub inertia: f64,
+    /// Whether the pair resists twisting ([`twisting`]); the three fields below are 0 if not.
+    pub twist: bool,
+    /// 16/3 G_τ R*^{3/2}, the twisting stiffness per δ^{3/2}.
+    pub ktw: f64,
+    /// -2√(5/6) β √(k_τ I_τ) per δ^{3/4}, the twisting dashpot.
+    pub ctw: f64,
+    /// 3π/16 μ √R*, the full-slip twisting torque per newton of F_n and per √δ.
+    pub twist_cap: f64,
 }
 
 impl PairConst {
@@ -90,7 +102,24 @@ impl PairConst {
             mu_r: law.mu_r,
             rolling: law.rolling,
             inertia: rolling::rolling_inertia(mi, ri, mj, rj),
+            twist: false,
+            ktw: 0.0,
+            ctw: 0.0,
+            twist_cap: 0.0,
         }
+        .with_twist(law, ri, mi, rj, mj)
+    }
+
+    /// Fills the twisting constants when the law has them.
+    fn with_twist(mut self, law: &Law, ri: f64, mi: f64, rj: f64, mj: f64) -> PairConst {
+        if law.g_twist > 0.0 {
+            self.twist = true;
+            self.ktw = twisting::stiffness_coefficient(law.g_twist, self.r_star);
+            let inertia = twisting::twist_inertia(mi, ri, mj, rj);
+            self.ctw = law.damp * (self.ktw * inertia).sqrt();
+            self.twist_cap = twisting::cap_coefficient(law.mu, self.r_star);
+        }
+        self
     }
 }
 
@@ -115,7 +144,8 @@ impl Kin {
 pub struct Springs<'a> {
     /// Tangential spring ξ, m.
     pub xi: &'a mut [f64; 3],
-    /// Rolling spring θ, rad (EPSD; left as it is under the other rolling models).
+    /// Relative rotation θ, rad: its part in the tangent plane is the EPSD rolling spring, its
+    /// part along n the twist (left as it is when the pair has neither).
     pub theta: &'a mut [f64; 3],
 }
 
@@ -158,6 +188,8 @@ pub fn evaluate(pc: &PairConst, n: V3, overlap: f64, i: &Kin, j: &Kin, springs: 
     let c = n.cross(&ft);
     let mut ti = c * ri;
     let mut tj = c * j.lever;
+    // The twist, read before the rolling spring replaces θ.
+    let phi = if pc.twist { twisting::split(*theta, [n.x, n.y, n.z]).1 } else { 0.0 };
 
     match pc.rolling {
         RollingModel::None => {}
@@ -173,7 +205,7 @@ pub fn evaluate(pc: &PairConst, n: V3, overlap: f64, i: &Kin, j: &Kin, springs: 
         RollingModel::Epsd => {
             let w_rel = wi - j.w;
             let w_roll = w_rel - n * w_rel.dot(&n);
-            let mut th = tangential::rotate_into_plane(*theta, [n.x, n.y, n.z]);
+            let mut th = twisting::rolling_part(*theta, [n.x, n.y, n.z], pc.twist);
             th[0] += w_roll.x * dt;
             th[1] += w_roll.y * dt;
             th[2] += w_roll.z * dt;
@@ -190,6 +222,14 @@ pub fn evaluate(pc: &PairConst, n: V3, overlap: f64, i: &Kin, j: &Kin, springs: 
             ti += m;
             tj -= m;
         }
+    }
+    if pc.twist {
+        let w_n = (wi - j.w).dot(&n);
+        let (phi, m) = twisting::step(pc, phi, w_n, overlap, fn_n, dt);
+        let rolled = if pc.rolling == RollingModel::Epsd { *theta } else { [0.0; 3] };
+        *theta = twisting::join(rolled, phi, [n.x, n.y, n.z]);
+        ti += n * m;
+        tj -= n * m;
     }
     ContactOut { f, ti, tj }
 }

@@ -43,7 +43,7 @@
 //!
 use super::contact::PairConst;
 use super::RollingModel;
-use super::{rolling, tangential};
+use super::{rolling, tangential, twisting};
 use crate::math::V3;
 
 /// A point of a manifold: where it is, how deep, and which features touch there.
@@ -110,7 +110,7 @@ pub struct History {
     pub features: [u64; SPRINGS],
     /// Tangential spring displacement of each point, m.
     pub xi: [[f64; 3]; SPRINGS],
-    /// EPSD rolling rotation, rad.
+    /// Relative rotation, rad: the EPSD rolling spring in the tangent plane, the twist along n.
     pub theta: [f64; 3],
 }
 
@@ -191,6 +191,8 @@ pub fn evaluate(
     }
     let w_rel = i.w - j.w;
     let w_roll = w_rel - n * w_rel.dot(&n);
+    // The twist, read before the rolling spring replaces θ.
+    let phi = if pc.twist { twisting::split(h.theta, [n.x, n.y, n.z]).1 } else { 0.0 };
     match pc.rolling {
         RollingModel::None => {}
         RollingModel::Cdt => {
@@ -200,7 +202,7 @@ pub fn evaluate(
             tj -= m * j.radius_m;
         }
         RollingModel::Epsd => {
-            let mut th = tangential::rotate_into_plane(h.theta, [n.x, n.y, n.z]);
+            let mut th = twisting::rolling_part(h.theta, [n.x, n.y, n.z], pc.twist);
             th[0] += w_roll.x * dt;
             th[1] += w_roll.y * dt;
             th[2] += w_roll.z * dt;
@@ -213,6 +215,13 @@ pub fn evaluate(
             tj -= m;
         }
     }
+    if pc.twist {
+        let (phi, m) = twisting::step(pc, phi, w_rel.dot(&n), overlap, fn_total, dt);
+        let rolled = if pc.rolling == RollingModel::Epsd { h.theta } else { [0.0; 3] };
+        h.theta = twisting::join(rolled, phi, [n.x, n.y, n.z]);
+        ti += n * m;
+        tj -= n * m;
+    }
     ManifoldOut { f, ti, tj, normal_n: fn_total }
 }
 
@@ -222,7 +231,7 @@ mod tests {
     use crate::material::contact::{self, Kin, Law, Springs};
 
     fn law(rolling: RollingModel) -> Law {
-        Law { e_star: 1.3e7, g_star: 5.1e6, damp: 0.8, mu: 0.5, mu_r: 0.2, rolling }
+        Law { e_star: 1.3e7, g_star: 5.1e6, damp: 0.8, mu: 0.5, mu_r: 0.2, rolling, g_twist: 0.0 }
     }
 
     /// A ball of radius `r` (m) and mass `m` (kg) at `x` moving at `v`, turning at `w`.
@@ -234,12 +243,13 @@ mod tests {
     /// One point between two balls is the sphere kernel: same force and torques to round-off
     /// (the two differ only in the order of a few additions and in the lever arm, here taken
     /// at the same point), for every rolling model and in slip; the spring is found by its
-    /// features.
+    /// features; with twisting too, whose twist θ keeps along n.
     #[test]
     fn one_point_is_the_sphere_kernel() {
-        for rolling in [RollingModel::None, RollingModel::Cdt, RollingModel::Epsd] {
+        let models = [RollingModel::None, RollingModel::Cdt, RollingModel::Epsd];
+        for (rolling, g_twist) in models.iter().flat_map(|&r| [(r, 0.0), (r, 4.0e6)]) {
             let (ri, rj) = (1.5e-3, 2.5e-3);
-            let pc = PairConst::new(&law(rolling), ri, 1.4e-5, rj, 6.5e-5);
+            let pc = PairConst::new(&Law { g_twist, ..law(rolling) }, ri, 1.4e-5, rj, 6.5e-5);
             let n = V3::new(0.3, -0.2, 0.9).normalize();
             let overlap = 2.0e-5;
             let xi_c = V3::new(0.01, 0.02, 0.03);
@@ -265,6 +275,7 @@ mod tests {
                 assert!(close(m.ti, k.ti), "{rolling:?}: {} vs {}", m.ti, k.ti);
                 assert!(close(m.tj, k.tj), "{rolling:?}: {} vs {}", m.tj, k.tj);
                 assert!(close(V3::from(h.xi[0]), V3::from(x1)));
+                assert!(close(V3::from(h.theta), V3::from(t1)), "{rolling:?}, G_t {g_twist}");
             }
         }
     }

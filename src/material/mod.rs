@@ -2,7 +2,8 @@
 //!
 //! A contact between bodies i and j combines a normal law (`normal`, Hertz with calibrated
 //! viscous damping), a tangential law (`tangential`, Mindlin no-slip spring with history and a
-//! Coulomb cap) and a rolling law (`rolling`, CDT or EPSD). `mixing` holds the effective
+//! Coulomb cap), a rolling law (`rolling`, CDT or EPSD) and, when a scene asks, a twisting law
+//! (`twisting`, the torsion of the Hertz patch). `mixing` holds the effective
 //! quantities E*, G*, R*, m*; `timestep` the Rayleigh critical step.
 
 pub mod contact;
@@ -12,6 +13,9 @@ pub mod normal;
 pub mod rolling;
 pub mod tangential;
 pub mod timestep;
+pub mod twisting;
+
+pub use twisting::TwistingModel;
 
 /// Rolling-resistance model.
 #[derive(Debug, Clone, Copy, serde::Serialize, serde::Deserialize, PartialEq, Eq, Default)]
@@ -61,6 +65,9 @@ pub struct PairLaw {
     pub rolling_friction: f64,
     /// Rolling model for this pair (`None` when μ_r = 0).
     pub rolling: RollingModel,
+    /// Twist modulus G_τ = (1/G_a + 1/G_b)⁻¹ of the pair, Pa, when the pair resists twisting
+    /// ([`twisting`]); 0 otherwise.
+    pub g_twist_pa: f64,
 }
 
 impl PairLaw {
@@ -82,6 +89,19 @@ impl PairLaw {
             friction,
             rolling_friction,
             rolling,
+            g_twist_pa: 0.0,
         }
+    }
+
+    /// The same law resisting twisting under `model` (left without it when the pair has no
+    /// friction, whose cap would be zero).
+    pub fn with_twisting(mut self, a: &Material, b: &Material, model: TwistingModel) -> PairLaw {
+        self.g_twist_pa = match model {
+            TwistingModel::Patch if self.friction > 0.0 => {
+                twisting::twist_modulus_pa(a.shear_modulus_pa, b.shear_modulus_pa)
+            }
+            _ => 0.0,
+        };
+        self
     }
 }

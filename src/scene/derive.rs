@@ -91,7 +91,8 @@ pub fn derive(path: &Path, file: SceneFile, mut c: Checker) -> Result<Scene, Sce
             it.friction,
             it.rolling_friction,
             file.rolling_model,
-        );
+        )
+        .with_twisting(&materials[a].1, &materials[b].1, file.twisting_model);
         pairs[a * nm + b] = Some(law);
         pairs[b * nm + a] = Some(law);
     }
@@ -397,6 +398,15 @@ fn check_contact_model(c: &mut Checker, f: &SceneFile, engine: EngineKind) {
                 "`contact: Solver` is Rapier's constraint solver, but this scene runs on the sphere engine",
             )
             .help("remove `contact` (the sphere engine always runs the DEM law), or set `engine: Rapier`"),
+        );
+    }
+    if f.twisting_model != TwistingModel::None && f.contact == ContactModel::Solver && engine == EngineKind::Rapier {
+        c.errors.push(
+            Problem::new(
+                "twisting_model",
+                "`contact: Solver` runs Rapier's constraint solver, which has no twisting resistance",
+            )
+            .help("remove `twisting_model`, or remove `contact: Solver` to run the DEM law, which has it"),
         );
     }
 }

@@ -34,6 +34,9 @@ pub struct SceneFile {
     /// Rolling-resistance model for every contact.
     #[serde(default)]
     pub rolling_model: RollingModel,
+    /// Twisting resistance of every contact with friction (default none).
+    #[serde(default)]
+    pub twisting_model: TwistingModel,
     /// Contact model of the rapier engine (the sphere engine always runs the DEM law).
     #[serde(default)]
     pub contact: ContactModel,
@@ -140,7 +143,7 @@ pub struct InteractionSpec {
 }
 
 /// Rolling-resistance model (defined with the laws it selects).
-pub use crate::material::RollingModel;
+pub use crate::material::{RollingModel, TwistingModel};
 
 /// One size class.
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]

@@ -145,6 +145,7 @@ pub fn bed_scene(name: &str) -> Result<Scene, StudyError> {
             rolling_friction: mu_r,
         }],
         rolling_model: rolling,
+        twisting_model: TwistingModel::None,
         contact: if solver { ContactModel::Solver } else { ContactModel::Dem },
         classes: classes
             .iter()

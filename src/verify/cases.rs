@@ -17,12 +17,13 @@ fn mat(m: &MaterialSpec) -> Material {
     Material { density_kg_per_m3: m.density, shear_modulus_pa: m.shear_modulus, poisson: m.poisson }
 }
 
-fn mass(m: &MaterialSpec, d: f64) -> f64 {
+/// Mass of a sphere of diameter `d` (m) of material `m`, kg.
+pub(super) fn mass(m: &MaterialSpec, d: f64) -> f64 {
     m.density * std::f64::consts::PI * d.powi(3) / 6.0
 }
 
 /// Resting indentation of a sphere of radius r, mass m on a wall under gravity g_n, m.
-fn rest_overlap(grain: &MaterialSpec, wall: &MaterialSpec, r: f64, m: f64, g_n: f64) -> f64 {
+pub(super) fn rest_overlap(grain: &MaterialSpec, wall: &MaterialSpec, r: f64, m: f64, g_n: f64) -> f64 {
     let es = effective_youngs_modulus(&mat(grain), &mat(wall));
     (3.0 * m * g_n / (4.0 * es * r.sqrt())).powf(2.0 / 3.0)
 }

@@ -4,7 +4,7 @@
 //! Hertz contact duration of a vertex, incline stick and slide, momentum of a pair, no rocking,
 //! a bed at rest, an elastic hull gas). Tolerances are justified where they are set.
 
-use super::harness::{closed_box, floor, max_drift, particle, scene, Coeffs, SOFT, STEEL};
+use super::harness::{closed_box, floor, max_drift, particle, scene, with_twisting, Coeffs, SOFT, STEEL};
 use super::hulls::builtin_shape;
 use super::Check;
 use crate::engine::rapier::dem::DemEngine;
@@ -13,7 +13,7 @@ use crate::engine::{Engine, Frame, NewParticle, StepStats};
 use crate::material::mixing::effective_youngs_modulus;
 use crate::material::normal::hertz_contact_duration_s;
 use crate::material::Material;
-use crate::scene::schema::{EngineChoice, MaterialSpec, RollingModel, TimeStep, WallSpec};
+use crate::scene::schema::{EngineChoice, MaterialSpec, RollingModel, TimeStep, TwistingModel, WallSpec};
 use crate::scene::{ClassShape, EngineKind, Scene};
 use crate::shape::Hull;
 use std::sync::Arc;
@@ -68,7 +68,7 @@ fn frame_difference(a: &Frame, b: &Frame, d: f64, v: f64) -> f64 {
 /// and ball-wall contacts with the same kernel and integrate the same way; they differ only in
 /// the order forces are summed, so the difference is round-off (1e-16) amplified by the
 /// contacts, well below the 1e-6 the engines must agree to.
-fn equivalent(name: &str, s: Scene, ps: &[NewParticle], steps: u64, v: f64) -> Check {
+pub(super) fn equivalent(name: &str, s: Scene, ps: &[NewParticle], steps: u64, v: f64) -> Check {
     let d = s.classes[0].diameter_m;
     let mut sphere = SphereEngine::new(&s).unwrap_or_else(|err| panic!("{err}"));
     sphere.insert(ps);
@@ -397,22 +397,21 @@ fn lattice(n: usize, pitch: f64, layers: usize, z0: f64, v: f64, seed: u64) -> V
 /// Seed of the orientations of [`hull_bed_at_rest`]'s hulls.
 pub const BED_SEED: u64 = 11;
 
-/// A bed of 144 coke-a hulls settles in a box and stays at rest ([`hull_bed_at_rest_of`] on
-/// [`BED_SEED`]).
+/// A bed of 144 coke-a hulls with twisting resistance settles in a box and stays at rest
+/// ([`hull_bed_at_rest_of`] on [`BED_SEED`], `twisting_model: Patch`).
 pub fn hull_bed_at_rest() -> Vec<Check> {
-    hull_bed_at_rest_of(BED_SEED)
+    hull_bed_at_rest_of(BED_SEED, TwistingModel::Patch)
 }
 
 /// A bed of 144 coke-a hulls, orientations from `seed`, dropped in 4 layers into a box, does not
 /// creep: the sphere bed's checks ([`super::cases::bed_at_rest`]) after the same 1.0 s of
 /// settling, over the next 0.2 s the largest displacement of a centre below 1e-4 D and kinetic
-/// energy per mass below 1e-8 J/kg at the end and at its peak (no jitter). At 0.4 s a bed can
-/// still be settling (seed 11: 3.8e-6 J/kg, the last hulls coming down); it then comes to rest
-/// within 0.3 s, the largest displacement per 0.1 s falling from 2e-7 m to 9e-9 m and 2e-11 m.
-/// Of seeds 1 to 16, 14 pass. In 7 a hull at its friction and rolling limits still moves, and in
-/// 9 a hull spins on one vertex, which the law does not resist (an ignored test,
-/// `docs/hull-bed-at-rest.md`).
-pub fn hull_bed_at_rest_of(seed: u64) -> Vec<Check> {
+/// energy per mass below 1e-8 J/kg at the end and at its peak (no jitter). With twisting
+/// resistance (`Patch`) seeds 1 to 16 all pass, the largest displacement 2e-6 D. Without it
+/// (`None`) 14 pass: in seed 9 a hull spins on one vertex, which nothing else resists, and in
+/// seed 7 a hull at its friction and rolling limits still slides and rolls slowly
+/// (`docs/hull-bed-at-rest.md`).
+pub fn hull_bed_at_rest_of(seed: u64, twisting: TwistingModel) -> Vec<Check> {
     let c = Coeffs { e: 0.45, mu: 0.5, mu_r: 0.1, rolling: RollingModel::Epsd };
     let l = 0.1;
     let walls = vec![WallSpec::Box {
@@ -425,7 +424,7 @@ pub fn hull_bed_at_rest_of(seed: u64) -> Vec<Check> {
     let coke = builtin_shape("coke-a");
     let base = scene(SOFT, STEEL, D, c, walls, [0.0, 0.0, -G], TimeStep::RayleighFraction(0.2));
     let dt = base.dt_s;
-    let s = on_rapier(base, Some(coke));
+    let s = on_rapier(with_twisting(base, twisting), Some(coke));
     let pitch = 1.05 * 2.0 * 0.77 * D;
     let ps = lattice((l / pitch) as usize, pitch, 4, 0.1 * pitch, 0.0, seed);
     let mut e = dem(&s, &ps);
@@ -435,7 +434,9 @@ pub fn hull_bed_at_rest_of(seed: u64) -> Vec<Check> {
     let f2 = run(&mut e, dt, (0.2 / dt) as u64, |f, _| peak = peak.max(ke(f)));
     let moved = max_drift(&f1, &f2);
     let n = ps.len();
-    let name = |what: &str| format!("rapier (DEM) bed of {n} coke-a hulls, seed {seed}, after 1.0 s: {what}");
+    let name = |what: &str| {
+        format!("rapier (DEM) bed of {n} coke-a hulls, seed {seed}, {twisting:?} twist, after 1.0 s: {what}")
+    };
     vec![
         Check::abs(name("largest creep over 0.2 s / D"), "-", 0.0, moved / D, 1e-4),
         Check::abs(name("KE / m at 1.2 s"), "J/kg", 0.0, ke(&f2), 1e-8),

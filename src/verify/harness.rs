@@ -47,6 +47,13 @@ pub fn scene(
     scene::from_file(Path::new("<verify>"), file).unwrap_or_else(|e| panic!("verification scene is invalid: {e}"))
 }
 
+/// `s` again with the twisting model `m`.
+pub fn with_twisting(s: Scene, m: TwistingModel) -> Scene {
+    let mut file = s.file;
+    file.twisting_model = m;
+    scene::from_file(Path::new("<verify>"), file).unwrap_or_else(|e| panic!("verification scene is invalid: {e}"))
+}
+
 /// The file of [`scene`], for a case that adds to it (a second class, say).
 pub fn scene_file(
     grain: MaterialSpec,
@@ -76,6 +83,7 @@ pub fn scene_file(
         materials,
         interactions: vec![it("grain", "grain"), it("grain", "wall")],
         rolling_model: c.rolling,
+        twisting_model: TwistingModel::None,
         contact: ContactModel::default(),
         classes: vec![ClassSpec {
             name: "p".into(),

@@ -1,6 +1,6 @@
 //! `hopper-dem verify`: the sphere engine against analytic answers (Hertz impact, restitution,
 //! oblique impact, rolling resistance, Coulomb slip, incline, energy conservation, a bed at
-//! rest), the rapier engine's DEM law (`dem`: the same sphere scenes on both engines, and
+//! rest, twisting), the rapier engine's DEM law (`dem`: the same sphere scenes on both engines, and
 //! hulls; `dem_pairs`: isolated hull pairs and balls on hulls) and its solver model (`hulls`),
 //! printed as a table of expected, measured, error and tolerance.
 
@@ -9,6 +9,7 @@ pub mod dem;
 pub mod dem_pairs;
 pub mod harness;
 pub mod hulls;
+pub mod twisting;
 
 use rayon::prelude::*;
 use serde::Serialize;
@@ -80,7 +81,7 @@ impl Check {
 }
 
 /// Names of the case groups, in table order.
-pub const GROUPS: [&str; 20] = [
+pub const GROUPS: [&str; 21] = [
     "hertz",
     "restitution",
     "oblique",
@@ -89,6 +90,7 @@ pub const GROUPS: [&str; 20] = [
     "incline",
     "energy",
     "rest",
+    "twisting",
     "rapier-restitution",
     "rapier-incline",
     "rapier-rest",
@@ -122,6 +124,7 @@ pub fn group(name: &str) -> Vec<Check> {
         ],
         "energy" => vec![cases::energy_gas()],
         "rest" => cases::bed_at_rest(),
+        "twisting" => twisting::twisting(),
         "rapier-restitution" => {
             let shapes = [None, Some(hulls::builtin_shape("cube"))];
             let mut out = vec![];

@@ -5,6 +5,7 @@
 //! law (issue #15: both engines on the same sphere scenes, hull impacts, incline, rocking;
 //! tolerances in `src/verify/dem.rs`).
 
+use hopper_dem::scene::schema::TwistingModel;
 use hopper_dem::verify;
 
 fn assert_group(name: &str) {
@@ -61,6 +62,13 @@ fn elastic_gas_conserves_energy() {
 #[test]
 fn bed_at_rest_does_not_creep() {
     assert_group("rest");
+}
+
+/// The twisting resistance on both engines: spin-down at the full-slip torque, the twist's
+/// period and its damped stop, and the engines step by step.
+#[test]
+fn twisting_resistance_against_the_hertz_patch() {
+    assert_group("twisting");
 }
 
 #[test]
@@ -199,19 +207,18 @@ fn rapier_dem_law_elastic_hull_pairs_keep_their_energy() {
     assert_group("dem-pairs");
 }
 
-/// Open in issue #15: the bed of 144 coke-a hulls on the DEM law over more seeds of its
+/// The bed of 144 coke-a hulls on the DEM law with twisting resistance over more seeds of its
 /// orientations than `verify` runs (1 to 16 besides its 11), each to come to rest and not creep.
-/// Measured: 11 seeds end at rest to round-off (largest displacement over 0.2 s below 3e-11 D,
-/// peak KE / m below 1e-21 J/kg), seeds 5 and 13 pass with a hull still settling (1.6e-10 D and
-/// 1.2e-6 D), seeds 7 and 9 fail: one hull each still moves 7.7e-4 D and 6.4e-4 D in those
-/// 0.2 s. Seed 7's slides and rolls at its friction and rolling limits; seed 9's spins on one
-/// vertex, which nothing in the law resists (no twisting resistance; `docs/hull-bed-at-rest.md`).
+/// Measured: 10 seeds end at rest to round-off (largest displacement over 0.2 s below 3e-11 D),
+/// the others pass with a hull still settling, the largest 2.0e-6 D (seed 10) and peak KE / m
+/// 5.0e-10 J/kg (seed 9). Without twisting resistance seeds 7 and 9 fail
+/// (`docs/hull-bed-at-rest.md`).
 #[test]
-#[ignore = "open (#15): 2 of 15 more hull beds still creep after 1 s; about 5 minutes"]
+#[ignore = "fifteen hull beds, a few minutes"]
 fn rapier_dem_law_hull_beds_come_to_rest_over_fifteen_seeds() {
     let mut failed = vec![];
     for seed in (1..=16).filter(|&s| s != verify::dem::BED_SEED) {
-        for c in verify::dem::hull_bed_at_rest_of(seed) {
+        for c in verify::dem::hull_bed_at_rest_of(seed, TwistingModel::Patch) {
             println!(
                 "{}: {:.3e} (tolerance {:.1e}){}",
                 c.name,

@@ -70,9 +70,10 @@ pub struct BallResult {
     pub overlap_m: f64,
 }
 
-/// Whether contacts with these constants may go through [`evaluate_batch`].
+/// Whether contacts with these constants may go through [`evaluate_batch`]: the lane kernel
+/// keeps no relative rotation, so neither EPSD rolling nor twisting.
 pub fn in_lanes(pc: &PairConst) -> bool {
-    pc.rolling != RollingModel::Epsd
+    pc.rolling != RollingModel::Epsd && !pc.twist
 }
 
 /// Evaluates every contact of `contacts` (each pair's constants [`in_lanes`]) over a step of
@@ -141,7 +142,7 @@ mod tests {
     fn the_batch_is_the_scalar_kernel_bit_for_bit() {
         let mut g = rand_pcg::Pcg64::seed_from_u64(11);
         let law = |damp: f64, mu_r: f64, rolling: RollingModel| {
-            let law = Law { e_star: 2.7e6, g_star: 1.1e6, damp, mu: 0.5, mu_r, rolling };
+            let law = Law { e_star: 2.7e6, g_star: 1.1e6, damp, mu: 0.5, mu_r, rolling, g_twist: 0.0 };
             PairConst::new(&law, 3.0e-3, 1.1e-4, 1.5e-3, 1.4e-5)
         };
         let pcs =

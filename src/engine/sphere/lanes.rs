@@ -166,7 +166,7 @@ impl<L: Lane> K4<L> {
     /// The same constants in every lane.
     #[inline(always)]
     pub fn splat(t: L::Token, pc: &PairConst) -> Self {
-        debug_assert!(pc.rolling != RollingModel::Epsd);
+        debug_assert!(super::batch::in_lanes(pc));
         K4 {
             kn: L::splat(t, pc.kn),
             cn: L::splat(t, pc.cn),
@@ -182,7 +182,7 @@ impl<L: Lane> K4<L> {
     /// Each lane's own constants.
     #[inline(always)]
     pub fn gather(t: L::Token, pc: [&PairConst; LANES]) -> Self {
-        debug_assert!(pc.iter().all(|p| p.rolling != RollingModel::Epsd));
+        debug_assert!(pc.iter().all(|p| super::batch::in_lanes(p)));
         // Lane by lane: `array::map` is not inlined into the AVX2 build.
         let f = |g: fn(&PairConst) -> f64| L::from_lanes(t, [g(pc[0]), g(pc[1]), g(pc[2]), g(pc[3])]);
         let cdt = |l: usize| pc[l].rolling == RollingModel::Cdt;
@@ -329,7 +329,8 @@ mod tests {
         }
         let (ri, rj) = (1e-3 + 5e-3 * rnd(), 1e-3 + 5e-3 * rnd());
         let rolling = if k % 3 == 0 { RollingModel::None } else { RollingModel::Cdt };
-        let law = Law { e_star: 1.3e7, g_star: 5.0e6, damp: 0.54, mu: 0.5 * rnd(), mu_r: 0.3 * rnd(), rolling };
+        let law =
+            Law { e_star: 1.3e7, g_star: 5.0e6, damp: 0.54, mu: 0.5 * rnd(), mu_r: 0.3 * rnd(), rolling, g_twist: 0.0 };
         let pc = PairConst::new(&law, ri, 1e-4, rj, 2e-4);
         // Centres (ri + rj - overlap) apart along n.
         let d = n * (ri + rj - (1e-6 + 1e-4 * rnd()));

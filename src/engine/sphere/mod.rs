@@ -103,7 +103,15 @@ impl SphereEngine {
     pub fn new(scene: &Scene) -> Result<SphereEngine, EngineError> {
         let n_mat = scene.materials.len();
         let mut laws = vec![
-            Law { e_star: 0.0, g_star: 0.0, damp: 0.0, mu: 0.0, mu_r: 0.0, rolling: RollingModel::None };
+            Law {
+                e_star: 0.0,
+                g_star: 0.0,
+                damp: 0.0,
+                mu: 0.0,
+                mu_r: 0.0,
+                rolling: RollingModel::None,
+                g_twist: 0.0
+            };
             n_mat * n_mat
         ];
         for a in 0..n_mat {
@@ -122,7 +130,7 @@ impl SphereEngine {
             let material = scene.material_id(w.material()).unwrap_or(0) as u16;
             walls.push(EngineWall { name: w.name().to_string(), wall, material, active: true });
         }
-        let with_theta = laws.iter().any(|l| l.rolling == RollingModel::Epsd);
+        let with_theta = laws.iter().any(|l| l.rolling == RollingModel::Epsd || l.g_twist > 0.0);
         let classes: Vec<ClassInfo> = scene
             .classes
             .iter()

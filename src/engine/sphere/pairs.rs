@@ -4,7 +4,7 @@
 //! touching ones, with no branch on the outcome (in a dense bed about half the listed pairs
 //! touch, in no pattern a processor could predict). The second evaluates the touching pairs
 //! four at a time with the lane kernel ([`super::lanes`]), or one at a time when the scene has
-//! EPSD rolling. Contacts keep their owner-then-partner order, so every sum is the same as in
+//! EPSD rolling or twisting. Contacts keep their owner-then-partner order, so every sum is the same as in
 //! a single sweep with the scalar kernel, bit for bit. On x86-64 processors with AVX2 the
 //! block function is compiled a second time for AVX2 and chosen at run time; both versions
 //! perform the same operations, so results do not depend on the processor either.

@@ -25,7 +25,7 @@ fn class(radius_m: f64, ball: bool) -> DClass {
 
 /// Pair constants of coke-like grains for each pair of the three classes of the tests.
 fn pair_consts(rolling: RollingModel) -> Vec<PairConst> {
-    let law = Law { e_star: 2.7e6, g_star: 1.1e6, damp: 0.54, mu: 0.5, mu_r: 0.2, rolling };
+    let law = Law { e_star: 2.7e6, g_star: 1.1e6, damp: 0.54, mu: 0.5, mu_r: 0.2, rolling, g_twist: 0.0 };
     let r = [1.0e-3, 2.5e-3, 2.0e-3];
     let m = r.map(|r: f64| 1000.0 * 4.19 * r.powi(3));
     (0..9).map(|k| PairConst::new(&law, r[k / 3], m[k / 3], r[k % 3], m[k % 3])).collect()

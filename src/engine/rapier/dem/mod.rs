@@ -240,7 +240,8 @@ impl DemEngine {
     /// Builds the engine for a scene (walls, no particles yet).
     pub fn new(scene: &Scene) -> Result<DemEngine, EngineError> {
         let n_mat = scene.materials.len();
-        let none = Law { e_star: 0.0, g_star: 0.0, damp: 0.0, mu: 0.0, mu_r: 0.0, rolling: RollingModel::None };
+        let none =
+            Law { e_star: 0.0, g_star: 0.0, damp: 0.0, mu: 0.0, mu_r: 0.0, rolling: RollingModel::None, g_twist: 0.0 };
         let law = |a: u16, b: usize| scene.pair(a as usize, b).map_or(none, Law::from_pair);
         let scale = 1.0 / scene.min_diameter_m();
         let classes = scene.classes.iter().map(|c| build_class(c, scale)).collect::<Result<Vec<_>, _>>()?;
