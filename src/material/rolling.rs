@@ -36,11 +36,18 @@ pub const EPSD_DAMPING_RATIO: f64 = 0.3;
 /// (I + m R² = 1.4 m R²); pass `f64::INFINITY` as m_j for a wall.
 #[inline]
 pub fn rolling_inertia(mi: f64, ri: f64, mj: f64, rj: f64) -> f64 {
-    let a = 1.4 * mi * ri * ri;
+    in_series(1.4, mi, ri, mj, rj)
+}
+
+/// [1/(c m_i R_i²) + 1/(c m_j R_j²)]⁻¹, kg·m²: two spheres' inertias of factor `c` in series
+/// (m_j infinite for a wall: the first alone).
+#[inline]
+pub fn in_series(c: f64, mi: f64, ri: f64, mj: f64, rj: f64) -> f64 {
+    let a = c * mi * ri * ri;
     if mj.is_infinite() {
         return a;
     }
-    let b = 1.4 * mj * rj * rj;
+    let b = c * mj * rj * rj;
     a * b / (a + b)
 }
 

@@ -52,12 +52,7 @@ pub fn cap_coefficient(mu: f64, r_star_m: f64) -> f64 {
 /// The pair's inertia about the normal I_τ, kg·m²: [1/(0.4 m_i R_i²) + 1/(0.4 m_j R_j²)]⁻¹;
 /// pass `f64::INFINITY` as m_j for a wall.
 pub fn twist_inertia(mi: f64, ri: f64, mj: f64, rj: f64) -> f64 {
-    let a = 0.4 * mi * ri * ri;
-    if mj.is_infinite() {
-        return a;
-    }
-    let b = 0.4 * mj * rj * rj;
-    a * b / (a + b)
+    super::rolling::in_series(0.4, mi, ri, mj, rj)
 }
 
 /// Splits a stored relative rotation θ (rad) along the unit normal `n` into its part in the
