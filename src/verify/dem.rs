@@ -407,10 +407,9 @@ pub fn hull_bed_at_rest() -> Vec<Check> {
 /// creep: the sphere bed's checks ([`super::cases::bed_at_rest`]) after the same 1.0 s of
 /// settling, over the next 0.2 s the largest displacement of a centre below 1e-4 D and kinetic
 /// energy per mass below 1e-8 J/kg at the end and at its peak (no jitter). With twisting
-/// resistance (`Patch`) seeds 1 to 16 all pass, the largest displacement 2e-6 D. Without it
-/// (`None`) 14 pass: in seed 9 a hull spins on one vertex, which nothing else resists, and in
-/// seed 7 a hull at its friction and rolling limits still slides and rolls slowly
-/// (`docs/hull-bed-at-rest.md`).
+/// resistance (`Patch`) seeds 1 to 16 all come to rest to round-off (4e-11 D at most). Without it
+/// (`None`) 14 pass: a hull at its friction and rolling limits still slides and rolls slowly, or
+/// one spins on a single vertex, which nothing else resists (`docs/hull-bed-at-rest.md`).
 pub fn hull_bed_at_rest_of(seed: u64, twisting: TwistingModel) -> Vec<Check> {
     let c = Coeffs { e: 0.45, mu: 0.5, mu_r: 0.1, rolling: RollingModel::Epsd };
     let l = 0.1;
@@ -453,9 +452,9 @@ const GAS_SEEDS: [u64; 5] = [1, 2, 3, 4, 5];
 /// keeps its points and the jumps where its points change (most where parry's normal turns
 /// within a step), which nearly cancel on average: summed over a few hundred collisions the
 /// error is not smaller at a half or a quarter of the step (measured), it differs in sign from
-/// seed to seed, and the five seeds measure -0.45%, -0.42%, -0.16%, -0.10% and +0.39%, -0.15%
-/// on average. Seeds 6 to 45 (an ignored test) spread wider: -1.88% to +1.57%, mean +0.02%,
-/// rms 0.56%.
+/// seed to seed, and the five seeds measure -0.45%, -0.42%, -0.16%, -0.10% and -0.10%, -0.25%
+/// on average. Seeds 6 to 45 (an ignored test) spread wider: -2.10% to +0.96%, mean -0.02%,
+/// rms 0.58%.
 pub fn hull_gases() -> Vec<Check> {
     hull_gases_of(&GAS_SEEDS)
 }

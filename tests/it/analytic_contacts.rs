@@ -167,11 +167,11 @@ fn rapier_dem_law_elastic_hull_gas_keeps_its_energy() {
 }
 
 /// Open in issue #15: the elastic hull gas over 40 more seeds than `verify` runs (6 to 45), each
-/// within 1% and the mean within 0.5%, with the spread printed. Measured: from -1.88% to +1.57%,
-/// mean +0.02%, rms 0.56%; 29 seeds within 0.5%, 38 within 1% (seed 22 at -1.88% fails). The
+/// within 1% and the mean within 0.5%, with the spread printed. Measured: from -2.10% to +0.96%,
+/// mean -0.02%, rms 0.58%; 25 seeds within 0.5%, 39 within 1% (one at -2.10% fails). The
 /// mean holds; a single gas's error is a random walk wider than the five seeds of `verify` show.
 #[test]
-#[ignore = "open (#15): 2 of 40 elastic hull gases change energy by more than 1%; about 9 minutes"]
+#[ignore = "open (#15): 1 of 40 elastic hull gases changes energy by more than 1%; about 5 minutes"]
 fn rapier_dem_law_elastic_hull_gas_keeps_its_energy_over_forty_seeds() {
     let seeds: Vec<u64> = (6..46).collect();
     let checks = verify::dem::hull_gases_of(&seeds);
@@ -209,10 +209,8 @@ fn rapier_dem_law_elastic_hull_pairs_keep_their_energy() {
 
 /// The bed of 144 coke-a hulls on the DEM law with twisting resistance over more seeds of its
 /// orientations than `verify` runs (1 to 16 besides its 11), each to come to rest and not creep.
-/// Measured: 10 seeds end at rest to round-off (largest displacement over 0.2 s below 3e-11 D),
-/// the others pass with a hull still settling, the largest 2.0e-6 D (seed 10) and peak KE / m
-/// 5.0e-10 J/kg (seed 9). Without twisting resistance seeds 7 and 9 fail
-/// (`docs/hull-bed-at-rest.md`).
+/// Measured: all end at rest to round-off (largest displacement over 0.2 s 3.7e-11 D, peak KE /
+/// m 3.3e-22 J/kg). Without twisting resistance seeds 7 and 14 fail (`docs/hull-bed-at-rest.md`).
 #[test]
 #[ignore = "fifteen hull beds, a few minutes"]
 fn rapier_dem_law_hull_beds_come_to_rest_over_fifteen_seeds() {

@@ -49,8 +49,14 @@ use serde::{Deserialize, Serialize};
 
 use super::search;
 
-/// Largest gap error that manifold reuse may cause, detection units.
-pub const GAP_ERROR: f64 = 1.0e-5;
+/// Largest gap error that manifold reuse may cause, detection units: 1e-4 of the smallest
+/// diameter. Only a kept edge crossing or a point not yet added can carry it (a vertex's gap
+/// to a face is exact however far it slid), and a point below the deepest adds almost nothing
+/// to the P-norm δ ([`crate::material::manifold`]), so δ is off by at most this and mostly by
+/// far less. That is of the order of the law's own jump where a manifold's points change
+/// (2.2% of δ, 2e-4 D at a flowing collision's overlap of 1e-2 D). A bed at rest, where nothing
+/// slides or tilts, is reused exactly whatever the bound.
+pub const GAP_ERROR: f64 = 1.0e-4;
 
 /// Parry's default dispatcher with manifold reuse bounded by [`GAP_ERROR`].
 #[derive(Debug, Clone, Copy)]
