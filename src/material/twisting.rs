@@ -16,10 +16,11 @@
 //! slides the point nor rolls it. A hull standing on one vertex then spins on like a top.
 //!
 //! The twist φ is kept as the component along n of the stored relative rotation θ, whose part
-//! in the tangent plane is the EPSD rolling spring; so twisting needs EPSD rolling, and adds
-//! nothing to a contact's history or to the checkpoints. Each step splits θ along the current
-//! normal; the split keeps |θ| and, as the normal turns by α within a step, moves a fraction
-//! of order α between the two parts.
+//! in the tangent plane is the EPSD rolling spring (zero under the other rolling models); so
+//! twisting adds nothing to a contact's history or to the checkpoints, and a pair that twists
+//! goes through the scalar kernel, which keeps θ. Each step splits θ along the current normal;
+//! the split keeps |θ| and, as the normal turns by α within a step, moves a fraction of order α
+//! between the two parts.
 
 use super::contact::PairConst;
 

@@ -142,7 +142,7 @@ pub struct InteractionSpec {
     pub rolling_friction: f64,
 }
 
-/// Rolling-resistance model (defined with the laws it selects).
+/// Rolling- and twisting-resistance models (defined with the laws they select).
 pub use crate::material::{RollingModel, TwistingModel};
 
 /// One size class.

@@ -3,11 +3,11 @@
 //! vertical slows at the full-slip torque M_max = 3π/16 μ m g a, so ω(t) = ω_0 - M_max t / I
 //! until it stops, and stays stopped; a ball turned below the slip limit twists back and forth
 //! at Ω = √(k_τ / I), k_τ = 16/3 G_τ a³, and with e < 1 stops first where the damped
-//! oscillator does. Here a = √(r δ_0) is the radius of the contact patch
-//! at the resting overlap δ_0 and I = 2/5 m r².
+//! oscillator does. Here a = √(r δ_0) is the radius of the contact patch at the resting
+//! overlap δ_0 and I = 2/5 m r².
 //!
-//! The ball is placed at δ_0 at rest, so the normal force is m g to round-off throughout: a
-//! spin about the normal moves neither the contact point nor the overlap.
+//! The ball is placed at δ_0 so that it does not bounce, and the normal force stays m g to
+//! round-off: a spin about the normal moves neither the contact point nor the overlap.
 
 use super::cases::{mass, rest_overlap};
 use super::dem::{dem, equivalent, on_rapier, run};
@@ -69,7 +69,7 @@ fn first_zero(e: &mut dyn Engine, dt: f64, max_s: f64, hold_s: f64, after_s: f64
 
 /// Both engines' spin-down and twisting oscillation, and the two engines step by step.
 pub fn twisting() -> Vec<Check> {
-    let (a, inertia) = (patch_and_inertia().0, patch_and_inertia().1);
+    let (a, inertia) = patch_and_inertia();
     let weight = mass(&SOFT, D) * G;
     let m_max = 3.0 * std::f64::consts::PI / 16.0 * MU * weight * a;
     let k = 16.0 / 3.0 * twist_modulus_pa(SOFT.shear_modulus, STEEL.shear_modulus) * a.powi(3);
