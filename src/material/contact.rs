@@ -74,9 +74,8 @@ pub struct PairConst {
     pub rolling: RollingModel,
     /// Rolling inertia I_r (EPSD), kg·m².
     pub inertia: f64,
-    /// Whether the pair resists twisting ([`twisting`]); the three fields below are 0 if not.
-    pub twist: bool,
-    /// 16/3 G_τ R*^{3/2}, the twisting stiffness per δ^{3/2}.
+    /// 16/3 G_τ R*^{3/2}, the twisting stiffness per δ^{3/2} (0, with the two fields below,
+    /// when the pair does not resist twisting: [`PairConst::twists`]).
     pub ktw: f64,
     /// -2√(5/6) β √(k_τ I_τ) per δ^{3/4}, the twisting dashpot.
     pub ctw: f64,
@@ -102,7 +101,6 @@ impl PairConst {
             mu_r: law.mu_r,
             rolling: law.rolling,
             inertia: rolling::rolling_inertia(mi, ri, mj, rj),
-            twist: false,
             ktw: 0.0,
             ctw: 0.0,
             twist_cap: 0.0,
@@ -110,10 +108,15 @@ impl PairConst {
         .with_twist(law, ri, mi, rj, mj)
     }
 
+    /// Whether the pair resists twisting ([`twisting`]).
+    #[inline]
+    pub fn twists(&self) -> bool {
+        self.ktw > 0.0
+    }
+
     /// Fills the twisting constants when the law has them.
     fn with_twist(mut self, law: &Law, ri: f64, mi: f64, rj: f64, mj: f64) -> PairConst {
         if law.g_twist > 0.0 {
-            self.twist = true;
             self.ktw = twisting::stiffness_coefficient(law.g_twist, self.r_star);
             let inertia = twisting::twist_inertia(mi, ri, mj, rj);
             self.ctw = law.damp * (self.ktw * inertia).sqrt();
@@ -189,7 +192,7 @@ pub fn evaluate(pc: &PairConst, n: V3, overlap: f64, i: &Kin, j: &Kin, springs: 
     let mut ti = c * ri;
     let mut tj = c * j.lever;
     // The twist, read before the rolling spring replaces θ.
-    let phi = if pc.twist { twisting::split(*theta, [n.x, n.y, n.z]).1 } else { 0.0 };
+    let phi = if pc.twists() { twisting::split(*theta, [n.x, n.y, n.z]).1 } else { 0.0 };
 
     match pc.rolling {
         RollingModel::None => {}
@@ -205,7 +208,7 @@ pub fn evaluate(pc: &PairConst, n: V3, overlap: f64, i: &Kin, j: &Kin, springs: 
         RollingModel::Epsd => {
             let w_rel = wi - j.w;
             let w_roll = w_rel - n * w_rel.dot(&n);
-            let mut th = twisting::rolling_part(*theta, [n.x, n.y, n.z], pc.twist);
+            let mut th = twisting::rolling_part(*theta, [n.x, n.y, n.z], pc.twists());
             th[0] += w_roll.x * dt;
             th[1] += w_roll.y * dt;
             th[2] += w_roll.z * dt;
@@ -223,7 +226,7 @@ pub fn evaluate(pc: &PairConst, n: V3, overlap: f64, i: &Kin, j: &Kin, springs: 
             tj -= m;
         }
     }
-    if pc.twist {
+    if pc.twists() {
         let w_n = (wi - j.w).dot(&n);
         let (phi, m) = twisting::step(pc, phi, w_n, overlap, fn_n, dt);
         let rolled = if pc.rolling == RollingModel::Epsd { *theta } else { [0.0; 3] };

@@ -192,7 +192,7 @@ pub fn evaluate(
     let w_rel = i.w - j.w;
     let w_roll = w_rel - n * w_rel.dot(&n);
     // The twist, read before the rolling spring replaces θ.
-    let phi = if pc.twist { twisting::split(h.theta, [n.x, n.y, n.z]).1 } else { 0.0 };
+    let phi = if pc.twists() { twisting::split(h.theta, [n.x, n.y, n.z]).1 } else { 0.0 };
     match pc.rolling {
         RollingModel::None => {}
         RollingModel::Cdt => {
@@ -202,7 +202,7 @@ pub fn evaluate(
             tj -= m * j.radius_m;
         }
         RollingModel::Epsd => {
-            let mut th = twisting::rolling_part(h.theta, [n.x, n.y, n.z], pc.twist);
+            let mut th = twisting::rolling_part(h.theta, [n.x, n.y, n.z], pc.twists());
             th[0] += w_roll.x * dt;
             th[1] += w_roll.y * dt;
             th[2] += w_roll.z * dt;
@@ -215,7 +215,7 @@ pub fn evaluate(
             tj -= m;
         }
     }
-    if pc.twist {
+    if pc.twists() {
         let (phi, m) = twisting::step(pc, phi, w_rel.dot(&n), overlap, fn_total, dt);
         let rolled = if pc.rolling == RollingModel::Epsd { h.theta } else { [0.0; 3] };
         h.theta = twisting::join(rolled, phi, [n.x, n.y, n.z]);

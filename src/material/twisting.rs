@@ -82,7 +82,7 @@ pub fn join(rolled: [f64; 3], phi: f64, n: [f64; 3]) -> [f64; 3] {
     [rolled[0] + phi * n[0], rolled[1] + phi * n[1], rolled[2] + phi * n[2]]
 }
 
-/// One twisting step of a contact with constants `pc` (`pc.twist` set): `phi` the twist read
+/// One twisting step of a contact with constants `pc` (it twists): `phi` the twist read
 /// from θ before the step (rad), `w_n` the relative spin (ω_i - ω_j)·n (rad/s), `overlap` δ
 /// (m), `fn_n` the normal force (N), `dt` the step (s). Returns the new twist (rad) and the
 /// torque on i about n (N·m); j takes its opposite.

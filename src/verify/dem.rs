@@ -4,7 +4,7 @@
 //! Hertz contact duration of a vertex, incline stick and slide, momentum of a pair, no rocking,
 //! a bed at rest, an elastic hull gas). Tolerances are justified where they are set.
 
-use super::harness::{closed_box, floor, max_drift, particle, scene, with_twisting, Coeffs, SOFT, STEEL};
+use super::harness::{closed_box, floor, max_drift, particle, scene, scene_file, scene_of, Coeffs, SOFT, STEEL};
 use super::hulls::builtin_shape;
 use super::Check;
 use crate::engine::rapier::dem::DemEngine;
@@ -421,9 +421,11 @@ pub fn hull_bed_at_rest_of(seed: u64, twisting: TwistingModel) -> Vec<Check> {
         open_top: true,
     }];
     let coke = builtin_shape("coke-a");
-    let base = scene(SOFT, STEEL, D, c, walls, [0.0, 0.0, -G], TimeStep::RayleighFraction(0.2));
+    let mut file = scene_file(SOFT, STEEL, D, c, walls, [0.0, 0.0, -G], TimeStep::RayleighFraction(0.2));
+    file.twisting_model = twisting;
+    let base = scene_of(file);
     let dt = base.dt_s;
-    let s = on_rapier(with_twisting(base, twisting), Some(coke));
+    let s = on_rapier(base, Some(coke));
     let pitch = 1.05 * 2.0 * 0.77 * D;
     let ps = lattice((l / pitch) as usize, pitch, 4, 0.1 * pitch, 0.0, seed);
     let mut e = dem(&s, &ps);

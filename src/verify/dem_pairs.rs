@@ -5,7 +5,7 @@
 //! its energy, its restitution and the pair's momentum.
 
 use super::dem::{circumradius, dem, momentum, on_rapier, one_contact, run, Contact, D};
-use super::harness::{particle, scene, scene_file, Coeffs, SOFT, STEEL};
+use super::harness::{particle, scene, scene_file, scene_of, Coeffs, SOFT, STEEL};
 use super::hulls::builtin_shape;
 use super::Check;
 use crate::engine::{Engine, Frame};
@@ -98,8 +98,7 @@ fn ball_and_hull(c: Coeffs, hull: Option<Arc<Hull>>, hull_d: f64, dt: TimeStep) 
     let mut placed = f.particles[0].clone();
     placed.class = "hull".into();
     f.particles.push(placed);
-    let mut s = crate::scene::from_file(std::path::Path::new("<verify>"), f)
-        .unwrap_or_else(|e| panic!("verification scene is invalid: {e}"));
+    let mut s = scene_of(f);
     if let Some(h) = hull {
         s.classes[1].shape = ClassShape::Hull(h);
     }

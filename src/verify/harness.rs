@@ -43,14 +43,11 @@ pub fn scene(
     gravity: Vec3,
     dt: TimeStep,
 ) -> Scene {
-    let file = scene_file(grain, wall, diameter_m, c, walls, gravity, dt);
-    scene::from_file(Path::new("<verify>"), file).unwrap_or_else(|e| panic!("verification scene is invalid: {e}"))
+    scene_of(scene_file(grain, wall, diameter_m, c, walls, gravity, dt))
 }
 
-/// `s` again with the twisting model `m`.
-pub fn with_twisting(s: Scene, m: TwistingModel) -> Scene {
-    let mut file = s.file;
-    file.twisting_model = m;
+/// The scene of a verification file (one of [`scene_file`]'s, changed by the case).
+pub fn scene_of(file: SceneFile) -> Scene {
     scene::from_file(Path::new("<verify>"), file).unwrap_or_else(|e| panic!("verification scene is invalid: {e}"))
 }
 

@@ -11,7 +11,7 @@
 
 use super::cases::{mass, rest_overlap};
 use super::dem::{dem, equivalent, on_rapier, run};
-use super::harness::{engine, floor, particle, scene, with_twisting, Coeffs, SOFT, STEEL};
+use super::harness::{engine, floor, particle, scene_file, scene_of, Coeffs, SOFT, STEEL};
 use super::Check;
 use crate::engine::{Engine, Frame, NewParticle};
 use crate::material::twisting::twist_modulus_pa;
@@ -28,8 +28,9 @@ const MU: f64 = 0.5;
 fn twisting_scene(e: f64, rolling: RollingModel) -> Scene {
     let mu_r = if rolling == RollingModel::None { 0.0 } else { 0.1 };
     let c = Coeffs { e, mu: MU, mu_r, rolling };
-    let s = scene(SOFT, STEEL, D, c, vec![floor()], [0.0, 0.0, -G], TimeStep::RayleighFraction(0.1));
-    with_twisting(s, TwistingModel::Patch)
+    let mut f = scene_file(SOFT, STEEL, D, c, vec![floor()], [0.0, 0.0, -G], TimeStep::RayleighFraction(0.1));
+    f.twisting_model = TwistingModel::Patch;
+    scene_of(f)
 }
 
 /// The resting ball spinning at `w0` (rad/s) about the vertical, for steps of `dt` (s). The

@@ -73,7 +73,7 @@ pub struct BallResult {
 /// Whether contacts with these constants may go through [`evaluate_batch`]: the lane kernel
 /// keeps no relative rotation, so neither EPSD rolling nor twisting.
 pub fn in_lanes(pc: &PairConst) -> bool {
-    pc.rolling != RollingModel::Epsd && !pc.twist
+    pc.rolling != RollingModel::Epsd && !pc.twists()
 }
 
 /// Evaluates every contact of `contacts` (each pair's constants [`in_lanes`]) over a step of
