@@ -105,6 +105,8 @@ pub struct CheckReport {
     pub rolling_model: String,
     /// Twisting model in use.
     pub twisting_model: String,
+    /// Bound of hull manifold reuse, or why none applies.
+    pub hull_reuse: String,
     /// Classes.
     pub classes: Vec<ClassReport>,
     /// Particles placed by hand.
@@ -148,6 +150,7 @@ pub fn report(s: &Scene) -> CheckReport {
         contact_model: contact_text(s),
         rolling_model: rolling_text(s),
         twisting_model: twisting_text(s),
+        hull_reuse: reuse_text(s),
         classes: class_reports(s, fill_mass),
         placed_particles: s.file.particles.len(),
         total_particles,
@@ -232,6 +235,21 @@ fn twisting_text(s: &Scene) -> String {
             "Patch: torsion of the Hertz patch, stiffness 16/3 G_t a^3, slip at 3 pi/16 mu Fn a (a = sqrt(R* delta))"
                 .to_string()
         }
+    }
+}
+
+/// How hull manifolds are reused from step to step, or why nothing is.
+fn reuse_text(s: &Scene) -> String {
+    let any_hull = s.classes.iter().any(|c| matches!(c.shape, ClassShape::Hull(_)));
+    let given = if s.file.hull_reuse_gap.is_some() { "" } else { ", the default" };
+    match (s.engine, s.file.contact, any_hull) {
+        (EngineKind::Rapier, ContactModel::Dem, true) => format!(
+            "a hull manifold is kept while that changes no gap by more than {:e} of the smallest diameter (hull_reuse_gap{given})",
+            s.hull_reuse_gap()
+        ),
+        (EngineKind::Rapier, ContactModel::Dem, false) => "none (no hull classes: hull_reuse_gap is not used)".into(),
+        (EngineKind::Rapier, ContactModel::Solver, _) => "Rapier's own (contact: Solver; hull_reuse_gap is not used)".into(),
+        (EngineKind::Sphere, ..) => "none (the sphere engine has no manifolds; hull_reuse_gap is not used)".into(),
     }
 }
 
@@ -336,6 +354,7 @@ pub fn print_text(r: &CheckReport) {
     println!("contact    {}", r.contact_model);
     println!("rolling    {}", r.rolling_model);
     println!("twisting   {}", r.twisting_model);
+    println!("reuse      {}", r.hull_reuse);
     println!(
         "classes    {:<10} {:<10} {:>12} {:<16} {:>9} {:>12} {:>10}",
         "name", "material", "diameter m", "shape", "count", "mass kg", "fraction"

@@ -12,6 +12,14 @@ pub use derive::{EngineKind, StepLimit};
 pub use diagnostics::{Problem, SceneError};
 pub use schema::SceneFile;
 
+/// Default of `hull_reuse_gap`: a reused hull manifold changes no gap the law sees by more
+/// than 1e-4 of the smallest diameter (why this bound: `engine::rapier::dem::dispatcher`).
+pub const DEFAULT_HULL_REUSE_GAP: f64 = 1.0e-4;
+
+/// Largest `hull_reuse_gap` a scene may give: 1e-2 of a diameter is the overlap of a flowing
+/// collision, so a looser bound would let reuse change the overlaps themselves.
+pub const MAX_HULL_REUSE_GAP: f64 = 1.0e-2;
+
 use crate::geometry::Wall;
 use crate::material::{Material, PairLaw};
 use crate::math::V3;
@@ -113,6 +121,12 @@ impl Scene {
     /// Smallest class diameter, m.
     pub fn min_diameter_m(&self) -> f64 {
         self.classes.iter().map(|c| c.diameter_m).fold(f64::INFINITY, f64::min)
+    }
+
+    /// Largest gap error of hull manifold reuse, fraction of the smallest diameter
+    /// (`hull_reuse_gap`, default [`DEFAULT_HULL_REUSE_GAP`]).
+    pub fn hull_reuse_gap(&self) -> f64 {
+        self.file.hull_reuse_gap.unwrap_or(DEFAULT_HULL_REUSE_GAP)
     }
 
     /// Verlet skin of the sphere engine, m (default: half the smallest diameter).

@@ -40,6 +40,11 @@ pub struct SceneFile {
     /// Contact model of the rapier engine (the sphere engine always runs the DEM law).
     #[serde(default)]
     pub contact: ContactModel,
+    /// Largest gap error that reusing a hull contact manifold from step to step may cause, as a
+    /// fraction of the smallest diameter (rapier engine, DEM law; default
+    /// [`crate::scene::DEFAULT_HULL_REUSE_GAP`]; 0 reuses only a pair that has not moved).
+    #[serde(default)]
+    pub hull_reuse_gap: Option<f64>,
     /// Size classes, finest first.
     pub classes: Vec<ClassSpec>,
     /// Total charge mass when classes give mass fractions, kg.

@@ -436,4 +436,21 @@ pub fn check_globals(c: &mut Checker, f: &SceneFile) {
     if let Some(s) = f.neighbor_skin {
         c.positive("neighbor_skin".into(), "neighbour skin", s, "m");
     }
+    if let Some(g) = f.hull_reuse_gap {
+        if !(g.is_finite() && (0.0..=super::MAX_HULL_REUSE_GAP).contains(&g)) {
+            c.err(
+                Problem::new(
+                    "hull_reuse_gap",
+                    format!(
+                        "the gap error of manifold reuse must lie in 0 ..= {:e} of the smallest diameter, got {g}",
+                        super::MAX_HULL_REUSE_GAP
+                    ),
+                )
+                .help(format!(
+                    "give a fraction such as 1e-5 (0 reuses only pairs that did not move), or remove the field for the default {:e}",
+                    super::DEFAULT_HULL_REUSE_GAP
+                )),
+            );
+        }
+    }
 }

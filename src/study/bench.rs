@@ -168,6 +168,7 @@ pub fn bed_scene(name: &str) -> Result<Scene, StudyError> {
         measure: MeasureSpec::default(),
         output: OutputSpec::default(),
         neighbor_skin: Some(1.5e-3),
+        hull_reuse_gap: None,
     };
     let mut scene = scene::from_file(Path::new(name), file)?;
     let coke_a = || crate::scene::ClassShape::Hull(crate::verify::hulls::builtin_shape("coke-a"));

@@ -102,6 +102,7 @@ pub fn scene_file(
         measure: MeasureSpec::default(),
         output: OutputSpec::default(),
         neighbor_skin: None,
+        hull_reuse_gap: None,
     }
 }
 

@@ -10,7 +10,11 @@
 //!   hull generated with coke-a's parameters, the coarser ones its farthest-point subsets, so
 //!   they are the same shape resolved more coarsely), reference 64;
 //! - the contact model: coke-a hulls with Rapier's constraint solver (`contact: Solver`, at its
-//!   own larger step) against the same hulls with the DEM law, the reference.
+//!   own larger step) against the same hulls with the DEM law, the reference;
+//! - manifold reuse: coke-a hulls with the DEM law, every touching pair searched again at every
+//!   step unless it did not move (`hull_reuse_gap: 0`, the reference), against reuse bounded by
+//!   gap errors of 1e-5, 1e-4 (the default) and 1e-3 of the smallest diameter; the reference
+//!   reseeded is this family's own noise floor (hulls scatter otherwise than spheres).
 //!
 //! Errors against the reference: RMS difference of the discharge curves (mean over classes),
 //! the segregation-index difference and the relative mean-discharge-rate difference. The
@@ -34,11 +38,14 @@ use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
 /// The knobs `--only` may sweep (the others are a family's reference and its noise floor).
-pub const SWEEPABLE: [Knob; 5] = [Knob::Dt, Knob::Stiffness, Knob::Engine, Knob::Hull, Knob::Contact];
+pub const SWEEPABLE: [Knob; 6] = [Knob::Dt, Knob::Stiffness, Knob::Engine, Knob::Hull, Knob::Contact, Knob::Reuse];
 /// Time steps of the dt sweep, fractions of T_R (the first is the reference).
 pub const DT_FRACTIONS: [f64; 5] = [0.05, 0.1, 0.2, 0.35, 0.5];
 /// Shear-modulus factors of the stiffness sweep.
 pub const STIFFNESS_FACTORS: [f64; 2] = [0.1, 0.01];
+/// Gap errors of hull manifold reuse, fractions of the smallest diameter (the first is the
+/// reuse family's reference).
+pub const REUSE_GAPS: [f64; 4] = [0.0, 1.0e-5, 1.0e-4, 1.0e-3];
 /// Hull resolutions, vertices (the first is the hull family's reference).
 pub const HULL_VERTICES: [usize; 4] = [64, 32, 16, 8];
 
@@ -52,6 +59,8 @@ pub enum Family {
     Hull,
     /// Contact model: Rapier's solver against the DEM law on coke-a hulls.
     Contact,
+    /// Manifold reuse: looser gap bounds against none on coke-a hulls.
+    Reuse,
 }
 
 /// The knob a variant turns.
@@ -72,6 +81,8 @@ pub enum Knob {
     Hull,
     /// Contact model.
     Contact,
+    /// Gap bound of hull manifold reuse.
+    Reuse,
 }
 
 macro_rules! named {
@@ -89,8 +100,8 @@ macro_rules! named {
         }
     };
 }
-named!(Family { Sphere => "sphere", Hull => "hull", Contact => "contact" });
-named!(Knob { Reference => "reference", Noise => "noise", Dt => "dt", Stiffness => "stiffness", Engine => "engine", Hull => "hull", Contact => "contact" });
+named!(Family { Sphere => "sphere", Hull => "hull", Contact => "contact", Reuse => "reuse" });
+named!(Knob { Reference => "reference", Noise => "noise", Dt => "dt", Stiffness => "stiffness", Engine => "engine", Hull => "hull", Contact => "contact", Reuse => "reuse" });
 
 /// What a variant is, as the sweep manifest keeps it: what its row needs besides its summary.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -267,6 +278,24 @@ pub fn variants(
         solver_base.file.contact = ContactModel::Solver;
         let solver = compare::variant_scene(&solver_base, &hulls, root, mass_scale)?;
         push("coke-a, Rapier solver".into(), Family::Contact, Knob::Contact, solver);
+    }
+    if on(Knob::Reuse) {
+        let hulls = on_rapier("coke-a".into());
+        // The scene at gap bound `g` with the seed `k` past its own.
+        let at = |g: f64, k: u64| {
+            let mut b = base.clone();
+            b.file.hull_reuse_gap = Some(g);
+            b.file.seed = b.file.seed.wrapping_add(k);
+            compare::variant_scene(&b, &hulls, root, mass_scale)
+        };
+        let tight = REUSE_GAPS[0];
+        push(format!("coke-a, reuse gap {tight}"), Family::Reuse, Knob::Reference, at(tight, 0)?);
+        for k in 1..seeds as u64 {
+            push(format!("reuse gap {tight}, seed + {k}"), Family::Reuse, Knob::Noise, at(tight, k)?);
+        }
+        for &g in &REUSE_GAPS[1..] {
+            push(format!("coke-a, reuse gap {g:e}"), Family::Reuse, Knob::Reuse, at(g, 0)?);
+        }
     }
     Ok(out)
 }
@@ -459,6 +488,33 @@ mod tests {
         assert_eq!(p.len(), 3);
         assert!(p.contains(&[0.0, 0.0, 0.0]) && p.contains(&[19.0, 0.0, 0.0]), "{p:?}");
         assert_eq!(farthest_points(&pts, 50).len(), 20);
+    }
+
+    /// `--only reuse` turns the gap bound alone: coke-a hulls on the DEM law at each bound of
+    /// [`REUSE_GAPS`], the tightest first as the reference, and the reference reseeded as the
+    /// family's noise floor; the scenes differ in nothing else.
+    #[test]
+    fn the_reuse_family_turns_the_gap_bound_alone() {
+        let base = crate::scene::load(std::path::Path::new("scenes/pw-hopper-reduced.ron")).unwrap();
+        let dir = std::env::temp_dir().join(format!("hopper-dem-tradeoff-reuse-{}", std::process::id()));
+        let vs = variants(&base, &dir, 0.05, &[Knob::Reuse], 2).unwrap();
+        let reuse: Vec<&Knobbed> = vs.iter().filter(|v| v.meta.family == Family::Reuse).collect();
+        let knobs: Vec<Knob> = reuse.iter().map(|v| v.meta.knob).collect();
+        assert_eq!(knobs, [Knob::Reference, Knob::Noise, Knob::Reuse, Knob::Reuse, Knob::Reuse]);
+        let gaps: Vec<Option<f64>> = reuse.iter().map(|v| v.scene.file.hull_reuse_gap).collect();
+        assert_eq!(gaps, [Some(0.0), Some(0.0), Some(1.0e-5), Some(1.0e-4), Some(1.0e-3)]);
+        let seed = base.file.seed;
+        let seeds: Vec<u64> = reuse.iter().map(|v| v.scene.file.seed).collect();
+        assert_eq!(seeds, [seed, seed + 1, seed, seed, seed]);
+        for v in &reuse {
+            assert_eq!(v.scene.engine, crate::scene::EngineKind::Rapier, "{}", v.meta.label);
+            assert_eq!(v.scene.file.contact, ContactModel::Dem, "{}", v.meta.label);
+            assert!(v.scene.classes.iter().all(|c| matches!(c.shape, crate::scene::ClassShape::Hull(_))));
+            let mut same = v.scene.file.clone();
+            (same.hull_reuse_gap, same.seed) = (reuse[0].scene.file.hull_reuse_gap, seed);
+            assert_eq!(same, reuse[0].scene.file, "{} differs in more than its bound", v.meta.label);
+        }
+        let _ = std::fs::remove_dir_all(dir);
     }
 
     #[test]

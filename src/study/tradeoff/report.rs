@@ -101,7 +101,7 @@ pub fn write_picture(dir: &Path, rows: &[TradeRow]) -> Result<(), StudyError> {
             band: None,
         })
         .collect();
-    for fam in [Family::Sphere, Family::Hull, Family::Contact] {
+    for fam in [Family::Sphere, Family::Hull, Family::Contact, Family::Reuse] {
         let mut front: Vec<(f64, f64)> = ok
             .iter()
             .filter(|r| r.pareto && r.family == fam)
@@ -119,13 +119,13 @@ pub fn write_picture(dir: &Path, rows: &[TradeRow]) -> Result<(), StudyError> {
             });
         }
     }
-    // The noise floor as a level (the mean over the reseeded references): errors near it are
-    // chance.
-    let floor: Vec<f64> = noise.iter().filter_map(|r| r.discharge_rms).collect();
+    // The spheres' noise floor as a level (the mean over their reseeded references): errors near
+    // it are chance. The reuse family's reseeds, hulls, stay in their own rows.
+    let floor: Vec<f64> = noise.iter().filter(|r| r.family == Family::Sphere).filter_map(|r| r.discharge_rms).collect();
     if x1 > x0 && !floor.is_empty() {
         let e = floor.iter().sum::<f64>() / floor.len() as f64;
         series.push(Series {
-            label: format!("noise floor ({} reseeds)", floor.len()),
+            label: format!("noise floor (spheres, {} reseeds)", floor.len()),
             x: vec![x0, x1],
             y: vec![e, e],
             dashed: true,

@@ -6,20 +6,29 @@
 //! slid less than 1e-3 length units and the normal turned less than 1°. Those bounds assume a
 //! solver that corrects a missed point in the next step; under an explicit force law a point
 //! that should have appeared is a force that jumps when it does. Reuse here is bounded so that
-//! no gap the law sees is off by more than [`GAP_ERROR`] of a length unit (detection runs at
-//! one unit per smallest diameter, [`super::DemEngine::scale`]):
+//! no gap the law sees is off by more than a gap error g of a length unit (detection runs at
+//! one unit per smallest diameter, [`super::DemEngine::scale`]), the scene's `hull_reuse_gap`:
 //! - The gaps of a kept point are recomputed by the law from the current poses along the
 //!   current face normal ([`super::manifolds`]). A vertex's gap to a face plane is then exact
 //!   however far the point slid, since any point of the plane gives the same distance; an edge
 //!   crossing's gap is off by its slide times the angle between the faces, below the slide.
-//! - The slide of every point is held below [`GAP_ERROR`], so the points that clipping would add
+//! - The slide of every point is held below g, so the points that clipping would add
 //!   or drop (a vertex crossing the other face's outline, an edge crossing moving along its edge)
 //!   are at most that far from where they would appear.
-//! - The normal may tilt by at most [`GAP_ERROR`] / (twice the largest bounding radius of a
+//! - The normal may tilt by at most g / (twice the largest bounding radius of a
 //!   hull): a tilt turns one body's vertices relative to the other's about the contact, and a
 //!   vertex outside the manifold that becomes the deepest point comes down by at most its lever
 //!   (below a diameter) times the tilt.
 //! - A point that changes between touching and apart rebuilds the manifold (parry's own rule).
+//!
+//! Why the default g is 1e-4 ([`crate::scene::DEFAULT_HULL_REUSE_GAP`]): only a kept edge
+//! crossing or a point not yet added can carry the error (a vertex's gap to a face is exact
+//! however far it slid), and a point below the deepest adds almost nothing to the P-norm δ
+//! ([`crate::material::manifold`]), so δ is off by at most g and mostly by far less. That is of
+//! the order of the law's own jump where a manifold's points change (2.2% of δ, 2e-4 D at a
+//! flowing collision's overlap of 1e-2 D). A bed at rest, where nothing slides or tilts, is
+//! reused exactly whatever the bound; g = 0 reuses only such pairs. `hopper-dem tradeoff
+//! --only reuse` measures what looser and tighter bounds cost and change.
 //!
 //! A pair of polyhedra whose manifold came out empty (farther apart than the prediction
 //! distance, though their bounding volumes overlap: half the candidate pairs of a bed) keeps
@@ -49,16 +58,11 @@ use serde::{Deserialize, Serialize};
 
 use super::search;
 
-/// Largest gap error that manifold reuse may cause, detection units: 1e-4 of the smallest
-/// diameter. Only a kept edge crossing or a point not yet added can carry it (a vertex's gap
-/// to a face is exact however far it slid), and a point below the deepest adds almost nothing
-/// to the P-norm δ ([`crate::material::manifold`]), so δ is off by at most this and mostly by
-/// far less. That is of the order of the law's own jump where a manifold's points change
-/// (2.2% of δ, 2e-4 D at a flowing collision's overlap of 1e-2 D). A bed at rest, where nothing
-/// slides or tilts, is reused exactly whatever the bound.
-pub const GAP_ERROR: f64 = 1.0e-4;
+/// How much closer than touching a pair recorded apart with points must stay to be skipped,
+/// detection units: far above GJK's tolerance, far below any overlap the law acts on.
+const APART_MARGIN: f64 = 1.0e-4;
 
-/// Parry's default dispatcher with manifold reuse bounded by [`GAP_ERROR`].
+/// Parry's default dispatcher with manifold reuse bounded by a gap error.
 #[derive(Debug, Clone, Copy)]
 pub struct CoherentManifolds {
     /// Cosine of the largest tilt of the normal over which a manifold is reused.
@@ -80,10 +84,11 @@ pub fn reach(g: &dyn Shape) -> Real {
 }
 
 impl CoherentManifolds {
-    /// The dispatcher for hulls of at most `max_radius` (bounding radius, detection units).
-    pub fn new(max_radius: Real) -> CoherentManifolds {
-        let tilt = GAP_ERROR / (2.0 * max_radius.max(GAP_ERROR));
-        CoherentManifolds { cos_tilt: tilt.cos(), slide_sq: GAP_ERROR * GAP_ERROR, near: false, reach2: None }
+    /// The dispatcher for hulls of at most `max_radius` (bounding radius, detection units) whose
+    /// reused manifolds change no gap by more than `gap_error` (detection units, >= 0).
+    pub fn new(max_radius: Real, gap_error: Real) -> CoherentManifolds {
+        let tilt = gap_error / (2.0 * max_radius.max(gap_error));
+        CoherentManifolds { cos_tilt: tilt.cos(), slide_sq: gap_error * gap_error, near: false, reach2: None }
     }
 
     /// The same dispatcher recording apart manifolds with points none of which touches, not
@@ -190,7 +195,7 @@ fn still_apart<C>(m: &ContactManifold<Apart, C>, pos12: &Pose, prediction: Real)
     // Without points: nothing may have come within the prediction distance (the empty manifold
     // is what a search would give). With points: nothing may touch (their gaps stay positive,
     // as a search's would), GJK's tolerance well inside the margin.
-    let margin = if m.points.is_empty() { prediction * (1.0 + 1.0e-9) } else { GAP_ERROR };
+    let margin = if m.points.is_empty() { prediction * (1.0 + 1.0e-9) } else { APART_MARGIN };
     d - moved > margin
 }
 
@@ -374,7 +379,7 @@ mod tests {
     fn a_pair_recorded_apart_is_searched_again_before_it_can_touch() {
         let (mut skipped, mut touching) = (0, 0);
         let has = |v: &Vec<M>| v.iter().any(|m| !m.points.is_empty());
-        approach(CoherentManifolds::new(1.0), |k, ms, fresh, kept| {
+        approach(CoherentManifolds::new(1.0, 1.0e-4), |k, ms, fresh, kept| {
             assert_eq!(has(ms), has(fresh), "step {k}");
             touching += has(ms) as u32;
             skipped += (kept && !has(ms)) as u32;
@@ -403,9 +408,47 @@ mod tests {
             assert!(touching > 100, "only {touching} steps touching");
             near_skipped
         }
-        let n = near_skips(CoherentManifolds::new(1.0).recording_near());
+        let n = near_skips(CoherentManifolds::new(1.0, 1.0e-4).recording_near());
         assert!(n > 10, "only {n} steps near but apart skipped");
-        assert_eq!(near_skips(CoherentManifolds::new(1.0)), 0);
+        assert_eq!(near_skips(CoherentManifolds::new(1.0, 1.0e-4)), 0);
+    }
+
+    /// Two cubes touching face to face, the second sliding by 2e-6 units a step: the bound 1e-4
+    /// keeps the manifold's points for 50 steps at a time (a slide of 1e-4), the bound 0 searches
+    /// at every step, and either way the gaps are those of parry's own manifold of the pose
+    /// (a face on a face: every point a vertex, exact however far it slid).
+    #[test]
+    fn the_gap_bound_sets_how_long_a_sliding_manifold_is_kept() {
+        fn kept_steps(gap: Real) -> usize {
+            let (a, b) = (cube(), cube());
+            let d = CoherentManifolds::new(1.0, gap);
+            let (mut ms, mut ws): (Vec<M>, _) = (vec![], None);
+            let mut kept = 0;
+            let mut last: Option<Vec<Vector>> = None;
+            for k in 0..200 {
+                let pos12 = Pose::from_parts(Vector::new(0.99, 0.1 + 2.0e-6 * k as Real, 0.05), DQuat::IDENTITY);
+                d.contact_manifolds(&pos12, &a, &b, 0.1, &mut ms, &mut ws).expect("convex pair");
+                let mut fresh: Vec<M> = vec![];
+                DefaultQueryDispatcher.contact_manifolds(&pos12, &a, &b, 0.1, &mut fresh, &mut None).unwrap();
+                let deepest = |v: &Vec<M>| v[0].points.iter().map(|p| p.dist).fold(Real::INFINITY, Real::min);
+                assert!(
+                    (deepest(&ms) - deepest(&fresh)).abs() < 1e-12,
+                    "step {k}: {} vs {}",
+                    deepest(&ms),
+                    deepest(&fresh)
+                );
+                let points: Vec<Vector> = ms[0].points.iter().map(|p| p.local_p2).collect();
+                kept += (last.as_ref() == Some(&points)) as usize;
+                last = Some(points);
+            }
+            kept
+        }
+        assert_eq!(kept_steps(0.0), 0);
+        // Of the 199 steps after the first, all but one in 51 are kept: a manifold lasts while it
+        // slid at most 1e-4, 50 slides of 2e-6 (196 at this build; the 50th is at the bound to
+        // round-off, so 195 or 197 would be as right).
+        let k = kept_steps(1.0e-4);
+        assert!((194..=197).contains(&k), "{k} steps kept");
     }
 
     /// A pair recorded apart and searched again while still apart is recorded again in the box
@@ -413,7 +456,7 @@ mod tests {
     /// at the pose it holds, and its reach the shape's.
     #[test]
     fn a_pair_recorded_again_keeps_its_record_box() {
-        let d = CoherentManifolds::new(1.0).recording_near();
+        let d = CoherentManifolds::new(1.0, 1.0e-4).recording_near();
         let c = cube();
         let (mut again, mut last): (u32, Option<*const Separation>) = (0, None);
         approach(d, |k, ms, _, kept| {

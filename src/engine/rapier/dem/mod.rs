@@ -10,7 +10,8 @@
 //!   each build of the lists every hull takes the pieces it may reach, and the wall pair table
 //!   ([`wall_pairs`]) gets their parry manifolds from the hulls' poses as well. Every point's
 //!   gap is measured from the current poses, never a step stale; a manifold's points are kept
-//!   from step to step only while that changes no gap by more than [`dispatcher::GAP_ERROR`];
+//!   from step to step only while that changes no gap by more than the scene's `hull_reuse_gap`
+//!   ([`dispatcher`]);
 //!   two polyhedra are searched by parry's own steps run in [`search`], which allocate less.
 //!   Pairs recorded apart are not searched again until their relative motion could have closed
 //!   the gap ([`dispatcher`]). No Rapier pipeline runs: no broad phase, narrow phase, solver or
@@ -261,7 +262,8 @@ impl DemEngine {
         }
         let g = scene.file.gravity;
         let max_radius = classes.iter().map(|c| c.shape.compute_local_bounding_sphere().radius).fold(0.0, f64::max);
-        let dispatch = dispatcher::CoherentManifolds::new(max_radius);
+        // Detection runs at one unit per smallest diameter, so the fraction is in units.
+        let dispatch = dispatcher::CoherentManifolds::new(max_radius, scene.hull_reuse_gap());
         let mut engine = DemEngine {
             n_class: classes.len(),
             class_radius_m: classes.iter().map(|c| c.radius_m).collect(),
