@@ -125,6 +125,8 @@ pub struct ManifoldOut {
     pub tj: V3,
     /// Total normal force, N.
     pub normal_n: f64,
+    /// Elastic energy stored, J: U = 8/15 E* √R* δ^{5/2} at the manifold's δ.
+    pub elastic_j: f64,
 }
 
 /// Evaluates one manifold (`points` non-empty, unit normal `n` from i to j), updating its
@@ -222,7 +224,8 @@ pub fn evaluate(
         ti += n * m;
         tj -= n * m;
     }
-    ManifoldOut { f, ti, tj, normal_n: fn_total }
+    // 8/15 E* √R* = 2/5 k_n, the potential of F_H = k_n δ^{3/2}.
+    ManifoldOut { f, ti, tj, normal_n: fn_total, elastic_j: 0.4 * pc.kn * overlap * overlap * s }
 }
 
 #[cfg(test)]
@@ -339,6 +342,12 @@ mod tests {
         let fz = -(energy(hz, 0.0) - energy(-hz, 0.0)) / (2.0 * hz);
         let tx = -(energy(0.0, ha) - energy(0.0, -ha)) / (2.0 * ha);
         assert!((m.f.z - fz).abs() < 1e-6 * fz.abs(), "force {} vs {fz}", m.f.z);
+        assert!(
+            (m.elastic_j - energy(0.0, 0.0)).abs() < 1e-12 * m.elastic_j,
+            "U {} vs {}",
+            m.elastic_j,
+            energy(0.0, 0.0)
+        );
         assert!((m.ti.x - tx).abs() < 1e-6 * m.f.z * 3e-3, "torque {} vs {tx}", m.ti.x);
     }
 

@@ -488,15 +488,7 @@ pub fn hull_gases_of(seeds: &[u64]) -> Vec<Check> {
 /// after 0.5 s, at the end of an elastic gas of coke-a hulls in a closed box, orientations from
 /// `seed`.
 fn hull_gas(seed: u64) -> (usize, f64, f64) {
-    let l = 0.06;
-    let walls = vec![closed_box(l)];
-    let coke = builtin_shape("coke-a");
-    let base = scene(SOFT, STEEL, D, Coeffs::ELASTIC, walls, [0.0; 3], TimeStep::RayleighFraction(0.05));
-    let dt = base.dt_s;
-    let s = on_rapier(base, Some(coke));
-    let pitch = l / 3.0;
-    let ps = lattice(3, pitch, 3, 0.0, 1.0, seed);
-    let mut e = dem(&s, &ps);
+    let (mut e, dt) = hull_gas_engine(seed);
     let mut f0 = Frame::default();
     e.frame(&mut f0);
     let e0 = f0.kinetic_energy_j();
@@ -507,7 +499,20 @@ fn hull_gas(seed: u64) -> (usize, f64, f64) {
             end = Some(f.kinetic_energy_j());
         }
     });
-    (ps.len(), e0, end.expect("a step without contact after 0.5 s"))
+    (f0.len(), e0, end.expect("a step without contact after 0.5 s"))
+}
+
+/// The elastic gas of [`hull_gases`] at its start, orientations from `seed`: 27 coke-a hulls at
+/// 1 m/s in a closed 6 cm box, none touching, no gravity; and its step, s (0.05 T_R).
+pub fn hull_gas_engine(seed: u64) -> (DemEngine, f64) {
+    let l = 0.06;
+    let walls = vec![closed_box(l)];
+    let coke = builtin_shape("coke-a");
+    let base = scene(SOFT, STEEL, D, Coeffs::ELASTIC, walls, [0.0; 3], TimeStep::RayleighFraction(0.05));
+    let dt = base.dt_s;
+    let s = on_rapier(base, Some(coke));
+    let ps = lattice(3, l / 3.0, 3, 0.0, 1.0, seed);
+    (dem(&s, &ps), dt)
 }
 
 /// How an isolated contact of a verification run ended.

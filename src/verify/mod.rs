@@ -9,6 +9,7 @@ pub mod dem;
 pub mod dem_pairs;
 pub mod harness;
 pub mod hulls;
+pub mod ledger;
 pub mod twisting;
 
 use rayon::prelude::*;

@@ -197,6 +197,46 @@ fn rapier_dem_law_elastic_hull_gas_keeps_its_energy_over_forty_seeds() {
     }
 }
 
+/// The energy ledger of the elastic hull gas books every contact: over 0.1 s of gas seed 1
+/// (hull pairs and hulls on the box's walls both touching), the contacts' work in the half
+/// kicks is the change of kinetic energy to 1e-7 of the gas's energy, and the parts add up to
+/// the total. What is left unbooked is the orientation drift at fixed L, which changes
+/// ½ L·I⁻¹L by the rotation rule's third-order error: measured -4.3e-9 at this step, 1.7e-9
+/// and 1.4e-10 at a half and a quarter of it. A force applied outside the kicks, or a contact
+/// the ledger missed, would show at the contacts' own size (their parts are 1e-4 to 3e-3).
+#[test]
+fn the_energy_ledger_books_every_contact_of_the_hull_gas() {
+    let (mut e, dt) = verify::dem::hull_gas_engine(1);
+    let s = verify::ledger::split(&mut e, dt, (0.1 / dt) as u64);
+    assert!(s.unbooked.abs() < 1e-7, "{s:?}");
+    assert!(s.pair_change != 0.0 && s.pair_smooth != 0.0 && s.wall_smooth != 0.0, "no contacts booked: {s:?}");
+    let parts = s.pair_change + s.pair_smooth + s.wall_change + s.wall_smooth + s.unbooked;
+    assert!((parts - s.total).abs() < 1e-12, "{parts} against {}", s.total);
+}
+
+/// The split of `docs/polyhedral-law-energy.md` ("The gas's error contact by contact"): the
+/// elastic hull gas's energy change after 0.5 s for seeds 1 to 25, split by contact, printed;
+/// each ledger closes as in the test above.
+#[test]
+#[ignore = "a measurement for the docs: 25 gases, about 6 minutes on 2 cores"]
+fn the_elastic_hull_gas_energy_split_by_contact() {
+    use rayon::prelude::*;
+    let splits: Vec<(u64, verify::ledger::Split)> = (1..=25u64)
+        .into_par_iter()
+        .map(|seed| {
+            let (mut e, dt) = verify::dem::hull_gas_engine(seed);
+            (seed, verify::ledger::split(&mut e, dt, (0.5 / dt) as u64))
+        })
+        .collect();
+    println!("seed  total%  pair-change%  pair-smooth%  wall-change%  wall-smooth%  unbooked");
+    for (seed, s) in &splits {
+        let p = |x: f64| format!("{:+.3}", 100.0 * x);
+        let row = [p(s.total), p(s.pair_change), p(s.pair_smooth), p(s.wall_change), p(s.wall_smooth)];
+        println!("{seed:>4}  {}  {:.1e}", row.join("  "), s.unbooked);
+        assert!(s.unbooked.abs() < 1e-7, "seed {seed}: {s:?}");
+    }
+}
+
 #[test]
 fn rapier_dem_law_elastic_hull_impacts_keep_their_energy() {
     assert_group("dem-impacts");

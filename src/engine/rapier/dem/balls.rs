@@ -23,6 +23,7 @@
 //! ([`crate::engine::sphere::batch`]), as on the sphere engine; under EPSD rolling, whose
 //! rolling spring the lane kernel lacks, through the scalar kernel. Both give the same bits.
 
+use super::ledger::Partner;
 use super::{DClass, DemEngine, PairKey, Parts};
 use crate::engine::sphere::batch::{evaluate_batch, in_lanes, BallContact, BallResult, Balls};
 use crate::engine::sphere::neighbors::{block_starts, split_at_ends, PairLists};
@@ -383,7 +384,9 @@ impl DemEngine {
         let mut hist = History { theta: *springs.theta, ..Default::default() };
         (hist.features[0], hist.xi[0]) = (BALL_POINT, *springs.xi);
         let point = Point { at, overlap_m, features: BALL_POINT };
-        let out = manifold::evaluate(pc, n, &[point], &self.motion(h), &self.motion(b), &mut hist, dt);
+        let (mh, mb) = (self.motion(h), self.motion(b));
+        let out = manifold::evaluate(pc, n, &[point], &mh, &mb, &mut hist, dt);
+        self.ledger.note(p.id[h].0, Partner::Particle(p.id[b].0), &out, &[point], n, &mh, &mb);
         (*springs.xi, *springs.theta) = (hist.xi[0], hist.theta);
         let c = ContactOut { f: out.f, ti: out.ti, tj: out.tj };
         Some((c, overlap_m / (2.0 * ch.radius_m.min(rb))))

@@ -3,6 +3,7 @@
 //! table), the closing half kick and the stability checks.
 
 use super::balls::{BallHit, BallsView};
+use super::ledger::Partner;
 use super::wall_pairs::Reaching;
 use super::{DemEngine, Histories, PairKey};
 use crate::engine::motion::{angular_velocity, drift_rotation, integrate_orientation, inverse_inertia};
@@ -382,7 +383,9 @@ impl DemEngine {
             let key = (self.p.id[k].0, wall_key(m.wall, m.piece));
             let mut hist = last.get(&key).copied().unwrap_or_default();
             let points: Vec<Point> = m.points.iter().map(|(_, p)| *p).collect();
-            let out = manifold::evaluate(pc, m.n, &points, &self.motion(k), &Motion::WALL, &mut hist, dt);
+            let mk = self.motion(k);
+            let out = manifold::evaluate(pc, m.n, &points, &mk, &Motion::WALL, &mut hist, dt);
+            self.ledger.note(self.p.id[k].0, Partner::Wall(key.1), &out, &points, m.n, &mk, &Motion::WALL);
             self.p.f[k] += out.f;
             self.p.t[k] += out.ti;
             self.wall_force[m.wall] -= out.f;

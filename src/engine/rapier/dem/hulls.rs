@@ -23,6 +23,7 @@
 
 use super::dispatcher::{Apart, CoherentManifolds, Separation};
 use super::forces::{Contribution, Scratch};
+use super::ledger::Partner;
 use super::manifolds::{penetrating_points, to_v3, Body};
 use super::{pose, DemEngine, PairKey};
 use crate::material::contact::ContactOut;
@@ -277,7 +278,9 @@ impl DemEngine {
         // The law updates the history in its box (a new contact's starts empty).
         let hist = hp.history.get_or_insert_with(Box::default);
         let deepest = points.iter().map(|p| p.overlap_m).fold(0.0, f64::max);
-        let out = manifold::evaluate(pc, to_v3(n), points, &self.motion(i), &self.motion(j), hist, dt);
+        let (mi, mj) = (self.motion(i), self.motion(j));
+        let out = manifold::evaluate(pc, to_v3(n), points, &mi, &mj, hist, dt);
+        self.ledger.note(p.id[i].0, Partner::Particle(p.id[j].0), &out, points, to_v3(n), &mi, &mj);
         let c = ContactOut { f: out.f, ti: out.ti, tj: out.tj };
         let ratio = deepest / (2.0 * ci.radius_m.min(cj.radius_m));
         Contribution::Pair { i, j, c, ratio }

@@ -49,6 +49,7 @@ mod balls;
 mod dispatcher;
 mod forces;
 mod hulls;
+pub mod ledger;
 mod manifolds;
 mod search;
 mod state;
@@ -175,6 +176,8 @@ pub struct DemEngine {
     next_id: u64,
     max_dt_s: f64,
     wall_force: Vec<V3>,
+    /// The manifolds of the last step, while asked for ([`DemEngine::keep_ledger`]).
+    ledger: ledger::Ledger,
 }
 
 fn gv(v: &V3) -> DVec3 {
@@ -292,6 +295,7 @@ impl DemEngine {
             next_id: 0,
             max_dt_s: scene.limit.max_dt_s,
             wall_force: vec![V3::zeros(); scene.file.walls.len()],
+            ledger: ledger::Ledger::default(),
         };
         engine.add_walls(scene)?;
         Ok(engine)
@@ -323,6 +327,16 @@ impl DemEngine {
         }
         self.pieces = wall_pairs::Pieces::new(pieces);
         Ok(())
+    }
+
+    /// Records every manifold the polyhedral law evaluates from now on (`on`), or stops.
+    pub fn keep_ledger(&mut self, on: bool) {
+        self.ledger.on = on;
+    }
+
+    /// The manifolds recorded since the last call, by (particle id, partner).
+    pub fn take_ledger(&self) -> Vec<ledger::ContactRecord> {
+        self.ledger.take()
     }
 
     /// Contacts with springs held: particle pairs and hulls on wall pieces (balls on walls keep
