@@ -58,8 +58,8 @@ use serde::{Deserialize, Serialize};
 
 use super::search;
 
-/// How much closer than touching a pair recorded apart with points must stay to be skipped,
-/// detection units: far above GJK's tolerance, far below any overlap the law acts on.
+/// The gap (detection units) a pair recorded apart with points must keep from touching to be
+/// skipped: far above GJK's tolerance, far below any overlap the law acts on.
 const APART_MARGIN: f64 = 1.0e-4;
 
 /// Parry's default dispatcher with manifold reuse bounded by a gap error.
@@ -415,8 +415,8 @@ mod tests {
 
     /// Two cubes touching face to face, the second sliding by 2e-6 units a step: the bound 1e-4
     /// keeps the manifold's points for 50 steps at a time (a slide of 1e-4), the bound 0 searches
-    /// at every step, and either way the gaps are those of parry's own manifold of the pose
-    /// (a face on a face: every point a vertex, exact however far it slid).
+    /// at every step, and either way the deepest gap is that of parry's own manifold of the pose
+    /// (parallel faces: every point's gap is their distance, however far it slid).
     #[test]
     fn the_gap_bound_sets_how_long_a_sliding_manifold_is_kept() {
         fn kept_steps(gap: Real) -> usize {
