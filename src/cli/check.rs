@@ -238,11 +238,15 @@ fn twisting_text(s: &Scene) -> String {
     }
 }
 
+/// Whether any class of the scene is a hull.
+fn any_hull(s: &Scene) -> bool {
+    s.classes.iter().any(|c| matches!(c.shape, ClassShape::Hull(_)))
+}
+
 /// How hull manifolds are reused from step to step, or why nothing is.
 fn reuse_text(s: &Scene) -> String {
-    let any_hull = s.classes.iter().any(|c| matches!(c.shape, ClassShape::Hull(_)));
     let given = if s.file.hull_reuse_gap.is_some() { "" } else { ", the default" };
-    match (s.engine, s.file.contact, any_hull) {
+    match (s.engine, s.file.contact, any_hull(s)) {
         (EngineKind::Rapier, ContactModel::Dem, true) => format!(
             "a hull manifold is kept while that changes no gap by more than {:e} of the smallest diameter (hull_reuse_gap{given})",
             s.hull_reuse_gap()
@@ -256,12 +260,11 @@ fn reuse_text(s: &Scene) -> String {
 /// The contact law the scene's engine runs, in words.
 fn contact_text(s: &Scene) -> String {
     let law = "Hertz normal with restitution-calibrated damping (no tension), Mindlin tangential spring with history and Coulomb cap";
-    let any_hull = s.classes.iter().any(|c| matches!(c.shape, ClassShape::Hull(_)));
     match (s.engine, s.file.contact) {
         (EngineKind::Sphere, _) => format!("{law} (the sphere engine's only law)"),
         (EngineKind::Rapier, ContactModel::Dem) => format!(
             "DEM law (`contact: Dem`, the default): {law}, the sphere engine's; ball pairs and balls on walls from the centres and the analytic walls{}; explicit, so dt is bound by the Rayleigh step as well as by the travel limit",
-            if any_hull {
+            if any_hull(s) {
                 format!(
                     ", balls on hulls at the hull's surface point nearest the centre, hull pairs and hulls on walls on Rapier's broad phase and parry's contact manifolds (the sphere law's energy at the {}-norm of the points' overlaps, the force its gradient)",
                     hopper_dem::material::manifold::NORM_EXPONENT
