@@ -1,7 +1,7 @@
 //! `hopper-dem check SCENE`: what will run, with the derived figures, as text or JSON.
 
 use hopper_dem::material::normal::linear_beta;
-use hopper_dem::scene::schema::{ContactModel, FillSource, RollingModel, StageSpec, TwistingModel};
+use hopper_dem::scene::schema::{ContactModel, FillSource, HullOverlap, RollingModel, StageSpec, TwistingModel};
 use hopper_dem::scene::{ClassShape, EngineKind, Problem, Scene, StepLimit};
 use serde::Serialize;
 use std::path::PathBuf;
@@ -265,9 +265,13 @@ fn contact_text(s: &Scene) -> String {
         (EngineKind::Rapier, ContactModel::Dem) => format!(
             "DEM law (`contact: Dem`, the default): {law}, the sphere engine's; ball pairs and balls on walls from the centres and the analytic walls{}; explicit, so dt is bound by the Rayleigh step as well as by the travel limit",
             if any_hull(s) {
+                let norm = hopper_dem::material::manifold::NORM_EXPONENT;
+                let pairs = match s.file.hull_overlap {
+                    HullOverlap::Depth => format!("hull pairs on their penetration depth (`hull_overlap: Depth`: the least overlap over their separating axes from the current poses, the {norm}-norm of a face axis's vertex depths)"),
+                    HullOverlap::Manifold => "hull pairs on parry's contact manifolds (`hull_overlap: Manifold`, the default: the clipped points' gaps along parry's normal)".into(),
+                };
                 format!(
-                    ", balls on hulls at the hull's surface point nearest the centre, hull pairs and hulls on walls on Rapier's broad phase and parry's contact manifolds (the sphere law's energy at the {}-norm of the points' overlaps, the force its gradient)",
-                    hopper_dem::material::manifold::NORM_EXPONENT
+                    ", balls on hulls at the hull's surface point nearest the centre, {pairs}, hulls on walls on parry's contact manifolds; the sphere law's energy at the {norm}-norm of the points' overlaps, the force its gradient"
                 )
             } else {
                 String::new()

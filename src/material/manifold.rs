@@ -4,7 +4,12 @@
 //!
 //! # The normal law for polyhedra
 //! A manifold has one normal `n` (from body i towards body j) and points k with overlaps
-//! δ_k > 0, measured from the bodies' current poses. The pair's constants are those of two
+//! δ_k > 0, measured from the bodies' current poses: parry's clipped manifold's (hulls on
+//! walls, and hull pairs with `hull_overlap: Manifold`, the default), or for two hulls with
+//! `hull_overlap: Depth` the penetration depth's: `n` is the pair's separating axis of least
+//! overlap, and the points the other hull's vertices below that face's plane, or for an axis of
+//! two edges their closest points (twice, as a face counts an edge lying on it). The
+//! pair's constants are those of two
 //! spheres of the bodies' equivalent-volume radii: R* = R_i R_j / (R_i + R_j), m* = m_i m_j /
 //! (m_i + m_j) ([`super::contact::PairConst`]).
 //! - The overlaps combine into one, their P-norm δ = (Σ δ_k^P)^{1/P} with P =

@@ -45,6 +45,9 @@ pub struct SceneFile {
     /// [`crate::scene::DEFAULT_HULL_REUSE_GAP`]; 0 reuses only a pair that has not moved).
     #[serde(default)]
     pub hull_reuse_gap: Option<f64>,
+    /// How the DEM law measures two hulls' overlap (rapier engine; default parry's manifold).
+    #[serde(default)]
+    pub hull_overlap: HullOverlap,
     /// Size classes, finest first.
     pub classes: Vec<ClassSpec>,
     /// Total charge mass when classes give mass fractions, kg.
@@ -95,6 +98,20 @@ pub enum ContactModel {
     /// fast, approximate variant (no Hertzian stiffness or contact duration, no tangential
     /// history), stable at steps set by the particles' travel alone.
     Solver,
+}
+
+/// How the rapier engine's DEM law measures the overlap of two hulls and places its points.
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq, Eq, Default)]
+pub enum HullOverlap {
+    /// Parry's contact manifold: the points it clips, their gaps along its normal (snapped to a
+    /// face normal within 1 degree) from the current poses; δ jumps where parry's normal turns.
+    #[default]
+    Manifold,
+    /// The penetration depth: the least overlap over the pair's separating axes (faces of
+    /// either hull, pairs of edges), from the current poses; its points are the vertices below
+    /// that face, or the edges' closest points. Continuous where the axis changes; every axis
+    /// is tried at every step, so it costs more.
+    Depth,
 }
 
 /// Engine selection.

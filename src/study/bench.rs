@@ -169,6 +169,7 @@ pub fn bed_scene(name: &str) -> Result<Scene, StudyError> {
         output: OutputSpec::default(),
         neighbor_skin: Some(1.5e-3),
         hull_reuse_gap: None,
+        hull_overlap: Default::default(),
     };
     let mut scene = scene::from_file(Path::new(name), file)?;
     let coke_a = || crate::scene::ClassShape::Hull(crate::verify::hulls::builtin_shape("coke-a"));

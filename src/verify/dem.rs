@@ -13,7 +13,7 @@ use crate::engine::{Engine, Frame, NewParticle, StepStats};
 use crate::material::mixing::effective_youngs_modulus;
 use crate::material::normal::hertz_contact_duration_s;
 use crate::material::Material;
-use crate::scene::schema::{EngineChoice, MaterialSpec, RollingModel, TimeStep, TwistingModel, WallSpec};
+use crate::scene::schema::{EngineChoice, HullOverlap, MaterialSpec, RollingModel, TimeStep, TwistingModel, WallSpec};
 use crate::scene::{ClassShape, EngineKind, Scene};
 use crate::shape::Hull;
 use std::sync::Arc;
@@ -505,10 +505,16 @@ fn hull_gas(seed: u64) -> (usize, f64, f64) {
 /// The elastic gas of [`hull_gases`] at its start, orientations from `seed`: 27 coke-a hulls at
 /// 1 m/s in a closed 6 cm box, none touching, no gravity; and its step, s (0.05 T_R).
 pub fn hull_gas_engine(seed: u64) -> (DemEngine, f64) {
+    hull_gas_engine_of(seed, HullOverlap::Manifold)
+}
+
+/// [`hull_gas_engine`] with the hull pairs' overlap `overlap`.
+pub fn hull_gas_engine_of(seed: u64, overlap: HullOverlap) -> (DemEngine, f64) {
     let l = 0.06;
     let walls = vec![closed_box(l)];
     let coke = builtin_shape("coke-a");
-    let base = scene(SOFT, STEEL, D, Coeffs::ELASTIC, walls, [0.0; 3], TimeStep::RayleighFraction(0.05));
+    let mut base = scene(SOFT, STEEL, D, Coeffs::ELASTIC, walls, [0.0; 3], TimeStep::RayleighFraction(0.05));
+    base.file.hull_overlap = overlap;
     let dt = base.dt_s;
     let s = on_rapier(base, Some(coke));
     let ps = lattice(3, l / 3.0, 3, 0.0, 1.0, seed);

@@ -9,7 +9,7 @@ use super::harness::{particle, scene, scene_file, scene_of, Coeffs, SOFT, STEEL}
 use super::hulls::builtin_shape;
 use super::Check;
 use crate::engine::{Engine, Frame};
-use crate::scene::schema::{RollingModel, TimeStep};
+use crate::scene::schema::{HullOverlap, RollingModel, TimeStep};
 use crate::scene::{ClassShape, Scene};
 use crate::shape::Hull;
 use std::sync::Arc;
@@ -32,8 +32,24 @@ use std::sync::Arc;
 /// fails here in 15 s, where the gas's scatter from run to run (0.07% to 0.80% over 12 runs)
 /// hides a change of that size.
 pub fn elastic_hull_pairs(n: usize) -> Vec<Check> {
+    elastic_hull_pairs_of(n, HullOverlap::Manifold, "two coke-a hulls", [1e-3, 5e-3, 3e-2])
+}
+
+/// The collisions of [`elastic_hull_pairs`] with the penetration depth (`hull_overlap: Depth`).
+/// Its δ is continuous where the contact's axis changes, and what is left is the force's turn
+/// there within a step. Measured: mean -2.5e-6, RMS 9.2e-4, worst 9.3e-3 over the 200 (parry's
+/// manifold: 5.0e-5, 3.4e-3, 2.4e-2); tolerances 1e-4, 2e-3 and 1.5e-2, about twice those, so
+/// that this law keeps its gain over the manifold's.
+pub fn elastic_hull_pairs_on_depth(n: usize) -> Vec<Check> {
+    elastic_hull_pairs_of(n, HullOverlap::Depth, "two coke-a hulls on their penetration depth", [1e-4, 2e-3, 1.5e-2])
+}
+
+/// [`elastic_hull_pairs`] with the overlap `overlap`, named `what`, within tolerances `tol`
+/// (mean, RMS, worst).
+fn elastic_hull_pairs_of(n: usize, overlap: HullOverlap, what: &str, tol: [f64; 3]) -> Vec<Check> {
     let coke = builtin_shape("coke-a");
-    let base = scene(SOFT, STEEL, D, Coeffs::ELASTIC, vec![], [0.0; 3], TimeStep::RayleighFraction(0.05));
+    let mut base = scene(SOFT, STEEL, D, Coeffs::ELASTIC, vec![], [0.0; 3], TimeStep::RayleighFraction(0.05));
+    base.file.hull_overlap = overlap;
     let dt = base.dt_s;
     let s = on_rapier(base, Some(coke.clone()));
     let mut rng = rand_pcg::Pcg64::new(7, 0xa02bdbf7bb3c0a7);
@@ -49,7 +65,7 @@ pub fn elastic_hull_pairs(n: usize) -> Vec<Check> {
         b.orientation = q[1];
         tally.add(one_contact(&mut dem(&s, &[a, b]), dt, 0.05));
     }
-    tally.checks("two coke-a hulls", [1e-3, 5e-3, 3e-2])
+    tally.checks(what, tol)
 }
 
 /// How a set of isolated elastic collisions ended.

@@ -103,6 +103,7 @@ pub fn scene_file(
         output: OutputSpec::default(),
         neighbor_skin: None,
         hull_reuse_gap: None,
+        hull_overlap: Default::default(),
     }
 }
 

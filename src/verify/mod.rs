@@ -156,6 +156,7 @@ pub fn group(name: &str) -> Vec<Check> {
         "dem-impacts" => dem::elastic_hull_impacts(200),
         "dem-pairs" => {
             let mut v = dem_pairs::elastic_hull_pairs(200);
+            v.extend(dem_pairs::elastic_hull_pairs_on_depth(200));
             v.extend(dem_pairs::elastic_ball_hull_pairs(200));
             v.extend([0.2, 0.5, 0.9].into_iter().flat_map(dem_pairs::ball_on_cube));
             v

@@ -5,7 +5,7 @@
 //! law (issue #15: both engines on the same sphere scenes, hull impacts, incline, rocking;
 //! tolerances in `src/verify/dem.rs`).
 
-use hopper_dem::scene::schema::TwistingModel;
+use hopper_dem::scene::schema::{HullOverlap, TwistingModel};
 use hopper_dem::verify;
 
 fn assert_group(name: &str) {
@@ -214,17 +214,16 @@ fn the_energy_ledger_books_every_contact_of_the_hull_gas() {
     assert!((parts - s.total).abs() < 1e-12, "{parts} against {}", s.total);
 }
 
-/// The split of `docs/polyhedral-law-energy.md` ("The gas's error contact by contact"): the
-/// elastic hull gas's energy change after 0.5 s for seeds 1 to 25, split by contact, printed;
+/// The elastic hull gas's energy change after 0.5 s for seeds 1 to 25 with the hull pairs'
+/// overlap `overlap`, at `dt_factor` times the verification step, split by contact, printed;
 /// each ledger closes as in the test above.
-#[test]
-#[ignore = "a measurement for the docs: 25 gases, about 6 minutes on 2 cores"]
-fn the_elastic_hull_gas_energy_split_by_contact() {
+fn gas_splits(overlap: HullOverlap, dt_factor: f64) -> Vec<(u64, verify::ledger::Split)> {
     use rayon::prelude::*;
     let splits: Vec<(u64, verify::ledger::Split)> = (1..=25u64)
         .into_par_iter()
         .map(|seed| {
-            let (mut e, dt) = verify::dem::hull_gas_engine(seed);
+            let (mut e, dt) = verify::dem::hull_gas_engine_of(seed, overlap);
+            let dt = dt * dt_factor;
             (seed, verify::ledger::split(&mut e, dt, (0.5 / dt) as u64))
         })
         .collect();
@@ -235,6 +234,37 @@ fn the_elastic_hull_gas_energy_split_by_contact() {
         println!("{seed:>4}  {}  {:.1e}", row.join("  "), s.unbooked);
         assert!(s.unbooked.abs() < 1e-7, "seed {seed}: {s:?}");
     }
+    let rms = (splits.iter().map(|s| s.1.total * s.1.total).sum::<f64>() / splits.len() as f64).sqrt();
+    println!("RMS {:.3}%, beyond 0.5%: {}", 100.0 * rms, splits.iter().filter(|s| s.1.total.abs() > 5e-3).count());
+    splits
+}
+
+/// The split of `docs/polyhedral-law-energy.md` ("The gas's error contact by contact") at the
+/// verification step (0.05 T_R), on parry's manifolds (the default), printed.
+#[test]
+#[ignore = "a measurement for the docs: 25 gases, about 2 minutes on 2 cores"]
+fn the_elastic_hull_gas_energy_split_by_contact() {
+    gas_splits(HullOverlap::Manifold, 1.0);
+}
+
+/// The same on the hull pairs' penetration depth (`hull_overlap: Depth`), printed.
+#[test]
+#[ignore = "a measurement for the docs: 25 gases, about 3 minutes on 2 cores"]
+fn the_elastic_hull_gas_on_the_depth_energy_split_by_contact() {
+    gas_splits(HullOverlap::Depth, 1.0);
+}
+
+/// The issue's bound on the elastic hull gas, 0.5% after 0.5 s, for each of seeds 1 to 25, on
+/// the penetration depth at half the verification step (0.025 T_R). That law is conservative
+/// but for the turn of the force where the least axis changes, an error of the explicit step:
+/// measured RMS 0.43% and 6 of 25 beyond 0.5% at 0.05 T_R, RMS 0.16% and none beyond at
+/// 0.025 T_R (`docs/polyhedral-law-energy.md`).
+#[test]
+#[ignore = "25 gases at half the step, about 5 minutes on 2 cores"]
+fn the_elastic_hull_gas_on_the_depth_keeps_its_energy_within_half_a_percent_at_half_the_step() {
+    let splits = gas_splits(HullOverlap::Depth, 0.5);
+    let over: Vec<(u64, f64)> = splits.iter().filter(|s| s.1.total.abs() > 5e-3).map(|s| (s.0, s.1.total)).collect();
+    assert!(over.is_empty(), "beyond 0.5%: {over:?}");
 }
 
 #[test]

@@ -74,6 +74,8 @@ pub(super) struct Scratch {
     pub points: Vec<Point>,
     /// A hull pair's manifold, for the dispatcher.
     pub manifolds: Vec<super::hulls::Manifold>,
+    /// A hull pair's two hulls in the world, for their penetration depth.
+    pub world: (super::sat::World, super::sat::World),
 }
 
 /// The deepest contact of a step.

@@ -25,6 +25,7 @@ use super::dispatcher::{Apart, CoherentManifolds, Separation};
 use super::forces::{Contribution, Scratch};
 use super::ledger::Partner;
 use super::manifolds::{penetrating_points, to_v3, Body};
+use super::sat::{depth_points, Placed};
 use super::{pose, DemEngine, PairKey};
 use crate::material::contact::ContactOut;
 use crate::material::manifold::{self, History};
@@ -234,8 +235,9 @@ impl DemEngine {
     }
 
     /// What hull pair `hp` contributes this step (`s`: this thread's buffers): its manifold
-    /// brought to the current poses, and the polyhedral law on its penetrating points, which
-    /// updates the pair's history; a pair that does not touch drops its history.
+    /// brought to the current poses, and the polyhedral law on the points of the pair's
+    /// penetration depth (or of that manifold, `hull_overlap: Manifold`), which updates the
+    /// pair's history; a pair that does not touch drops its history.
     fn hull_pair(&self, hp: &mut HullPair, dt: f64, s: &mut Scratch) -> Contribution {
         let c = self.hull_contact(hp, dt, s);
         if c.is_none() {
@@ -266,21 +268,35 @@ impl DemEngine {
         let Some(m) = hp.manifold.as_deref() else {
             return Contribution::None;
         };
-        let b1 = Body { pose: p1, shape: g1, faces: &ci.faces };
-        let b2 = Body { pose: p2, shape: g2, faces: &cj.faces };
-        let Some(n) = penetrating_points(m, &b1, &b2, 1.0 / self.scale, &mut s.pts) else {
-            return Contribution::None;
-        };
-        s.points.clear();
-        s.points.extend(s.pts.iter().map(|p| p.2));
-        let points = &s.points;
         let pc = &self.pair_consts[p.class[i] as usize * self.n_class + p.class[j] as usize];
+        let n = match (self.depth, g1.as_convex_polyhedron(), g2.as_convex_polyhedron()) {
+            (true, Some(c1), Some(c2)) => {
+                let (h1, h2) = (Placed { hull: c1, pose: p1 }, Placed { hull: c2, pose: p2 });
+                let Some(n) =
+                    depth_points((&h1, &h2), 1.0 / self.scale, (&mut s.world.0, &mut s.world.1), &mut s.points)
+                else {
+                    return Contribution::None;
+                };
+                n
+            }
+            _ => {
+                let b1 = Body { pose: p1, shape: g1, faces: &ci.faces };
+                let b2 = Body { pose: p2, shape: g2, faces: &cj.faces };
+                let Some(n) = penetrating_points(m, &b1, &b2, 1.0 / self.scale, &mut s.pts) else {
+                    return Contribution::None;
+                };
+                s.points.clear();
+                s.points.extend(s.pts.iter().map(|p| p.2));
+                to_v3(n)
+            }
+        };
+        let points = &s.points;
         // The law updates the history in its box (a new contact's starts empty).
         let hist = hp.history.get_or_insert_with(Box::default);
         let deepest = points.iter().map(|p| p.overlap_m).fold(0.0, f64::max);
         let (mi, mj) = (self.motion(i), self.motion(j));
-        let out = manifold::evaluate(pc, to_v3(n), points, &mi, &mj, hist, dt);
-        self.ledger.note(p.id[i].0, Partner::Particle(p.id[j].0), &out, points, to_v3(n), &mi, &mj);
+        let out = manifold::evaluate(pc, n, points, &mi, &mj, hist, dt);
+        self.ledger.note(p.id[i].0, Partner::Particle(p.id[j].0), &out, points, n, &mi, &mj);
         let c = ContactOut { f: out.f, ti: out.ti, tj: out.tj };
         let ratio = deepest / (2.0 * ci.radius_m.min(cj.radius_m));
         Contribution::Pair { i, j, c, ratio }

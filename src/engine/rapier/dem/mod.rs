@@ -26,9 +26,11 @@
 //!   only when within reach of one at the lists' last build.
 //! - Hull-hull and hull-wall pairs go through parry's manifolds and the
 //!   polyhedral law of [`crate::material::manifold`] (its docs give the normal law, the
-//!   equivalent radius and how a manifold's points share the force). A hull touching two facets
-//!   of a faceted wall at a seam meets the same vertex in both manifolds: only the deeper point
-//!   is kept, so a seam does not push twice.
+//!   equivalent radius and how a manifold's points share the force). For hull pairs the law's
+//!   normal and points are parry's clipped ones (`hull_overlap: Manifold`, the default) or the pair's
+//!   penetration depth's ([`sat`], `hull_overlap: Depth`). A
+//!   hull touching two facets of a faceted wall at a seam meets the same vertex in both
+//!   manifolds: only the deeper point is kept, so a seam does not push twice.
 //! - Integration is the sphere engine's velocity Verlet: half kick, drift, forces at the
 //!   half-step velocities, half kick. Balls turn by [`crate::engine::motion::integrate_orientation`]
 //!   with ω kicked by T / I; hulls carry their angular momentum, and ω follows from it and the
@@ -51,6 +53,7 @@ mod forces;
 mod hulls;
 pub mod ledger;
 mod manifolds;
+mod sat;
 mod search;
 mod state;
 mod wall_pairs;
@@ -178,6 +181,8 @@ pub struct DemEngine {
     wall_force: Vec<V3>,
     /// The manifolds of the last step, while asked for ([`DemEngine::keep_ledger`]).
     ledger: ledger::Ledger,
+    /// Whether hull pairs' overlap is their penetration depth ([`sat`]), else parry's manifold's.
+    depth: bool,
 }
 
 fn gv(v: &V3) -> DVec3 {
@@ -296,6 +301,7 @@ impl DemEngine {
             max_dt_s: scene.limit.max_dt_s,
             wall_force: vec![V3::zeros(); scene.file.walls.len()],
             ledger: ledger::Ledger::default(),
+            depth: scene.file.hull_overlap == crate::scene::schema::HullOverlap::Depth,
         };
         engine.add_walls(scene)?;
         Ok(engine)
