@@ -8,10 +8,9 @@
 //! walls, and hull pairs with `hull_overlap: Manifold`, the default), or for two hulls with
 //! `hull_overlap: Depth` the penetration depth's: `n` is the pair's separating axis of least
 //! overlap, and the points the other hull's vertices below that face's plane, or for an axis of
-//! two edges their closest points (twice, as a face counts an edge lying on it). The
-//! pair's constants are those of two
-//! spheres of the bodies' equivalent-volume radii: R* = R_i R_j / (R_i + R_j), m* = m_i m_j /
-//! (m_i + m_j) ([`super::contact::PairConst`]).
+//! two edges their closest points (twice, as a face counts an edge lying on it). The pair's
+//! constants are those of two spheres of the bodies' equivalent-volume radii: R* = R_i R_j /
+//! (R_i + R_j), m* = m_i m_j / (m_i + m_j) ([`super::contact::PairConst`]).
 //! - The overlaps combine into one, their P-norm δ = (Σ δ_k^P)^{1/P} with P =
 //!   [`NORM_EXPONENT`], and the elastic energy is the sphere law's at that overlap: U = 8/15 E*
 //!   √R* δ^{5/2}. The law is the gradient of U: point k carries F_H(δ) s_k along -n on i, with

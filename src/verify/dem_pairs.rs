@@ -38,8 +38,9 @@ pub fn elastic_hull_pairs(n: usize) -> Vec<Check> {
 /// The collisions of [`elastic_hull_pairs`] with the penetration depth (`hull_overlap: Depth`).
 /// Its δ is continuous where the contact's axis changes, and what is left is the force's turn
 /// there within a step. Measured: mean -2.5e-6, RMS 9.2e-4, worst 9.3e-3 over the 200 (parry's
-/// manifold: 5.0e-5, 3.4e-3, 2.4e-2); tolerances 1e-4, 2e-3 and 1.5e-2, about twice those, so
-/// that this law keeps its gain over the manifold's.
+/// manifold: 5.0e-5, 3.4e-3, 2.4e-2). Tolerances: RMS 2e-3 and worst 1.5e-2, about twice the
+/// measured and below the manifold's, so that this law keeps its gain; mean 1e-4, a tenth of
+/// the manifold's, about the mean's own scatter over 200 collisions (RMS / √200 = 6.5e-5).
 pub fn elastic_hull_pairs_on_depth(n: usize) -> Vec<Check> {
     elastic_hull_pairs_of(n, HullOverlap::Depth, "two coke-a hulls on their penetration depth", [1e-4, 2e-3, 1.5e-2])
 }
