@@ -133,6 +133,14 @@ pub struct ManifoldOut {
     pub elastic_j: f64,
 }
 
+/// The P-norm δ = (Σ δ_k^P)^{1/P} (P = [`NORM_EXPONENT`]) of positive overlaps `overlaps` (m),
+/// scaled by the deepest so that no power under- or overflows.
+pub fn p_norm(overlaps: impl Iterator<Item = f64> + Clone) -> f64 {
+    let deepest = overlaps.clone().fold(0.0, f64::max);
+    let norm: f64 = overlaps.map(|d| (d / deepest).powi(NORM_EXPONENT)).sum();
+    deepest * norm.powf(1.0 / NORM_EXPONENT as f64)
+}
+
 /// Evaluates one manifold (`points` non-empty, unit normal `n` from i to j), updating its
 /// history. `j` is [`Motion::WALL`] for a wall.
 pub fn evaluate(
@@ -144,10 +152,7 @@ pub fn evaluate(
     h: &mut History,
     dt: f64,
 ) -> ManifoldOut {
-    let deepest = points.iter().map(|p| p.overlap_m).fold(0.0, f64::max);
-    // The P-norm, scaled by the deepest overlap so that no power under- or overflows.
-    let norm: f64 = points.iter().map(|p| (p.overlap_m / deepest).powi(NORM_EXPONENT)).sum();
-    let overlap = deepest * norm.powf(1.0 / NORM_EXPONENT as f64);
+    let overlap = p_norm(points.iter().map(|p| p.overlap_m));
     let share = |p: &Point| (p.overlap_m / overlap).powi(NORM_EXPONENT - 1);
     let rel = |p: &Point| i.velocity_at(&p.at) - j.velocity_at(&p.at);
     let (mut sum_s, mut vn, mut li, mut lj) = (0.0, 0.0, V3::zeros(), V3::zeros());

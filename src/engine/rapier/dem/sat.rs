@@ -96,13 +96,9 @@ impl World {
 /// P-norm of the positive depths of `v` below the plane n·x = d (the law's δ of that axis), or
 /// `None` if none is below.
 fn face_overlap(n: DVec3, d: f64, v: &[DVec3]) -> Option<f64> {
-    let deepest = v.iter().map(|p| d - n.dot(*p)).fold(f64::NEG_INFINITY, f64::max);
-    if deepest <= 0.0 {
-        return None;
-    }
-    let p = crate::material::manifold::NORM_EXPONENT;
-    let norm: f64 = v.iter().map(|x| d - n.dot(*x)).filter(|s| *s > 0.0).map(|s| (s / deepest).powi(p)).sum();
-    Some(deepest * norm.powf(1.0 / p as f64))
+    let depths = v.iter().map(|p| d - n.dot(*p)).filter(|s| *s > 0.0);
+    depths.clone().next()?;
+    Some(crate::material::manifold::p_norm(depths))
 }
 
 /// Whether the Gauss arcs a-b and c-d cross (`bxa` = b × a, `dxc` = d × c): Gregorius' test of
