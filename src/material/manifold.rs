@@ -136,7 +136,11 @@ pub struct ManifoldOut {
 /// The P-norm δ = (Σ δ_k^P)^{1/P} (P = [`NORM_EXPONENT`]) of positive overlaps `overlaps` (m),
 /// scaled by the deepest so that no power under- or overflows.
 pub fn p_norm(overlaps: impl Iterator<Item = f64> + Clone) -> f64 {
-    let deepest = overlaps.clone().fold(0.0, f64::max);
+    p_norm_of_deepest(overlaps.clone().fold(0.0, f64::max), overlaps)
+}
+
+/// [`p_norm`] of `overlaps` (m) whose deepest, `deepest` (m), is known.
+pub fn p_norm_of_deepest(deepest: f64, overlaps: impl Iterator<Item = f64>) -> f64 {
     let norm: f64 = overlaps.map(|d| (d / deepest).powi(NORM_EXPONENT)).sum();
     deepest * norm.powf(1.0 / NORM_EXPONENT as f64)
 }

@@ -13,6 +13,7 @@ fn class(radius_m: f64, ball: bool) -> DClass {
         shape: SharedShape::ball(1.0),
         faces: vec![],
         solid: None,
+        sat: None,
         reach: 1.0,
         ball,
         material: 0,

@@ -5,7 +5,7 @@
 //! (Hulls' pairs with wall pieces are [`super::wall_pairs`]'.) A pair of the table holds
 //! its two slots, while the bounding spheres overlap one boxed manifold without solver data
 //! (with a boxed separation record while it is recorded apart), and while it touches its boxed
-//! contact history (24 bytes a pair, 96 bytes and 64 per point a manifold, 72 bytes a record,
+//! contact history (32 bytes a pair, 96 bytes and 64 per point a manifold, 72 bytes a record,
 //! 280 bytes a history), where a Rapier pair held its graph edge, solver contacts and
 //! per-collider records and the history lived in a map rebuilt at every step. The pass reads
 //! and updates the table in order. Most listed pairs are apart (in a settled hull bed 158,000
@@ -25,7 +25,7 @@ use super::dispatcher::{Apart, CoherentManifolds, Separation};
 use super::forces::{Contribution, Scratch};
 use super::ledger::Partner;
 use super::manifolds::{penetrating_points, to_v3, Body};
-use super::sat::{depth_points, Placed};
+use super::sat::{depth_points, Hint, Placed};
 use super::{pose, DemEngine, PairKey};
 use crate::material::contact::ContactOut;
 use crate::material::manifold::{self, History};
@@ -50,6 +50,8 @@ pub(super) struct HullPair {
     pub manifold: Option<Box<Manifold>>,
     /// The contact's history after the last step, none while the pair does not touch.
     pub history: Option<Box<History>>,
+    /// The axis the penetration depth's search tries first (`hull_overlap: Depth`).
+    pub hint: Hint,
 }
 
 /// The table of hull pairs.
@@ -96,7 +98,7 @@ impl HullPairs {
         self.pairs = Vec::with_capacity(keyed.len());
         self.pairs.extend(keyed.into_iter().map(|(k, i, j)| {
             let (manifold, history) = held.remove(&k).unwrap_or_default();
-            HullPair { i, j, manifold, history }
+            HullPair { i, j, manifold, history, hint: Hint::default() }
         }));
     }
 
@@ -260,26 +262,33 @@ impl DemEngine {
             return Contribution::None;
         }
         let (p1, p2) = (pose(&p.x[i], &p.q[i], self.scale), pose(&p.x[j], &p.q[j], self.scale));
-        let pos12 = p1.inv_mul(&p2);
         let (g1, g2) = (&*ci.shape, &*cj.shape);
-        // Two convex shapes: the dispatcher supports them and needs no workspace.
-        let d = self.dispatcher.recording_near().reaching(cj.reach);
-        update_boxed(&d, &pos12, g1, g2, self.prediction, &mut hp.manifold, &mut s.manifolds);
-        let Some(m) = hp.manifold.as_deref() else {
-            return Contribution::None;
-        };
         let pc = &self.pair_consts[p.class[i] as usize * self.n_class + p.class[j] as usize];
-        let n = match (self.depth, g1.as_convex_polyhedron(), g2.as_convex_polyhedron()) {
-            (true, Some(c1), Some(c2)) => {
-                let (h1, h2) = (Placed { hull: c1, pose: p1 }, Placed { hull: c2, pose: p2 });
-                let Some(n) =
-                    depth_points((&h1, &h2), 1.0 / self.scale, (&mut s.world.0, &mut s.world.1), &mut s.points)
-                else {
+        let hulls =
+            (g1.as_convex_polyhedron().zip(ci.sat.as_deref()), g2.as_convex_polyhedron().zip(cj.sat.as_deref()));
+        let n = match (self.depth, hulls) {
+            (true, (Some((c1, q1)), Some((c2, q2)))) => {
+                // The depth tells from the poses alone whether the pair touches: no manifold.
+                hp.manifold = None;
+                let (h1, h2) = (Placed { hull: c1, prep: q1, pose: p1 }, Placed { hull: c2, prep: q2, pose: p2 });
+                let Some(n) = depth_points(
+                    (&h1, &h2),
+                    1.0 / self.scale,
+                    (&mut s.world.0, &mut s.world.1),
+                    &mut s.points,
+                    &mut hp.hint,
+                ) else {
                     return Contribution::None;
                 };
                 n
             }
             _ => {
+                // Two convex shapes: the dispatcher supports them and needs no workspace.
+                let d = self.dispatcher.recording_near().reaching(cj.reach);
+                update_boxed(&d, &p1.inv_mul(&p2), g1, g2, self.prediction, &mut hp.manifold, &mut s.manifolds);
+                let Some(m) = hp.manifold.as_deref() else {
+                    return Contribution::None;
+                };
                 let b1 = Body { pose: p1, shape: g1, faces: &ci.faces };
                 let b2 = Body { pose: p2, shape: g2, faces: &cj.faces };
                 let Some(n) = penetrating_points(m, &b1, &b2, 1.0 / self.scale, &mut s.pts) else {
@@ -320,7 +329,7 @@ mod tests {
     fn a_pair_manifold_record_and_history_have_the_sizes_the_doc_gives() {
         let point = size_of::<rapier3d_f64::parry::query::TrackedContact<()>>();
         let sizes = (size_of::<HullPair>(), size_of::<Manifold>(), point, size_of::<Separation>());
-        assert_eq!(sizes, (24, 96, 64, 72));
+        assert_eq!(sizes, (32, 96, 64, 72));
         assert_eq!(size_of::<History>(), 280);
     }
 

@@ -91,6 +91,8 @@ struct DClass {
     faces: Vec<DVec3>,
     /// The hull in metres, body frame, for balls' contacts (none for a ball).
     solid: Option<Arc<ConvexSolid>>,
+    /// The detection hull's data for the penetration depth's search (none for a ball).
+    sat: Option<Arc<sat::Prepared>>,
     /// [`dispatcher::reach`] of `shape`, detection units.
     reach: f64,
     ball: bool,
@@ -231,9 +233,11 @@ fn build_class(c: &crate::scene::Class, k: f64) -> Result<DClass, EngineError> {
         })?)
     };
     let solid = shape.as_convex_polyhedron().filter(|_| !ball).map(|p| Arc::new(ConvexSolid::from_parry(p)));
+    let sat = detect.as_convex_polyhedron().filter(|_| !ball).map(|p| Arc::new(sat::Prepared::new(p)));
     Ok(DClass {
         faces: manifolds::face_normals(&*shape),
         solid,
+        sat,
         reach: dispatcher::reach(&*detect),
         shape: detect,
         ball,

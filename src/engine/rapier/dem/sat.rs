@@ -18,9 +18,14 @@
 //!
 //! δ is the least of the axes' overlaps, so it is continuous where the axis changes (the two
 //! axes tie there); the force turns there within one step, an error of the explicit step that
-//! falls with it (`docs/polyhedral-law-energy.md`). Every axis is tried at every step: a window
-//! around parry's normal was tried and is not safe while the pair table reuses a manifold, whose
-//! normal and depths may then be stale (that doc).
+//! falls with it (`docs/polyhedral-law-energy.md`). Every axis that may be the least is tried at
+//! every step: the search skips only axes whose overlap is bounded below by one already found,
+//! from each hull's inradius and its faces' and edges' offsets ([`Prepared`], once per class), so
+//! it gives the full search's contact bit for bit ([`search`]). The axis that separated a pair,
+//! or its least, is kept as a [`Hint`] and tried first: a pair that stays apart is told so by
+//! one axis. The pair needs no parry manifold. A window around parry's normal was tried and is
+//! not safe while the pair table reuses a manifold, whose normal and depths may then be stale
+//! (that doc).
 
 use crate::material::manifold::Point;
 use crate::math::V3;
@@ -28,10 +33,12 @@ use rapier3d_f64::glamx::DVec3;
 use rapier3d_f64::parry::math::Pose;
 use rapier3d_f64::parry::shape::{ConvexPolyhedron, PackedFeatureId};
 
-/// A hull in the world: its shape (detection units) and pose.
+/// A hull in the world: its shape (detection units), what the search keeps of it, and pose.
 pub struct Placed<'a> {
     /// The hull, in its own frame.
     pub hull: &'a ConvexPolyhedron,
+    /// [`Prepared::new`] of `hull`.
+    pub prep: &'a Prepared,
     /// Its world pose.
     pub pose: Pose,
 }
@@ -39,6 +46,26 @@ pub struct Placed<'a> {
 /// Below this sine of their angle two edges are parallel and make no axis (their Minkowski
 /// face is degenerate; the faces beside them give the axis).
 const PARALLEL_SIN: f64 = 1.0e-6;
+
+/// A pair's axis from its last search, tried first: the one that separated the hulls, or the
+/// least. Only a hint: the search gives the same contact whatever it holds (unit test), so a
+/// pair table may drop it (a rebuild does) and a snapshot does not keep it.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Hint(u32);
+
+/// Face flag of a [`Hint`]; an edge pair's hint is (a + 1) << 15 | b.
+const HINT_FACE: u32 = 1 << 31;
+
+impl Hint {
+    /// The hint of `axis`, none for edges beyond the encoding (2^15 - 1 of them).
+    fn of(axis: Axis) -> Hint {
+        match axis {
+            Axis::Face { first, k } if k < 1 << 30 => Hint(HINT_FACE | (first as u32) << 30 | k as u32),
+            Axis::Edges { a, b, .. } if a < (1 << 15) - 1 && b < 1 << 15 => Hint(((a as u32) + 1) << 15 | b as u32),
+            _ => Hint(0),
+        }
+    }
+}
 
 /// The axis of least overlap.
 #[derive(Clone, Copy, Debug)]
@@ -49,12 +76,66 @@ enum Axis {
     Edges { a: usize, b: usize, n: DVec3 },
 }
 
+/// What the search needs of a hull that its pose does not change (its own frame, units): a
+/// class's, made once.
+#[derive(Debug, Clone)]
+pub struct Prepared {
+    /// Face planes' offsets from the hull's origin (its centroid, inside it).
+    body_offset: Vec<f64>,
+    /// The least of them: the radius of the ball about the origin inside the hull.
+    inradius: f64,
+    /// Each edge's cap: a cap of the unit sphere that holds its Gauss arc.
+    caps: Vec<Cap>,
+}
+
+/// An edge's cap of the unit sphere: its centre, the cosine and sine of its half angle; and the
+/// least offset of the edge's two faces, below the hull's support along any normal on the arc.
+#[derive(Debug, Clone, Copy)]
+struct Cap {
+    centre: DVec3,
+    cos: f64,
+    sin: f64,
+    offset: f64,
+}
+
+impl Prepared {
+    /// The search's data of `hull`.
+    pub fn new(hull: &ConvexPolyhedron) -> Self {
+        let (points, adj, faces) = (hull.points(), hull.vertices_adj_to_face(), hull.faces());
+        let body_offset: Vec<f64> =
+            faces.iter().map(|f| f.normal.dot(points[adj[f.first_vertex_or_edge as usize] as usize])).collect();
+        let inradius = body_offset.iter().copied().fold(f64::INFINITY, f64::min);
+        let caps = hull
+            .edges()
+            .iter()
+            .map(|e| {
+                let (f0, f1) = (e.faces[0] as usize, e.faces[1] as usize);
+                let (a, b) = (faces[f0].normal, faces[f1].normal);
+                // Along a normal on the arc the edge supports the hull, and n·x over the arc
+                // is least at an end, where it is that face's offset.
+                let offset = body_offset[f0].min(body_offset[f1]);
+                let mid = a + b;
+                // Two faces of a solid are never opposite; if they were, the cap is the sphere.
+                if mid.length() < 1e-9 {
+                    return Cap { centre: a, cos: -1.0, sin: 0.0, offset };
+                }
+                let centre = mid.normalize();
+                let (cos, sin) =
+                    (centre.dot(a).min(centre.dot(b)), centre.cross(a).length().max(centre.cross(b).length()));
+                Cap { centre, cos, sin, offset }
+            })
+            .collect();
+        Prepared { body_offset, inradius, caps }
+    }
+}
+
 /// A placed hull's vertices, face normals and edges in the world: buffers a thread keeps from
 /// pair to pair.
 #[derive(Debug, Default)]
 pub struct World {
     v: Vec<DVec3>,
     n: Vec<DVec3>,
+    /// The edges that may give the least axis (all of them when nothing is pruned).
     edges: Vec<WorldEdge>,
 }
 
@@ -70,16 +151,36 @@ struct WorldEdge {
 }
 
 impl World {
-    /// Sets this to `h` in the world; the arcs' ends are kept as `sign` times the faces'
-    /// normals.
-    fn set(&mut self, h: &Placed, sign: f64) {
+    /// Sets this to `h`'s vertices and face normals in the world.
+    fn place(&mut self, h: &Placed) {
         let r = h.pose.rotation;
         self.v.clear();
         self.v.extend(h.hull.points().iter().map(|p| h.pose * *p));
         self.n.clear();
         self.n.extend(h.hull.faces().iter().map(|f| r * f.normal));
+    }
+
+    /// Keeps those of `h`'s edges whose Gauss arc (its faces' normals times `sign`) may hold an
+    /// axis n with (edge's offset + `base`) ≤ n·`c` (`c` world; `prune` false keeps every
+    /// edge): an edge pair's axis lies on both edges' arcs. An edge is dropped when its cap lies
+    /// outside that cone about c (the cap's centre is farther from c than the two half angles
+    /// together).
+    fn keep_edges(&mut self, h: &Placed, sign: f64, c: DVec3, base: f64, prune: bool) {
+        let r = h.pose.rotation;
+        let dist = c.length();
+        let prune = prune && dist > 0.0;
+        // The cone's axis in the hull's frame, on the side of its own normals.
+        let t = r.inverse() * (sign * c / dist);
         self.edges.clear();
-        for (k, e) in h.hull.edges().iter().enumerate() {
+        for (k, (e, cap)) in h.hull.edges().iter().zip(&h.prep.caps).enumerate() {
+            if prune {
+                let cos_min = (cap.offset + base) / dist - 1e-9;
+                let sin_min = (1.0 - cos_min * cos_min).max(0.0).sqrt();
+                // cos(cap's half angle + cone's), unless they add up to π or more.
+                if cos_min > -cap.cos && t.dot(cap.centre) < cap.cos * cos_min - cap.sin * sin_min - 1e-12 {
+                    continue;
+                }
+            }
             let ends = [sign * self.n[e.faces[0] as usize], sign * self.n[e.faces[1] as usize]];
             let arc = ends[1].cross(ends[0]);
             self.edges.push(WorldEdge { k, dir: r * e.dir, at: self.v[e.vertices[0] as usize], ends, arc });
@@ -93,12 +194,30 @@ impl World {
     }
 }
 
-/// P-norm of the positive depths of `v` below the plane n·x = d (the law's δ of that axis), or
-/// `None` if none is below.
-fn face_overlap(n: DVec3, d: f64, v: &[DVec3]) -> Option<f64> {
+/// What a face axis's overlap is.
+enum FaceOverlap {
+    /// No vertex of the other hull lies below the face's plane: the axis separates the hulls.
+    Separates,
+    /// The deepest vertex lies deeper than the bound: the axis cannot be the least.
+    Beyond,
+    /// The P-norm of the positive depths of the other hull's vertices (the law's δ of the axis).
+    At(f64),
+}
+
+/// The overlap along the plane n·x = d of the vertices `v` below it, with `bound` (units) as in
+/// [`FaceOverlap::Beyond`].
+fn face_overlap(n: DVec3, d: f64, v: &[DVec3], bound: f64) -> FaceOverlap {
     let depths = v.iter().map(|p| d - n.dot(*p)).filter(|s| *s > 0.0);
-    depths.clone().next()?;
-    Some(crate::material::manifold::p_norm(depths))
+    let deepest = depths.clone().fold(0.0, f64::max);
+    if deepest <= 0.0 {
+        FaceOverlap::Separates
+    } else if deepest > bound {
+        // The P-norm is at least the deepest depth, in floating point as well (its sum holds
+        // the deepest's term, exactly 1).
+        FaceOverlap::Beyond
+    } else {
+        FaceOverlap::At(crate::material::manifold::p_norm_of_deepest(deepest, depths))
+    }
 }
 
 /// Whether the Gauss arcs a-b and c-d cross (`bxa` = b × a, `dxc` = d × c): Gregorius' test of
@@ -111,62 +230,199 @@ fn arcs_cross(a: DVec3, b: DVec3, bxa: DVec3, c: DVec3, d: DVec3, dxc: DVec3) ->
 
 /// The points of hulls `h1`, `h2` along their axis of least overlap, into `out` in metres
 /// (`unit`: metres per detection unit), through the buffers `world`; returns that axis (unit,
-/// world, from 1 to 2), or `None` when an axis separates the hulls.
+/// world, from 1 to 2), or `None` when an axis separates the hulls. `hint` is tried first and
+/// left at the axis that separated them, or the least.
 pub fn depth_points(
+    pair: (&Placed, &Placed),
+    unit: f64,
+    world: (&mut World, &mut World),
+    out: &mut Vec<Point>,
+    hint: &mut Hint,
+) -> Option<V3> {
+    out.clear();
+    let (w1, w2) = world;
+    if separates(pair, (&mut *w1, &mut *w2), *hint) {
+        return None;
+    }
+    let (n, axis) = search(pair, unit, (w1, w2), out, true);
+    *hint = axis.map_or(Hint(0), Hint::of);
+    n
+}
+
+/// Whether the axis of `hint` separates hulls `h1` and `h2`, by the search's own arithmetic
+/// (so that it separates them exactly where the search finds it does).
+fn separates((h1, h2): (&Placed, &Placed), (w1, w2): (&mut World, &mut World), hint: Hint) -> bool {
+    let world_vertex = |h: &Placed, k: usize| h.pose * h.hull.points()[k];
+    if hint.0 & HINT_FACE != 0 {
+        let (first, k) = (hint.0 & 1 << 30 != 0, (hint.0 & ((1 << 30) - 1)) as usize);
+        let (ha, hb, wb) = if first { (h1, h2, w2) } else { (h2, h1, w1) };
+        let Some(f) = ha.hull.faces().get(k) else {
+            return false;
+        };
+        let n = ha.pose.rotation * f.normal;
+        let d = n.dot(world_vertex(ha, ha.hull.vertices_adj_to_face()[f.first_vertex_or_edge as usize] as usize));
+        wb.v.clear();
+        wb.v.extend(hb.hull.points().iter().map(|p| hb.pose * *p));
+        return matches!(face_overlap(n, d, &wb.v, f64::INFINITY), FaceOverlap::Separates);
+    }
+    if hint.0 == 0 {
+        return false;
+    }
+    let (a, b) = (((hint.0 >> 15) - 1) as usize, (hint.0 & ((1 << 15) - 1)) as usize);
+    if a >= h1.hull.edges().len() || b >= h2.hull.edges().len() {
+        return false;
+    }
+    // The edge as `World::keep_edges` puts it in the world.
+    let edge = |h: &Placed, k: usize, sign: f64| {
+        let e = &h.hull.edges()[k];
+        let normal = |f: u32| sign * (h.pose.rotation * h.hull.faces()[f as usize].normal);
+        let ends = [normal(e.faces[0]), normal(e.faces[1])];
+        WorldEdge {
+            k,
+            dir: h.pose.rotation * e.dir,
+            at: world_vertex(h, e.vertices[0] as usize),
+            ends,
+            arc: ends[1].cross(ends[0]),
+        }
+    };
+    edge_overlap(&edge(h1, a, 1.0), &edge(h2, b, -1.0), h1.pose.translation, twice()).is_some_and(|(o, _)| o <= 0.0)
+}
+
+/// The overlap (units, the law's δ of two equal points) and normal along the common normal of
+/// edge `ea` of the first hull (origin `c1`) and `eb` of the second, or `None` where their arcs
+/// do not cross or the edges are parallel; `twice` is [`twice`].
+fn edge_overlap(ea: &WorldEdge, eb: &WorldEdge, c1: DVec3, twice: f64) -> Option<(f64, DVec3)> {
+    let (da, pa, [na1, na2], db, pb, [c, d]) = (ea.dir, ea.at, ea.ends, eb.dir, eb.at, eb.ends);
+    if !arcs_cross(na1, na2, ea.arc, c, d, eb.arc) {
+        return None;
+    }
+    let cr = da.cross(db);
+    let len = cr.length();
+    if len < PARALLEL_SIN * da.length() * db.length() {
+        return None;
+    }
+    let mut n = cr / len;
+    if n.dot(pa - c1) < 0.0 {
+        n = -n;
+    }
+    Some((n.dot(pa - pb) * twice, n))
+}
+
+/// The P-norm of two points at an edge axis's distance, per unit distance: the face axes count
+/// an edge lying on a face as its two vertices.
+fn twice() -> f64 {
+    2f64.powf(1.0 / crate::material::manifold::NORM_EXPONENT as f64)
+}
+
+/// A lower bound of the overlap along face `k` of the first hull (`first`) or of the second,
+/// placed in `world`: d_k + ρ_other - n·c, c from that hull's origin to the other's.
+fn face_bound((h1, h2): (&Placed, &Placed), (w1, w2): (&World, &World), first: bool, k: usize) -> f64 {
+    let c = h2.pose.translation - h1.pose.translation;
+    let (wa, pa, pb, c) = if first { (w1, h1.prep, h2.prep, c) } else { (w2, h2.prep, h1.prep, -c) };
+    pa.body_offset[k] + pb.inradius - wa.n[k].dot(c)
+}
+
+/// A first bound of the least overlap (units): that along each hull's face that faces the other
+/// most squarely; or the axis that separates them (none for a hull without faces).
+fn first_bound((h1, h2): (&Placed, &Placed), (w1, w2): (&World, &World)) -> Result<f64, Option<Axis>> {
+    let mut bound = f64::INFINITY;
+    for (first, ha, wa, wb) in [(true, h1, w1, w2), (false, h2, w2, w1)] {
+        let lower = |k: usize| face_bound((h1, h2), (w1, w2), first, k);
+        let facing = (0..wa.n.len()).min_by(|&a, &b| lower(a).total_cmp(&lower(b))).ok_or(None)?;
+        let n = wa.n[facing];
+        match face_overlap(n, wa.offset(ha, facing, n), &wb.v, f64::INFINITY) {
+            FaceOverlap::Separates => return Err(Some(Axis::Face { first, k: facing })),
+            FaceOverlap::At(o) => bound = bound.min(o),
+            FaceOverlap::Beyond => unreachable!("no bound"),
+        }
+    }
+    Ok(bound)
+}
+
+/// [`depth_points`], trying only the axes that may be the least (`prune`) or every axis.
+///
+/// The pruning is exact: it skips an axis only where a lower bound of its overlap exceeds one
+/// already found, and never a separating axis, so that both searches give the same points and
+/// the same verdict (unit test). Each hull contains the ball of its inradius ρ about its origin,
+/// so along a unit axis n from the first hull to the second (origins c apart) the overlap is at
+/// least ρ_1 + ρ_2 - n·c, and along a face normal of the first hull at least d_f + ρ_2 - n·c.
+fn search(
     (h1, h2): (&Placed, &Placed),
     unit: f64,
     (w1, w2): (&mut World, &mut World),
     out: &mut Vec<Point>,
-) -> Option<V3> {
+    prune: bool,
+) -> (Option<V3>, Option<Axis>) {
     out.clear();
-    w1.set(h1, 1.0);
-    w2.set(h2, -1.0);
-    let (w1, w2) = (&*w1, &*w2);
+    w1.place(h1);
+    w2.place(h2);
+    // The bounds need each hull's origin inside it (a body's is its centroid).
+    let (p1, p2) = (h1.prep, h2.prep);
+    let prune = prune && p1.inradius > 0.0 && p2.inradius > 0.0;
+    let c = h2.pose.translation - h1.pose.translation;
+    // Round-off in the bounds is far below this (units: the hulls are about one across).
+    let slack = 1e-9 * (p1.inradius + p2.inradius);
+    let lower = |first: bool, k: usize| face_bound((h1, h2), (&*w1, &*w2), first, k);
+    let mut bound = f64::INFINITY;
+    if prune {
+        match first_bound((h1, h2), (&*w1, &*w2)) {
+            Ok(b) => bound = b,
+            Err(axis) => return (None, axis),
+        }
+    }
     let mut best: (f64, Option<Axis>) = (f64::INFINITY, None);
-    for (first, (ha, wa), wb) in [(true, (h1, &w1), &w2), (false, (h2, &w2), &w1)] {
+    for (first, ha, wa, wb) in [(true, h1, &*w1, &*w2), (false, h2, &*w2, &*w1)] {
         for (k, &n) in wa.n.iter().enumerate() {
-            let o = face_overlap(n, wa.offset(ha, k, n), &wb.v)?;
-            if o < best.0 {
-                best = (o, Some(Axis::Face { first, k }));
+            if prune && lower(first, k) > bound + slack {
+                continue;
+            }
+            let beyond = if prune { bound + slack } else { f64::INFINITY };
+            match face_overlap(n, wa.offset(ha, k, n), &wb.v, beyond) {
+                FaceOverlap::Separates => return (None, Some(Axis::Face { first, k })),
+                FaceOverlap::Beyond => {}
+                FaceOverlap::At(o) if o < best.0 => {
+                    best = (o, Some(Axis::Face { first, k }));
+                    bound = bound.min(o);
+                }
+                FaceOverlap::At(_) => {}
             }
         }
     }
-    let c1 = h1.pose.translation;
     // Two points at an edge axis's distance: their P-norm, as the face axes count an edge.
-    let twice = 2f64.powf(1.0 / crate::material::manifold::NORM_EXPONENT as f64);
+    let twice = twice();
+    // An edge pair's overlap along its axis n is at least twice (the two edges' offsets -
+    // n·c): each hull's support along n is at least its edge's offset, and at least its
+    // inradius whatever the edge.
+    let reach = (bound + slack) / twice;
+    w1.keep_edges(h1, 1.0, c, p2.inradius - reach, prune);
+    w2.keep_edges(h2, -1.0, c, p1.inradius - reach, prune);
+    let (w1, w2) = (&*w1, &*w2);
+    let c1 = h1.pose.translation;
     for ea in &w1.edges {
-        let (a, da, pa, [na1, na2]) = (ea.k, ea.dir, ea.at, ea.ends);
         for eb in &w2.edges {
-            let (b, db, pb, [c, d]) = (eb.k, eb.dir, eb.at, eb.ends);
-            if !arcs_cross(na1, na2, ea.arc, c, d, eb.arc) {
+            let Some((o, n)) = edge_overlap(ea, eb, c1, twice) else {
                 continue;
-            }
-            let cr = da.cross(db);
-            let len = cr.length();
-            if len < PARALLEL_SIN * da.length() * db.length() {
-                continue;
-            }
-            let mut n = cr / len;
-            if n.dot(pa - c1) < 0.0 {
-                n = -n;
-            }
-            let o = n.dot(pa - pb) * twice;
+            };
+            let axis = Axis::Edges { a: ea.k, b: eb.k, n };
             if o <= 0.0 {
-                return None;
+                return (None, Some(axis));
             }
             if o < best.0 {
-                best = (o, Some(Axis::Edges { a, b, n }));
+                best = (o, Some(axis));
             }
         }
     }
-    let n = match best.1? {
+    let Some(axis) = best.1 else {
+        return (None, None);
+    };
+    let n = match axis {
         Axis::Face { first, k } => face_points(if first { (h1, w1, w2) } else { (h2, w2, w1) }, k, first, unit, out),
         Axis::Edges { a, b, n } => {
             edge_points(h1, h2, (w1, w2), (a, b), n, unit, out);
             n
         }
     };
-    Some(V3::new(n.x, n.y, n.z))
+    (Some(V3::new(n.x, n.y, n.z)), Some(axis))
 }
 
 /// The points of face `k` of `ha` (its world `wa`) on the other hull's vertices `wb`; `first`:
@@ -232,193 +488,5 @@ fn line_closest(p: DVec3, u: DVec3, q: DVec3, v: DVec3) -> (DVec3, DVec3) {
 }
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-    use crate::material::contact::{Law, PairConst};
-    use crate::material::manifold::{self, History, Motion};
-    use crate::scene::schema::RollingModel;
-    use rand::{Rng, SeedableRng};
-    use rapier3d_f64::parry::math::Rotation;
-    use std::f64::consts::PI;
-
-    /// Metres per unit in these tests: the hulls are about one unit (metre) across.
-    const UNIT: f64 = 1.0;
-
-    fn random_unit(rng: &mut rand_pcg::Pcg64) -> DVec3 {
-        loop {
-            let v = DVec3::new(rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0));
-            if (0.1..1.0).contains(&v.length()) {
-                return v.normalize();
-            }
-        }
-    }
-
-    /// The full search: every axis.
-    fn full(h1: &Placed, h2: &Placed, out: &mut Vec<Point>) -> Option<V3> {
-        depth_points((h1, h2), UNIT, (&mut World::default(), &mut World::default()), out)
-    }
-
-    /// Random poses of two coke-a hulls overlapping by about `overlap` (units) along a random
-    /// direction, the second `apart` along it at first contact less the overlap.
-    fn touching_poses(hull: &ConvexPolyhedron, rng: &mut rand_pcg::Pcg64, overlap: f64) -> (Pose, Pose) {
-        let p1 =
-            Pose::from_parts(DVec3::ZERO, Rotation::from_scaled_axis(random_unit(rng) * rng.random_range(0.0..PI)));
-        let r2 = Rotation::from_scaled_axis(random_unit(rng) * rng.random_range(0.0..PI));
-        let dir = random_unit(rng);
-        let mut out = vec![];
-        let at = |d: f64| Pose::from_parts(dir * d, r2);
-        // First contact by bisection between overlapping (0.2) and apart (2.0).
-        let (mut lo, mut hi) = (0.2, 2.0);
-        for _ in 0..60 {
-            let mid = 0.5 * (lo + hi);
-            let h2 = Placed { hull, pose: at(mid) };
-            if full(&Placed { hull, pose: p1 }, &h2, &mut out).is_some() {
-                lo = mid;
-            } else {
-                hi = mid;
-            }
-        }
-        (p1, at(lo - overlap))
-    }
-
-    /// The law on these points is the gradient of U = 2/5 k_n δ^{5/2}: force and torques on
-    /// both hulls against central differences of U (steps 1e-7 units and rad; their error, of
-    /// order step² U''', is below 1e-7 of the force), for face and edge axes, over 200 random
-    /// overlapping poses whose axis is the same at every displaced pose.
-    #[test]
-    fn the_law_on_the_depths_points_is_the_gradient_of_its_energy() {
-        let hull = crate::shape::convex::shipped_hull("coke-a");
-        let law = Law {
-            e_star: 1.0e7,
-            g_star: 4.0e6,
-            damp: 0.0,
-            mu: 0.0,
-            mu_r: 0.0,
-            rolling: RollingModel::None,
-            g_twist: 0.0,
-        };
-        let pc = PairConst::new(&law, 0.5, 400.0, 0.5, 400.0);
-        let still = |x: DVec3| Motion {
-            x: V3::new(x.x, x.y, x.z),
-            v: V3::zeros(),
-            w: V3::zeros(),
-            radius_m: 0.5,
-            inv_mass: 1.0 / 400.0,
-            inv_inertia: nalgebra::Matrix3::identity() / 40.0,
-        };
-        // Energy and force of the pair at poses (p1, p2), with the features of its points.
-        let law_at = |p1: Pose, p2: Pose| {
-            let mut pts = vec![];
-            let n = full(&Placed { hull: &hull, pose: p1 }, &Placed { hull: &hull, pose: p2 }, &mut pts)?;
-            let m = manifold::evaluate(
-                &pc,
-                n,
-                &pts,
-                &still(p1.translation),
-                &still(p2.translation),
-                &mut History::default(),
-                1e-9,
-            );
-            Some((m, pts.iter().map(|p| p.features).collect::<Vec<_>>()))
-        };
-        let mut rng = rand_pcg::Pcg64::seed_from_u64(8);
-        let (h, checked) = (1e-7, &mut 0);
-        for _ in 0..200 {
-            let (p1, p2) = touching_poses(&hull, &mut rng, 0.02);
-            let (m, features) = law_at(p1, p2).expect("they overlap");
-            let moved = |d: DVec3, turn: DVec3, second: bool| {
-                let shift =
-                    |p: Pose| Pose::from_parts(p.translation + d, Rotation::from_scaled_axis(turn) * p.rotation);
-                if second {
-                    law_at(p1, shift(p2))
-                } else {
-                    law_at(shift(p1), p2)
-                }
-            };
-            let mut grads = vec![];
-            let mut same = true;
-            for second in [false, true] {
-                for (k, e) in [DVec3::X, DVec3::Y, DVec3::Z].into_iter().enumerate() {
-                    for (turn, sign) in [(false, 1.0), (true, 1.0)] {
-                        let (d, t) = if turn { (DVec3::ZERO, e * h) } else { (e * h, DVec3::ZERO) };
-                        let (Some(up), Some(down)) = (moved(d * sign, t, second), moved(-d, -t, second)) else {
-                            same = false;
-                            continue;
-                        };
-                        same &= up.1 == features && down.1 == features;
-                        grads.push((second, turn, k, -(up.0.elastic_j - down.0.elastic_j) / (2.0 * h)));
-                    }
-                }
-            }
-            if !same {
-                continue;
-            }
-            *checked += 1;
-            let scale = m.normal_n;
-            for (second, turn, k, g) in grads {
-                let got = match (second, turn) {
-                    (false, false) => m.f[k],
-                    (true, false) => -m.f[k],
-                    (false, true) => m.ti[k],
-                    (true, true) => m.tj[k],
-                };
-                assert!((got - g).abs() < 1e-6 * scale, "body {} turn {turn} axis {k}: {got} vs {g}", second as u8 + 1);
-            }
-        }
-        assert!(*checked > 150, "{checked} of 200 poses checked");
-    }
-
-    /// Which axis `pts` are on: an edge pair's key, or the face's half of a face axis's keys.
-    fn axis_id(pts: &[Point]) -> u64 {
-        let k = pts[0].features;
-        if pts.len() == 2 && pts[0].at == pts[1].at {
-            return k;
-        }
-        let face = |half: u64| half >> 30 == 0b11;
-        if face(k >> 32) {
-            k >> 32 << 32
-        } else {
-            k & 0xffff_ffff
-        }
-    }
-
-    /// Where the least axis changes, δ does not jump: the second hull turns by 2 rad in steps of
-    /// 1e-4 rad at a fixed overlap, through changes of axis; at the steps where the axis changes,
-    /// δ changes no more than at the others (a lone point for an edge pair would drop it by
-    /// 2^{-1/P}, 2.2%, 100 times the steps' change).
-    #[test]
-    fn the_depth_does_not_jump_where_its_axis_changes() {
-        let hull = crate::shape::convex::shipped_hull("coke-a");
-        let mut rng = rand_pcg::Pcg64::seed_from_u64(4);
-        let (mut changes, mut worst_change, mut worst_other) = (0, 0.0f64, 0.0f64);
-        for _ in 0..5 {
-            let (p1, p2) = touching_poses(&hull, &mut rng, 0.02);
-            let axis = random_unit(&mut rng);
-            let mut last: Option<(f64, u64)> = None;
-            for step in 0..20_000 {
-                let turn = Rotation::from_scaled_axis(axis * (1e-4 * step as f64));
-                let p2 = Pose::from_parts(p2.translation, turn * p2.rotation);
-                let mut pts = vec![];
-                if full(&Placed { hull: &hull, pose: p1 }, &Placed { hull: &hull, pose: p2 }, &mut pts).is_none() {
-                    last = None;
-                    continue;
-                }
-                let p = crate::material::manifold::NORM_EXPONENT;
-                let d = pts.iter().map(|q| q.overlap_m.powi(p)).sum::<f64>().powf(1.0 / p as f64);
-                let id = axis_id(&pts);
-                if let Some((d0, id0)) = last {
-                    if id != id0 {
-                        changes += 1;
-                        worst_change = worst_change.max((d - d0).abs());
-                    } else {
-                        worst_other = worst_other.max((d - d0).abs());
-                    }
-                }
-                last = Some((d, id));
-            }
-        }
-        assert!(changes > 20, "{changes} changes of axis");
-        eprintln!("{changes} changes: at a change {worst_change:.3e}, else {worst_other:.3e}");
-        assert!(worst_change <= 2.0 * worst_other, "at a change {worst_change:.3e}, else {worst_other:.3e}");
-    }
-}
+#[path = "sat_tests.rs"]
+mod tests;

@@ -1,0 +1,255 @@
+//! Tests of the penetration depth's search and points (the parent module).
+
+use super::*;
+use crate::material::contact::{Law, PairConst};
+use crate::material::manifold::{self, History, Motion};
+use crate::scene::schema::RollingModel;
+use rand::{Rng, SeedableRng};
+use rapier3d_f64::parry::math::Rotation;
+use std::f64::consts::PI;
+
+/// Metres per unit in these tests: the hulls are about one unit (metre) across.
+const UNIT: f64 = 1.0;
+
+fn random_unit(rng: &mut rand_pcg::Pcg64) -> DVec3 {
+    loop {
+        let v = DVec3::new(rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0));
+        if (0.1..1.0).contains(&v.length()) {
+            return v.normalize();
+        }
+    }
+}
+
+/// The full search: every axis.
+fn full(h1: &Placed, h2: &Placed, out: &mut Vec<Point>) -> Option<V3> {
+    search((h1, h2), UNIT, (&mut World::default(), &mut World::default()), out, false).0
+}
+
+/// Random poses of two coke-a hulls overlapping by about `overlap` (units) along a random
+/// direction, the second `apart` along it at first contact less the overlap.
+fn touching_poses(hull: &ConvexPolyhedron, rng: &mut rand_pcg::Pcg64, overlap: f64) -> (Pose, Pose) {
+    touching_pair((hull, hull), rng, overlap)
+}
+
+/// [`touching_poses`] for hulls `h1` and `h2`.
+fn touching_pair(
+    (h1, h2): (&ConvexPolyhedron, &ConvexPolyhedron),
+    rng: &mut rand_pcg::Pcg64,
+    overlap: f64,
+) -> (Pose, Pose) {
+    let p1 = Pose::from_parts(DVec3::ZERO, Rotation::from_scaled_axis(random_unit(rng) * rng.random_range(0.0..PI)));
+    let r2 = Rotation::from_scaled_axis(random_unit(rng) * rng.random_range(0.0..PI));
+    let dir = random_unit(rng);
+    let mut out = vec![];
+    let (q1, q2) = (Prepared::new(h1), Prepared::new(h2));
+    let at = |d: f64| Pose::from_parts(dir * d, r2);
+    // First contact by bisection between overlapping (0.2) and apart (2.0).
+    let (mut lo, mut hi) = (0.2, 2.0);
+    for _ in 0..60 {
+        let mid = 0.5 * (lo + hi);
+        if full(&Placed { hull: h1, prep: &q1, pose: p1 }, &Placed { hull: h2, prep: &q2, pose: at(mid) }, &mut out)
+            .is_some()
+        {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    (p1, at(lo - overlap))
+}
+
+/// The law on these points is the gradient of U = 2/5 k_n δ^{5/2}: force and torques on
+/// both hulls against central differences of U (steps 1e-7 units and rad; their error, of
+/// order step² U''', is below 1e-7 of the force), for face and edge axes, over 200 random
+/// overlapping poses whose axis is the same at every displaced pose.
+#[test]
+fn the_law_on_the_depths_points_is_the_gradient_of_its_energy() {
+    let hull = crate::shape::convex::shipped_hull("coke-a");
+    let prep = Prepared::new(&hull);
+    let law =
+        Law { e_star: 1.0e7, g_star: 4.0e6, damp: 0.0, mu: 0.0, mu_r: 0.0, rolling: RollingModel::None, g_twist: 0.0 };
+    let pc = PairConst::new(&law, 0.5, 400.0, 0.5, 400.0);
+    let still = |x: DVec3| Motion {
+        x: V3::new(x.x, x.y, x.z),
+        v: V3::zeros(),
+        w: V3::zeros(),
+        radius_m: 0.5,
+        inv_mass: 1.0 / 400.0,
+        inv_inertia: nalgebra::Matrix3::identity() / 40.0,
+    };
+    // Energy and force of the pair at poses (p1, p2), with the features of its points.
+    let law_at = |p1: Pose, p2: Pose| {
+        let mut pts = vec![];
+        let n = full(
+            &Placed { hull: &hull, prep: &prep, pose: p1 },
+            &Placed { hull: &hull, prep: &prep, pose: p2 },
+            &mut pts,
+        )?;
+        let m = manifold::evaluate(
+            &pc,
+            n,
+            &pts,
+            &still(p1.translation),
+            &still(p2.translation),
+            &mut History::default(),
+            1e-9,
+        );
+        Some((m, pts.iter().map(|p| p.features).collect::<Vec<_>>()))
+    };
+    let mut rng = rand_pcg::Pcg64::seed_from_u64(8);
+    let (h, checked) = (1e-7, &mut 0);
+    for _ in 0..200 {
+        let (p1, p2) = touching_poses(&hull, &mut rng, 0.02);
+        let (m, features) = law_at(p1, p2).expect("they overlap");
+        let moved = |d: DVec3, turn: DVec3, second: bool| {
+            let shift = |p: Pose| Pose::from_parts(p.translation + d, Rotation::from_scaled_axis(turn) * p.rotation);
+            if second {
+                law_at(p1, shift(p2))
+            } else {
+                law_at(shift(p1), p2)
+            }
+        };
+        let mut grads = vec![];
+        let mut same = true;
+        for second in [false, true] {
+            for (k, e) in [DVec3::X, DVec3::Y, DVec3::Z].into_iter().enumerate() {
+                for (turn, sign) in [(false, 1.0), (true, 1.0)] {
+                    let (d, t) = if turn { (DVec3::ZERO, e * h) } else { (e * h, DVec3::ZERO) };
+                    let (Some(up), Some(down)) = (moved(d * sign, t, second), moved(-d, -t, second)) else {
+                        same = false;
+                        continue;
+                    };
+                    same &= up.1 == features && down.1 == features;
+                    grads.push((second, turn, k, -(up.0.elastic_j - down.0.elastic_j) / (2.0 * h)));
+                }
+            }
+        }
+        if !same {
+            continue;
+        }
+        *checked += 1;
+        let scale = m.normal_n;
+        for (second, turn, k, g) in grads {
+            let got = match (second, turn) {
+                (false, false) => m.f[k],
+                (true, false) => -m.f[k],
+                (false, true) => m.ti[k],
+                (true, true) => m.tj[k],
+            };
+            assert!((got - g).abs() < 1e-6 * scale, "body {} turn {turn} axis {k}: {got} vs {g}", second as u8 + 1);
+        }
+    }
+    assert!(*checked > 150, "{checked} of 200 poses checked");
+}
+
+/// The pruned search (the engine's) gives the full search's verdict, normal and points, bit
+/// for bit, over 3,000 random pairs of two coke-a hulls of different sizes: overlapping from
+/// 1e-6 to 0.2 units, and apart by up to 0.02 (within each other's bounding spheres), where
+/// the verdict must be that they do not touch; with the hint another pair left and with its
+/// own; and it tries a fraction of the edges.
+#[test]
+fn the_pruned_search_gives_the_full_searchs_contact() {
+    let hull = crate::shape::convex::shipped_hull("coke-a");
+    let prep = Prepared::new(&hull);
+    let small = ConvexPolyhedron::from_convex_hull(&hull.points().iter().map(|p| *p * 0.4).collect::<Vec<_>>())
+        .expect("a scaled hull");
+    let small_prep = Prepared::new(&small);
+    let mut rng = rand_pcg::Pcg64::seed_from_u64(21);
+    let (mut w1, mut w2) = (World::default(), World::default());
+    let (mut touching, mut apart) = (0, 0);
+    let (mut kept, mut hint, mut hinted) = (0, Hint(0), 0);
+    for k in 0..3000 {
+        let h2 = if k % 2 == 0 { &hull } else { &small };
+        let overlap = if k % 3 == 0 { -rng.random_range(0.0..0.02) } else { 10f64.powf(rng.random_range(-6.0..-0.7)) };
+        let (p1, p2) = touching_pair((&hull, h2), &mut rng, overlap);
+        let (a, b) = (
+            Placed { hull: &hull, prep: &prep, pose: p1 },
+            Placed { hull: h2, prep: if k % 2 == 0 { &prep } else { &small_prep }, pose: p2 },
+        );
+        let (mut got, mut want) = (vec![], vec![]);
+        let m = full(&a, &b, &mut want);
+        // The engine's search, with the hint another pair left, then with its own.
+        for pass in 0..2 {
+            let n = depth_points((&a, &b), UNIT, (&mut w1, &mut w2), &mut got, &mut hint);
+            assert_eq!(n, m, "pair {k}, pass {pass}: normal");
+            assert_eq!(got, want, "pair {k}, pass {pass}: points");
+            hinted += (hint != Hint(0)) as usize;
+        }
+        let n = search((&a, &b), UNIT, (&mut w1, &mut w2), &mut got, true).0;
+        assert_eq!((n, &got), (m, &want), "pair {k}: without a hint");
+        if n.is_some() {
+            kept += w1.edges.len() + w2.edges.len();
+        }
+        if n.is_some() {
+            touching += 1;
+        } else {
+            apart += 1;
+        }
+    }
+    assert!(touching > 1500 && apart > 500, "{touching} touching, {apart} apart");
+    assert_eq!(hinted, 6000, "every search leaves a hint");
+    // And it prunes: of the 54 edges of each hull, 11 to 12 are kept on average (measured).
+    let per_hull = kept as f64 / (2 * touching) as f64;
+    assert!(per_hull < 0.3 * hull.edges().len() as f64, "{per_hull} edges kept of {}", hull.edges().len());
+}
+
+/// Which axis `pts` are on: an edge pair's key, or the face's half of a face axis's keys.
+fn axis_id(pts: &[Point]) -> u64 {
+    let k = pts[0].features;
+    if pts.len() == 2 && pts[0].at == pts[1].at {
+        return k;
+    }
+    let face = |half: u64| half >> 30 == 0b11;
+    if face(k >> 32) {
+        k >> 32 << 32
+    } else {
+        k & 0xffff_ffff
+    }
+}
+
+/// Where the least axis changes, δ does not jump: the second hull turns by 2 rad in steps of
+/// 1e-4 rad at a fixed overlap, through changes of axis; at the steps where the axis changes,
+/// δ changes no more than at the others (a lone point for an edge pair would drop it by
+/// 2^{-1/P}, 2.2%, 100 times the steps' change).
+#[test]
+fn the_depth_does_not_jump_where_its_axis_changes() {
+    let hull = crate::shape::convex::shipped_hull("coke-a");
+    let prep = Prepared::new(&hull);
+    let mut rng = rand_pcg::Pcg64::seed_from_u64(4);
+    let (mut changes, mut worst_change, mut worst_other) = (0, 0.0f64, 0.0f64);
+    for _ in 0..5 {
+        let (p1, p2) = touching_poses(&hull, &mut rng, 0.02);
+        let axis = random_unit(&mut rng);
+        let mut last: Option<(f64, u64)> = None;
+        for step in 0..20_000 {
+            let turn = Rotation::from_scaled_axis(axis * (1e-4 * step as f64));
+            let p2 = Pose::from_parts(p2.translation, turn * p2.rotation);
+            let mut pts = vec![];
+            if full(
+                &Placed { hull: &hull, prep: &prep, pose: p1 },
+                &Placed { hull: &hull, prep: &prep, pose: p2 },
+                &mut pts,
+            )
+            .is_none()
+            {
+                last = None;
+                continue;
+            }
+            let p = crate::material::manifold::NORM_EXPONENT;
+            let d = pts.iter().map(|q| q.overlap_m.powi(p)).sum::<f64>().powf(1.0 / p as f64);
+            let id = axis_id(&pts);
+            if let Some((d0, id0)) = last {
+                if id != id0 {
+                    changes += 1;
+                    worst_change = worst_change.max((d - d0).abs());
+                } else {
+                    worst_other = worst_other.max((d - d0).abs());
+                }
+            }
+            last = Some((d, id));
+        }
+    }
+    assert!(changes > 20, "{changes} changes of axis");
+    eprintln!("{changes} changes: at a change {worst_change:.3e}, else {worst_other:.3e}");
+    assert!(worst_change <= 2.0 * worst_other, "at a change {worst_change:.3e}, else {worst_other:.3e}");
+}
