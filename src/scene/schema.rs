@@ -109,8 +109,9 @@ pub enum HullOverlap {
     Manifold,
     /// The penetration depth: the least overlap over the pair's separating axes (faces of
     /// either hull, pairs of edges), from the current poses; its points are the vertices below
-    /// that face, or the edges' closest points. Continuous where the axis changes; every axis
-    /// is tried at every step, so it costs more.
+    /// that face, or the edges' closest points. Continuous where the axis changes; the search
+    /// skips only axes it can bound above one found (exact), so it costs about what the
+    /// manifold costs.
     Depth,
 }
 
