@@ -46,7 +46,7 @@ pub(super) struct HullPair {
     /// Partner's slot.
     pub j: u32,
     /// The pair's manifold (one for two convex shapes), none while the bounding spheres are
-    /// apart.
+    /// apart, and none on the penetration depth (`hull_overlap: Depth`), which needs none.
     pub manifold: Option<Box<Manifold>>,
     /// The contact's history after the last step, none while the pair does not touch.
     pub history: Option<Box<History>>,
