@@ -249,7 +249,7 @@ fn the_elastic_hull_gas_energy_split_by_contact() {
 
 /// The same on the hull pairs' penetration depth (`hull_overlap: Depth`), printed.
 #[test]
-#[ignore = "a measurement for the docs: 25 gases, about 3 minutes on 2 cores"]
+#[ignore = "a measurement for the docs: 25 gases, about 25 s on 2 cores"]
 fn the_elastic_hull_gas_on_the_depth_energy_split_by_contact() {
     gas_splits(HullOverlap::Depth, 1.0);
 }
@@ -259,7 +259,7 @@ fn the_elastic_hull_gas_on_the_depth_energy_split_by_contact() {
 /// explicit step. Measured: RMS 0.45% and 8 of 25 beyond the 0.5% at 0.05 T_R (worst
 /// -0.88%), RMS 0.19% and 1 beyond at 0.025 T_R (seed 17, +0.55%; `docs/polyhedral-law-energy.md`).
 #[test]
-#[ignore = "a measurement for the docs: 25 gases at half the step, about 5 minutes on 2 cores"]
+#[ignore = "a measurement for the docs: 25 gases at half the step, about 45 s on 2 cores"]
 fn the_elastic_hull_gas_on_the_depth_energy_split_by_contact_at_half_the_step() {
     gas_splits(HullOverlap::Depth, 0.5);
 }

@@ -236,10 +236,10 @@ impl DemEngine {
         out
     }
 
-    /// What hull pair `hp` contributes this step (`s`: this thread's buffers): its manifold
-    /// brought to the current poses, and the polyhedral law on the points of the pair's
-    /// penetration depth (or of that manifold, `hull_overlap: Manifold`), which updates the
-    /// pair's history; a pair that does not touch drops its history.
+    /// What hull pair `hp` contributes this step (`s`: this thread's buffers): the polyhedral
+    /// law on the points of the pair's penetration depth (`hull_overlap: Depth`), or of its
+    /// manifold brought to the current poses, which updates the pair's history; a pair that
+    /// does not touch drops its history.
     fn hull_pair(&self, hp: &mut HullPair, dt: f64, s: &mut Scratch) -> Contribution {
         let c = self.hull_contact(hp, dt, s);
         if c.is_none() {

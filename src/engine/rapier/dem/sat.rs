@@ -172,7 +172,7 @@ impl World {
         // The cone's axis in the hull's frame, on the side of its own normals.
         let t = r.inverse() * (sign * c / dist);
         self.edges.clear();
-        for (k, (e, cap)) in h.hull.edges().iter().zip(&h.prep.caps).enumerate() {
+        for (k, cap) in h.prep.caps.iter().enumerate() {
             if prune {
                 let cos_min = (cap.offset + base) / dist - 1e-9;
                 let sin_min = (1.0 - cos_min * cos_min).max(0.0).sqrt();
@@ -181,17 +181,37 @@ impl World {
                     continue;
                 }
             }
-            let ends = [sign * self.n[e.faces[0] as usize], sign * self.n[e.faces[1] as usize]];
-            let arc = ends[1].cross(ends[0]);
-            self.edges.push(WorldEdge { k, dir: r * e.dir, at: self.v[e.vertices[0] as usize], ends, arc });
+            self.edges.push(WorldEdge::of(h, k, sign, |f| self.n[f], |v| self.v[v]));
         }
     }
 
     /// Plane offset of face `k` (normal `n`, world).
     fn offset(&self, h: &Placed, k: usize, n: DVec3) -> f64 {
-        let f = &h.hull.faces()[k];
-        n.dot(self.v[h.hull.vertices_adj_to_face()[f.first_vertex_or_edge as usize] as usize])
+        plane_offset(h, k, n, |v| self.v[v])
     }
+}
+
+impl WorldEdge {
+    /// Edge `k` of `h` in the world, its arc's ends `sign` times its faces' normals, from the
+    /// world normal of face f, `normal(f)`, and the world position of vertex v, `vertex(v)`.
+    fn of(h: &Placed, k: usize, sign: f64, normal: impl Fn(usize) -> DVec3, vertex: impl Fn(usize) -> DVec3) -> Self {
+        let e = &h.hull.edges()[k];
+        let ends = [sign * normal(e.faces[0] as usize), sign * normal(e.faces[1] as usize)];
+        WorldEdge {
+            k,
+            dir: h.pose.rotation * e.dir,
+            at: vertex(e.vertices[0] as usize),
+            ends,
+            arc: ends[1].cross(ends[0]),
+        }
+    }
+}
+
+/// Plane offset of face `k` of `h` (normal `n`, world), from the world position of vertex v,
+/// `vertex(v)`.
+fn plane_offset(h: &Placed, k: usize, n: DVec3, vertex: impl Fn(usize) -> DVec3) -> f64 {
+    let f = &h.hull.faces()[k];
+    n.dot(vertex(h.hull.vertices_adj_to_face()[f.first_vertex_or_edge as usize] as usize))
 }
 
 /// What a face axis's overlap is.
@@ -260,7 +280,7 @@ fn separates((h1, h2): (&Placed, &Placed), (w1, w2): (&mut World, &mut World), h
             return false;
         };
         let n = ha.pose.rotation * f.normal;
-        let d = n.dot(world_vertex(ha, ha.hull.vertices_adj_to_face()[f.first_vertex_or_edge as usize] as usize));
+        let d = plane_offset(ha, k, n, |v| world_vertex(ha, v));
         wb.v.clear();
         wb.v.extend(hb.hull.points().iter().map(|p| hb.pose * *p));
         return matches!(face_overlap(n, d, &wb.v, f64::INFINITY), FaceOverlap::Separates);
@@ -272,18 +292,8 @@ fn separates((h1, h2): (&Placed, &Placed), (w1, w2): (&mut World, &mut World), h
     if a >= h1.hull.edges().len() || b >= h2.hull.edges().len() {
         return false;
     }
-    // The edge as `World::keep_edges` puts it in the world.
     let edge = |h: &Placed, k: usize, sign: f64| {
-        let e = &h.hull.edges()[k];
-        let normal = |f: u32| sign * (h.pose.rotation * h.hull.faces()[f as usize].normal);
-        let ends = [normal(e.faces[0]), normal(e.faces[1])];
-        WorldEdge {
-            k,
-            dir: h.pose.rotation * e.dir,
-            at: world_vertex(h, e.vertices[0] as usize),
-            ends,
-            arc: ends[1].cross(ends[0]),
-        }
+        WorldEdge::of(h, k, sign, |f| h.pose.rotation * h.hull.faces()[f].normal, |v| world_vertex(h, v))
     };
     edge_overlap(&edge(h1, a, 1.0), &edge(h2, b, -1.0), h1.pose.translation, twice()).is_some_and(|(o, _)| o <= 0.0)
 }
