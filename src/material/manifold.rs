@@ -57,7 +57,9 @@ pub struct Point {
     pub at: V3,
     /// Overlap, m (> 0; points that do not overlap are left out by the caller).
     pub overlap_m: f64,
-    /// The pair of features that touch at this point (keys its tangential spring).
+    /// The pair of features that touch at this point, the key of its tangential spring (on the
+    /// penetration depth a vertex below a face is keyed by the vertex and the face's hull, not
+    /// the face, so that its spring outlives a change of the least axis).
     pub features: u64,
 }
 

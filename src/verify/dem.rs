@@ -398,19 +398,21 @@ fn lattice(n: usize, pitch: f64, layers: usize, z0: f64, v: f64, seed: u64) -> V
 pub const BED_SEED: u64 = 11;
 
 /// A bed of 144 coke-a hulls with twisting resistance settles in a box and stays at rest
-/// ([`hull_bed_at_rest_of`] on [`BED_SEED`], `twisting_model: Patch`).
+/// ([`hull_bed_at_rest_of`] on [`BED_SEED`], `twisting_model: Patch`, parry's manifold).
 pub fn hull_bed_at_rest() -> Vec<Check> {
-    hull_bed_at_rest_of(BED_SEED, TwistingModel::Patch)
+    hull_bed_at_rest_of(BED_SEED, TwistingModel::Patch, HullOverlap::Manifold)
 }
 
-/// A bed of 144 coke-a hulls, orientations from `seed`, dropped in 4 layers into a box, does not
-/// creep: the sphere bed's checks ([`super::cases::bed_at_rest`]) after the same 1.0 s of
-/// settling, over the next 0.2 s the largest displacement of a centre below 1e-4 D and kinetic
-/// energy per mass below 1e-8 J/kg at the end and at its peak (no jitter). With twisting
-/// resistance (`Patch`) seeds 1 to 16 all come to rest to round-off (4e-11 D at most). Without it
-/// (`None`) 14 pass: a hull at its friction and rolling limits still slides and rolls slowly, or
-/// one spins on a single vertex, which nothing else resists (`docs/hull-bed-at-rest.md`).
-pub fn hull_bed_at_rest_of(seed: u64, twisting: TwistingModel) -> Vec<Check> {
+/// A bed of 144 coke-a hulls, orientations from `seed`, hull pairs on `overlap`, dropped in 4
+/// layers into a box, does not creep: the sphere bed's checks ([`super::cases::bed_at_rest`])
+/// after the same 1.0 s of settling, over the next 0.2 s the largest displacement of a centre
+/// below 1e-4 D and kinetic energy per mass below 1e-8 J/kg at the end and at its peak (no
+/// jitter). On parry's manifold with twisting resistance (`Patch`) seeds 1 to 16 all come to
+/// rest to round-off (4e-11 D at most); without it (`None`) 14 pass: a hull at its friction and
+/// rolling limits still slides and rolls slowly, or one spins on a single vertex, which nothing
+/// else resists (`docs/hull-bed-at-rest.md`). On the penetration depth 12 of the 16 come to rest
+/// (`docs/polyhedral-law-energy.md`).
+pub fn hull_bed_at_rest_of(seed: u64, twisting: TwistingModel, overlap: HullOverlap) -> Vec<Check> {
     let c = Coeffs { e: 0.45, mu: 0.5, mu_r: 0.1, rolling: RollingModel::Epsd };
     let l = 0.1;
     let walls = vec![WallSpec::Box {
@@ -423,6 +425,7 @@ pub fn hull_bed_at_rest_of(seed: u64, twisting: TwistingModel) -> Vec<Check> {
     let coke = builtin_shape("coke-a");
     let mut file = scene_file(SOFT, STEEL, D, c, walls, [0.0, 0.0, -G], TimeStep::RayleighFraction(0.2));
     file.twisting_model = twisting;
+    file.hull_overlap = overlap;
     let base = scene_of(file);
     let dt = base.dt_s;
     let s = on_rapier(base, Some(coke));
@@ -436,7 +439,9 @@ pub fn hull_bed_at_rest_of(seed: u64, twisting: TwistingModel) -> Vec<Check> {
     let moved = max_drift(&f1, &f2);
     let n = ps.len();
     let name = |what: &str| {
-        format!("rapier (DEM) bed of {n} coke-a hulls, seed {seed}, {twisting:?} twist, after 1.0 s: {what}")
+        format!(
+            "rapier (DEM) bed of {n} coke-a hulls, {overlap:?}, seed {seed}, {twisting:?} twist, after 1.0 s: {what}"
+        )
     };
     vec![
         Check::abs(name("largest creep over 0.2 s / D"), "-", 0.0, moved / D, 1e-4),

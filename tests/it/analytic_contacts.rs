@@ -281,9 +281,27 @@ fn rapier_dem_law_elastic_hull_pairs_keep_their_energy() {
 #[test]
 #[ignore = "fifteen hull beds, a few minutes"]
 fn rapier_dem_law_hull_beds_come_to_rest_over_fifteen_seeds() {
+    let seeds = (1..=16).filter(|&s| s != verify::dem::BED_SEED);
+    beds_come_to_rest(seeds, HullOverlap::Manifold);
+}
+
+/// [`rapier_dem_law_hull_beds_come_to_rest_over_fifteen_seeds`] with the hull pairs on the
+/// penetration depth (`hull_overlap: Depth`), seeds 1 to 16: what the depth needs to become
+/// the default. It fails today: seeds 5, 6, 7 and 11 creep 1.0e-3 to 1.8e-2 D over 0.2 s (limit
+/// 1e-4), where the least axis of a resting pair keeps moving between near-equal axes and turns
+/// its force (`docs/polyhedral-law-energy.md`).
+#[test]
+#[ignore = "sixteen hull beds on the depth, about 20 minutes; fails today (see its doc)"]
+fn rapier_dem_law_hull_beds_on_the_depth_come_to_rest_over_sixteen_seeds() {
+    beds_come_to_rest(1..=16, HullOverlap::Depth);
+}
+
+/// Runs the hull bed at rest on each of `seeds` with `overlap` and fails with every check that
+/// did not pass.
+fn beds_come_to_rest(seeds: impl Iterator<Item = u64>, overlap: HullOverlap) {
     let mut failed = vec![];
-    for seed in (1..=16).filter(|&s| s != verify::dem::BED_SEED) {
-        for c in verify::dem::hull_bed_at_rest_of(seed, TwistingModel::Patch) {
+    for seed in seeds {
+        for c in verify::dem::hull_bed_at_rest_of(seed, TwistingModel::Patch, overlap) {
             println!(
                 "{}: {:.3e} (tolerance {:.1e}){}",
                 c.name,

@@ -435,6 +435,16 @@ fn search(
     (Some(V3::new(n.x, n.y, n.z)), Some(axis))
 }
 
+/// The face half of a face axis's point keys: any face of the hull. A point's tangential spring
+/// belongs to the other hull's vertex, the material point that slides, whichever face of this
+/// hull it is measured against. Keyed by the face as well, the spring would start again each
+/// time the least axis moves from one face of a hull to another, which the axes of a bed at rest
+/// do thousands of times a second where a vertex lies near an edge (10 of 16 beds of 144 hulls
+/// then crept, 4 with the vertex's key alone). It is parry's packed id of the face with the
+/// largest code (`PackedFeatureId::face(0x3fff_ffff)`), which no hull has, so it meets no key
+/// of an edge pair.
+const ANY_FACE: u64 = 0xffff_ffff;
+
 /// The points of face `k` of `ha` (its world `wa`) on the other hull's vertices `wb`; `first`:
 /// `ha` is the pair's first hull. Returns the normal from the first hull to the second.
 fn face_points(
@@ -446,12 +456,11 @@ fn face_points(
 ) -> DVec3 {
     let n = wa.n[k];
     let d = wa.offset(ha, k, n);
-    let face = PackedFeatureId::face(k as u32).0 as u64;
     for (j, p) in wb.v.iter().enumerate() {
         let s = d - n.dot(*p);
         if s > 0.0 {
             let vert = PackedFeatureId::vertex(j as u32).0 as u64;
-            let features = if first { face << 32 | vert } else { vert << 32 | face };
+            let features = if first { ANY_FACE << 32 | vert } else { vert << 32 | ANY_FACE };
             let at = (*p + n * (0.5 * s)) * unit;
             out.push(Point { at: V3::new(at.x, at.y, at.z), overlap_m: s * unit, features });
         }

@@ -193,63 +193,70 @@ fn the_pruned_search_gives_the_full_searchs_contact() {
     assert!(per_hull < 0.3 * hull.edges().len() as f64, "{per_hull} edges kept of {}", hull.edges().len());
 }
 
-/// Which axis `pts` are on: an edge pair's key, or the face's half of a face axis's keys.
-fn axis_id(pts: &[Point]) -> u64 {
-    let k = pts[0].features;
-    if pts.len() == 2 && pts[0].at == pts[1].at {
-        return k;
-    }
-    let face = |half: u64| half >> 30 == 0b11;
-    if face(k >> 32) {
-        k >> 32 << 32
-    } else {
-        k & 0xffff_ffff
+/// Which axis the search chose: (0, face) or (1, face) for a face of the first or second
+/// hull, (2, edge pair) for two edges.
+fn axis_id(axis: Axis) -> (u8, usize) {
+    match axis {
+        Axis::Face { first, k } => (u8::from(!first), k),
+        Axis::Edges { a, b, .. } => (2, a << 16 | b),
     }
 }
 
 /// Where the least axis changes, δ does not jump: the second hull turns by 2 rad in steps of
 /// 1e-4 rad at a fixed overlap, through changes of axis; at the steps where the axis changes,
 /// δ changes no more than at the others (a lone point for an edge pair would drop it by
-/// 2^{-1/P}, 2.2%, 100 times the steps' change).
+/// 2^{-1/P}, 2.2%, 100 times the steps' change). Where it moves from one face of a hull to
+/// another, a vertex below both keeps its key, and so its tangential spring.
 #[test]
 fn the_depth_does_not_jump_where_its_axis_changes() {
     let hull = crate::shape::convex::shipped_hull("coke-a");
     let prep = Prepared::new(&hull);
     let mut rng = rand_pcg::Pcg64::seed_from_u64(4);
     let (mut changes, mut worst_change, mut worst_other) = (0, 0.0f64, 0.0f64);
+    let mut kept = 0;
     for _ in 0..5 {
         let (p1, p2) = touching_poses(&hull, &mut rng, 0.02);
-        let axis = random_unit(&mut rng);
-        let mut last: Option<(f64, u64)> = None;
+        let turn_axis = random_unit(&mut rng);
+        let mut last: Option<(f64, (u8, usize), Vec<u64>)> = None;
         for step in 0..20_000 {
-            let turn = Rotation::from_scaled_axis(axis * (1e-4 * step as f64));
+            let turn = Rotation::from_scaled_axis(turn_axis * (1e-4 * step as f64));
             let p2 = Pose::from_parts(p2.translation, turn * p2.rotation);
             let mut pts = vec![];
-            if full(
-                &Placed { hull: &hull, prep: &prep, pose: p1 },
-                &Placed { hull: &hull, prep: &prep, pose: p2 },
-                &mut pts,
-            )
-            .is_none()
-            {
+            let pair = (&Placed { hull: &hull, prep: &prep, pose: p1 }, &Placed { hull: &hull, prep: &prep, pose: p2 });
+            let (Some(_), Some(chosen)) =
+                search(pair, UNIT, (&mut World::default(), &mut World::default()), &mut pts, false)
+            else {
                 last = None;
                 continue;
-            }
+            };
             let p = crate::material::manifold::NORM_EXPONENT;
             let d = pts.iter().map(|q| q.overlap_m.powi(p)).sum::<f64>().powf(1.0 / p as f64);
-            let id = axis_id(&pts);
-            if let Some((d0, id0)) = last {
-                if id != id0 {
+            let id = axis_id(chosen);
+            let keys: Vec<u64> = pts.iter().map(|q| q.features).collect();
+            if let Some((d0, id0, keys0)) = &last {
+                if id != *id0 {
                     changes += 1;
                     worst_change = worst_change.max((d - d0).abs());
                 } else {
                     worst_other = worst_other.max((d - d0).abs());
                 }
+                if id.0 == id0.0 && id.0 < 2 && id.1 != id0.1 {
+                    // Two faces of one hull: the other hull's vertex is a key's low half on the
+                    // first hull's faces, its high half on the second's.
+                    let vertex = |k: u64| if id.0 == 0 { k & 0xffff_ffff } else { k >> 32 };
+                    for k in &keys {
+                        if let Some(k0) = keys0.iter().find(|&&k0| vertex(k0) == vertex(*k)) {
+                            assert_eq!(k, k0, "a vertex below faces {} and {} changed its key", id0.1, id.1);
+                            kept += 1;
+                        }
+                    }
+                }
             }
-            last = Some((d, id));
+            last = Some((d, id, keys));
         }
     }
     assert!(changes > 20, "{changes} changes of axis");
-    eprintln!("{changes} changes: at a change {worst_change:.3e}, else {worst_other:.3e}");
+    assert!(kept > 0, "no change between two faces of one hull with a vertex below both");
+    eprintln!("{changes} changes, {kept} vertices kept: at a change {worst_change:.3e}, else {worst_other:.3e}");
     assert!(worst_change <= 2.0 * worst_other, "at a change {worst_change:.3e}, else {worst_other:.3e}");
 }
