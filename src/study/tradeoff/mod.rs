@@ -1,7 +1,8 @@
 //! `hopper-dem tradeoff`: the knobs users turn to buy speed, each swept alone from the most
 //! accurate setting, with each variant's cost (wall time) and error against that setting.
 //!
-//! Three families, each with its own reference (its most accurate member):
+//! Five families, each with its own reference (its most accurate member, or the default where
+//! none is known to be more accurate):
 //! - spheres on the sphere engine, reference dt = 0.05 T_R at the scene's shear moduli:
 //!   dt at 0.1, 0.2, 0.35 and 0.5 T_R; shear modulus of the particle materials x0.1 and x0.01
 //!   (dt 0.05 of the softer T_R, so the step grows as the contacts soften); and the same
@@ -14,7 +15,11 @@
 //! - manifold reuse: coke-a hulls with the DEM law, every touching pair searched again at every
 //!   step unless it did not move (`hull_reuse_gap: 0`, the reference), against reuse bounded by
 //!   gap errors of 1e-5, 1e-4 (the default) and 1e-3 of the smallest diameter; the reference
-//!   reseeded is this family's own noise floor (hulls scatter otherwise than spheres).
+//!   reseeded is this family's own noise floor (hulls scatter otherwise than spheres);
+//! - the hull pairs' overlap: coke-a hulls on the penetration depth (`hull_overlap: Depth`)
+//!   against parry's manifold (the default, the reference, reseeded as the family's noise
+//!   floor). Neither is exact: the depth keeps an elastic contact's energy better and costs more
+//!   per step, so the row says what the choice moves and at what cost.
 //!
 //! Errors against the reference: RMS difference of the discharge curves (mean over classes),
 //! the segregation-index difference and the relative mean-discharge-rate difference. The
@@ -30,7 +35,7 @@ use super::status::Outcome;
 use super::sweep::{Manifest, Study, Sweep};
 use super::StudyError;
 use crate::output::io_at;
-use crate::scene::schema::{ContactModel, EngineChoice, SceneFile, TimeStep};
+use crate::scene::schema::{ContactModel, EngineChoice, HullOverlap, SceneFile, TimeStep};
 use crate::scene::{self, Scene};
 use crate::shape::{gen, ShapeFile};
 use crate::study::compare::{self, curve_rms, folder};
@@ -38,7 +43,8 @@ use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
 /// The knobs `--only` may sweep (the others are a family's reference and its noise floor).
-pub const SWEEPABLE: [Knob; 6] = [Knob::Dt, Knob::Stiffness, Knob::Engine, Knob::Hull, Knob::Contact, Knob::Reuse];
+pub const SWEEPABLE: [Knob; 7] =
+    [Knob::Dt, Knob::Stiffness, Knob::Engine, Knob::Hull, Knob::Contact, Knob::Reuse, Knob::Overlap];
 /// Time steps of the dt sweep, fractions of T_R (the first is the reference).
 pub const DT_FRACTIONS: [f64; 5] = [0.05, 0.1, 0.2, 0.35, 0.5];
 /// Shear-modulus factors of the stiffness sweep.
@@ -61,6 +67,8 @@ pub enum Family {
     Contact,
     /// Manifold reuse: looser gap bounds against none on coke-a hulls.
     Reuse,
+    /// Hull pairs' overlap: the penetration depth against parry's manifold on coke-a hulls.
+    Overlap,
 }
 
 /// The knob a variant turns.
@@ -83,6 +91,8 @@ pub enum Knob {
     Contact,
     /// Gap bound of hull manifold reuse.
     Reuse,
+    /// Hull pairs' overlap (`hull_overlap`).
+    Overlap,
 }
 
 macro_rules! named {
@@ -100,8 +110,8 @@ macro_rules! named {
         }
     };
 }
-named!(Family { Sphere => "sphere", Hull => "hull", Contact => "contact", Reuse => "reuse" });
-named!(Knob { Reference => "reference", Noise => "noise", Dt => "dt", Stiffness => "stiffness", Engine => "engine", Hull => "hull", Contact => "contact", Reuse => "reuse" });
+named!(Family { Sphere => "sphere", Hull => "hull", Contact => "contact", Reuse => "reuse", Overlap => "overlap" });
+named!(Knob { Reference => "reference", Noise => "noise", Dt => "dt", Stiffness => "stiffness", Engine => "engine", Hull => "hull", Contact => "contact", Reuse => "reuse", Overlap => "overlap" });
 
 /// What a variant is, as the sweep manifest keeps it: what its row needs besides its summary.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -296,6 +306,22 @@ pub fn variants(
         for &g in &REUSE_GAPS[1..] {
             push(format!("coke-a, reuse gap {g:e}"), Family::Reuse, Knob::Reuse, at(g, 0)?);
         }
+    }
+    if on(Knob::Overlap) {
+        let hulls = on_rapier("coke-a".into());
+        // The scene on `overlap` with the seed `k` past its own.
+        let at = |overlap: HullOverlap, k: u64| {
+            let mut b = base.clone();
+            b.file.hull_overlap = overlap;
+            b.file.seed = b.file.seed.wrapping_add(k);
+            compare::variant_scene(&b, &hulls, root, mass_scale)
+        };
+        let manifold = HullOverlap::Manifold;
+        push("coke-a, manifold".into(), Family::Overlap, Knob::Reference, at(manifold, 0)?);
+        for k in 1..seeds as u64 {
+            push(format!("manifold, seed + {k}"), Family::Overlap, Knob::Noise, at(manifold, k)?);
+        }
+        push("coke-a, depth".into(), Family::Overlap, Knob::Overlap, at(HullOverlap::Depth, 0)?);
     }
     Ok(out)
 }
@@ -513,6 +539,34 @@ mod tests {
             let mut same = v.scene.file.clone();
             (same.hull_reuse_gap, same.seed) = (reuse[0].scene.file.hull_reuse_gap, seed);
             assert_eq!(same, reuse[0].scene.file, "{} differs in more than its bound", v.meta.label);
+        }
+        let _ = std::fs::remove_dir_all(dir);
+    }
+
+    /// `--only overlap` turns the hull pairs' overlap alone: coke-a hulls on the DEM law on
+    /// parry's manifold (the reference), reseeded as the family's noise floor, and on the
+    /// penetration depth; the scenes differ in nothing else.
+    #[test]
+    fn the_overlap_family_turns_the_overlap_alone() {
+        let base = crate::scene::load(std::path::Path::new("scenes/pw-hopper-reduced.ron")).unwrap();
+        let dir = std::env::temp_dir().join(format!("hopper-dem-tradeoff-overlap-{}", std::process::id()));
+        let vs = variants(&base, &dir, 0.05, &[Knob::Overlap], 3).unwrap();
+        let fam: Vec<&Knobbed> = vs.iter().filter(|v| v.meta.family == Family::Overlap).collect();
+        let knobs: Vec<Knob> = fam.iter().map(|v| v.meta.knob).collect();
+        assert_eq!(knobs, [Knob::Reference, Knob::Noise, Knob::Noise, Knob::Overlap]);
+        let overlaps: Vec<HullOverlap> = fam.iter().map(|v| v.scene.file.hull_overlap).collect();
+        use HullOverlap::{Depth, Manifold};
+        assert_eq!(overlaps, [Manifold, Manifold, Manifold, Depth]);
+        let seed = base.file.seed;
+        let seeds: Vec<u64> = fam.iter().map(|v| v.scene.file.seed).collect();
+        assert_eq!(seeds, [seed, seed + 1, seed + 2, seed]);
+        for v in &fam {
+            assert_eq!(v.scene.engine, crate::scene::EngineKind::Rapier, "{}", v.meta.label);
+            assert_eq!(v.scene.file.contact, ContactModel::Dem, "{}", v.meta.label);
+            assert!(v.scene.classes.iter().all(|c| matches!(c.shape, crate::scene::ClassShape::Hull(_))));
+            let mut same = v.scene.file.clone();
+            (same.hull_overlap, same.seed) = (Manifold, seed);
+            assert_eq!(same, fam[0].scene.file, "{} differs in more than its overlap", v.meta.label);
         }
         let _ = std::fs::remove_dir_all(dir);
     }

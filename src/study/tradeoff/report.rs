@@ -101,7 +101,7 @@ pub fn write_picture(dir: &Path, rows: &[TradeRow]) -> Result<(), StudyError> {
             band: None,
         })
         .collect();
-    for fam in [Family::Sphere, Family::Hull, Family::Contact, Family::Reuse] {
+    for fam in [Family::Sphere, Family::Hull, Family::Contact, Family::Reuse, Family::Overlap] {
         let mut front: Vec<(f64, f64)> = ok
             .iter()
             .filter(|r| r.pareto && r.family == fam)
