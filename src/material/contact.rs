@@ -191,48 +191,57 @@ pub fn evaluate(pc: &PairConst, n: V3, overlap: f64, i: &Kin, j: &Kin, springs: 
     let c = n.cross(&ft);
     let mut ti = c * ri;
     let mut tj = c * j.lever;
+    resist_turning(pc, n, (wi - j.w, overlap, fn_n), (ri, j.lever), theta, (&mut ti, &mut tj), dt);
+    ContactOut { f, ti, tj }
+}
+
+/// Rolling and twisting resistance of one contact, added to the torques `ti`, `tj` (N·m) of i
+/// and j: the relative angular velocity `w_rel` (rad/s, i less j), overlap (m) and normal force
+/// `fn_n` (N) of the contact along the unit normal `n`, the bodies' lever arms (m; 0 for a
+/// wall, which takes no torque) for the CDT torque, and the stored relative rotation `theta`
+/// (rad: the EPSD spring in the tangent plane, the twist along n), advanced over `dt` (s). One
+/// function for the sphere kernel and the manifold law, so that both resist turning alike.
+#[inline(always)]
+pub(super) fn resist_turning(
+    pc: &PairConst,
+    n: V3,
+    (w_rel, overlap, fn_n): (V3, f64, f64),
+    (li, lj): (f64, f64),
+    theta: &mut [f64; 3],
+    (ti, tj): (&mut V3, &mut V3),
+    dt: f64,
+) {
     // The twist, read before the rolling spring replaces θ.
     let phi = if pc.twists() { twisting::split(*theta, [n.x, n.y, n.z]).1 } else { 0.0 };
-
     match pc.rolling {
         RollingModel::None => {}
         RollingModel::Cdt => {
-            let w_rel = wi - j.w;
             let w_roll = w_rel - n * w_rel.dot(&n);
             let m = rolling::cdt_torque(pc.mu_r, fn_n, 1.0, [w_roll.x, w_roll.y, w_roll.z]);
             let m = V3::new(m[0], m[1], m[2]);
-            ti += m * ri;
-            // j's own lever arm (zero for walls, which take no torque).
-            tj -= m * j.lever;
+            *ti += m * li;
+            *tj -= m * lj;
         }
         RollingModel::Epsd => {
-            let w_rel = wi - j.w;
             let w_roll = w_rel - n * w_rel.dot(&n);
             let mut th = twisting::rolling_part(*theta, [n.x, n.y, n.z], pc.twists());
             th[0] += w_roll.x * dt;
             th[1] += w_roll.y * dt;
             th[2] += w_roll.z * dt;
-            let kr = rolling::epsd_stiffness(pc.sn * s, pc.mu_r, pc.r_star);
-            let m = rolling::epsd_torque(
-                &mut th,
-                kr,
-                pc.mu_r * pc.r_star * fn_n,
-                pc.inertia,
-                [w_roll.x, w_roll.y, w_roll.z],
-            );
+            let kr = rolling::epsd_stiffness(pc.sn * overlap.sqrt(), pc.mu_r, pc.r_star);
+            let cap = pc.mu_r * pc.r_star * fn_n;
+            let m = rolling::epsd_torque(&mut th, kr, cap, pc.inertia, [w_roll.x, w_roll.y, w_roll.z]);
             *theta = th;
             let m = V3::new(m[0], m[1], m[2]);
-            ti += m;
-            tj -= m;
+            *ti += m;
+            *tj -= m;
         }
     }
     if pc.twists() {
-        let w_n = (wi - j.w).dot(&n);
-        let (phi, m) = twisting::step(pc, phi, w_n, overlap, fn_n, dt);
+        let (phi, m) = twisting::step(pc, phi, w_rel.dot(&n), overlap, fn_n, dt);
         let rolled = if pc.rolling == RollingModel::Epsd { *theta } else { [0.0; 3] };
         *theta = twisting::join(rolled, phi, [n.x, n.y, n.z]);
-        ti += n * m;
-        tj -= n * m;
+        *ti += n * m;
+        *tj -= n * m;
     }
-    ContactOut { f, ti, tj }
 }

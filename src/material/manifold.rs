@@ -46,8 +46,7 @@
 //!   vertex landing rebounds at the input e, off-centre ones included.
 //!
 use super::contact::PairConst;
-use super::RollingModel;
-use super::{rolling, tangential, twisting};
+use super::tangential;
 use crate::math::V3;
 
 /// A point of a manifold: where it is, how deep, and which features touch there.
@@ -206,39 +205,8 @@ pub fn evaluate(
         ti += (p.at - i.x).cross(&fv);
         tj -= (p.at - j.x).cross(&fv);
     }
-    let w_rel = i.w - j.w;
-    let w_roll = w_rel - n * w_rel.dot(&n);
-    // The twist, read before the rolling spring replaces θ.
-    let phi = if pc.twists() { twisting::split(h.theta, [n.x, n.y, n.z]).1 } else { 0.0 };
-    match pc.rolling {
-        RollingModel::None => {}
-        RollingModel::Cdt => {
-            let m = rolling::cdt_torque(pc.mu_r, fn_total, 1.0, [w_roll.x, w_roll.y, w_roll.z]);
-            let m = V3::new(m[0], m[1], m[2]);
-            ti += m * i.radius_m;
-            tj -= m * j.radius_m;
-        }
-        RollingModel::Epsd => {
-            let mut th = twisting::rolling_part(h.theta, [n.x, n.y, n.z], pc.twists());
-            th[0] += w_roll.x * dt;
-            th[1] += w_roll.y * dt;
-            th[2] += w_roll.z * dt;
-            let kr = rolling::epsd_stiffness(pc.sn * s, pc.mu_r, pc.r_star);
-            let cap = pc.mu_r * pc.r_star * fn_total;
-            let m = rolling::epsd_torque(&mut th, kr, cap, pc.inertia, [w_roll.x, w_roll.y, w_roll.z]);
-            h.theta = th;
-            let m = V3::new(m[0], m[1], m[2]);
-            ti += m;
-            tj -= m;
-        }
-    }
-    if pc.twists() {
-        let (phi, m) = twisting::step(pc, phi, w_rel.dot(&n), overlap, fn_total, dt);
-        let rolled = if pc.rolling == RollingModel::Epsd { h.theta } else { [0.0; 3] };
-        h.theta = twisting::join(rolled, phi, [n.x, n.y, n.z]);
-        ti += n * m;
-        tj -= n * m;
-    }
+    let turning = (i.w - j.w, overlap, fn_total);
+    super::contact::resist_turning(pc, n, turning, (i.radius_m, j.radius_m), &mut h.theta, (&mut ti, &mut tj), dt);
     // 8/15 E* √R* = 2/5 k_n, the potential of F_H = k_n δ^{3/2}.
     ManifoldOut { f, ti, tj, normal_n: fn_total, elastic_j: 0.4 * pc.kn * overlap * overlap * s }
 }
@@ -247,6 +215,7 @@ pub fn evaluate(
 mod tests {
     use super::*;
     use crate::material::contact::{self, Kin, Law, Springs};
+    use crate::material::RollingModel;
 
     fn law(rolling: RollingModel) -> Law {
         Law { e_star: 1.3e7, g_star: 5.1e6, damp: 0.8, mu: 0.5, mu_r: 0.2, rolling, g_twist: 0.0 }

@@ -439,10 +439,10 @@ fn search(
 /// belongs to the other hull's vertex, the material point that slides, whichever face of this
 /// hull it is measured against. Keyed by the face as well, the spring would start again each
 /// time the least axis moves from one face of a hull to another, which the axes of a bed at rest
-/// do thousands of times a second where a vertex lies near an edge (10 of 16 beds of 144 hulls
-/// then crept, 4 with the vertex's key alone). It is parry's packed id of the face with the
-/// largest code (`PackedFeatureId::face(0x3fff_ffff)`), which no hull has, so it meets no key
-/// of an edge pair.
+/// do thousands of times a second where a vertex lies near an edge (with such keys 10 of 16 beds
+/// of 144 hulls crept, against 4 with these: `docs/polyhedral-law-energy.md`). It is parry's
+/// packed id of the face with the largest code (`PackedFeatureId::face(0x3fff_ffff)`), which no
+/// hull has, so it meets no key of an edge pair.
 const ANY_FACE: u64 = 0xffff_ffff;
 
 /// The points of face `k` of `ha` (its world `wa`) on the other hull's vertices `wb`; `first`:
