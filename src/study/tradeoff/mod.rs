@@ -516,31 +516,40 @@ mod tests {
         assert_eq!(farthest_points(&pts, 50).len(), 20);
     }
 
+    /// The variants of `family` that `--only knob` makes of the reduced hopper with `seeds`
+    /// seeds (their scenes written under a folder named after `knob`, removed before the
+    /// return), and the hopper's own seed. Each is coke-a hulls on the DEM law.
+    fn family_of(knob: Knob, family: Family, seeds: usize) -> (Vec<Knobbed>, u64) {
+        let base = crate::scene::load(std::path::Path::new("scenes/pw-hopper-reduced.ron")).unwrap();
+        let dir = std::env::temp_dir().join(format!("hopper-dem-tradeoff-{knob}-{}", std::process::id()));
+        let vs = variants(&base, &dir, 0.05, &[knob], seeds).unwrap();
+        let _ = std::fs::remove_dir_all(dir);
+        let fam: Vec<Knobbed> = vs.into_iter().filter(|v| v.meta.family == family).collect();
+        for v in &fam {
+            assert_eq!(v.scene.engine, crate::scene::EngineKind::Rapier, "{}", v.meta.label);
+            assert_eq!(v.scene.file.contact, ContactModel::Dem, "{}", v.meta.label);
+            assert!(v.scene.classes.iter().all(|c| matches!(c.shape, crate::scene::ClassShape::Hull(_))));
+        }
+        (fam, base.file.seed)
+    }
+
     /// `--only reuse` turns the gap bound alone: coke-a hulls on the DEM law at each bound of
     /// [`REUSE_GAPS`], the tightest first as the reference, and the reference reseeded as the
     /// family's noise floor; the scenes differ in nothing else.
     #[test]
     fn the_reuse_family_turns_the_gap_bound_alone() {
-        let base = crate::scene::load(std::path::Path::new("scenes/pw-hopper-reduced.ron")).unwrap();
-        let dir = std::env::temp_dir().join(format!("hopper-dem-tradeoff-reuse-{}", std::process::id()));
-        let vs = variants(&base, &dir, 0.05, &[Knob::Reuse], 2).unwrap();
-        let reuse: Vec<&Knobbed> = vs.iter().filter(|v| v.meta.family == Family::Reuse).collect();
+        let (reuse, seed) = family_of(Knob::Reuse, Family::Reuse, 2);
         let knobs: Vec<Knob> = reuse.iter().map(|v| v.meta.knob).collect();
         assert_eq!(knobs, [Knob::Reference, Knob::Noise, Knob::Reuse, Knob::Reuse, Knob::Reuse]);
         let gaps: Vec<Option<f64>> = reuse.iter().map(|v| v.scene.file.hull_reuse_gap).collect();
         assert_eq!(gaps, [Some(0.0), Some(0.0), Some(1.0e-5), Some(1.0e-4), Some(1.0e-3)]);
-        let seed = base.file.seed;
         let seeds: Vec<u64> = reuse.iter().map(|v| v.scene.file.seed).collect();
         assert_eq!(seeds, [seed, seed + 1, seed, seed, seed]);
         for v in &reuse {
-            assert_eq!(v.scene.engine, crate::scene::EngineKind::Rapier, "{}", v.meta.label);
-            assert_eq!(v.scene.file.contact, ContactModel::Dem, "{}", v.meta.label);
-            assert!(v.scene.classes.iter().all(|c| matches!(c.shape, crate::scene::ClassShape::Hull(_))));
             let mut same = v.scene.file.clone();
             (same.hull_reuse_gap, same.seed) = (reuse[0].scene.file.hull_reuse_gap, seed);
             assert_eq!(same, reuse[0].scene.file, "{} differs in more than its bound", v.meta.label);
         }
-        let _ = std::fs::remove_dir_all(dir);
     }
 
     /// `--only overlap` turns the hull pairs' overlap alone: coke-a hulls on the DEM law on
@@ -548,27 +557,19 @@ mod tests {
     /// penetration depth; the scenes differ in nothing else.
     #[test]
     fn the_overlap_family_turns_the_overlap_alone() {
-        let base = crate::scene::load(std::path::Path::new("scenes/pw-hopper-reduced.ron")).unwrap();
-        let dir = std::env::temp_dir().join(format!("hopper-dem-tradeoff-overlap-{}", std::process::id()));
-        let vs = variants(&base, &dir, 0.05, &[Knob::Overlap], 3).unwrap();
-        let fam: Vec<&Knobbed> = vs.iter().filter(|v| v.meta.family == Family::Overlap).collect();
+        use HullOverlap::{Depth, Manifold};
+        let (fam, seed) = family_of(Knob::Overlap, Family::Overlap, 3);
         let knobs: Vec<Knob> = fam.iter().map(|v| v.meta.knob).collect();
         assert_eq!(knobs, [Knob::Reference, Knob::Noise, Knob::Noise, Knob::Overlap]);
         let overlaps: Vec<HullOverlap> = fam.iter().map(|v| v.scene.file.hull_overlap).collect();
-        use HullOverlap::{Depth, Manifold};
         assert_eq!(overlaps, [Manifold, Manifold, Manifold, Depth]);
-        let seed = base.file.seed;
         let seeds: Vec<u64> = fam.iter().map(|v| v.scene.file.seed).collect();
         assert_eq!(seeds, [seed, seed + 1, seed + 2, seed]);
         for v in &fam {
-            assert_eq!(v.scene.engine, crate::scene::EngineKind::Rapier, "{}", v.meta.label);
-            assert_eq!(v.scene.file.contact, ContactModel::Dem, "{}", v.meta.label);
-            assert!(v.scene.classes.iter().all(|c| matches!(c.shape, crate::scene::ClassShape::Hull(_))));
             let mut same = v.scene.file.clone();
             (same.hull_overlap, same.seed) = (Manifold, seed);
             assert_eq!(same, fam[0].scene.file, "{} differs in more than its overlap", v.meta.label);
         }
-        let _ = std::fs::remove_dir_all(dir);
     }
 
     #[test]
