@@ -291,7 +291,7 @@ fn rapier_dem_law_hull_beds_come_to_rest_over_fifteen_seeds() {
 /// 1e-4), where the least axis of a resting pair keeps moving between near-equal axes and turns
 /// its force (`docs/polyhedral-law-energy.md`).
 #[test]
-#[ignore = "sixteen hull beds on the depth, about 20 minutes; fails today (see its doc)"]
+#[ignore = "sixteen hull beds on the depth, about 7 minutes; fails today (see its doc)"]
 fn rapier_dem_law_hull_beds_on_the_depth_come_to_rest_over_sixteen_seeds() {
     beds_come_to_rest(1..=16, HullOverlap::Depth);
 }
