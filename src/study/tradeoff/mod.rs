@@ -204,6 +204,21 @@ fn on_rapier(shape: String) -> compare::Variant {
     compare::Variant { label: String::new(), shapes: vec![("*".into(), shape)], engine: EngineChoice::Rapier }
 }
 
+/// `base` with every class on coke-a hulls on the rapier engine, its file changed by `edit` and
+/// its seed `k` past its own: a variant of the hull families that turn one scene field.
+fn coke_a_reseeded(
+    base: &Scene,
+    k: u64,
+    root: &Path,
+    mass_scale: f64,
+    edit: impl FnOnce(&mut SceneFile),
+) -> Result<Scene, StudyError> {
+    let mut b = base.clone();
+    edit(&mut b.file);
+    b.file.seed = b.file.seed.wrapping_add(k);
+    compare::variant_scene(&b, &on_rapier("coke-a".into()), root, mass_scale)
+}
+
 /// `f` with the shear modulus of every material in `used` times `k`.
 fn stiffer(mut f: SceneFile, used: &[String], k: f64) -> SceneFile {
     for (name, m) in f.materials.iter_mut() {
@@ -290,14 +305,8 @@ pub fn variants(
         push("coke-a, Rapier solver".into(), Family::Contact, Knob::Contact, solver);
     }
     if on(Knob::Reuse) {
-        let hulls = on_rapier("coke-a".into());
         // The scene at gap bound `g` with the seed `k` past its own.
-        let at = |g: f64, k: u64| {
-            let mut b = base.clone();
-            b.file.hull_reuse_gap = Some(g);
-            b.file.seed = b.file.seed.wrapping_add(k);
-            compare::variant_scene(&b, &hulls, root, mass_scale)
-        };
+        let at = |g: f64, k: u64| coke_a_reseeded(base, k, root, mass_scale, |f| f.hull_reuse_gap = Some(g));
         let tight = REUSE_GAPS[0];
         push(format!("coke-a, reuse gap {tight}"), Family::Reuse, Knob::Reference, at(tight, 0)?);
         for k in 1..seeds as u64 {
@@ -308,14 +317,8 @@ pub fn variants(
         }
     }
     if on(Knob::Overlap) {
-        let hulls = on_rapier("coke-a".into());
         // The scene on `overlap` with the seed `k` past its own.
-        let at = |overlap: HullOverlap, k: u64| {
-            let mut b = base.clone();
-            b.file.hull_overlap = overlap;
-            b.file.seed = b.file.seed.wrapping_add(k);
-            compare::variant_scene(&b, &hulls, root, mass_scale)
-        };
+        let at = |o: HullOverlap, k: u64| coke_a_reseeded(base, k, root, mass_scale, |f| f.hull_overlap = o);
         let manifold = HullOverlap::Manifold;
         push("coke-a, manifold".into(), Family::Overlap, Knob::Reference, at(manifold, 0)?);
         for k in 1..seeds as u64 {
