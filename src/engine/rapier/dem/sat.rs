@@ -437,12 +437,11 @@ fn search(
 
 /// The face half of a face axis's point keys: any face of the hull. A point's tangential spring
 /// belongs to the other hull's vertex, the material point that slides, whichever face of this
-/// hull it is measured against. Keyed by the face as well, the spring would start again each
-/// time the least axis moves from one face of a hull to another, which the axes of a bed at rest
-/// do thousands of times a second where a vertex lies near an edge (with such keys 10 of 16 beds
-/// of 144 hulls crept, against 4 with these: `docs/polyhedral-law-energy.md`). It is parry's
-/// packed id of the face with the largest code (`PackedFeatureId::face(0x3fff_ffff)`), which no
-/// hull has, so it meets no key of an edge pair.
+/// hull it is measured against, so it keeps its spring where the least axis moves from one face
+/// of a hull to another (in a bed at rest, thousands of times a second where a vertex lies near
+/// an edge; `docs/polyhedral-law-energy.md`). It is parry's packed id of the face with the
+/// largest code (`PackedFeatureId::face(0x3fff_ffff)`), which no hull has, so it meets no key of
+/// an edge pair.
 const ANY_FACE: u64 = 0xffff_ffff;
 
 /// The points of face `k` of `ha` (its world `wa`) on the other hull's vertices `wb`; `first`:
