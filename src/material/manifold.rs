@@ -8,7 +8,9 @@
 //! walls, and hull pairs with `hull_overlap: Manifold`, the default), or for two hulls with
 //! `hull_overlap: Depth` the penetration depth's: `n` is the pair's separating axis of least
 //! overlap, and the points the other hull's vertices below that face's plane, or for an axis of
-//! two edges their closest points (twice, as a face counts an edge lying on it). The pair's
+//! two edges their closest points (twice, as a face counts an edge lying on it); where several
+//! faces' overlaps lie near the least, their soft minimum, each point along its own face's normal
+//! ([`evaluate_along`], `engine::rapier::dem::sat`). The pair's
 //! constants are those of two spheres of the bodies' equivalent-volume radii: R* = R_i R_j /
 //! (R_i + R_j), m* = m_i m_j / (m_i + m_j) ([`super::contact::PairConst`]).
 //! - The overlaps combine into one, their P-norm δ = (Σ δ_k^P)^{1/P} with P =
@@ -146,6 +148,16 @@ pub fn p_norm_of_deepest(deepest: f64, overlaps: impl Iterator<Item = f64>) -> f
     deepest * norm.powf(1.0 / NORM_EXPONENT as f64)
 }
 
+/// A point's own normal and share of δ, where δ is a soft minimum over several axes (the
+/// penetration depth's rounded edge, [`evaluate_along`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Along {
+    /// Unit normal from i to j along which the point pushes.
+    pub n: V3,
+    /// ∂δ/∂ (the point's overlap along `n`): its share of F_H.
+    pub share: f64,
+}
+
 /// Evaluates one manifold (`points` non-empty, unit normal `n` from i to j), updating its
 /// history. `j` is [`Motion::WALL`] for a wall.
 pub fn evaluate(
@@ -158,18 +170,57 @@ pub fn evaluate(
     dt: f64,
 ) -> ManifoldOut {
     let overlap = p_norm(points.iter().map(|p| p.overlap_m));
-    let share = |p: &Point| (p.overlap_m / overlap).powi(NORM_EXPONENT - 1);
+    let along = |k: usize| ((points[k].overlap_m / overlap).powi(NORM_EXPONENT - 1), n);
+    law(pc, (overlap, n, true), points, along, (i, j), h, dt)
+}
+
+/// Evaluates a contact whose overlap `overlap` (m) is given with each point's own normal and
+/// share (`along[k]` of `points[k]`): the gradient of U(δ) when the shares are ∂δ/∂δ_k. `n` is
+/// the contact's mean normal (unit, from i to j), the axis of its rolling and twisting
+/// resistance. Otherwise as [`evaluate`], which is this with every point along one normal.
+#[allow(clippy::too_many_arguments)]
+pub fn evaluate_along(
+    pc: &PairConst,
+    overlap: f64,
+    n: V3,
+    (points, along): (&[Point], &[Along]),
+    i: &Motion,
+    j: &Motion,
+    h: &mut History,
+    dt: f64,
+) -> ManifoldOut {
+    debug_assert_eq!(points.len(), along.len());
+    law(pc, (overlap, n, false), points, |k| (along[k].share, along[k].n), (i, j), h, dt)
+}
+
+/// The law of the module doc on δ = `overlap` (m) with point k's share and normal `along(k)`;
+/// `n` is the mean normal and `one` that every point's normal is `n` (the mass the contact moves
+/// along δ is then taken from Σ s_k alone, as the sphere law's).
+fn law(
+    pc: &PairConst,
+    (overlap, n, one): (f64, V3, bool),
+    points: &[Point],
+    along: impl Fn(usize) -> (f64, V3),
+    (i, j): (&Motion, &Motion),
+    h: &mut History,
+    dt: f64,
+) -> ManifoldOut {
     let rel = |p: &Point| i.velocity_at(&p.at) - j.velocity_at(&p.at);
-    let (mut sum_s, mut vn, mut li, mut lj) = (0.0, 0.0, V3::zeros(), V3::zeros());
-    for p in points {
-        let sk = share(p);
+    let (mut sum_s, mut vn, mut lin, mut li, mut lj) = (0.0, 0.0, V3::zeros(), V3::zeros(), V3::zeros());
+    for (k, p) in points.iter().enumerate() {
+        let (sk, nk) = along(k);
         sum_s += sk;
-        vn += sk * rel(p).dot(&n);
-        li += (p.at - i.x).cross(&n) * sk;
-        lj += (p.at - j.x).cross(&n) * sk;
+        vn += sk * rel(p).dot(&nk);
+        if !one {
+            lin += nk * sk;
+        }
+        li += (p.at - i.x).cross(&nk) * sk;
+        lj += (p.at - j.x).cross(&nk) * sk;
     }
     let inv_star = i.inv_mass + j.inv_mass;
-    let inv_eff = sum_s * sum_s * inv_star + li.dot(&(i.inv_inertia * li)) + lj.dot(&(j.inv_inertia * lj));
+    // |Σ s_k n_k|², which is (Σ s_k)² along one normal.
+    let lin2 = if one { sum_s * sum_s } else { lin.dot(&lin) };
+    let inv_eff = lin2 * inv_star + li.dot(&(i.inv_inertia * li)) + lj.dot(&(j.inv_inertia * lj));
     // γ with m_eff instead of m*: √(m_eff / m*) = √(1/m* / (1/m_eff)).
     let damping = pc.cn * (inv_star / inv_eff).sqrt();
     let s = overlap.sqrt();
@@ -182,14 +233,15 @@ pub fn evaluate(
     let old = *h;
     let mut slot = 0;
     h.features = [0; SPRINGS];
-    for p in points {
-        let w = share(p) / sum_s;
+    for (k, p) in points.iter().enumerate() {
+        let (sk, nk) = along(k);
+        let w = sk / sum_s;
         let v_rel = rel(p);
         let fk = w * fn_total;
         // This point's spring, found by its features.
-        let found = old.features.iter().position(|&k| k == p.features && k != 0);
-        let mut x = tangential::rotate_into_plane(found.map_or([0.0; 3], |k| old.xi[k]), [n.x, n.y, n.z]);
-        let vt = v_rel - n * v_rel.dot(&n);
+        let found = old.features.iter().position(|&key| key == p.features && key != 0);
+        let mut x = tangential::rotate_into_plane(found.map_or([0.0; 3], |k| old.xi[k]), [nk.x, nk.y, nk.z]);
+        let vt = v_rel - nk * v_rel.dot(&nk);
         x[0] += vt.x * dt;
         x[1] += vt.y * dt;
         x[2] += vt.z * dt;
@@ -200,7 +252,7 @@ pub fn evaluate(
             h.xi[slot] = x;
             slot += 1;
         }
-        let fv = V3::new(ft[0], ft[1], ft[2]) - n * fk;
+        let fv = V3::new(ft[0], ft[1], ft[2]) - nk * fk;
         f += fv;
         ti += (p.at - i.x).cross(&fv);
         tj -= (p.at - j.x).cross(&fv);

@@ -76,6 +76,8 @@ pub(super) struct Scratch {
     pub manifolds: Vec<super::hulls::Manifold>,
     /// A hull pair's two hulls in the world, for their penetration depth.
     pub world: (super::sat::World, super::sat::World),
+    /// The points' own normals and shares on a rounded edge of the penetration depth.
+    pub along: Vec<crate::material::manifold::Along>,
 }
 
 /// The deepest contact of a step.

@@ -266,21 +266,21 @@ impl DemEngine {
         let pc = &self.pair_consts[p.class[i] as usize * self.n_class + p.class[j] as usize];
         let hulls =
             (g1.as_convex_polyhedron().zip(ci.sat.as_deref()), g2.as_convex_polyhedron().zip(cj.sat.as_deref()));
-        let n = match (self.depth, hulls) {
+        let (n, rounded) = match (self.depth, hulls) {
             (true, (Some((c1, q1)), Some((c2, q2)))) => {
                 // The depth tells from the poses alone whether the pair touches: no manifold.
                 hp.manifold = None;
                 let (h1, h2) = (Placed { hull: c1, prep: q1, pose: p1 }, Placed { hull: c2, prep: q2, pose: p2 });
-                let Some(n) = depth_points(
+                let Some(found) = depth_points(
                     (&h1, &h2),
                     1.0 / self.scale,
                     (&mut s.world.0, &mut s.world.1),
-                    &mut s.points,
+                    (&mut s.points, &mut s.along),
                     &mut hp.hint,
                 ) else {
                     return Contribution::None;
                 };
-                n
+                (found.n, found.rounded)
             }
             _ => {
                 // Two convex shapes: the dispatcher supports them and needs no workspace.
@@ -296,7 +296,7 @@ impl DemEngine {
                 };
                 s.points.clear();
                 s.points.extend(s.pts.iter().map(|p| p.2));
-                to_v3(n)
+                (to_v3(n), None)
             }
         };
         let points = &s.points;
@@ -304,7 +304,10 @@ impl DemEngine {
         let hist = hp.history.get_or_insert_with(Box::default);
         let deepest = points.iter().map(|p| p.overlap_m).fold(0.0, f64::max);
         let (mi, mj) = (self.motion(i), self.motion(j));
-        let out = manifold::evaluate(pc, n, points, &mi, &mj, hist, dt);
+        let out = match rounded {
+            Some(delta) => manifold::evaluate_along(pc, delta, n, (points, &s.along), &mi, &mj, hist, dt),
+            None => manifold::evaluate(pc, n, points, &mi, &mj, hist, dt),
+        };
         self.ledger.note(p.id[i].0, Partner::Particle(p.id[j].0), &out, points, n, &mi, &mj);
         let c = ContactOut { f: out.f, ti: out.ti, tj: out.tj };
         let ratio = deepest / (2.0 * ci.radius_m.min(cj.radius_m));

@@ -17,8 +17,14 @@
 //!   norm: there the two axes meet, and a lone point would make δ drop by 2^{-1/P}.
 //!
 //! δ is the least of the axes' overlaps, so it is continuous where the axis changes (the two
-//! axes tie there); the force turns there within one step, an error of the explicit step that
-//! falls with it (`docs/polyhedral-law-energy.md`). Every axis that may be the least is tried at
+//! axes tie there). Where it moves between two faces the edges are rounded: when more than one
+//! face lies within [`ROUND_REACH`] of the least, δ is their soft minimum (Σ_f o_f^{-Q})^{-1/Q},
+//! and each face's points push along its own normal with share ∂δ/∂o_f times its P-norm share
+//! ([`rounded_points`]), so that the force turns smoothly there and is still U's gradient. An
+//! edge pair's axis enters where its Gauss arcs begin to cross, at a face's overlap, above the
+//! soft minimum, so the least of the two does not jump; where the least moves between a face and
+//! an edge pair the force turns within one step, an error of the explicit step that falls with
+//! it (`docs/polyhedral-law-energy.md`). Every axis that may be the least is tried at
 //! every step: the search skips only axes whose overlap is bounded below by one already found,
 //! from each hull's inradius and its faces' and edges' offsets ([`Prepared`], once per class), so
 //! it gives the full search's contact bit for bit ([`search`]). The axis that separated a pair,
@@ -27,11 +33,13 @@
 //! not safe while the pair table reuses a manifold, whose normal and depths may then be stale
 //! (that doc).
 
-use crate::material::manifold::Point;
+use crate::material::manifold::{Along, Point};
 use crate::math::V3;
 use rapier3d_f64::glamx::DVec3;
 use rapier3d_f64::parry::math::Pose;
 use rapier3d_f64::parry::shape::{ConvexPolyhedron, PackedFeatureId};
+use rounded::ROUND_REACH;
+use rounded::{rounded_points, soft_minimum, Near};
 
 /// A hull in the world: its shape (detection units), what the search keeps of it, and pose.
 pub struct Placed<'a> {
@@ -137,6 +145,8 @@ pub struct World {
     n: Vec<DVec3>,
     /// The edges that may give the least axis (all of them when nothing is pruned).
     edges: Vec<WorldEdge>,
+    /// The search's face axes near the least (kept by the first hull's world).
+    near: Vec<Near>,
 }
 
 /// An edge in the world: its index, direction, first vertex, the two ends of its Gauss arc
@@ -248,25 +258,39 @@ fn arcs_cross(a: DVec3, b: DVec3, bxa: DVec3, c: DVec3, d: DVec3, dxc: DVec3) ->
     cba * dba < 0.0 && adc * bdc < 0.0 && cba * bdc > 0.0
 }
 
+/// A touching pair's contact on the depth.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Found {
+    /// Unit normal from the first hull to the second (world): the least axis's, or on a rounded
+    /// edge the mean of the points' own normals weighted by their shares.
+    pub n: V3,
+    /// On a rounded edge (more than one face within [`ROUND_REACH`] of the least), its overlap,
+    /// m, with each point's own normal and share in the search's `along`; otherwise none, and
+    /// the law takes the points' P-norm along `n`.
+    pub rounded: Option<f64>,
+}
+
 /// The points of hulls `h1`, `h2` along their axis of least overlap, into `out` in metres
-/// (`unit`: metres per detection unit), through the buffers `world`; returns that axis (unit,
-/// world, from 1 to 2), or `None` when an axis separates the hulls. `hint` is tried first and
-/// left at the axis that separated them, or the least.
+/// (`unit`: metres per detection unit), through the buffers `world`; returns the contact, or
+/// `None` when an axis separates the hulls. On a rounded edge each point's own normal and share
+/// go into `along` (left empty otherwise). `hint` is tried first and left at the axis that
+/// separated them, or the least.
 pub fn depth_points(
     pair: (&Placed, &Placed),
     unit: f64,
     world: (&mut World, &mut World),
-    out: &mut Vec<Point>,
+    (out, along): (&mut Vec<Point>, &mut Vec<Along>),
     hint: &mut Hint,
-) -> Option<V3> {
+) -> Option<Found> {
     out.clear();
+    along.clear();
     let (w1, w2) = world;
     if separates(pair, (&mut *w1, &mut *w2), *hint) {
         return None;
     }
-    let (n, axis) = search(pair, unit, (w1, w2), out, true);
+    let (found, axis) = search(pair, unit, (w1, w2), (out, along), true);
     *hint = axis.map_or(Hint(0), Hint::of);
-    n
+    found
 }
 
 /// Whether the axis of `hint` separates hulls `h1` and `h2`, by the search's own arithmetic
@@ -349,7 +373,15 @@ fn first_bound((h1, h2): (&Placed, &Placed), (w1, w2): (&World, &World)) -> Resu
     Ok(bound)
 }
 
-/// [`depth_points`], trying only the axes that may be the least (`prune`) or every axis.
+/// What the search found of the axes: the least (the hint's), and the rounded edge's overlap
+/// (units) where the contact is one.
+struct Least {
+    axis: Axis,
+    rounded: Option<f64>,
+}
+
+/// [`depth_points`], trying only the axes that may be the least (`prune`) or every axis; also
+/// the least axis, or the one that separates the hulls.
 ///
 /// The pruning is exact: it skips an axis only where a lower bound of its overlap exceeds one
 /// already found, and never a separating axis, so that both searches give the same points and
@@ -360,12 +392,50 @@ fn search(
     (h1, h2): (&Placed, &Placed),
     unit: f64,
     (w1, w2): (&mut World, &mut World),
-    out: &mut Vec<Point>,
+    (out, along): (&mut Vec<Point>, &mut Vec<Along>),
     prune: bool,
-) -> (Option<V3>, Option<Axis>) {
+) -> (Option<Found>, Option<Axis>) {
     out.clear();
+    along.clear();
     w1.place(h1);
     w2.place(h2);
+    let mut near = std::mem::take(&mut w1.near);
+    let least = least_axes((h1, h2), (&mut *w1, &mut *w2), prune, &mut near);
+    let (w1r, w2r) = (&*w1, &*w2);
+    let result = match least {
+        Err(axis) => (None, axis),
+        Ok(Least { axis, rounded: Some(delta) }) => {
+            let n = rounded_points((h1, h2), (w1r, w2r), &near, delta, unit, (out, along));
+            (Some(Found { n, rounded: Some(delta * unit) }), Some(axis))
+        }
+        Ok(Least { axis, rounded: None }) => {
+            let n = match axis {
+                Axis::Face { first, k } => {
+                    face_points(if first { (h1, w1r, w2r) } else { (h2, w2r, w1r) }, k, first, unit, out)
+                }
+                Axis::Edges { a, b, n } => {
+                    edge_points(h1, h2, (w1r, w2r), (a, b), n, unit, out);
+                    n
+                }
+            };
+            (Some(Found { n: V3::new(n.x, n.y, n.z), rounded: None }), Some(axis))
+        }
+    };
+    w1.near = near;
+    result
+}
+
+/// The least axis of hulls `h1`, `h2` placed in `w1`, `w2` (with `near` the faces within
+/// [`ROUND_REACH`] of the least face), or the axis that separates them (none for hulls without
+/// faces). A rounded edge is the soft minimum over `near` where they are more than one and it is
+/// below every edge pair's overlap.
+fn least_axes(
+    (h1, h2): (&Placed, &Placed),
+    (w1, w2): (&mut World, &mut World),
+    prune: bool,
+    near: &mut Vec<Near>,
+) -> Result<Least, Option<Axis>> {
+    near.clear();
     // The bounds need each hull's origin inside it (a body's is its centroid).
     let (p1, p2) = (h1.prep, h2.prep);
     let prune = prune && p1.inradius > 0.0 && p2.inradius > 0.0;
@@ -373,41 +443,43 @@ fn search(
     // Round-off in the bounds is far below this (units: the hulls are about one across).
     let slack = 1e-9 * (p1.inradius + p2.inradius);
     let lower = |first: bool, k: usize| face_bound((h1, h2), (&*w1, &*w2), first, k);
-    let mut bound = f64::INFINITY;
-    if prune {
-        match first_bound((h1, h2), (&*w1, &*w2)) {
-            Ok(b) => bound = b,
-            Err(axis) => return (None, axis),
-        }
-    }
+    let mut bound = if prune { first_bound((h1, h2), (&*w1, &*w2))? } else { f64::INFINITY };
     let mut best: (f64, Option<Axis>) = (f64::INFINITY, None);
     for (first, ha, wa, wb) in [(true, h1, &*w1, &*w2), (false, h2, &*w2, &*w1)] {
         for (k, &n) in wa.n.iter().enumerate() {
-            if prune && lower(first, k) > bound + slack {
+            // A face beyond the reach of the least is neither the least nor near it.
+            let beyond = if prune { ROUND_REACH * bound + slack } else { f64::INFINITY };
+            if prune && lower(first, k) > beyond {
                 continue;
             }
-            let beyond = if prune { bound + slack } else { f64::INFINITY };
             match face_overlap(n, wa.offset(ha, k, n), &wb.v, beyond) {
-                FaceOverlap::Separates => return (None, Some(Axis::Face { first, k })),
+                FaceOverlap::Separates => return Err(Some(Axis::Face { first, k })),
                 FaceOverlap::Beyond => {}
-                FaceOverlap::At(o) if o < best.0 => {
-                    best = (o, Some(Axis::Face { first, k }));
-                    bound = bound.min(o);
+                FaceOverlap::At(o) => {
+                    near.push(Near { first, k, o });
+                    if o < best.0 {
+                        best = (o, Some(Axis::Face { first, k }));
+                        bound = bound.min(o);
+                    }
                 }
-                FaceOverlap::At(_) => {}
             }
         }
     }
+    let least_face = best.0;
+    near.retain(|f| f.o <= ROUND_REACH * least_face);
+    // The rounded edge's overlap, at most the least face's.
+    let rounded = (near.len() > 1).then(|| soft_minimum(near, least_face));
+    let beat = rounded.unwrap_or(least_face);
     // Two points at an edge axis's distance: their P-norm, as the face axes count an edge.
     let twice = twice();
     // An edge pair's overlap along its axis n is at least twice (the two edges' offsets -
     // n·c): each hull's support along n is at least its edge's offset, and at least its
-    // inradius whatever the edge.
+    // inradius whatever the edge. It is the least only below the faces' least, `bound`.
     let reach = (bound + slack) / twice;
     w1.keep_edges(h1, 1.0, c, p2.inradius - reach, prune);
     w2.keep_edges(h2, -1.0, c, p1.inradius - reach, prune);
-    let (w1, w2) = (&*w1, &*w2);
     let c1 = h1.pose.translation;
+    let mut edge: (f64, Option<Axis>) = (beat, None);
     for ea in &w1.edges {
         for eb in &w2.edges {
             let Some((o, n)) = edge_overlap(ea, eb, c1, twice) else {
@@ -415,24 +487,29 @@ fn search(
             };
             let axis = Axis::Edges { a: ea.k, b: eb.k, n };
             if o <= 0.0 {
-                return (None, Some(axis));
+                return Err(Some(axis));
             }
-            if o < best.0 {
-                best = (o, Some(axis));
+            if o < edge.0 {
+                edge = (o, Some(axis));
             }
         }
     }
-    let Some(axis) = best.1 else {
-        return (None, None);
-    };
-    let n = match axis {
-        Axis::Face { first, k } => face_points(if first { (h1, w1, w2) } else { (h2, w2, w1) }, k, first, unit, out),
-        Axis::Edges { a, b, n } => {
-            edge_points(h1, h2, (w1, w2), (a, b), n, unit, out);
-            n
-        }
-    };
-    (Some(V3::new(n.x, n.y, n.z)), Some(axis))
+    match (edge.1, best.1) {
+        (Some(axis), _) => Ok(Least { axis, rounded: None }),
+        (None, Some(axis)) => Ok(Least { axis, rounded }),
+        (None, None) => Err(None),
+    }
+}
+
+/// The key of the other hull's vertex `j` below a face of the first hull (`first`) or of the
+/// second: [`ANY_FACE`] on the face's side.
+fn vertex_key(j: usize, first: bool) -> u64 {
+    let vert = PackedFeatureId::vertex(j as u32).0 as u64;
+    if first {
+        ANY_FACE << 32 | vert
+    } else {
+        vert << 32 | ANY_FACE
+    }
 }
 
 /// The face half of a face axis's point keys: any face of the hull. A point's tangential spring
@@ -458,8 +535,7 @@ fn face_points(
     for (j, p) in wb.v.iter().enumerate() {
         let s = d - n.dot(*p);
         if s > 0.0 {
-            let vert = PackedFeatureId::vertex(j as u32).0 as u64;
-            let features = if first { ANY_FACE << 32 | vert } else { vert << 32 | ANY_FACE };
+            let features = vertex_key(j, first);
             let at = (*p + n * (0.5 * s)) * unit;
             out.push(Point { at: V3::new(at.x, at.y, at.z), overlap_m: s * unit, features });
         }
@@ -504,6 +580,9 @@ fn line_closest(p: DVec3, u: DVec3, q: DVec3, v: DVec3) -> (DVec3, DVec3) {
     let t = (a * e - b * d) / den;
     (p + u * s, q + v * t)
 }
+
+#[path = "sat_rounded.rs"]
+mod rounded;
 
 #[cfg(test)]
 #[path = "sat_tests.rs"]

@@ -21,8 +21,13 @@ fn random_unit(rng: &mut rand_pcg::Pcg64) -> DVec3 {
 }
 
 /// The full search: every axis.
-fn full(h1: &Placed, h2: &Placed, out: &mut Vec<Point>) -> Option<V3> {
-    search((h1, h2), UNIT, (&mut World::default(), &mut World::default()), out, false).0
+fn full(h1: &Placed, h2: &Placed, out: &mut Vec<Point>) -> Option<Found> {
+    full_along(h1, h2, out, &mut vec![])
+}
+
+/// [`full`] with the rounded edge's normals and shares.
+fn full_along(h1: &Placed, h2: &Placed, out: &mut Vec<Point>, along: &mut Vec<Along>) -> Option<Found> {
+    search((h1, h2), UNIT, (&mut World::default(), &mut World::default()), (out, along), false).0
 }
 
 /// Random poses of two coke-a hulls overlapping by about `overlap` (units) along a random
@@ -77,30 +82,30 @@ fn the_law_on_the_depths_points_is_the_gradient_of_its_energy() {
         inv_mass: 1.0 / 400.0,
         inv_inertia: nalgebra::Matrix3::identity() / 40.0,
     };
-    // Energy and force of the pair at poses (p1, p2), with the features of its points.
+    // Energy and force of the pair at poses (p1, p2), with the features of its points and the
+    // faces near the least (a face entering the rounded edge's reach moves δ by 1e-7 of itself,
+    // which the differences would see).
     let law_at = |p1: Pose, p2: Pose| {
-        let mut pts = vec![];
-        let n = full(
-            &Placed { hull: &hull, prep: &prep, pose: p1 },
-            &Placed { hull: &hull, prep: &prep, pose: p2 },
-            &mut pts,
-        )?;
-        let m = manifold::evaluate(
-            &pc,
-            n,
-            &pts,
-            &still(p1.translation),
-            &still(p2.translation),
-            &mut History::default(),
-            1e-9,
-        );
-        Some((m, pts.iter().map(|p| p.features).collect::<Vec<_>>()))
+        let (mut pts, mut along, mut w1) = (vec![], vec![], World::default());
+        let pair = (&Placed { hull: &hull, prep: &prep, pose: p1 }, &Placed { hull: &hull, prep: &prep, pose: p2 });
+        let found = search(pair, UNIT, (&mut w1, &mut World::default()), (&mut pts, &mut along), false).0?;
+        let (mi, mj) = (still(p1.translation), still(p2.translation));
+        let mut h = History::default();
+        let m = match found.rounded {
+            Some(d) => manifold::evaluate_along(&pc, d, found.n, (&pts, &along), &mi, &mj, &mut h, 1e-9),
+            None => manifold::evaluate(&pc, found.n, &pts, &mi, &mj, &mut h, 1e-9),
+        };
+        let mut key: Vec<u64> = pts.iter().map(|p| p.features).collect();
+        if found.rounded.is_some() {
+            key.extend(w1.near.iter().map(|f| (f.first as u64) << 40 | f.k as u64));
+        }
+        Some((m, key, found.rounded.is_some()))
     };
     let mut rng = rand_pcg::Pcg64::seed_from_u64(8);
-    let (h, checked) = (1e-7, &mut 0);
+    let (h, checked, rounded) = (1e-7, &mut 0, &mut 0);
     for _ in 0..200 {
         let (p1, p2) = touching_poses(&hull, &mut rng, 0.02);
-        let (m, features) = law_at(p1, p2).expect("they overlap");
+        let (m, features, on_edge) = law_at(p1, p2).expect("they overlap");
         let moved = |d: DVec3, turn: DVec3, second: bool| {
             let shift = |p: Pose| Pose::from_parts(p.translation + d, Rotation::from_scaled_axis(turn) * p.rotation);
             if second {
@@ -128,6 +133,7 @@ fn the_law_on_the_depths_points_is_the_gradient_of_its_energy() {
             continue;
         }
         *checked += 1;
+        *rounded += on_edge as usize;
         let scale = m.normal_n;
         for (second, turn, k, g) in grads {
             let got = match (second, turn) {
@@ -139,7 +145,9 @@ fn the_law_on_the_depths_points_is_the_gradient_of_its_energy() {
             assert!((got - g).abs() < 1e-6 * scale, "body {} turn {turn} axis {k}: {got} vs {g}", second as u8 + 1);
         }
     }
+    eprintln!("{checked} of 200 poses checked, {rounded} on a rounded edge");
     assert!(*checked > 150, "{checked} of 200 poses checked");
+    assert!(*rounded > 20, "{rounded} of the poses checked on a rounded edge");
 }
 
 /// The pruned search (the engine's) gives the full search's verdict, normal and points, bit
@@ -157,7 +165,7 @@ fn the_pruned_search_gives_the_full_searchs_contact() {
     let mut rng = rand_pcg::Pcg64::seed_from_u64(21);
     let (mut w1, mut w2) = (World::default(), World::default());
     let (mut touching, mut apart) = (0, 0);
-    let (mut kept, mut hint, mut hinted) = (0, Hint(0), 0);
+    let (mut kept, mut hint, mut hinted, mut rounded) = (0, Hint(0), 0, 0);
     for k in 0..3000 {
         let h2 = if k % 2 == 0 { &hull } else { &small };
         let overlap = if k % 3 == 0 { -rng.random_range(0.0..0.02) } else { 10f64.powf(rng.random_range(-6.0..-0.7)) };
@@ -166,17 +174,18 @@ fn the_pruned_search_gives_the_full_searchs_contact() {
             Placed { hull: &hull, prep: &prep, pose: p1 },
             Placed { hull: h2, prep: if k % 2 == 0 { &prep } else { &small_prep }, pose: p2 },
         );
-        let (mut got, mut want) = (vec![], vec![]);
-        let m = full(&a, &b, &mut want);
+        let (mut got, mut want, mut got_along, mut want_along) = (vec![], vec![], vec![], vec![]);
+        let m = full_along(&a, &b, &mut want, &mut want_along);
+        rounded += m.is_some_and(|f| f.rounded.is_some()) as usize;
         // The engine's search, with the hint another pair left, then with its own.
         for pass in 0..2 {
-            let n = depth_points((&a, &b), UNIT, (&mut w1, &mut w2), &mut got, &mut hint);
+            let n = depth_points((&a, &b), UNIT, (&mut w1, &mut w2), (&mut got, &mut got_along), &mut hint);
             assert_eq!(n, m, "pair {k}, pass {pass}: normal");
-            assert_eq!(got, want, "pair {k}, pass {pass}: points");
+            assert_eq!((&got, &got_along), (&want, &want_along), "pair {k}, pass {pass}: points");
             hinted += (hint != Hint(0)) as usize;
         }
-        let n = search((&a, &b), UNIT, (&mut w1, &mut w2), &mut got, true).0;
-        assert_eq!((n, &got), (m, &want), "pair {k}: without a hint");
+        let n = search((&a, &b), UNIT, (&mut w1, &mut w2), (&mut got, &mut got_along), true).0;
+        assert_eq!((n, &got, &got_along), (m, &want, &want_along), "pair {k}: without a hint");
         if n.is_some() {
             kept += w1.edges.len() + w2.edges.len();
         }
@@ -187,6 +196,7 @@ fn the_pruned_search_gives_the_full_searchs_contact() {
         }
     }
     assert!(touching > 1500 && apart > 500, "{touching} touching, {apart} apart");
+    assert!(rounded > 100, "{rounded} rounded edges of {touching}");
     assert_eq!(hinted, 6000, "every search leaves a hint");
     // And it prunes: of the 54 edges of each hull, 11 to 12 are kept on average (measured).
     let per_hull = kept as f64 / (2 * touching) as f64;
@@ -221,16 +231,17 @@ fn the_depth_does_not_jump_where_its_axis_changes() {
         for step in 0..20_000 {
             let turn = Rotation::from_scaled_axis(turn_axis * (1e-4 * step as f64));
             let p2 = Pose::from_parts(p2.translation, turn * p2.rotation);
-            let mut pts = vec![];
+            let (mut pts, mut along) = (vec![], vec![]);
             let pair = (&Placed { hull: &hull, prep: &prep, pose: p1 }, &Placed { hull: &hull, prep: &prep, pose: p2 });
-            let (Some(_), Some(chosen)) =
-                search(pair, UNIT, (&mut World::default(), &mut World::default()), &mut pts, false)
-            else {
+            let worlds = (&mut World::default(), &mut World::default());
+            let (Some(found), Some(chosen)) = search(pair, UNIT, worlds, (&mut pts, &mut along), false) else {
                 last = None;
                 continue;
             };
             let p = crate::material::manifold::NORM_EXPONENT;
-            let d = pts.iter().map(|q| q.overlap_m.powi(p)).sum::<f64>().powf(1.0 / p as f64);
+            let d = found
+                .rounded
+                .unwrap_or_else(|| pts.iter().map(|q| q.overlap_m.powi(p)).sum::<f64>().powf(1.0 / p as f64));
             let id = axis_id(chosen);
             let keys: Vec<u64> = pts.iter().map(|q| q.features).collect();
             if let Some((d0, id0, keys0)) = &last {
@@ -242,9 +253,13 @@ fn the_depth_does_not_jump_where_its_axis_changes() {
                 }
                 if id.0 == id0.0 && id.0 < 2 && id.1 != id0.1 {
                     // Two faces of one hull: the other hull's vertex is a key's low half on the
-                    // first hull's faces, its high half on the second's.
-                    let vertex = |k: u64| if id.0 == 0 { k & 0xffff_ffff } else { k >> 32 };
-                    for k in &keys {
+                    // first hull's faces, its high half on the second's (a rounded edge holds
+                    // points below both hulls' faces).
+                    let vertex = |k: u64| match id.0 {
+                        0 => (k >> 32 == ANY_FACE).then_some(k & 0xffff_ffff),
+                        _ => (k & 0xffff_ffff == ANY_FACE).then_some(k >> 32),
+                    };
+                    for k in keys.iter().filter(|&&k| vertex(k).is_some()) {
                         if let Some(k0) = keys0.iter().find(|&&k0| vertex(k0) == vertex(*k)) {
                             assert_eq!(k, k0, "a vertex below faces {} and {} changed its key", id0.1, id.1);
                             kept += 1;
