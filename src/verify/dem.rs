@@ -403,6 +403,11 @@ pub fn hull_bed_at_rest() -> Vec<Check> {
     hull_bed_at_rest_of(BED_SEED, TwistingModel::Patch, HullOverlap::Manifold)
 }
 
+/// The same bed with the hull pairs on their penetration depth (`hull_overlap: Depth`).
+pub fn hull_bed_at_rest_on_the_depth() -> Vec<Check> {
+    hull_bed_at_rest_of(BED_SEED, TwistingModel::Patch, HullOverlap::Depth)
+}
+
 /// A bed of 144 coke-a hulls, orientations from `seed`, hull pairs on `overlap`, dropped in 4
 /// layers into a box, does not creep: the sphere bed's checks ([`super::cases::bed_at_rest`])
 /// after the same 1.0 s of settling, over the next 0.2 s the largest displacement of a centre
@@ -410,8 +415,9 @@ pub fn hull_bed_at_rest() -> Vec<Check> {
 /// jitter). On parry's manifold with twisting resistance (`Patch`) seeds 1 to 16 all come to
 /// rest to round-off (4e-11 D at most); without it (`None`) 14 pass: a hull at its friction and
 /// rolling limits still slides and rolls slowly, or one spins on a single vertex, which nothing
-/// else resists (`docs/hull-bed-at-rest.md`). On the penetration depth 12 of the 16 come to rest
-/// (`docs/polyhedral-law-energy.md`).
+/// else resists (`docs/hull-bed-at-rest.md`). On the penetration depth, whose edges between
+/// faces are rounded, all 16 come to rest as well (1.6e-9 D at most;
+/// `docs/polyhedral-law-energy.md`).
 pub fn hull_bed_at_rest_of(seed: u64, twisting: TwistingModel, overlap: HullOverlap) -> Vec<Check> {
     let c = Coeffs { e: 0.45, mu: 0.5, mu_r: 0.1, rolling: RollingModel::Epsd };
     let l = 0.1;

@@ -151,7 +151,7 @@ pub fn group(name: &str) -> Vec<Check> {
             v
         }
         "dem-incline" => vec![dem::incline(20.0, 0.5), dem::incline(35.0, 0.5), dem::incline(10.0, 0.1)],
-        "dem-rest" => [dem::no_rocking(), dem::hull_bed_at_rest()].concat(),
+        "dem-rest" => [dem::no_rocking(), dem::hull_bed_at_rest(), dem::hull_bed_at_rest_on_the_depth()].concat(),
         "dem-gas" => dem::hull_gases(),
         "dem-impacts" => dem::elastic_hull_impacts(200),
         "dem-pairs" => {

@@ -58,6 +58,8 @@ mod search;
 mod state;
 mod wall_pairs;
 
+pub use sat::ROUND_REACH;
+
 use super::walls;
 use crate::engine::motion::{angular_momentum, Inertia};
 use crate::engine::wall_contact::WallHistory;

@@ -38,7 +38,7 @@ use crate::math::V3;
 use rapier3d_f64::glamx::DVec3;
 use rapier3d_f64::parry::math::Pose;
 use rapier3d_f64::parry::shape::{ConvexPolyhedron, PackedFeatureId};
-use rounded::ROUND_REACH;
+pub use rounded::ROUND_REACH;
 use rounded::{rounded_points, soft_minimum, Near};
 
 /// A hull in the world: its shape (detection units), what the search keeps of it, and pose.
