@@ -9,7 +9,7 @@
 //! `hull_overlap: Depth` the penetration depth's: `n` is the pair's separating axis of least
 //! overlap, and the points the other hull's vertices below that face's plane, or for an axis of
 //! two edges their closest points (twice, as a face counts an edge lying on it); where several
-//! faces' overlaps lie near the least, their soft minimum, each point along its own face's normal
+//! axes' overlaps lie near the least, their soft minimum, each point along its own axis's normal
 //! ([`evaluate_along`], `engine::rapier::dem::sat`). The pair's
 //! constants are those of two spheres of the bodies' equivalent-volume radii: R* = R_i R_j /
 //! (R_i + R_j), m* = m_i m_j / (m_i + m_j) ([`super::contact::PairConst`]).
@@ -149,7 +149,7 @@ pub fn p_norm_of_deepest(deepest: f64, overlaps: impl Iterator<Item = f64>) -> f
 }
 
 /// A point's own normal and share of δ, where δ is a soft minimum over several axes (the
-/// penetration depth's rounded edge, [`evaluate_along`]).
+/// penetration depth's rounded contacts, [`evaluate_along`]).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Along {
     /// Unit normal from i to j along which the point pushes.
@@ -171,34 +171,34 @@ pub fn evaluate(
 ) -> ManifoldOut {
     let overlap = p_norm(points.iter().map(|p| p.overlap_m));
     let along = |k: usize| ((points[k].overlap_m / overlap).powi(NORM_EXPONENT - 1), n);
-    law(pc, (overlap, n, true), points, along, (i, j), h, dt)
+    law(pc, (overlap, n, None), points, along, (i, j), h, dt)
 }
 
 /// Evaluates a contact whose overlap `overlap` (m) is given with each point's own normal and
-/// share (`along[k]` of `points[k]`): the gradient of U(δ) when the shares are ∂δ/∂δ_k. `n` is
-/// the contact's mean normal (unit, from i to j), the axis of its rolling and twisting
-/// resistance. Otherwise as [`evaluate`], which is this with every point along one normal.
-#[allow(clippy::too_many_arguments)]
+/// share (`along[k]` of `points[k]`) and the couple ∂δ/∂θ_i (m) of a turn of i that moves no
+/// point (j's is its negative): the gradient of U(δ) when the shares are ∂δ/∂δ_k. `n` is the
+/// contact's mean normal (unit, from i to j), the axis of its rolling and twisting resistance.
+/// Otherwise as [`evaluate`], which is this with every point along one normal and no couple.
 pub fn evaluate_along(
     pc: &PairConst,
-    overlap: f64,
-    n: V3,
+    (overlap, n, couple): (f64, V3, V3),
     (points, along): (&[Point], &[Along]),
-    i: &Motion,
-    j: &Motion,
+    (i, j): (&Motion, &Motion),
     h: &mut History,
     dt: f64,
 ) -> ManifoldOut {
     debug_assert_eq!(points.len(), along.len());
-    law(pc, (overlap, n, false), points, |k| (along[k].share, along[k].n), (i, j), h, dt)
+    law(pc, (overlap, n, Some(couple)), points, |k| (along[k].share, along[k].n), (i, j), h, dt)
 }
 
 /// The law of the module doc on δ = `overlap` (m) with point k's share and normal `along(k)`;
-/// `n` is the mean normal and `one` that every point's normal is `n` (the mass the contact moves
-/// along δ is then taken from Σ s_k alone, as the sphere law's).
+/// `n` is the mean normal. With no `couple` every point's normal is `n` (the mass the contact
+/// moves along δ is then taken from Σ s_k alone, as the sphere law's); a couple g = ∂δ/∂θ_i (m)
+/// adds g·(ω_i - ω_j) to δ̇, g to both levers, and -g and g times the force per share to the
+/// torques.
 fn law(
     pc: &PairConst,
-    (overlap, n, one): (f64, V3, bool),
+    (overlap, n, couple): (f64, V3, Option<V3>),
     points: &[Point],
     along: impl Fn(usize) -> (f64, V3),
     (i, j): (&Motion, &Motion),
@@ -211,15 +211,20 @@ fn law(
         let (sk, nk) = along(k);
         sum_s += sk;
         vn += sk * rel(p).dot(&nk);
-        if !one {
+        if couple.is_some() {
             lin += nk * sk;
         }
         li += (p.at - i.x).cross(&nk) * sk;
         lj += (p.at - j.x).cross(&nk) * sk;
     }
+    if let Some(g) = couple {
+        vn += g.dot(&(i.w - j.w));
+        li += g;
+        lj += g;
+    }
     let inv_star = i.inv_mass + j.inv_mass;
     // |Σ s_k n_k|², which is (Σ s_k)² along one normal.
-    let lin2 = if one { sum_s * sum_s } else { lin.dot(&lin) };
+    let lin2 = if couple.is_none() { sum_s * sum_s } else { lin.dot(&lin) };
     let inv_eff = lin2 * inv_star + li.dot(&(i.inv_inertia * li)) + lj.dot(&(j.inv_inertia * lj));
     // γ with m_eff instead of m*: √(m_eff / m*) = √(1/m* / (1/m_eff)).
     let damping = pc.cn * (inv_star / inv_eff).sqrt();
@@ -256,6 +261,10 @@ fn law(
         f += fv;
         ti += (p.at - i.x).cross(&fv);
         tj -= (p.at - j.x).cross(&fv);
+    }
+    if let Some(g) = couple {
+        ti -= g * per_share;
+        tj += g * per_share;
     }
     let turning = (i.w - j.w, overlap, fn_total);
     super::contact::resist_turning(pc, n, turning, (i.radius_m, j.radius_m), &mut h.theta, (&mut ti, &mut tj), dt);

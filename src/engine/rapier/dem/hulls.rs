@@ -266,7 +266,7 @@ impl DemEngine {
         let pc = &self.pair_consts[p.class[i] as usize * self.n_class + p.class[j] as usize];
         let hulls =
             (g1.as_convex_polyhedron().zip(ci.sat.as_deref()), g2.as_convex_polyhedron().zip(cj.sat.as_deref()));
-        let (n, rounded) = match (self.depth, hulls) {
+        let (n, rounded, couple) = match (self.depth, hulls) {
             (true, (Some((c1, q1)), Some((c2, q2)))) => {
                 // The depth tells from the poses alone whether the pair touches: no manifold.
                 hp.manifold = None;
@@ -280,7 +280,7 @@ impl DemEngine {
                 ) else {
                     return Contribution::None;
                 };
-                (found.n, found.rounded)
+                (found.n, found.rounded, found.couple)
             }
             _ => {
                 // Two convex shapes: the dispatcher supports them and needs no workspace.
@@ -296,7 +296,7 @@ impl DemEngine {
                 };
                 s.points.clear();
                 s.points.extend(s.pts.iter().map(|p| p.2));
-                (to_v3(n), None)
+                (to_v3(n), None, crate::math::V3::zeros())
             }
         };
         let points = &s.points;
@@ -305,7 +305,7 @@ impl DemEngine {
         let deepest = points.iter().map(|p| p.overlap_m).fold(0.0, f64::max);
         let (mi, mj) = (self.motion(i), self.motion(j));
         let out = match rounded {
-            Some(delta) => manifold::evaluate_along(pc, delta, n, (points, &s.along), &mi, &mj, hist, dt),
+            Some(delta) => manifold::evaluate_along(pc, (delta, n, couple), (points, &s.along), (&mi, &mj), hist, dt),
             None => manifold::evaluate(pc, n, points, &mi, &mj, hist, dt),
         };
         self.ledger.note(p.id[i].0, Partner::Particle(p.id[j].0), &out, points, n, &mi, &mj);

@@ -16,22 +16,25 @@
 //!   as two points at the same place, as the edge lying flat on a face counts in that face's
 //!   norm: there the two axes meet, and a lone point would make δ drop by 2^{-1/P}.
 //!
-//! δ is the least of the axes' overlaps, so it is continuous where the axis changes (the two
-//! axes tie there). Where it moves between two faces the edges are rounded: when more than one
-//! face lies within [`ROUND_REACH`] of the least, δ is their soft minimum (Σ_f o_f^{-Q})^{-1/Q},
-//! and each face's points push along its own normal with share ∂δ/∂o_f times its P-norm share
-//! ([`rounded_points`]), so that the force turns smoothly there and is still U's gradient. An
-//! edge pair's axis enters where its Gauss arcs begin to cross, at a face's overlap, above the
-//! soft minimum, so the least of the two does not jump; where the least moves between a face and
-//! an edge pair the force turns within one step, an error of the explicit step that falls with
-//! it (`docs/polyhedral-law-energy.md`). Every axis that may be the least is tried at
-//! every step: the search skips only axes whose overlap is bounded below by one already found,
-//! from each hull's inradius and its faces' and edges' offsets ([`Prepared`], once per class), so
-//! it gives the full search's contact bit for bit ([`search`]). The axis that separated a pair,
-//! or its least, is kept as a [`Hint`] and tried first: a pair that stays apart is told so by
-//! one axis. The pair needs no parry manifold. A window around parry's normal was tried and is
-//! not safe while the pair table reuses a manifold, whose normal and depths may then be stale
-//! (that doc).
+//! The least of the axes' overlaps is continuous where the axis changes (the two axes tie
+//! there), but its gradient is not: the force would turn there within one step. So the contact
+//! is rounded: when more than one axis lies within [`ROUND_REACH`] of the least, δ is their soft
+//! minimum (Σ τ_x o_x^{-Q})^{-1/Q}, and each axis's points push along its own normal with share
+//! ∂δ/∂o_x times their share of o_x (`sat_rounded.rs`). An edge pair's axis appears where its
+//! Gauss arcs begin to cross, at a face's overlap, so its weight τ rises from 0 there to 1 a few
+//! degrees inside both arcs, and its turn adds a couple to the gradient. δ is then continuously
+//! differentiable in the poses (but for the cut at the reach, which moves it by less than 1e-7
+//! of itself) and the law is its gradient, so an elastic contact keeps its energy to the
+//! explicit step's second order (`docs/polyhedral-law-energy.md`). One axis near the least at
+//! its whole weight is the least overlap itself.
+//!
+//! Every axis that may be near the least is tried at every step: the search skips only axes
+//! whose overlap is bounded below by more than the reach of one already found, from each hull's
+//! inradius and its faces' and edges' offsets ([`Prepared`], once per class), so it gives the
+//! full search's contact bit for bit ([`search`]). The axis that separated a pair, or its least,
+//! is kept as a [`Hint`] and tried first: a pair that stays apart is told so by one axis. The
+//! pair needs no parry manifold. A window around parry's normal was tried and is not safe while
+//! the pair table reuses a manifold, whose normal and depths may then be stale (that doc).
 
 use crate::material::manifold::{Along, Point};
 use crate::math::V3;
@@ -39,7 +42,7 @@ use rapier3d_f64::glamx::DVec3;
 use rapier3d_f64::parry::math::Pose;
 use rapier3d_f64::parry::shape::{ConvexPolyhedron, PackedFeatureId};
 pub use rounded::ROUND_REACH;
-use rounded::{rounded_points, soft_minimum, Near};
+use rounded::{rounded_points, soft_minimum, taper, Near};
 
 /// A hull in the world: its shape (detection units), what the search keeps of it, and pose.
 pub struct Placed<'a> {
@@ -262,17 +265,21 @@ fn arcs_cross(a: DVec3, b: DVec3, bxa: DVec3, c: DVec3, d: DVec3, dxc: DVec3) ->
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Found {
     /// Unit normal from the first hull to the second (world): the least axis's, or on a rounded
-    /// edge the mean of the points' own normals weighted by their shares.
+    /// contact the mean of the points' own normals weighted by their shares.
     pub n: V3,
-    /// On a rounded edge (more than one face within [`ROUND_REACH`] of the least), its overlap,
-    /// m, with each point's own normal and share in the search's `along`; otherwise none, and
-    /// the law takes the points' P-norm along `n`.
+    /// On a rounded contact (more than one axis within [`ROUND_REACH`] of the least, or one edge
+    /// pair's at less than its whole weight), its overlap, m, with each point's own normal and
+    /// share in the search's `along`; otherwise none, and the law takes the points' P-norm along
+    /// `n`.
     pub rounded: Option<f64>,
+    /// On a rounded contact, ∂δ/∂θ of a turn θ of the first hull that moves no point (the
+    /// edge pairs' tapers' share), m; zero otherwise. The second hull's is its negative.
+    pub couple: V3,
 }
 
 /// The points of hulls `h1`, `h2` along their axis of least overlap, into `out` in metres
 /// (`unit`: metres per detection unit), through the buffers `world`; returns the contact, or
-/// `None` when an axis separates the hulls. On a rounded edge each point's own normal and share
+/// `None` when an axis separates the hulls. On a rounded contact each point's own normal and share
 /// go into `along` (left empty otherwise). `hint` is tried first and left at the axis that
 /// separated them, or the least.
 pub fn depth_points(
@@ -373,7 +380,7 @@ fn first_bound((h1, h2): (&Placed, &Placed), (w1, w2): (&World, &World)) -> Resu
     Ok(bound)
 }
 
-/// What the search found of the axes: the least (the hint's), and the rounded edge's overlap
+/// What the search found of the axes: the least (the hint's), and the rounded contact's overlap
 /// (units) where the contact is one.
 struct Least {
     axis: Axis,
@@ -405,8 +412,8 @@ fn search(
     let result = match least {
         Err(axis) => (None, axis),
         Ok(Least { axis, rounded: Some(delta) }) => {
-            let n = rounded_points((h1, h2), (w1r, w2r), &near, delta, unit, (out, along));
-            (Some(Found { n, rounded: Some(delta * unit) }), Some(axis))
+            let (n, couple) = rounded_points((h1, h2), (w1r, w2r), &near, delta, unit, (out, along));
+            (Some(Found { n, rounded: Some(delta * unit), couple }), Some(axis))
         }
         Ok(Least { axis, rounded: None }) => {
             let n = match axis {
@@ -418,17 +425,17 @@ fn search(
                     n
                 }
             };
-            (Some(Found { n: V3::new(n.x, n.y, n.z), rounded: None }), Some(axis))
+            (Some(Found { n: V3::new(n.x, n.y, n.z), rounded: None, couple: V3::zeros() }), Some(axis))
         }
     };
     w1.near = near;
     result
 }
 
-/// The least axis of hulls `h1`, `h2` placed in `w1`, `w2` (with `near` the faces within
-/// [`ROUND_REACH`] of the least face), or the axis that separates them (none for hulls without
-/// faces). A rounded edge is the soft minimum over `near` where they are more than one and it is
-/// below every edge pair's overlap.
+/// The least axis of hulls `h1`, `h2` placed in `w1`, `w2` (with `near` the axes within
+/// [`ROUND_REACH`] of the least), or the axis that separates them (none for hulls without
+/// faces). The contact is rounded, the soft minimum over `near`, unless that is one axis at its
+/// whole weight.
 fn least_axes(
     (h1, h2): (&Placed, &Placed),
     (w1, w2): (&mut World, &mut World),
@@ -456,7 +463,7 @@ fn least_axes(
                 FaceOverlap::Separates => return Err(Some(Axis::Face { first, k })),
                 FaceOverlap::Beyond => {}
                 FaceOverlap::At(o) => {
-                    near.push(Near { first, k, o });
+                    near.push(Near::face(Axis::Face { first, k }, o));
                     if o < best.0 {
                         best = (o, Some(Axis::Face { first, k }));
                         bound = bound.min(o);
@@ -465,21 +472,16 @@ fn least_axes(
             }
         }
     }
-    let least_face = best.0;
-    near.retain(|f| f.o <= ROUND_REACH * least_face);
-    // The rounded edge's overlap, at most the least face's.
-    let rounded = (near.len() > 1).then(|| soft_minimum(near, least_face));
-    let beat = rounded.unwrap_or(least_face);
     // Two points at an edge axis's distance: their P-norm, as the face axes count an edge.
     let twice = twice();
     // An edge pair's overlap along its axis n is at least twice (the two edges' offsets -
     // n·c): each hull's support along n is at least its edge's offset, and at least its
-    // inradius whatever the edge. It is the least only below the faces' least, `bound`.
-    let reach = (bound + slack) / twice;
+    // inradius whatever the edge. It is near the least only within reach of `bound`.
+    let reach = (ROUND_REACH * bound + slack) / twice;
     w1.keep_edges(h1, 1.0, c, p2.inradius - reach, prune);
     w2.keep_edges(h2, -1.0, c, p1.inradius - reach, prune);
     let c1 = h1.pose.translation;
-    let mut edge: (f64, Option<Axis>) = (beat, None);
+    let (mut least, mut least_axis) = best;
     for ea in &w1.edges {
         for eb in &w2.edges {
             let Some((o, n)) = edge_overlap(ea, eb, c1, twice) else {
@@ -489,16 +491,25 @@ fn least_axes(
             if o <= 0.0 {
                 return Err(Some(axis));
             }
-            if o < edge.0 {
-                edge = (o, Some(axis));
+            let (taper, grad) = taper(ea, eb);
+            if taper <= 0.0 {
+                continue;
+            }
+            let edge = Near { axis, o, taper, grad };
+            let o = edge.effective();
+            if o <= ROUND_REACH * least {
+                near.push(edge);
+            }
+            if o < least {
+                (least, least_axis) = (o, Some(axis));
             }
         }
     }
-    match (edge.1, best.1) {
-        (Some(axis), _) => Ok(Least { axis, rounded: None }),
-        (None, Some(axis)) => Ok(Least { axis, rounded }),
-        (None, None) => Err(None),
-    }
+    near.retain(|f| f.effective() <= ROUND_REACH * least);
+    let axis = least_axis.ok_or(None)?;
+    // One axis near the least at its whole weight is the hard least.
+    let hard = near.len() == 1 && near[0].taper == 1.0;
+    Ok(Least { axis, rounded: (!hard).then(|| soft_minimum(near, least)) })
 }
 
 /// The key of the other hull's vertex `j` below a face of the first hull (`first`) or of the
@@ -557,6 +568,24 @@ fn edge_points(
     unit: f64,
     out: &mut Vec<Point>,
 ) {
+    let p = edge_point(h1, h2, (w1, w2), (a, b), n, unit);
+    // The second point's spring is keyed apart, as if the first edge were a face: a face axis
+    // gives a face and a vertex, never a face and an edge.
+    for features in [p.features, p.features ^ 1 << 62] {
+        out.push(Point { features, ..p });
+    }
+}
+
+/// The point of edges `a` of `h1` and `b` of `h2` along their normal `n`: midway between the
+/// lines' closest points, their distance, keyed by the two edges.
+fn edge_point(
+    h1: &Placed,
+    h2: &Placed,
+    (w1, w2): (&World, &World),
+    (a, b): (usize, usize),
+    n: DVec3,
+    unit: f64,
+) -> Point {
     let (ea, eb) = (&h1.hull.edges()[a], &h2.hull.edges()[b]);
     let (pa, qa) = (w1.v[ea.vertices[0] as usize], w1.v[ea.vertices[1] as usize]);
     let (pb, qb) = (w2.v[eb.vertices[0] as usize], w2.v[eb.vertices[1] as usize]);
@@ -564,11 +593,7 @@ fn edge_points(
     let overlap_m = n.dot(at_a - at_b) * unit;
     let at = 0.5 * (at_a + at_b) * unit;
     let features = (PackedFeatureId::edge(a as u32).0 as u64) << 32 | PackedFeatureId::edge(b as u32).0 as u64;
-    // The second point's spring is keyed apart, as if the first edge were a face: a face axis
-    // gives a face and a vertex, never a face and an edge.
-    for key in [features, features ^ 1 << 62] {
-        out.push(Point { at: V3::new(at.x, at.y, at.z), overlap_m, features: key });
-    }
+    Point { at: V3::new(at.x, at.y, at.z), overlap_m, features }
 }
 
 /// The closest points of the lines p + s u and q + t v (not parallel).

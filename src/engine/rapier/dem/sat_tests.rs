@@ -92,17 +92,21 @@ fn the_law_on_the_depths_points_is_the_gradient_of_its_energy() {
         let (mi, mj) = (still(p1.translation), still(p2.translation));
         let mut h = History::default();
         let m = match found.rounded {
-            Some(d) => manifold::evaluate_along(&pc, d, found.n, (&pts, &along), &mi, &mj, &mut h, 1e-9),
+            Some(d) => {
+                manifold::evaluate_along(&pc, (d, found.n, found.couple), (&pts, &along), (&mi, &mj), &mut h, 1e-9)
+            }
             None => manifold::evaluate(&pc, found.n, &pts, &mi, &mj, &mut h, 1e-9),
         };
         let mut key: Vec<u64> = pts.iter().map(|p| p.features).collect();
+        let mut kind = 0;
         if found.rounded.is_some() {
-            key.extend(w1.near.iter().map(|f| (f.first as u64) << 40 | f.k as u64));
+            key.extend(w1.near.iter().map(near_id));
+            kind = if w1.near.iter().any(|f| f.taper < 1.0) { 2 } else { 1 };
         }
-        Some((m, key, found.rounded.is_some()))
+        Some((m, key, kind))
     };
     let mut rng = rand_pcg::Pcg64::seed_from_u64(8);
-    let (h, checked, rounded) = (1e-7, &mut 0, &mut 0);
+    let (h, checked, rounded, tapered) = (1e-7, &mut 0, &mut 0, &mut 0);
     for _ in 0..200 {
         let (p1, p2) = touching_poses(&hull, &mut rng, 0.02);
         let (m, features, on_edge) = law_at(p1, p2).expect("they overlap");
@@ -133,7 +137,8 @@ fn the_law_on_the_depths_points_is_the_gradient_of_its_energy() {
             continue;
         }
         *checked += 1;
-        *rounded += on_edge as usize;
+        *rounded += (on_edge > 0) as usize;
+        *tapered += (on_edge == 2) as usize;
         let scale = m.normal_n;
         for (second, turn, k, g) in grads {
             let got = match (second, turn) {
@@ -145,7 +150,7 @@ fn the_law_on_the_depths_points_is_the_gradient_of_its_energy() {
             assert!((got - g).abs() < 1e-6 * scale, "body {} turn {turn} axis {k}: {got} vs {g}", second as u8 + 1);
         }
     }
-    eprintln!("{checked} of 200 poses checked, {rounded} on a rounded edge");
+    eprintln!("{checked} of 200 poses checked, {rounded} rounded, {tapered} with a tapered edge pair");
     assert!(*checked > 150, "{checked} of 200 poses checked");
     assert!(*rounded > 20, "{rounded} of the poses checked on a rounded edge");
 }
@@ -201,6 +206,12 @@ fn the_pruned_search_gives_the_full_searchs_contact() {
     // And it prunes: of the 54 edges of each hull, 11 to 12 are kept on average (measured).
     let per_hull = kept as f64 / (2 * touching) as f64;
     assert!(per_hull < 0.3 * hull.edges().len() as f64, "{per_hull} edges kept of {}", hull.edges().len());
+}
+
+/// An axis near the least, told apart from the others: [`axis_id`] packed in one number.
+fn near_id(f: &rounded::Near) -> u64 {
+    let (kind, k) = axis_id(f.axis);
+    (kind as u64) << 40 | k as u64
 }
 
 /// Which axis the search chose: (0, face) or (1, face) for a face of the first or second
