@@ -415,9 +415,9 @@ pub fn hull_bed_at_rest_on_the_depth() -> Vec<Check> {
 /// jitter). On parry's manifold with twisting resistance (`Patch`) seeds 1 to 16 all come to
 /// rest to round-off (4e-11 D at most); without it (`None`) 14 pass: a hull at its friction and
 /// rolling limits still slides and rolls slowly, or one spins on a single vertex, which nothing
-/// else resists (`docs/hull-bed-at-rest.md`). On the penetration depth, whose edges between
-/// faces are rounded, all 16 come to rest as well (1.6e-9 D at most;
-/// `docs/polyhedral-law-energy.md`).
+/// else resists (`docs/hull-bed-at-rest.md`). On the penetration depth, whose contacts are
+/// rounded, all 16 stay within the limits as well (seed 6 at 4.0e-6 D, the others 2.9e-9 D or
+/// less; `docs/polyhedral-law-energy.md`).
 pub fn hull_bed_at_rest_of(seed: u64, twisting: TwistingModel, overlap: HullOverlap) -> Vec<Check> {
     let c = Coeffs { e: 0.45, mu: 0.5, mu_r: 0.1, rolling: RollingModel::Epsd };
     let l = 0.1;

@@ -249,18 +249,18 @@ fn the_elastic_hull_gas_energy_split_by_contact() {
 
 /// The same on the hull pairs' penetration depth (`hull_overlap: Depth`), printed.
 #[test]
-#[ignore = "a measurement for the docs: 25 gases, about 25 s on 2 cores"]
+#[ignore = "a measurement for the docs: 25 gases, about 16 s on 2 cores"]
 fn the_elastic_hull_gas_on_the_depth_energy_split_by_contact() {
     gas_splits(HullOverlap::Depth, 1.0);
 }
 
 /// The same on the depth at half the verification step (0.025 T_R), printed: that law is
-/// conservative but for the turn of the force where the least axis moves between a face and an
-/// edge pair, an error of the explicit step. Measured: RMS 0.30% and 3 of 25 beyond the issue's
-/// 0.5% at 0.05 T_R (worst +0.64%), RMS 0.15% and none beyond at 0.025 T_R (worst -0.32%;
-/// `docs/polyhedral-law-energy.md`).
+/// the gradient of a continuously differentiable δ (its contacts rounded), so what is left is
+/// the explicit step's error, which falls as its square. Measured: RMS 0.22% and 1 of 25 beyond
+/// the 0.5% at 0.05 T_R (seed 25, -0.52%), RMS 0.05% and none beyond at 0.025 T_R
+/// (`docs/polyhedral-law-energy.md`).
 #[test]
-#[ignore = "a measurement for the docs: 25 gases at half the step, about 45 s on 2 cores"]
+#[ignore = "a measurement for the docs: 25 gases at half the step, about 33 s on 2 cores"]
 fn the_elastic_hull_gas_on_the_depth_energy_split_by_contact_at_half_the_step() {
     gas_splits(HullOverlap::Depth, 0.5);
 }
@@ -288,12 +288,12 @@ fn rapier_dem_law_hull_beds_come_to_rest_over_fifteen_seeds() {
 
 /// [`rapier_dem_law_hull_beds_come_to_rest_over_fifteen_seeds`] with the hull pairs on the
 /// penetration depth (`hull_overlap: Depth`), seeds 1 to 16: what the depth needs to become
-/// the default. Measured: all end at rest (largest displacement over 0.2 s 1.6e-9 D, seed 14;
-/// the others 6.4e-11 D or less). Before the depth rounded its edges between faces, 4 of the
-/// 16 crept, by up to 1.8e-2 D, where a resting pair's least axis kept moving between two
+/// the default. Measured: all within the limits; seed 6 moves 4.0e-6 D over 0.2 s with a peak
+/// KE / m of 7.9e-9 J/kg, the others 2.9e-9 D or less. Before the depth rounded its contacts, 4
+/// of the 16 crept, by up to 1.8e-2 D, where a resting pair's least axis kept moving between two
 /// faces and turned its force (`docs/polyhedral-law-energy.md`).
 #[test]
-#[ignore = "sixteen hull beds on the depth, 422 s on 2 cores"]
+#[ignore = "sixteen hull beds on the depth, 418 s on 2 cores"]
 fn rapier_dem_law_hull_beds_on_the_depth_come_to_rest_over_sixteen_seeds() {
     beds_come_to_rest(1..=16, HullOverlap::Depth);
 }

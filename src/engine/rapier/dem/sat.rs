@@ -148,7 +148,7 @@ pub struct World {
     n: Vec<DVec3>,
     /// The edges that may give the least axis (all of them when nothing is pruned).
     edges: Vec<WorldEdge>,
-    /// The search's face axes near the least (kept by the first hull's world).
+    /// The search's axes near the least (kept by the first hull's world).
     near: Vec<Near>,
 }
 
@@ -390,8 +390,8 @@ struct Least {
 /// [`depth_points`], trying only the axes that may be the least (`prune`) or every axis; also
 /// the least axis, or the one that separates the hulls.
 ///
-/// The pruning is exact: it skips an axis only where a lower bound of its overlap exceeds one
-/// already found, and never a separating axis, so that both searches give the same points and
+/// The pruning is exact: it skips an axis only where a lower bound of its overlap exceeds the
+/// reach ([`ROUND_REACH`] times) of one already found, and never a separating axis, so that both searches give the same points and
 /// the same verdict (unit test). Each hull contains the ball of its inradius ρ about its origin,
 /// so along a unit axis n from the first hull to the second (origins c apart) the overlap is at
 /// least ρ_1 + ρ_2 - n·c, and along a face normal of the first hull at least d_f + ρ_2 - n·c.
