@@ -191,20 +191,15 @@ pub fn evaluate_along(
     law(pc, (overlap, n, Some(couple)), points, |k| (along[k].share, along[k].n), (i, j), h, dt)
 }
 
-/// The law of the module doc on δ = `overlap` (m) with point k's share and normal `along(k)`;
-/// `n` is the mean normal. With no `couple` every point's normal is `n` (the mass the contact
-/// moves along δ is then taken from Σ s_k alone, as the sphere law's); a couple g = ∂δ/∂θ_i (m)
-/// adds g·(ω_i - ω_j) to δ̇, g to both levers, and -g and g times the force per share to the
-/// torques.
-fn law(
-    pc: &PairConst,
-    (overlap, n, couple): (f64, V3, Option<V3>),
+/// The coordinate δ as the law's dashpot sees it, for [`law`]'s arguments: Σ s_k, δ̇ and 1 / m_eff,
+/// the inverse of the mass the contact moves along δ.
+#[inline(always)]
+fn coordinate(
     points: &[Point],
-    along: impl Fn(usize) -> (f64, V3),
+    along: &impl Fn(usize) -> (f64, V3),
+    couple: Option<V3>,
     (i, j): (&Motion, &Motion),
-    h: &mut History,
-    dt: f64,
-) -> ManifoldOut {
+) -> (f64, f64, f64) {
     let rel = |p: &Point| i.velocity_at(&p.at) - j.velocity_at(&p.at);
     let (mut sum_s, mut vn, mut lin, mut li, mut lj) = (0.0, 0.0, V3::zeros(), V3::zeros(), V3::zeros());
     for (k, p) in points.iter().enumerate() {
@@ -222,10 +217,29 @@ fn law(
         li += g;
         lj += g;
     }
-    let inv_star = i.inv_mass + j.inv_mass;
     // |Σ s_k n_k|², which is (Σ s_k)² along one normal.
     let lin2 = if couple.is_none() { sum_s * sum_s } else { lin.dot(&lin) };
-    let inv_eff = lin2 * inv_star + li.dot(&(i.inv_inertia * li)) + lj.dot(&(j.inv_inertia * lj));
+    let inv_eff = lin2 * (i.inv_mass + j.inv_mass) + li.dot(&(i.inv_inertia * li)) + lj.dot(&(j.inv_inertia * lj));
+    (sum_s, vn, inv_eff)
+}
+
+/// The law of the module doc on δ = `overlap` (m) with point k's share and normal `along(k)`;
+/// `n` is the mean normal. With no `couple` every point's normal is `n` (the mass the contact
+/// moves along δ is then taken from Σ s_k alone, as the sphere law's); a couple g = ∂δ/∂θ_i (m)
+/// adds g·(ω_i - ω_j) to δ̇, g to both levers, and -g and g times the force per share to the
+/// torques.
+fn law(
+    pc: &PairConst,
+    (overlap, n, couple): (f64, V3, Option<V3>),
+    points: &[Point],
+    along: impl Fn(usize) -> (f64, V3),
+    (i, j): (&Motion, &Motion),
+    h: &mut History,
+    dt: f64,
+) -> ManifoldOut {
+    let rel = |p: &Point| i.velocity_at(&p.at) - j.velocity_at(&p.at);
+    let (sum_s, vn, inv_eff) = coordinate(points, &along, couple, (i, j));
+    let inv_star = i.inv_mass + j.inv_mass;
     // γ with m_eff instead of m*: √(m_eff / m*) = √(1/m* / (1/m_eff)).
     let damping = pc.cn * (inv_star / inv_eff).sqrt();
     let s = overlap.sqrt();

@@ -421,7 +421,7 @@ fn search(
                     face_points(if first { (h1, w1r, w2r) } else { (h2, w2r, w1r) }, k, first, unit, out)
                 }
                 Axis::Edges { a, b, n } => {
-                    edge_points(h1, h2, (w1r, w2r), (a, b), n, unit, out);
+                    out.extend(twin(edge_point(h1, h2, (w1r, w2r), (a, b), n, unit)));
                     n
                 }
             };
@@ -558,22 +558,10 @@ fn face_points(
     }
 }
 
-/// The two points of edges `a` of `h1` and `b` of `h2` along their normal `n`.
-fn edge_points(
-    h1: &Placed,
-    h2: &Placed,
-    (w1, w2): (&World, &World),
-    (a, b): (usize, usize),
-    n: DVec3,
-    unit: f64,
-    out: &mut Vec<Point>,
-) {
-    let p = edge_point(h1, h2, (w1, w2), (a, b), n, unit);
-    // The second point's spring is keyed apart, as if the first edge were a face: a face axis
-    // gives a face and a vertex, never a face and an edge.
-    for features in [p.features, p.features ^ 1 << 62] {
-        out.push(Point { features, ..p });
-    }
+/// An edge pair's two points at `p`: the second's spring is keyed apart, as if the first edge
+/// were a face (a face axis gives a face and a vertex, never a face and an edge).
+fn twin(p: Point) -> [Point; 2] {
+    [p, Point { features: p.features ^ 1 << 62, ..p }]
 }
 
 /// The point of edges `a` of `h1` and `b` of `h2` along their normal `n`: midway between the

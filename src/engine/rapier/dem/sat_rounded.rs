@@ -9,7 +9,7 @@
 //! orientation alone, so its share of δ's gradient is a couple, equal and opposite on the two
 //! hulls ([`super::Found::couple`]).
 
-use super::{edge_point, twice, vertex_key, Axis, Placed, World, WorldEdge};
+use super::{edge_point, twice, twin, vertex_key, Axis, Placed, World, WorldEdge};
 use crate::material::manifold::{Along, Point};
 use crate::math::V3;
 use rapier3d_f64::glamx::DVec3;
@@ -150,8 +150,8 @@ pub(super) fn rounded_points(
             Axis::Edges { a, b, n } => {
                 let point = edge_point(h1, h2, (w1, w2), (a, b), n, unit);
                 let push = n * (weight * twice().powi(1 - p));
-                for features in [point.features, point.features ^ 1 << 62] {
-                    add(Point { features, ..point }, push, point.overlap_m);
+                for twin in twin(point) {
+                    add(twin, push, point.overlap_m);
                 }
                 couple -= f.grad * (delta / ROUNDING_EXPONENT as f64 * ratio.powi(ROUNDING_EXPONENT));
             }
