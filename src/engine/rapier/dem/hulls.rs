@@ -5,7 +5,7 @@
 //! (Hulls' pairs with wall pieces are [`super::wall_pairs`]'.) A pair of the table holds
 //! its two slots, while the bounding spheres overlap one boxed manifold without solver data
 //! (with a boxed separation record while it is recorded apart), and while it touches its boxed
-//! contact history (32 bytes a pair, 96 bytes and 64 per point a manifold, 72 bytes a record,
+//! contact history (40 bytes a pair, 96 bytes and 64 per point a manifold, 72 bytes a record,
 //! 280 bytes a history), where a Rapier pair held its graph edge, solver contacts and
 //! per-collider records and the history lived in a map rebuilt at every step. The pass reads
 //! and updates the table in order. Most listed pairs are apart (in a settled hull bed 158,000
@@ -25,7 +25,7 @@ use super::dispatcher::{Apart, CoherentManifolds, Separation};
 use super::forces::{Contribution, Scratch};
 use super::ledger::Partner;
 use super::manifolds::{penetrating_points, to_v3, Body};
-use super::sat::{depth_points, Hint, Placed};
+use super::sat::{depth_points, Memory, Placed};
 use super::{pose, DemEngine, PairKey};
 use crate::material::contact::ContactOut;
 use crate::material::manifold::{self, History};
@@ -50,8 +50,9 @@ pub(super) struct HullPair {
     pub manifold: Option<Box<Manifold>>,
     /// The contact's history after the last step, none while the pair does not touch.
     pub history: Option<Box<History>>,
-    /// The axis the penetration depth's search tries first (`hull_overlap: Depth`).
-    pub hint: Hint,
+    /// What the penetration depth's search keeps of the pair (`hull_overlap: Depth`): the axis it
+    /// tries first and, while the pair touches, its candidate axes.
+    pub depth: Memory,
 }
 
 /// The table of hull pairs.
@@ -98,7 +99,7 @@ impl HullPairs {
         self.pairs = Vec::with_capacity(keyed.len());
         self.pairs.extend(keyed.into_iter().map(|(k, i, j)| {
             let (manifold, history) = held.remove(&k).unwrap_or_default();
-            HullPair { i, j, manifold, history, hint: Hint::default() }
+            HullPair { i, j, manifold, history, depth: Memory::default() }
         }));
     }
 
@@ -133,6 +134,7 @@ impl HullPairs {
         self.pairs.capacity() * size_of::<HullPair>()
             + self.ids.capacity() * 8
             + self.pairs.iter().filter_map(|p| p.manifold.as_deref()).map(manifold_bytes).sum::<usize>()
+            + self.pairs.iter().map(|p| p.depth.bytes()).sum::<usize>()
             + self.touching() * size_of::<History>()
             + self
                 .pending
@@ -276,7 +278,7 @@ impl DemEngine {
                     1.0 / self.scale,
                     (&mut s.world.0, &mut s.world.1),
                     (&mut s.points, &mut s.along),
-                    &mut hp.hint,
+                    &mut hp.depth,
                 ) else {
                     return Contribution::None;
                 };
@@ -332,7 +334,7 @@ mod tests {
     fn a_pair_manifold_record_and_history_have_the_sizes_the_doc_gives() {
         let point = size_of::<rapier3d_f64::parry::query::TrackedContact<()>>();
         let sizes = (size_of::<HullPair>(), size_of::<Manifold>(), point, size_of::<Separation>());
-        assert_eq!(sizes, (32, 96, 64, 72));
+        assert_eq!(sizes, (40, 96, 64, 72));
         assert_eq!(size_of::<History>(), 280);
     }
 

@@ -38,6 +38,7 @@
 
 use crate::material::manifold::{Along, Point};
 use crate::math::V3;
+use coherent::Candidates;
 use rapier3d_f64::glamx::DVec3;
 use rapier3d_f64::parry::math::Pose;
 use rapier3d_f64::parry::shape::{ConvexPolyhedron, PackedFeatureId};
@@ -95,6 +96,8 @@ pub struct Prepared {
     body_offset: Vec<f64>,
     /// The least of them: the radius of the ball about the origin inside the hull.
     inradius: f64,
+    /// The radius of the ball about the origin that holds the hull.
+    radius: f64,
     /// Each edge's cap: a cap of the unit sphere that holds its Gauss arc.
     caps: Vec<Cap>,
 }
@@ -116,6 +119,7 @@ impl Prepared {
         let body_offset: Vec<f64> =
             faces.iter().map(|f| f.normal.dot(points[adj[f.first_vertex_or_edge as usize] as usize])).collect();
         let inradius = body_offset.iter().copied().fold(f64::INFINITY, f64::min);
+        let radius = points.iter().map(|p| p.length()).fold(0.0, f64::max);
         let caps = hull
             .edges()
             .iter()
@@ -136,7 +140,7 @@ impl Prepared {
                 Cap { centre, cos, sin, offset }
             })
             .collect();
-        Prepared { body_offset, inradius, caps }
+        Prepared { body_offset, inradius, radius, caps }
     }
 }
 
@@ -194,6 +198,15 @@ impl World {
                     continue;
                 }
             }
+            self.edges.push(WorldEdge::of(h, k, sign, |f| self.n[f], |v| self.v[v]));
+        }
+    }
+
+    /// Sets the edges to those of `h` numbered `ks`, their arcs' ends `sign` times their faces'
+    /// normals.
+    fn edges_of(&mut self, h: &Placed, sign: f64, ks: impl Iterator<Item = usize>) {
+        self.edges.clear();
+        for k in ks {
             self.edges.push(WorldEdge::of(h, k, sign, |f| self.n[f], |v| self.v[v]));
         }
     }
@@ -277,27 +290,61 @@ pub struct Found {
     pub couple: V3,
 }
 
+/// What a pair of hulls keeps from one search to the next: the axis it found, whether the pair
+/// touched, and its candidate axes. None changes what a search gives (unit test), so a pair
+/// table may drop it (a rebuild does) and a snapshot does not keep it.
+#[derive(Debug, Default, Clone)]
+pub struct Memory {
+    /// The axis that separated the hulls, or their least.
+    hint: Hint,
+    /// Whether the last search found them touching.
+    touching: bool,
+    /// The axes that may be near the least since the last full search that found them touching.
+    near: Option<Box<Candidates>>,
+}
+
+impl Memory {
+    /// Heap bytes this memory holds.
+    pub fn bytes(&self) -> usize {
+        self.near.as_ref().map_or(0, |c| c.bytes())
+    }
+}
+
 /// The points of hulls `h1`, `h2` along their axis of least overlap, into `out` in metres
 /// (`unit`: metres per detection unit), through the buffers `world`; returns the contact, or
 /// `None` when an axis separates the hulls. On a rounded contact each point's own normal and share
-/// go into `along` (left empty otherwise). `hint` is tried first and left at the axis that
-/// separated them, or the least.
+/// go into `along` (left empty otherwise). `memory` is the pair's from its last search, and is
+/// updated: a pair that was apart tries the axis that separated it first, and a pair that
+/// touched tries its candidate axes while they hold.
 pub fn depth_points(
     pair: (&Placed, &Placed),
     unit: f64,
     world: (&mut World, &mut World),
     (out, along): (&mut Vec<Point>, &mut Vec<Along>),
-    hint: &mut Hint,
+    memory: &mut Memory,
 ) -> Option<Found> {
     out.clear();
     along.clear();
     let (w1, w2) = world;
-    if separates(pair, (&mut *w1, &mut *w2), *hint) {
+    if !memory.touching && separates(pair, (&mut *w1, &mut *w2), memory.hint) {
         return None;
     }
-    let (found, axis) = search(pair, unit, (w1, w2), (out, along), true);
-    *hint = axis.map_or(Hint(0), Hint::of);
-    found
+    let kept = memory.near.as_deref().and_then(|c| Some((c, c.limit(pair)?)));
+    let coherent = kept.and_then(|(c, limit)| {
+        let s = search_axes(pair, unit, (&mut *w1, &mut *w2), (&mut *out, &mut *along), Axes::Near(c));
+        // A separating axis among them separates the hulls whatever the others.
+        s.least.is_none_or(|l| l <= limit).then_some(s)
+    });
+    let s = coherent.unwrap_or_else(|| {
+        let s = search_axes(pair, unit, (&mut *w1, &mut *w2), (&mut *out, &mut *along), Axes::Pruned);
+        if let Some(least) = s.least {
+            memory.near = Candidates::new(pair, (w1, w2), least).map(Box::new);
+        }
+        s
+    });
+    memory.hint = s.axis.map_or(Hint(0), Hint::of);
+    memory.touching = s.found.is_some();
+    s.found
 }
 
 /// Whether the axis of `hint` separates hulls `h1` and `h2`, by the search's own arithmetic
@@ -350,9 +397,9 @@ fn edge_overlap(ea: &WorldEdge, eb: &WorldEdge, c1: DVec3, twice: f64) -> Option
 }
 
 /// The P-norm of two points at an edge axis's distance, per unit distance: the face axes count
-/// an edge lying on a face as its two vertices.
+/// an edge lying on a face as its two vertices. 2^{1/P}, P = 32, as `powf` gives it (unit test).
 fn twice() -> f64 {
-    2f64.powf(1.0 / crate::material::manifold::NORM_EXPONENT as f64)
+    1.021_897_148_654_116_6
 }
 
 /// A lower bound of the overlap along face `k` of the first hull (`first`) or of the second,
@@ -384,6 +431,7 @@ fn first_bound((h1, h2): (&Placed, &Placed), (w1, w2): (&World, &World)) -> Resu
 /// (units) where the contact is one.
 struct Least {
     axis: Axis,
+    least: f64,
     rounded: Option<f64>,
 }
 
@@ -391,31 +439,54 @@ struct Least {
 /// the least axis, or the one that separates the hulls.
 ///
 /// The pruning is exact: it skips an axis only where a lower bound of its overlap exceeds the
-/// reach ([`ROUND_REACH`] times) of one already found, and never a separating axis, so that both searches give the same points and
-/// the same verdict (unit test). Each hull contains the ball of its inradius ρ about its origin,
-/// so along a unit axis n from the first hull to the second (origins c apart) the overlap is at
-/// least ρ_1 + ρ_2 - n·c, and along a face normal of the first hull at least d_f + ρ_2 - n·c.
+/// reach ([`ROUND_REACH`] times) of one already found, and never a separating axis, so that both
+/// searches give the same points and the same verdict (unit test). Each hull contains the ball of
+/// its inradius ρ about its origin, so along a unit axis n from the first hull to the second
+/// (origins c apart) the overlap is at least ρ_1 + ρ_2 - n·c, and along a face normal of the
+/// first hull at least d_f + ρ_2 - n·c.
+#[cfg(test)]
 fn search(
+    pair: (&Placed, &Placed),
+    unit: f64,
+    world: (&mut World, &mut World),
+    points: (&mut Vec<Point>, &mut Vec<Along>),
+    prune: bool,
+) -> (Option<Found>, Option<Axis>) {
+    let s = search_axes(pair, unit, world, points, if prune { Axes::Pruned } else { Axes::Every });
+    (s.found, s.axis)
+}
+
+/// What a search gave: the contact, the least axis or the one that separates the hulls, and the
+/// least effective overlap (units) where they touch.
+struct Searched {
+    found: Option<Found>,
+    axis: Option<Axis>,
+    least: Option<f64>,
+}
+
+/// [`search`] of the axes `axes`.
+fn search_axes(
     (h1, h2): (&Placed, &Placed),
     unit: f64,
     (w1, w2): (&mut World, &mut World),
     (out, along): (&mut Vec<Point>, &mut Vec<Along>),
-    prune: bool,
-) -> (Option<Found>, Option<Axis>) {
+    axes: Axes,
+) -> Searched {
     out.clear();
     along.clear();
     w1.place(h1);
     w2.place(h2);
     let mut near = std::mem::take(&mut w1.near);
-    let least = least_axes((h1, h2), (&mut *w1, &mut *w2), prune, &mut near);
+    let least = least_axes((h1, h2), (&mut *w1, &mut *w2), axes, &mut near);
     let (w1r, w2r) = (&*w1, &*w2);
     let result = match least {
-        Err(axis) => (None, axis),
-        Ok(Least { axis, rounded: Some(delta) }) => {
+        Err(axis) => Searched { found: None, axis, least: None },
+        Ok(Least { axis, least, rounded: Some(delta) }) => {
             let (n, couple) = rounded_points((h1, h2), (w1r, w2r), &near, delta, unit, (out, along));
-            (Some(Found { n, rounded: Some(delta * unit), couple }), Some(axis))
+            let found = Found { n, rounded: Some(delta * unit), couple };
+            Searched { found: Some(found), axis: Some(axis), least: Some(least) }
         }
-        Ok(Least { axis, rounded: None }) => {
+        Ok(Least { axis, least, rounded: None }) => {
             let n = match axis {
                 Axis::Face { first, k } => {
                     face_points(if first { (h1, w1r, w2r) } else { (h2, w2r, w1r) }, k, first, unit, out)
@@ -425,33 +496,86 @@ fn search(
                     n
                 }
             };
-            (Some(Found { n: V3::new(n.x, n.y, n.z), rounded: None, couple: V3::zeros() }), Some(axis))
+            let found = Found { n: V3::new(n.x, n.y, n.z), rounded: None, couple: V3::zeros() };
+            Searched { found: Some(found), axis: Some(axis), least: Some(least) }
         }
     };
     w1.near = near;
     result
 }
 
+/// Which axes a search tries.
+#[derive(Clone, Copy)]
+enum Axes<'a> {
+    /// Every axis.
+    #[cfg(test)]
+    Every,
+    /// Every axis that may be near the least (the exact pruning of [`search`]).
+    Pruned,
+    /// The axes a pair's [`Candidates`] hold, all those that may be near the least while its
+    /// poses moved as little as they have.
+    Near(&'a Candidates),
+}
+
 /// The least axis of hulls `h1`, `h2` placed in `w1`, `w2` (with `near` the axes within
 /// [`ROUND_REACH`] of the least), or the axis that separates them (none for hulls without
-/// faces). The contact is rounded, the soft minimum over `near`, unless that is one axis at its
-/// whole weight.
+/// faces), trying `axes`. The contact is rounded, the soft minimum over `near`, unless that is
+/// one axis at its whole weight.
 fn least_axes(
+    (h1, h2): (&Placed, &Placed),
+    (w1, w2): (&mut World, &mut World),
+    axes: Axes,
+    near: &mut Vec<Near>,
+) -> Result<Least, Option<Axis>> {
+    near.clear();
+    // Two points at an edge axis's distance: their P-norm, as the face axes count an edge.
+    let twice = twice();
+    let c1 = h1.pose.translation;
+    let mut least: (f64, Option<Axis>) = (f64::INFINITY, None);
+    if let Axes::Near(kept) = axes {
+        for (first, k) in kept.faces() {
+            let (ha, wa, wb) = if first { (h1, &*w1, &*w2) } else { (h2, &*w2, &*w1) };
+            let n = wa.n[k];
+            try_face(
+                Axis::Face { first, k },
+                face_overlap(n, wa.offset(ha, k, n), &wb.v, f64::INFINITY),
+                near,
+                &mut least,
+            )?;
+        }
+        w1.edges_of(h1, 1.0, kept.edges(true));
+        w2.edges_of(h2, -1.0, kept.edges(false));
+        for (a, b) in kept.pairs() {
+            try_edges(&w1.edges[a], &w2.edges[b], c1, twice, near, &mut least)?;
+        }
+    } else {
+        gather((h1, h2), (w1, w2), matches!(axes, Axes::Pruned), near, &mut least)?;
+    }
+    let (least, least_axis) = least;
+    near.retain(|f| f.effective() <= ROUND_REACH * least);
+    let axis = least_axis.ok_or(None)?;
+    // One axis near the least at its whole weight is the hard least.
+    let hard = near.len() == 1 && near[0].taper == 1.0;
+    Ok(Least { axis, least, rounded: (!hard).then(|| soft_minimum(near, least)) })
+}
+
+/// [`least_axes`] of every axis, or of those that may be near the least (`prune`), into `near`
+/// and `least` (the least effective overlap and its axis); the axis that separates the hulls as
+/// the error.
+fn gather(
     (h1, h2): (&Placed, &Placed),
     (w1, w2): (&mut World, &mut World),
     prune: bool,
     near: &mut Vec<Near>,
-) -> Result<Least, Option<Axis>> {
-    near.clear();
+    least: &mut (f64, Option<Axis>),
+) -> Result<(), Option<Axis>> {
     // The bounds need each hull's origin inside it (a body's is its centroid).
     let (p1, p2) = (h1.prep, h2.prep);
     let prune = prune && p1.inradius > 0.0 && p2.inradius > 0.0;
     let c = h2.pose.translation - h1.pose.translation;
-    // Round-off in the bounds is far below this (units: the hulls are about one across).
-    let slack = 1e-9 * (p1.inradius + p2.inradius);
+    let slack = slack(p1, p2);
     let lower = |first: bool, k: usize| face_bound((h1, h2), (&*w1, &*w2), first, k);
     let mut bound = if prune { first_bound((h1, h2), (&*w1, &*w2))? } else { f64::INFINITY };
-    let mut best: (f64, Option<Axis>) = (f64::INFINITY, None);
     for (first, ha, wa, wb) in [(true, h1, &*w1, &*w2), (false, h2, &*w2, &*w1)] {
         for (k, &n) in wa.n.iter().enumerate() {
             // A face beyond the reach of the least is neither the least nor near it.
@@ -459,20 +583,10 @@ fn least_axes(
             if prune && lower(first, k) > beyond {
                 continue;
             }
-            match face_overlap(n, wa.offset(ha, k, n), &wb.v, beyond) {
-                FaceOverlap::Separates => return Err(Some(Axis::Face { first, k })),
-                FaceOverlap::Beyond => {}
-                FaceOverlap::At(o) => {
-                    near.push(Near::face(Axis::Face { first, k }, o));
-                    if o < best.0 {
-                        best = (o, Some(Axis::Face { first, k }));
-                        bound = bound.min(o);
-                    }
-                }
-            }
+            try_face(Axis::Face { first, k }, face_overlap(n, wa.offset(ha, k, n), &wb.v, beyond), near, least)?;
+            bound = bound.min(least.0);
         }
     }
-    // Two points at an edge axis's distance: their P-norm, as the face axes count an edge.
     let twice = twice();
     // An edge pair's overlap along its axis n is at least twice (the two edges' offsets -
     // n·c): each hull's support along n is at least its edge's offset, and at least its
@@ -481,35 +595,71 @@ fn least_axes(
     w1.keep_edges(h1, 1.0, c, p2.inradius - reach, prune);
     w2.keep_edges(h2, -1.0, c, p1.inradius - reach, prune);
     let c1 = h1.pose.translation;
-    let (mut least, mut least_axis) = best;
     for ea in &w1.edges {
         for eb in &w2.edges {
-            let Some((o, n)) = edge_overlap(ea, eb, c1, twice) else {
-                continue;
-            };
-            let axis = Axis::Edges { a: ea.k, b: eb.k, n };
-            if o <= 0.0 {
-                return Err(Some(axis));
-            }
-            let (taper, grad) = taper(ea, eb);
-            if taper <= 0.0 {
-                continue;
-            }
-            let edge = Near { axis, o, taper, grad };
-            let o = edge.effective();
-            if o <= ROUND_REACH * least {
-                near.push(edge);
-            }
-            if o < least {
-                (least, least_axis) = (o, Some(axis));
+            try_edges(ea, eb, c1, twice, near, least)?;
+        }
+    }
+    Ok(())
+}
+
+/// Round-off in the search's bounds is far below this (units: the hulls are about one across).
+fn slack(p1: &Prepared, p2: &Prepared) -> f64 {
+    1e-9 * (p1.inradius + p2.inradius)
+}
+
+/// Adds face axis `axis` of overlap `overlap` to `near` and `least`; the axis as the error where
+/// it separates the hulls.
+fn try_face(
+    axis: Axis,
+    overlap: FaceOverlap,
+    near: &mut Vec<Near>,
+    least: &mut (f64, Option<Axis>),
+) -> Result<(), Option<Axis>> {
+    match overlap {
+        FaceOverlap::Separates => return Err(Some(axis)),
+        FaceOverlap::Beyond => {}
+        FaceOverlap::At(o) => {
+            near.push(Near::face(axis, o));
+            if o < least.0 {
+                *least = (o, Some(axis));
             }
         }
     }
-    near.retain(|f| f.effective() <= ROUND_REACH * least);
-    let axis = least_axis.ok_or(None)?;
-    // One axis near the least at its whole weight is the hard least.
-    let hard = near.len() == 1 && near[0].taper == 1.0;
-    Ok(Least { axis, rounded: (!hard).then(|| soft_minimum(near, least)) })
+    Ok(())
+}
+
+/// Adds the axis of edges `ea` (first hull, origin `c1`) and `eb` (second), if their arcs cross,
+/// to `near` (where within reach of the least so far) and `least`; the axis as the error where it
+/// separates the hulls.
+fn try_edges(
+    ea: &WorldEdge,
+    eb: &WorldEdge,
+    c1: DVec3,
+    twice: f64,
+    near: &mut Vec<Near>,
+    least: &mut (f64, Option<Axis>),
+) -> Result<(), Option<Axis>> {
+    let Some((o, n)) = edge_overlap(ea, eb, c1, twice) else {
+        return Ok(());
+    };
+    let axis = Axis::Edges { a: ea.k, b: eb.k, n };
+    if o <= 0.0 {
+        return Err(Some(axis));
+    }
+    let (taper, grad) = taper(ea, eb);
+    if taper <= 0.0 {
+        return Ok(());
+    }
+    let edge = Near { axis, o, taper, grad };
+    let o = edge.effective();
+    if o <= ROUND_REACH * least.0 {
+        near.push(edge);
+    }
+    if o < least.0 {
+        *least = (o, Some(axis));
+    }
+    Ok(())
 }
 
 /// The key of the other hull's vertex `j` below a face of the first hull (`first`) or of the
@@ -596,6 +746,9 @@ fn line_closest(p: DVec3, u: DVec3, q: DVec3, v: DVec3) -> (DVec3, DVec3) {
 
 #[path = "sat_rounded.rs"]
 mod rounded;
+
+#[path = "sat_coherent.rs"]
+mod coherent;
 
 #[cfg(test)]
 #[path = "sat_tests.rs"]

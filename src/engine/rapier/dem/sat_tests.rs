@@ -169,8 +169,8 @@ fn the_pruned_search_gives_the_full_searchs_contact() {
     let small_prep = Prepared::new(&small);
     let mut rng = rand_pcg::Pcg64::seed_from_u64(21);
     let (mut w1, mut w2) = (World::default(), World::default());
-    let (mut touching, mut apart) = (0, 0);
-    let (mut kept, mut hint, mut hinted, mut rounded) = (0, Hint(0), 0, 0);
+    let (mut touching, mut apart, mut memory) = (0, 0, Memory::default());
+    let (mut kept, mut hinted, mut rounded) = (0, 0, 0);
     for k in 0..3000 {
         let h2 = if k % 2 == 0 { &hull } else { &small };
         let overlap = if k % 3 == 0 { -rng.random_range(0.0..0.02) } else { 10f64.powf(rng.random_range(-6.0..-0.7)) };
@@ -182,12 +182,14 @@ fn the_pruned_search_gives_the_full_searchs_contact() {
         let (mut got, mut want, mut got_along, mut want_along) = (vec![], vec![], vec![], vec![]);
         let m = full_along(&a, &b, &mut want, &mut want_along);
         rounded += m.is_some_and(|f| f.rounded.is_some()) as usize;
-        // The engine's search, with the hint another pair left, then with its own.
+        // The engine's search, with the hint another pair left (and no candidates), then with
+        // its own.
         for pass in 0..2 {
-            let n = depth_points((&a, &b), UNIT, (&mut w1, &mut w2), (&mut got, &mut got_along), &mut hint);
+            memory.near = None;
+            let n = depth_points((&a, &b), UNIT, (&mut w1, &mut w2), (&mut got, &mut got_along), &mut memory);
             assert_eq!(n, m, "pair {k}, pass {pass}: normal");
             assert_eq!((&got, &got_along), (&want, &want_along), "pair {k}, pass {pass}: points");
-            hinted += (hint != Hint(0)) as usize;
+            hinted += (memory.hint != Hint(0)) as usize;
         }
         let n = search((&a, &b), UNIT, (&mut w1, &mut w2), (&mut got, &mut got_along), true).0;
         assert_eq!((n, &got, &got_along), (m, &want, &want_along), "pair {k}: without a hint");
@@ -206,6 +208,61 @@ fn the_pruned_search_gives_the_full_searchs_contact() {
     // And it prunes: of the 54 edges of each hull, 11 to 12 are kept on average (measured).
     let per_hull = kept as f64 / (2 * touching) as f64;
     assert!(per_hull < 0.3 * hull.edges().len() as f64, "{per_hull} edges kept of {}", hull.edges().len());
+}
+
+/// A pair's candidates give the full search's contact bit for bit: 300 random pairs of two
+/// coke-a hulls of different sizes, each walked 60 steps of a random relative motion (a shift of
+/// up to 4e-3 units and a turn of up to 4e-3 rad a step, and a drift along the line of centres
+/// that takes some pairs apart and presses others), searched at every step with the pair's
+/// memory; most steps of a touching pair take the candidates, and some remake them.
+#[test]
+fn the_candidates_give_the_full_searchs_contact() {
+    let hull = crate::shape::convex::shipped_hull("coke-a");
+    let prep = Prepared::new(&hull);
+    let small = ConvexPolyhedron::from_convex_hull(&hull.points().iter().map(|p| *p * 0.4).collect::<Vec<_>>())
+        .expect("a scaled hull");
+    let small_prep = Prepared::new(&small);
+    let mut rng = rand_pcg::Pcg64::seed_from_u64(5);
+    let (mut w1, mut w2) = (World::default(), World::default());
+    let (mut touching, mut apart, mut kept, mut remade) = (0, 0, 0, 0);
+    for k in 0..300 {
+        let (h2, prep2) = if k % 2 == 0 { (&hull, &prep) } else { (&small, &small_prep) };
+        let overlap = 10f64.powf(rng.random_range(-4.0..-1.5));
+        let (mut p1, mut p2) = touching_pair((&hull, h2), &mut rng, overlap);
+        let drift = (p2.translation - p1.translation).normalize() * rng.random_range(-1.5e-3..1.0e-3);
+        let mut memory = Memory::default();
+        for step in 0..60 {
+            let (a, b) = (Placed { hull: &hull, prep: &prep, pose: p1 }, Placed { hull: h2, prep: prep2, pose: p2 });
+            let (mut got, mut want, mut got_along, mut want_along) = (vec![], vec![], vec![], vec![]);
+            let m = full_along(&a, &b, &mut want, &mut want_along);
+            let before = memory.near.clone();
+            let usable = memory.touching && before.as_deref().and_then(|c| c.limit((&a, &b))).is_some();
+            let n = depth_points((&a, &b), UNIT, (&mut w1, &mut w2), (&mut got, &mut got_along), &mut memory);
+            assert_eq!(n, m, "pair {k}, step {step}: normal");
+            assert_eq!((&got, &got_along), (&want, &want_along), "pair {k}, step {step}: points");
+            if n.is_some() {
+                touching += 1;
+                kept += usable as usize;
+                remade += (memory.near.as_ref().map(|c| c.reach) != before.map(|c| c.reach)) as usize;
+            } else {
+                apart += 1;
+            }
+            let d = DVec3::new(rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0));
+            let turn = random_unit(&mut rng) * rng.random_range(0.0..4e-3);
+            p2 = Pose::from_parts(p2.translation + d * 2.3e-3 + drift, Rotation::from_scaled_axis(turn) * p2.rotation);
+            p1 = Pose::from_parts(p1.translation, Rotation::from_scaled_axis(-turn * 0.5) * p1.rotation);
+        }
+    }
+    assert!(touching > 5000 && apart > 1000, "{touching} touching steps, {apart} apart");
+    assert!(kept > touching / 2, "{kept} of {touching} touching steps took the candidates");
+    // Each pair makes its first at its first step: 300 of them.
+    assert!(remade > 600, "{remade} steps made or remade them");
+}
+
+/// The edge axis's P-norm factor is 2^{1/P} to the bit.
+#[test]
+fn twice_is_two_to_the_reciprocal_norm_exponent() {
+    assert_eq!(twice(), 2f64.powf(1.0 / crate::material::manifold::NORM_EXPONENT as f64));
 }
 
 /// An axis near the least, told apart from the others: [`axis_id`] packed in one number.
