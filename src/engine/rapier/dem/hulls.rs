@@ -219,6 +219,9 @@ impl DemEngine {
                 if let Some(h) = ahead.history.as_deref() {
                     prefetch(h);
                 }
+                if let (Some(kept), _) = ahead.depth.heap() {
+                    prefetch(kept);
+                }
             }
             // The manifold's box came AHEAD / 2 pairs ago: its separation record and the first
             // of its points (the law's first read of the pair, a miss otherwise).
@@ -229,6 +232,9 @@ impl DemEngine {
                 if let Some(pt) = m.points.first() {
                     prefetch(pt);
                 }
+            }
+            if let Some(ids) = run.get(k + AHEAD / 2).and_then(|p| p.depth.heap().1) {
+                prefetch(ids);
             }
             let c = self.hull_pair(&mut run[k], dt, s);
             if !c.is_none() {

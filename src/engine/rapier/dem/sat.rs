@@ -28,22 +28,25 @@
 //! explicit step's second order (`docs/polyhedral-law-energy.md`). One axis near the least at
 //! its whole weight is the least overlap itself.
 //!
-//! Every axis that may be near the least is tried at every step: the search skips only axes
-//! whose overlap is bounded below by more than the reach of one already found, from each hull's
-//! inradius and its faces' and edges' offsets ([`Prepared`], once per class), so it gives the
-//! full search's contact bit for bit ([`search`]). The axis that separated a pair, or its least,
-//! is kept as a [`Hint`] and tried first: a pair that stays apart is told so by one axis. The
-//! pair needs no parry manifold. A window around parry's normal was tried and is not safe while
+//! Every axis that may be near the least is tried: a full search skips only axes whose overlap
+//! is bounded below by more than the reach of one already found, from each hull's inradius and
+//! its faces' and edges' offsets ([`Prepared`], once per class), so it gives the unpruned
+//! search's contact bit for bit (`search`, in the tests). Between steps a pair keeps a [`Memory`]
+//! (`sat_coherent.rs`): while touching, its candidate axes, all those that may be near the least
+//! while the hulls move as little as they have; while apart, the axis that separated it and its
+//! gap along it. Either gives the full search's contact bit for bit (unit tests). The pair needs
+//! no parry manifold. A window around parry's normal was tried and is not safe while
 //! the pair table reuses a manifold, whose normal and depths may then be stale (that doc).
 
 use crate::material::manifold::{Along, Point};
 use crate::math::V3;
-use coherent::Candidates;
+use axes::{least_axes, Axes, Least};
+pub use coherent::{depth_points, Memory};
 use rapier3d_f64::glamx::DVec3;
 use rapier3d_f64::parry::math::Pose;
 use rapier3d_f64::parry::shape::{ConvexPolyhedron, PackedFeatureId};
 pub use rounded::ROUND_REACH;
-use rounded::{rounded_points, soft_minimum, taper, Near};
+use rounded::{rounded_points, Near};
 
 /// A hull in the world: its shape (detection units), what the search keeps of it, and pose.
 pub struct Placed<'a> {
@@ -58,26 +61,6 @@ pub struct Placed<'a> {
 /// Below this sine of their angle two edges are parallel and make no axis (their Minkowski
 /// face is degenerate; the faces beside them give the axis).
 const PARALLEL_SIN: f64 = 1.0e-6;
-
-/// A pair's axis from its last search, tried first: the one that separated the hulls, or the
-/// least. Only a hint: the search gives the same contact whatever it holds (unit test), so a
-/// pair table may drop it (a rebuild does) and a snapshot does not keep it.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
-pub struct Hint(u32);
-
-/// Face flag of a [`Hint`]; an edge pair's hint is (a + 1) << 15 | b.
-const HINT_FACE: u32 = 1 << 31;
-
-impl Hint {
-    /// The hint of `axis`, none for edges beyond the encoding (2^15 - 1 of them).
-    fn of(axis: Axis) -> Hint {
-        match axis {
-            Axis::Face { first, k } if k < 1 << 30 => Hint(HINT_FACE | (first as u32) << 30 | k as u32),
-            Axis::Edges { a, b, .. } if a < (1 << 15) - 1 && b < 1 << 15 => Hint(((a as u32) + 1) << 15 | b as u32),
-            _ => Hint(0),
-        }
-    }
-}
 
 /// The axis of least overlap.
 #[derive(Clone, Copy, Debug)]
@@ -175,6 +158,19 @@ impl World {
         self.v.extend(h.hull.points().iter().map(|p| h.pose * *p));
         self.n.clear();
         self.n.extend(h.hull.faces().iter().map(|f| r * f.normal));
+    }
+
+    /// Sets this to `h`'s vertices in the world and the normals of its faces `read`: the others
+    /// are NaN, which the candidates never read (whose lists these are).
+    fn place_reading(&mut self, h: &Placed, read: impl Iterator<Item = usize>) {
+        let r = h.pose.rotation;
+        self.v.clear();
+        self.v.extend(h.hull.points().iter().map(|p| h.pose * *p));
+        self.n.clear();
+        self.n.resize(h.hull.faces().len(), DVec3::NAN);
+        for k in read {
+            self.n[k] = r * h.hull.faces()[k].normal;
+        }
     }
 
     /// Keeps those of `h`'s edges whose Gauss arc (its faces' normals times `sign`) may hold an
@@ -290,92 +286,6 @@ pub struct Found {
     pub couple: V3,
 }
 
-/// What a pair of hulls keeps from one search to the next: the axis it found, whether the pair
-/// touched, and its candidate axes. None changes what a search gives (unit test), so a pair
-/// table may drop it (a rebuild does) and a snapshot does not keep it.
-#[derive(Debug, Default, Clone)]
-pub struct Memory {
-    /// The axis that separated the hulls, or their least.
-    hint: Hint,
-    /// Whether the last search found them touching.
-    touching: bool,
-    /// The axes that may be near the least since the last full search that found them touching.
-    near: Option<Box<Candidates>>,
-}
-
-impl Memory {
-    /// Heap bytes this memory holds.
-    pub fn bytes(&self) -> usize {
-        self.near.as_ref().map_or(0, |c| c.bytes())
-    }
-}
-
-/// The points of hulls `h1`, `h2` along their axis of least overlap, into `out` in metres
-/// (`unit`: metres per detection unit), through the buffers `world`; returns the contact, or
-/// `None` when an axis separates the hulls. On a rounded contact each point's own normal and share
-/// go into `along` (left empty otherwise). `memory` is the pair's from its last search, and is
-/// updated: a pair that was apart tries the axis that separated it first, and a pair that
-/// touched tries its candidate axes while they hold.
-pub fn depth_points(
-    pair: (&Placed, &Placed),
-    unit: f64,
-    world: (&mut World, &mut World),
-    (out, along): (&mut Vec<Point>, &mut Vec<Along>),
-    memory: &mut Memory,
-) -> Option<Found> {
-    out.clear();
-    along.clear();
-    let (w1, w2) = world;
-    if !memory.touching && separates(pair, (&mut *w1, &mut *w2), memory.hint) {
-        return None;
-    }
-    let kept = memory.near.as_deref().and_then(|c| Some((c, c.limit(pair)?)));
-    let coherent = kept.and_then(|(c, limit)| {
-        let s = search_axes(pair, unit, (&mut *w1, &mut *w2), (&mut *out, &mut *along), Axes::Near(c));
-        // A separating axis among them separates the hulls whatever the others.
-        s.least.is_none_or(|l| l <= limit).then_some(s)
-    });
-    let s = coherent.unwrap_or_else(|| {
-        let s = search_axes(pair, unit, (&mut *w1, &mut *w2), (&mut *out, &mut *along), Axes::Pruned);
-        if let Some(least) = s.least {
-            memory.near = Candidates::new(pair, (w1, w2), least).map(Box::new);
-        }
-        s
-    });
-    memory.hint = s.axis.map_or(Hint(0), Hint::of);
-    memory.touching = s.found.is_some();
-    s.found
-}
-
-/// Whether the axis of `hint` separates hulls `h1` and `h2`, by the search's own arithmetic
-/// (so that it separates them exactly where the search finds it does).
-fn separates((h1, h2): (&Placed, &Placed), (w1, w2): (&mut World, &mut World), hint: Hint) -> bool {
-    let world_vertex = |h: &Placed, k: usize| h.pose * h.hull.points()[k];
-    if hint.0 & HINT_FACE != 0 {
-        let (first, k) = (hint.0 & 1 << 30 != 0, (hint.0 & ((1 << 30) - 1)) as usize);
-        let (ha, hb, wb) = if first { (h1, h2, w2) } else { (h2, h1, w1) };
-        let Some(f) = ha.hull.faces().get(k) else {
-            return false;
-        };
-        let n = ha.pose.rotation * f.normal;
-        let d = plane_offset(ha, k, n, |v| world_vertex(ha, v));
-        wb.v.clear();
-        wb.v.extend(hb.hull.points().iter().map(|p| hb.pose * *p));
-        return matches!(face_overlap(n, d, &wb.v, f64::INFINITY), FaceOverlap::Separates);
-    }
-    if hint.0 == 0 {
-        return false;
-    }
-    let (a, b) = (((hint.0 >> 15) - 1) as usize, (hint.0 & ((1 << 15) - 1)) as usize);
-    if a >= h1.hull.edges().len() || b >= h2.hull.edges().len() {
-        return false;
-    }
-    let edge = |h: &Placed, k: usize, sign: f64| {
-        WorldEdge::of(h, k, sign, |f| h.pose.rotation * h.hull.faces()[f].normal, |v| world_vertex(h, v))
-    };
-    edge_overlap(&edge(h1, a, 1.0), &edge(h2, b, -1.0), h1.pose.translation, twice()).is_some_and(|(o, _)| o <= 0.0)
-}
-
 /// The overlap (units, the law's δ of two equal points) and normal along the common normal of
 /// edge `ea` of the first hull (origin `c1`) and `eb` of the second, or `None` where their arcs
 /// do not cross or the edges are parallel; `twice` is [`twice`].
@@ -400,39 +310,6 @@ fn edge_overlap(ea: &WorldEdge, eb: &WorldEdge, c1: DVec3, twice: f64) -> Option
 /// an edge lying on a face as its two vertices. 2^{1/P}, P = 32, as `powf` gives it (unit test).
 fn twice() -> f64 {
     1.021_897_148_654_116_6
-}
-
-/// A lower bound of the overlap along face `k` of the first hull (`first`) or of the second,
-/// placed in `world`: d_k + ρ_other - n·c, c from that hull's origin to the other's.
-fn face_bound((h1, h2): (&Placed, &Placed), (w1, w2): (&World, &World), first: bool, k: usize) -> f64 {
-    let c = h2.pose.translation - h1.pose.translation;
-    let (wa, pa, pb, c) = if first { (w1, h1.prep, h2.prep, c) } else { (w2, h2.prep, h1.prep, -c) };
-    pa.body_offset[k] + pb.inradius - wa.n[k].dot(c)
-}
-
-/// A first bound of the least overlap (units): that along each hull's face that faces the other
-/// most squarely; or the axis that separates them (none for a hull without faces).
-fn first_bound((h1, h2): (&Placed, &Placed), (w1, w2): (&World, &World)) -> Result<f64, Option<Axis>> {
-    let mut bound = f64::INFINITY;
-    for (first, ha, wa, wb) in [(true, h1, w1, w2), (false, h2, w2, w1)] {
-        let lower = |k: usize| face_bound((h1, h2), (w1, w2), first, k);
-        let facing = (0..wa.n.len()).min_by(|&a, &b| lower(a).total_cmp(&lower(b))).ok_or(None)?;
-        let n = wa.n[facing];
-        match face_overlap(n, wa.offset(ha, facing, n), &wb.v, f64::INFINITY) {
-            FaceOverlap::Separates => return Err(Some(Axis::Face { first, k: facing })),
-            FaceOverlap::At(o) => bound = bound.min(o),
-            FaceOverlap::Beyond => unreachable!("no bound"),
-        }
-    }
-    Ok(bound)
-}
-
-/// What the search found of the axes: the least (the hint's), and the rounded contact's overlap
-/// (units) where the contact is one.
-struct Least {
-    axis: Axis,
-    least: f64,
-    rounded: Option<f64>,
 }
 
 /// [`depth_points`], trying only the axes that may be the least (`prune`) or every axis; also
@@ -464,7 +341,8 @@ struct Searched {
     least: Option<f64>,
 }
 
-/// [`search`] of the axes `axes`.
+/// The search of [`depth_points`] over the axes `axes`: the contact, its least axis (or the one that
+/// separates the hulls) and its least overlap.
 fn search_axes(
     (h1, h2): (&Placed, &Placed),
     unit: f64,
@@ -474,8 +352,13 @@ fn search_axes(
 ) -> Searched {
     out.clear();
     along.clear();
-    w1.place(h1);
-    w2.place(h2);
+    if let Axes::Near(c) = axes {
+        w1.place_reading(h1, c.normals(true));
+        w2.place_reading(h2, c.normals(false));
+    } else {
+        w1.place(h1);
+        w2.place(h2);
+    }
     let mut near = std::mem::take(&mut w1.near);
     let least = least_axes((h1, h2), (&mut *w1, &mut *w2), axes, &mut near);
     let (w1r, w2r) = (&*w1, &*w2);
@@ -502,164 +385,6 @@ fn search_axes(
     };
     w1.near = near;
     result
-}
-
-/// Which axes a search tries.
-#[derive(Clone, Copy)]
-enum Axes<'a> {
-    /// Every axis.
-    #[cfg(test)]
-    Every,
-    /// Every axis that may be near the least (the exact pruning of [`search`]).
-    Pruned,
-    /// The axes a pair's [`Candidates`] hold, all those that may be near the least while its
-    /// poses moved as little as they have.
-    Near(&'a Candidates),
-}
-
-/// The least axis of hulls `h1`, `h2` placed in `w1`, `w2` (with `near` the axes within
-/// [`ROUND_REACH`] of the least), or the axis that separates them (none for hulls without
-/// faces), trying `axes`. The contact is rounded, the soft minimum over `near`, unless that is
-/// one axis at its whole weight.
-fn least_axes(
-    (h1, h2): (&Placed, &Placed),
-    (w1, w2): (&mut World, &mut World),
-    axes: Axes,
-    near: &mut Vec<Near>,
-) -> Result<Least, Option<Axis>> {
-    near.clear();
-    // Two points at an edge axis's distance: their P-norm, as the face axes count an edge.
-    let twice = twice();
-    let c1 = h1.pose.translation;
-    let mut least: (f64, Option<Axis>) = (f64::INFINITY, None);
-    if let Axes::Near(kept) = axes {
-        for (first, k) in kept.faces() {
-            let (ha, wa, wb) = if first { (h1, &*w1, &*w2) } else { (h2, &*w2, &*w1) };
-            let n = wa.n[k];
-            try_face(
-                Axis::Face { first, k },
-                face_overlap(n, wa.offset(ha, k, n), &wb.v, f64::INFINITY),
-                near,
-                &mut least,
-            )?;
-        }
-        w1.edges_of(h1, 1.0, kept.edges(true));
-        w2.edges_of(h2, -1.0, kept.edges(false));
-        for (a, b) in kept.pairs() {
-            try_edges(&w1.edges[a], &w2.edges[b], c1, twice, near, &mut least)?;
-        }
-    } else {
-        gather((h1, h2), (w1, w2), matches!(axes, Axes::Pruned), near, &mut least)?;
-    }
-    let (least, least_axis) = least;
-    near.retain(|f| f.effective() <= ROUND_REACH * least);
-    let axis = least_axis.ok_or(None)?;
-    // One axis near the least at its whole weight is the hard least.
-    let hard = near.len() == 1 && near[0].taper == 1.0;
-    Ok(Least { axis, least, rounded: (!hard).then(|| soft_minimum(near, least)) })
-}
-
-/// [`least_axes`] of every axis, or of those that may be near the least (`prune`), into `near`
-/// and `least` (the least effective overlap and its axis); the axis that separates the hulls as
-/// the error.
-fn gather(
-    (h1, h2): (&Placed, &Placed),
-    (w1, w2): (&mut World, &mut World),
-    prune: bool,
-    near: &mut Vec<Near>,
-    least: &mut (f64, Option<Axis>),
-) -> Result<(), Option<Axis>> {
-    // The bounds need each hull's origin inside it (a body's is its centroid).
-    let (p1, p2) = (h1.prep, h2.prep);
-    let prune = prune && p1.inradius > 0.0 && p2.inradius > 0.0;
-    let c = h2.pose.translation - h1.pose.translation;
-    let slack = slack(p1, p2);
-    let lower = |first: bool, k: usize| face_bound((h1, h2), (&*w1, &*w2), first, k);
-    let mut bound = if prune { first_bound((h1, h2), (&*w1, &*w2))? } else { f64::INFINITY };
-    for (first, ha, wa, wb) in [(true, h1, &*w1, &*w2), (false, h2, &*w2, &*w1)] {
-        for (k, &n) in wa.n.iter().enumerate() {
-            // A face beyond the reach of the least is neither the least nor near it.
-            let beyond = if prune { ROUND_REACH * bound + slack } else { f64::INFINITY };
-            if prune && lower(first, k) > beyond {
-                continue;
-            }
-            try_face(Axis::Face { first, k }, face_overlap(n, wa.offset(ha, k, n), &wb.v, beyond), near, least)?;
-            bound = bound.min(least.0);
-        }
-    }
-    let twice = twice();
-    // An edge pair's overlap along its axis n is at least twice (the two edges' offsets -
-    // n·c): each hull's support along n is at least its edge's offset, and at least its
-    // inradius whatever the edge. It is near the least only within reach of `bound`.
-    let reach = (ROUND_REACH * bound + slack) / twice;
-    w1.keep_edges(h1, 1.0, c, p2.inradius - reach, prune);
-    w2.keep_edges(h2, -1.0, c, p1.inradius - reach, prune);
-    let c1 = h1.pose.translation;
-    for ea in &w1.edges {
-        for eb in &w2.edges {
-            try_edges(ea, eb, c1, twice, near, least)?;
-        }
-    }
-    Ok(())
-}
-
-/// Round-off in the search's bounds is far below this (units: the hulls are about one across).
-fn slack(p1: &Prepared, p2: &Prepared) -> f64 {
-    1e-9 * (p1.inradius + p2.inradius)
-}
-
-/// Adds face axis `axis` of overlap `overlap` to `near` and `least`; the axis as the error where
-/// it separates the hulls.
-fn try_face(
-    axis: Axis,
-    overlap: FaceOverlap,
-    near: &mut Vec<Near>,
-    least: &mut (f64, Option<Axis>),
-) -> Result<(), Option<Axis>> {
-    match overlap {
-        FaceOverlap::Separates => return Err(Some(axis)),
-        FaceOverlap::Beyond => {}
-        FaceOverlap::At(o) => {
-            near.push(Near::face(axis, o));
-            if o < least.0 {
-                *least = (o, Some(axis));
-            }
-        }
-    }
-    Ok(())
-}
-
-/// Adds the axis of edges `ea` (first hull, origin `c1`) and `eb` (second), if their arcs cross,
-/// to `near` (where within reach of the least so far) and `least`; the axis as the error where it
-/// separates the hulls.
-fn try_edges(
-    ea: &WorldEdge,
-    eb: &WorldEdge,
-    c1: DVec3,
-    twice: f64,
-    near: &mut Vec<Near>,
-    least: &mut (f64, Option<Axis>),
-) -> Result<(), Option<Axis>> {
-    let Some((o, n)) = edge_overlap(ea, eb, c1, twice) else {
-        return Ok(());
-    };
-    let axis = Axis::Edges { a: ea.k, b: eb.k, n };
-    if o <= 0.0 {
-        return Err(Some(axis));
-    }
-    let (taper, grad) = taper(ea, eb);
-    if taper <= 0.0 {
-        return Ok(());
-    }
-    let edge = Near { axis, o, taper, grad };
-    let o = edge.effective();
-    if o <= ROUND_REACH * least.0 {
-        near.push(edge);
-    }
-    if o < least.0 {
-        *least = (o, Some(axis));
-    }
-    Ok(())
 }
 
 /// The key of the other hull's vertex `j` below a face of the first hull (`first`) or of the
@@ -749,6 +474,9 @@ mod rounded;
 
 #[path = "sat_coherent.rs"]
 mod coherent;
+
+#[path = "sat_axes.rs"]
+mod axes;
 
 #[cfg(test)]
 #[path = "sat_tests.rs"]

@@ -21,8 +21,16 @@
 //! r), and where the candidates' least L' has ROUND_REACH L' + slack ≤ R - moved, no axis left
 //! out is near the least or separates the hulls: the candidates, tried in the full search's
 //! order, give its contact. Otherwise the pair is searched again and its candidates remade.
+//!
+//! A pair found apart keeps the axis that separated it (a [`Hint`], tried first at its next
+//! step) and its gap g along it. Along a direction fixed in either hull's frame the gap closes by
+//! at most D + θ r, so while that stays below g the pair is still apart and no axis is tried.
 
-use super::{arcs_cross, face_bound, slack, twice, Placed, World, WorldEdge, ROUND_REACH};
+use super::axes::{face_bound, slack, Axes};
+use super::{
+    arcs_cross, edge_overlap, plane_offset, search_axes, twice, Axis, Found, Placed, World, WorldEdge, ROUND_REACH,
+};
+use crate::material::manifold::{Along, Point};
 use rapier3d_f64::glamx::{DQuat, DVec3};
 
 /// How far beyond the reach of the least the candidates go, units (one unit is the smallest
@@ -35,37 +43,56 @@ const MARGIN: f64 = 0.03;
 /// remade, rad.
 const TURN: f64 = 0.05;
 
-/// A touching pair's candidate axes and the relative pose they were found at.
-#[derive(Debug, Clone)]
-pub struct Candidates {
+/// The relative pose of two hulls.
+#[derive(Debug, Clone, Copy)]
+pub(super) struct Relative {
     /// The second hull's origin in the first hull's frame, units.
     c1: DVec3,
     /// The first hull's origin in the second hull's frame, units.
     c2: DVec3,
     /// The second hull's rotation relative to the first's.
     rel: DQuat,
+}
+
+impl Relative {
+    /// The relative pose of `h1` and `h2`.
+    fn of((h1, h2): (&Placed, &Placed)) -> Relative {
+        let (r1, r2) = (h1.pose.rotation, h2.pose.rotation);
+        let c = h2.pose.translation - h1.pose.translation;
+        Relative { c1: r1.inverse() * c, c2: r2.inverse() * -c, rel: r1.inverse() * r2 }
+    }
+
+    /// How far the pair `(h1, h2)` moved since this pose: the largest shift D of either hull's
+    /// origin in the other's frame (units), and the relative turn θ (rad, with its round-off's
+    /// allowance: θ is 2 asin |q.xyz| of the turn's quaternion q).
+    pub(super) fn moved(&self, pair: (&Placed, &Placed)) -> (f64, f64) {
+        let now = Relative::of(pair);
+        let shift = (now.c1 - self.c1).length().max((now.c2 - self.c2).length());
+        let turn = (self.rel.inverse() * now.rel).xyz().length();
+        (shift, 2.0 * turn.min(1.0).asin() + 1e-12)
+    }
+}
+
+/// A touching pair's candidate axes and the relative pose they were found at.
+#[derive(Debug, Clone)]
+pub struct Candidates {
+    /// The relative pose.
+    at: Relative,
     /// R: every axis left out had an overlap above this, units.
     pub(super) reach: f64,
-    /// Faces: index, the high bit set for the second hull's.
-    faces: Box<[u16]>,
-    /// The first hull's edges that may hold an axis, ascending.
-    edges1: Box<[u16]>,
-    /// The second hull's, ascending.
-    edges2: Box<[u16]>,
-    /// The edge pairs that may hold an axis, as indices into `edges1` and `edges2`, ascending.
-    pairs: Box<[(u16, u16)]>,
+    /// How many of `ids` each list holds, in their order: faces, each hull's edges, each hull's
+    /// faces whose normals the candidates read, edge pairs (two ids each).
+    counts: [u16; 6],
+    /// The lists, in one allocation: the faces (index, the high bit set for the second hull's);
+    /// the first hull's edges that may hold an axis, then the second's (ascending); the first
+    /// hull's faces whose normals the faces and edges read, then the second's (ascending); the
+    /// edge pairs that may hold an axis, as indices into the two edge lists, in the full search's
+    /// order.
+    ids: Box<[u16]>,
 }
 
 /// The high bit of a candidate face: the second hull's.
 const SECOND: u16 = 1 << 15;
-
-/// The relative pose of `h1` and `h2`: the second's origin in the first's frame, the first's in
-/// the second's, and the second's rotation relative to the first's.
-fn relative((h1, h2): (&Placed, &Placed)) -> (DVec3, DVec3, DQuat) {
-    let (r1, r2) = (h1.pose.rotation, h2.pose.rotation);
-    let c = h2.pose.translation - h1.pose.translation;
-    (r1.inverse() * c, r2.inverse() * -c, r1.inverse() * r2)
-}
 
 impl Candidates {
     /// The candidates of hulls `h1`, `h2`, placed in `w1`, `w2` (whose edges they overwrite), at
@@ -98,62 +125,69 @@ impl Candidates {
         for (ia, ea) in w1.edges.iter().enumerate() {
             for (ib, eb) in w2.edges.iter().enumerate() {
                 if arcs_near(ea, eb) {
-                    pairs.push((ia as u16, ib as u16));
+                    pairs.extend([ia as u16, ib as u16]);
                 }
             }
         }
-        let (c1, c2, rel) = relative((h1, h2));
-        let ks = |w: &World| w.edges.iter().map(|e| e.k as u16).collect();
-        Some(Candidates {
-            c1,
-            c2,
-            rel,
-            reach,
-            faces: faces.into(),
-            edges1: ks(w1),
-            edges2: ks(w2),
-            pairs: pairs.into(),
-        })
+        let edges = |w: &World| w.edges.iter().map(|e| e.k as u16).collect::<Vec<_>>();
+        let normals = |h: &Placed, w: &World, second: u16| {
+            let of_faces = faces.iter().filter(|&&f| f & SECOND == second).map(|&f| f & !SECOND);
+            let of_edges = w.edges.iter().flat_map(|e| h.hull.edges()[e.k].faces.map(|f| f as u16));
+            let mut all: Vec<u16> = of_faces.chain(of_edges).collect();
+            all.sort_unstable();
+            all.dedup();
+            all
+        };
+        let lists = [edges(w1), edges(w2), normals(h1, w1, 0), normals(h2, w2, SECOND)];
+        let counts = [faces.len(), lists[0].len(), lists[1].len(), lists[2].len(), lists[3].len(), pairs.len()];
+        let ids: Vec<u16> = faces.iter().chain(lists.iter().flatten()).chain(&pairs).copied().collect();
+        Some(Candidates { at: Relative::of((h1, h2)), reach, counts: counts.map(|n| n as u16), ids: ids.into() })
     }
 
     /// The largest least overlap (units) at which the candidates give the contact of `h1`, `h2`
     /// at their poses now, or none where the hulls moved too far for them.
-    pub fn limit(&self, (h1, h2): (&Placed, &Placed)) -> Option<f64> {
-        let (c1, c2, rel) = relative((h1, h2));
-        let turn = (self.rel.inverse() * rel).xyz().length();
-        // The angle of the turn, 2 asin |q.xyz|, and its round-off's allowance.
-        let theta = 2.0 * turn.min(1.0).asin() + 1e-12;
+    pub fn limit(&self, pair: (&Placed, &Placed)) -> Option<f64> {
+        let (shift, theta) = self.at.moved(pair);
         if theta > TURN {
             return None;
         }
-        let (p1, p2) = (h1.prep, h2.prep);
-        let moved = twice() * (c1 - self.c1).length().max((c2 - self.c2).length()) + theta * p1.radius.max(p2.radius);
+        let (p1, p2) = (pair.0.prep, pair.1.prep);
+        let moved = twice() * shift + theta * p1.radius.max(p2.radius);
         // Round-off in the relative pose and the bounds is far below the slack (units).
         let limit = (self.reach - moved - 2.0 * slack(p1, p2)) / ROUND_REACH;
         (limit > 0.0).then_some(limit)
     }
 
+    /// List `k` of `ids` (in the order of `counts`).
+    fn list(&self, k: usize) -> &[u16] {
+        let start: usize = self.counts[..k].iter().map(|&n| n as usize).sum();
+        &self.ids[start..start + self.counts[k] as usize]
+    }
+
     /// The candidate faces, in the full search's order: (of the first hull, index).
     pub fn faces(&self) -> impl Iterator<Item = (bool, usize)> + '_ {
-        self.faces.iter().map(|&f| (f & SECOND == 0, (f & !SECOND) as usize))
+        self.list(0).iter().map(|&f| (f & SECOND == 0, (f & !SECOND) as usize))
     }
 
     /// The first hull's candidate edges (`first`) or the second's, ascending.
     pub fn edges(&self, first: bool) -> impl Iterator<Item = usize> + '_ {
-        if first { &self.edges1 } else { &self.edges2 }.iter().map(|&k| k as usize)
+        self.list(if first { 1 } else { 2 }).iter().map(|&k| k as usize)
+    }
+
+    /// The first hull's faces (`first`) or the second's whose normals the candidates read.
+    pub fn normals(&self, first: bool) -> impl Iterator<Item = usize> + '_ {
+        self.list(if first { 3 } else { 4 }).iter().map(|&k| k as usize)
     }
 
     /// The candidate edge pairs, indices into [`Candidates::edges`] of each hull, in the full
     /// search's order.
     pub fn pairs(&self) -> impl Iterator<Item = (usize, usize)> + '_ {
-        self.pairs.iter().map(|&(a, b)| (a as usize, b as usize))
+        self.list(5).chunks_exact(2).map(|p| (p[0] as usize, p[1] as usize))
     }
 
-    /// Heap bytes these candidates hold.
+    /// The heap bytes of these candidates' lists.
     pub fn bytes(&self) -> usize {
-        std::mem::size_of::<Self>()
-            + 2 * (self.faces.len() + self.edges1.len() + self.edges2.len())
-            + 4 * self.pairs.len()
+        2 * self.ids.len()
     }
 }
 
@@ -178,4 +212,160 @@ fn near_arc(p: DVec3, e: &WorldEdge) -> bool {
     } else {
         p.dot(e0).max(p.dot(e1)) >= cos
     }
+}
+
+/// A pair's axis from its last search, tried first: the one that separated the hulls, or the
+/// least. Only a hint: the search gives the same contact whatever it holds (unit test), so a
+/// pair table may drop it (a rebuild does) and a snapshot does not keep it.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Hint(pub(super) u32);
+
+/// Face flag of a [`Hint`]; an edge pair's hint is (a + 1) << 15 | b.
+const HINT_FACE: u32 = 1 << 31;
+
+impl Hint {
+    /// The hint of `axis`, none for edges beyond the encoding (2^15 - 1 of them).
+    fn of(axis: Axis) -> Hint {
+        match axis {
+            Axis::Face { first, k } if k < 1 << 30 => Hint(HINT_FACE | (first as u32) << 30 | k as u32),
+            Axis::Edges { a, b, .. } if a < (1 << 15) - 1 && b < 1 << 15 => Hint(((a as u32) + 1) << 15 | b as u32),
+            _ => Hint(0),
+        }
+    }
+}
+
+/// What a pair of hulls keeps from one search to the next: the axis it found, whether the pair
+/// touched, and its candidate axes or its gap. None changes what a search gives (unit test), so
+/// a pair table may drop it (a rebuild does) and a snapshot does not keep it.
+#[derive(Debug, Default, Clone)]
+pub struct Memory {
+    /// The axis that separated the hulls, or their least.
+    pub(super) hint: Hint,
+    /// Whether the last search found them touching.
+    pub(super) touching: bool,
+    /// What the pair keeps of its last search (none before its first).
+    pub(super) kept: Option<Box<Kept>>,
+}
+
+/// What a pair keeps of its last search.
+#[derive(Debug, Clone)]
+pub(super) enum Kept {
+    /// A touching pair's candidate axes.
+    Near(Candidates),
+    /// A pair apart: its gap along the hint's axis, units, at the relative pose.
+    Apart(f64, Relative),
+}
+
+impl Memory {
+    /// Heap bytes this memory holds.
+    pub fn bytes(&self) -> usize {
+        self.kept.as_deref().map_or(0, |k| match k {
+            Kept::Near(c) => size_of::<Kept>() + c.bytes(),
+            Kept::Apart(..) => size_of::<Kept>(),
+        })
+    }
+
+    /// The pair's candidates, where it keeps them.
+    pub(super) fn near(&self) -> Option<&Candidates> {
+        match self.kept.as_deref() {
+            Some(Kept::Near(c)) => Some(c),
+            _ => None,
+        }
+    }
+
+    /// The address of what the pair keeps, and of its candidates' lists where it has them: what a
+    /// pass over the pairs may ask the cache for ahead of the pair.
+    pub fn heap(&self) -> (Option<*const u8>, Option<*const u8>) {
+        let kept = self.kept.as_deref();
+        (kept.map(|k| (k as *const Kept).cast()), self.near().map(|c| c.ids.as_ptr().cast()))
+    }
+
+    /// Keeps `kept`, in the box the pair has where it has one.
+    fn keep(&mut self, kept: Kept) {
+        match self.kept.as_deref_mut() {
+            Some(k) => *k = kept,
+            None => self.kept = Some(Box::new(kept)),
+        }
+    }
+}
+
+/// The points of hulls `h1`, `h2` along their axis of least overlap, into `out` in metres
+/// (`unit`: metres per detection unit), through the buffers `world`; returns the contact, or
+/// `None` when an axis separates the hulls. On a rounded contact each point's own normal and share
+/// go into `along` (left empty otherwise). `memory` is the pair's from its last search, and is
+/// updated: a pair that was apart is still apart while it moved less than its gap, and tries the
+/// axis that separated it first; a pair that touched tries its candidate axes while they hold.
+pub fn depth_points(
+    pair: (&Placed, &Placed),
+    unit: f64,
+    world: (&mut World, &mut World),
+    (out, along): (&mut Vec<Point>, &mut Vec<Along>),
+    memory: &mut Memory,
+) -> Option<Found> {
+    out.clear();
+    along.clear();
+    let (w1, w2) = world;
+    if !memory.touching {
+        if let Some(Kept::Apart(gap, at)) = memory.kept.as_deref() {
+            let (shift, theta) = at.moved(pair);
+            if shift + theta * pair.0.prep.radius.max(pair.1.prep.radius) < *gap {
+                return None;
+            }
+        }
+        if let Some(gap) = gap_along(pair, (&mut *w1, &mut *w2), memory.hint) {
+            memory.keep(Kept::Apart(gap, Relative::of(pair)));
+            return None;
+        }
+    }
+    let kept = memory.near().and_then(|c| Some((c, c.limit(pair)?)));
+    let coherent = kept.and_then(|(c, limit)| {
+        let s = search_axes(pair, unit, (&mut *w1, &mut *w2), (&mut *out, &mut *along), Axes::Near(c));
+        // A separating axis among them separates the hulls whatever the others.
+        s.least.is_none_or(|l| l <= limit).then_some(s)
+    });
+    let s = coherent.unwrap_or_else(|| {
+        let s = search_axes(pair, unit, (&mut *w1, &mut *w2), (&mut *out, &mut *along), Axes::Pruned);
+        if let Some(least) = s.least {
+            match Candidates::new(pair, (w1, w2), least) {
+                Some(c) => memory.keep(Kept::Near(c)),
+                None => memory.kept = None,
+            }
+        }
+        s
+    });
+    memory.hint = s.axis.map_or(Hint(0), Hint::of);
+    memory.touching = s.found.is_some();
+    s.found
+}
+
+/// The gap (units, zero or more) along the axis of `hint` where it separates hulls `h1` and
+/// `h2`, by the search's own arithmetic (so that it separates them exactly where the search finds
+/// it does), or none: the least distance of the other hull's vertices above a face's plane, or
+/// the distance of two edges' lines along their common normal.
+fn gap_along((h1, h2): (&Placed, &Placed), (w1, w2): (&mut World, &mut World), hint: Hint) -> Option<f64> {
+    let world_vertex = |h: &Placed, k: usize| h.pose * h.hull.points()[k];
+    if hint.0 & HINT_FACE != 0 {
+        let (first, k) = (hint.0 & 1 << 30 != 0, (hint.0 & ((1 << 30) - 1)) as usize);
+        let (ha, hb, wb) = if first { (h1, h2, w2) } else { (h2, h1, w1) };
+        let f = ha.hull.faces().get(k)?;
+        let n = ha.pose.rotation * f.normal;
+        let d = plane_offset(ha, k, n, |v| world_vertex(ha, v));
+        wb.v.clear();
+        wb.v.extend(hb.hull.points().iter().map(|p| hb.pose * *p));
+        // No depth above zero is the search's `FaceOverlap::Separates`.
+        let deepest = wb.v.iter().map(|p| d - n.dot(*p)).fold(f64::NEG_INFINITY, f64::max);
+        return (deepest <= 0.0).then_some(-deepest);
+    }
+    if hint.0 == 0 {
+        return None;
+    }
+    let (a, b) = (((hint.0 >> 15) - 1) as usize, (hint.0 & ((1 << 15) - 1)) as usize);
+    if a >= h1.hull.edges().len() || b >= h2.hull.edges().len() {
+        return None;
+    }
+    let edge = |h: &Placed, k: usize, sign: f64| {
+        WorldEdge::of(h, k, sign, |f| h.pose.rotation * h.hull.faces()[f].normal, |v| world_vertex(h, v))
+    };
+    let (o, _) = edge_overlap(&edge(h1, a, 1.0), &edge(h2, b, -1.0), h1.pose.translation, twice())?;
+    (o <= 0.0).then_some(-o / twice())
 }

@@ -185,11 +185,11 @@ fn the_pruned_search_gives_the_full_searchs_contact() {
         // The engine's search, with the hint another pair left (and no candidates), then with
         // its own.
         for pass in 0..2 {
-            memory.near = None;
+            memory.kept = None;
             let n = depth_points((&a, &b), UNIT, (&mut w1, &mut w2), (&mut got, &mut got_along), &mut memory);
             assert_eq!(n, m, "pair {k}, pass {pass}: normal");
             assert_eq!((&got, &got_along), (&want, &want_along), "pair {k}, pass {pass}: points");
-            hinted += (memory.hint != Hint(0)) as usize;
+            hinted += (memory.hint != coherent::Hint(0)) as usize;
         }
         let n = search((&a, &b), UNIT, (&mut w1, &mut w2), (&mut got, &mut got_along), true).0;
         assert_eq!((n, &got, &got_along), (m, &want, &want_along), "pair {k}: without a hint");
@@ -214,7 +214,8 @@ fn the_pruned_search_gives_the_full_searchs_contact() {
 /// coke-a hulls of different sizes, each walked 60 steps of a random relative motion (a shift of
 /// up to 4e-3 units and a turn of up to 4e-3 rad a step, and a drift along the line of centres
 /// that takes some pairs apart and presses others), searched at every step with the pair's
-/// memory; most steps of a touching pair take the candidates, and some remake them.
+/// memory; most steps of a touching pair take the candidates, and some remake them; most steps
+/// of a pair apart are told so by its gap.
 #[test]
 fn the_candidates_give_the_full_searchs_contact() {
     let hull = crate::shape::convex::shipped_hull("coke-a");
@@ -224,7 +225,7 @@ fn the_candidates_give_the_full_searchs_contact() {
     let small_prep = Prepared::new(&small);
     let mut rng = rand_pcg::Pcg64::seed_from_u64(5);
     let (mut w1, mut w2) = (World::default(), World::default());
-    let (mut touching, mut apart, mut kept, mut remade) = (0, 0, 0, 0);
+    let (mut touching, mut apart, mut kept, mut remade, mut skipped) = (0, 0, 0, 0, 0);
     for k in 0..300 {
         let (h2, prep2) = if k % 2 == 0 { (&hull, &prep) } else { (&small, &small_prep) };
         let overlap = 10f64.powf(rng.random_range(-4.0..-1.5));
@@ -235,17 +236,26 @@ fn the_candidates_give_the_full_searchs_contact() {
             let (a, b) = (Placed { hull: &hull, prep: &prep, pose: p1 }, Placed { hull: h2, prep: prep2, pose: p2 });
             let (mut got, mut want, mut got_along, mut want_along) = (vec![], vec![], vec![], vec![]);
             let m = full_along(&a, &b, &mut want, &mut want_along);
-            let before = memory.near.clone();
-            let usable = memory.touching && before.as_deref().and_then(|c| c.limit((&a, &b))).is_some();
+            let before = memory.near().map(|c| c.reach);
+            let usable = memory.touching && memory.near().and_then(|c| c.limit((&a, &b))).is_some();
+            let still = |m: &Memory| match m.kept.as_deref() {
+                Some(coherent::Kept::Apart(gap, at)) if !m.touching => {
+                    let (shift, theta) = at.moved((&a, &b));
+                    shift + theta * prep.radius < *gap
+                }
+                _ => false,
+            };
+            let skips = still(&memory);
             let n = depth_points((&a, &b), UNIT, (&mut w1, &mut w2), (&mut got, &mut got_along), &mut memory);
             assert_eq!(n, m, "pair {k}, step {step}: normal");
             assert_eq!((&got, &got_along), (&want, &want_along), "pair {k}, step {step}: points");
             if n.is_some() {
                 touching += 1;
                 kept += usable as usize;
-                remade += (memory.near.as_ref().map(|c| c.reach) != before.map(|c| c.reach)) as usize;
+                remade += (memory.near().map(|c| c.reach) != before) as usize;
             } else {
                 apart += 1;
+                skipped += skips as usize;
             }
             let d = DVec3::new(rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0));
             let turn = random_unit(&mut rng) * rng.random_range(0.0..4e-3);
@@ -257,6 +267,7 @@ fn the_candidates_give_the_full_searchs_contact() {
     assert!(kept > touching / 2, "{kept} of {touching} touching steps took the candidates");
     // Each pair makes its first at its first step: 300 of them.
     assert!(remade > 600, "{remade} steps made or remade them");
+    assert!(skipped > apart / 2, "{skipped} of {apart} steps apart were told so by the gap alone");
 }
 
 /// The edge axis's P-norm factor is 2^{1/P} to the bit.
