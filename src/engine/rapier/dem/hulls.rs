@@ -6,7 +6,8 @@
 //! its two slots, while the bounding spheres overlap one boxed manifold without solver data
 //! (with a boxed separation record while it is recorded apart), and while it touches its boxed
 //! contact history (40 bytes a pair, 96 bytes and 64 per point a manifold, 72 bytes a record,
-//! 280 bytes a history), where a Rapier pair held its graph edge, solver contacts and
+//! 280 bytes a history; on the penetration depth no manifold, and instead a boxed
+//! [`super::sat::Memory`] of the pair's candidate axes or its gap), where a Rapier pair held its graph edge, solver contacts and
 //! per-collider records and the history lived in a map rebuilt at every step. The pass reads
 //! and updates the table in order. Most listed pairs are apart (in a settled hull bed 158,000
 //! listed, 66,000 with overlapping spheres, 22,000 touching), so the table keeps no key, no
@@ -310,7 +311,9 @@ impl DemEngine {
         let points = &s.points;
         // The law updates the history in its box (a new contact's starts empty).
         let hist = hp.history.get_or_insert_with(Box::default);
-        let deepest = points.iter().map(|p| p.overlap_m).fold(0.0, f64::max);
+        // A rounded contact's points include vertices below faces up to ROUND_REACH times its
+        // overlap: its overlap is the δ the law acts on.
+        let deepest = rounded.unwrap_or_else(|| points.iter().map(|p| p.overlap_m).fold(0.0, f64::max));
         let (mi, mj) = (self.motion(i), self.motion(j));
         let out = match rounded {
             Some(delta) => manifold::evaluate_along(pc, (delta, n, couple), (points, &s.along), (&mi, &mj), hist, dt),

@@ -155,6 +155,15 @@ fn the_law_on_the_depths_points_is_the_gradient_of_its_energy() {
     assert!(*rounded > 20, "{rounded} of the poses checked on a rounded edge");
 }
 
+/// The coke-a hull and one 0.4 times its size, each with its search data.
+fn coke_a_two_sizes() -> ((ConvexPolyhedron, Prepared), (ConvexPolyhedron, Prepared)) {
+    let hull = crate::shape::convex::shipped_hull("coke-a");
+    let small = ConvexPolyhedron::from_convex_hull(&hull.points().iter().map(|p| *p * 0.4).collect::<Vec<_>>())
+        .expect("a scaled hull");
+    let (prep, small_prep) = (Prepared::new(&hull), Prepared::new(&small));
+    ((hull, prep), (small, small_prep))
+}
+
 /// The pruned search (the engine's) gives the full search's verdict, normal and points, bit
 /// for bit, over 3,000 random pairs of two coke-a hulls of different sizes: overlapping from
 /// 1e-6 to 0.2 units, and apart by up to 0.02 (within each other's bounding spheres), where
@@ -162,11 +171,7 @@ fn the_law_on_the_depths_points_is_the_gradient_of_its_energy() {
 /// own; and it tries a fraction of the edges.
 #[test]
 fn the_pruned_search_gives_the_full_searchs_contact() {
-    let hull = crate::shape::convex::shipped_hull("coke-a");
-    let prep = Prepared::new(&hull);
-    let small = ConvexPolyhedron::from_convex_hull(&hull.points().iter().map(|p| *p * 0.4).collect::<Vec<_>>())
-        .expect("a scaled hull");
-    let small_prep = Prepared::new(&small);
+    let ((hull, prep), (small, small_prep)) = coke_a_two_sizes();
     let mut rng = rand_pcg::Pcg64::seed_from_u64(21);
     let (mut w1, mut w2) = (World::default(), World::default());
     let (mut touching, mut apart, mut memory) = (0, 0, Memory::default());
@@ -218,11 +223,7 @@ fn the_pruned_search_gives_the_full_searchs_contact() {
 /// of a pair apart are told so by its gap.
 #[test]
 fn the_candidates_give_the_full_searchs_contact() {
-    let hull = crate::shape::convex::shipped_hull("coke-a");
-    let prep = Prepared::new(&hull);
-    let small = ConvexPolyhedron::from_convex_hull(&hull.points().iter().map(|p| *p * 0.4).collect::<Vec<_>>())
-        .expect("a scaled hull");
-    let small_prep = Prepared::new(&small);
+    let ((hull, prep), (small, small_prep)) = coke_a_two_sizes();
     let mut rng = rand_pcg::Pcg64::seed_from_u64(5);
     let (mut w1, mut w2) = (World::default(), World::default());
     let (mut touching, mut apart, mut kept, mut remade, mut skipped) = (0, 0, 0, 0, 0);
