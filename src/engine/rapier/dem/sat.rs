@@ -35,8 +35,8 @@
 //! (`sat_coherent.rs`): while touching, its candidate axes, all those that may be near the least
 //! while the hulls move as little as they have; while apart, the axis that separated it and its
 //! gap along it. Either gives the full search's contact bit for bit (unit tests). The pair needs
-//! no parry manifold. A window around parry's normal was tried and is not safe while
-//! the pair table reuses a manifold, whose normal and depths may then be stale (that doc).
+//! no parry manifold, and takes no window around parry's normal: while the pair table reuses a
+//! manifold, its normal and depths may be stale (that doc).
 
 use crate::material::manifold::{Along, Point};
 use crate::math::V3;
@@ -154,18 +154,22 @@ impl World {
     /// Sets this to `h`'s vertices and face normals in the world.
     fn place(&mut self, h: &Placed) {
         let r = h.pose.rotation;
-        self.v.clear();
-        self.v.extend(h.hull.points().iter().map(|p| h.pose * *p));
+        self.place_vertices(h);
         self.n.clear();
         self.n.extend(h.hull.faces().iter().map(|f| r * f.normal));
+    }
+
+    /// Sets this hull's vertices to `h`'s in the world.
+    fn place_vertices(&mut self, h: &Placed) {
+        self.v.clear();
+        self.v.extend(h.hull.points().iter().map(|p| h.pose * *p));
     }
 
     /// Sets this to `h`'s vertices in the world and the normals of its faces `read`: the others
     /// are NaN, which the candidates never read (whose lists these are).
     fn place_reading(&mut self, h: &Placed, read: impl Iterator<Item = usize>) {
         let r = h.pose.rotation;
-        self.v.clear();
-        self.v.extend(h.hull.points().iter().map(|p| h.pose * *p));
+        self.place_vertices(h);
         self.n.clear();
         self.n.resize(h.hull.faces().len(), DVec3::NAN);
         for k in read {
@@ -249,8 +253,7 @@ enum FaceOverlap {
 /// The overlap along the plane n·x = d of the vertices `v` below it, with `bound` (units) as in
 /// [`FaceOverlap::Beyond`].
 fn face_overlap(n: DVec3, d: f64, v: &[DVec3], bound: f64) -> FaceOverlap {
-    let depths = v.iter().map(|p| d - n.dot(*p)).filter(|s| *s > 0.0);
-    let deepest = depths.clone().fold(0.0, f64::max);
+    let deepest = deepest(n, d, v);
     if deepest <= 0.0 {
         FaceOverlap::Separates
     } else if deepest > bound {
@@ -258,8 +261,15 @@ fn face_overlap(n: DVec3, d: f64, v: &[DVec3], bound: f64) -> FaceOverlap {
         // the deepest's term, exactly 1).
         FaceOverlap::Beyond
     } else {
+        let depths = v.iter().map(|p| d - n.dot(*p)).filter(|s| *s > 0.0);
         FaceOverlap::At(crate::material::manifold::p_norm_of_deepest(deepest, depths))
     }
+}
+
+/// The largest depth d - n·p of the vertices `v` below the plane n·x = d (units): zero or less
+/// where none lies below it, minus their least distance above it.
+fn deepest(n: DVec3, d: f64, v: &[DVec3]) -> f64 {
+    v.iter().map(|p| d - n.dot(*p)).fold(f64::NEG_INFINITY, f64::max)
 }
 
 /// Whether the Gauss arcs a-b and c-d cross (`bxa` = b × a, `dxc` = d × c): Gregorius' test of

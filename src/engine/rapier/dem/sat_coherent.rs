@@ -28,7 +28,8 @@
 
 use super::axes::{face_bound, slack, Axes};
 use super::{
-    arcs_cross, edge_overlap, plane_offset, search_axes, twice, Axis, Found, Placed, World, WorldEdge, ROUND_REACH,
+    arcs_cross, deepest, edge_overlap, plane_offset, search_axes, twice, Axis, Found, Placed, World, WorldEdge,
+    ROUND_REACH,
 };
 use crate::material::manifold::{Along, Point};
 use rapier3d_f64::glamx::{DQuat, DVec3};
@@ -65,7 +66,7 @@ impl Relative {
     /// How far the pair `(h1, h2)` moved since this pose: the largest shift D of either hull's
     /// origin in the other's frame (units), and the relative turn θ (rad, with its round-off's
     /// allowance: θ is 2 asin |q.xyz| of the turn's quaternion q).
-    pub(super) fn moved(&self, pair: (&Placed, &Placed)) -> (f64, f64) {
+    fn moved(&self, pair: (&Placed, &Placed)) -> (f64, f64) {
         let now = Relative::of(pair);
         let shift = (now.c1 - self.c1).length().max((now.c2 - self.c2).length());
         let turn = (self.rel.inverse() * now.rel).xyz().length();
@@ -111,9 +112,7 @@ impl Candidates {
                 if face_bound((h1, h2), (&*w1, &*w2), first, k) > reach {
                     continue;
                 }
-                let d = wa.offset(ha, k, n);
-                let deepest = wb.v.iter().map(|p| d - n.dot(*p)).fold(f64::NEG_INFINITY, f64::max);
-                if deepest <= reach {
+                if deepest(n, wa.offset(ha, k, n), &wb.v) <= reach {
                     faces.push(k as u16 | if first { 0 } else { SECOND });
                 }
             }
@@ -265,6 +264,16 @@ impl Memory {
         })
     }
 
+    /// Whether the pair, apart at its last search, is still apart by its gap: it moved and turned
+    /// less than the gap could close.
+    pub(super) fn apart_by_gap(&self, pair: (&Placed, &Placed)) -> bool {
+        let Some(Kept::Apart(gap, at)) = self.kept.as_deref().filter(|_| !self.touching) else {
+            return false;
+        };
+        let (shift, theta) = at.moved(pair);
+        shift + theta * pair.0.prep.radius.max(pair.1.prep.radius) < *gap
+    }
+
     /// The pair's candidates, where it keeps them.
     pub(super) fn near(&self) -> Option<&Candidates> {
         match self.kept.as_deref() {
@@ -306,11 +315,8 @@ pub fn depth_points(
     along.clear();
     let (w1, w2) = world;
     if !memory.touching {
-        if let Some(Kept::Apart(gap, at)) = memory.kept.as_deref() {
-            let (shift, theta) = at.moved(pair);
-            if shift + theta * pair.0.prep.radius.max(pair.1.prep.radius) < *gap {
-                return None;
-            }
+        if memory.apart_by_gap(pair) {
+            return None;
         }
         if let Some(gap) = gap_along(pair, (&mut *w1, &mut *w2), memory.hint) {
             memory.keep(Kept::Apart(gap, Relative::of(pair)));
@@ -350,10 +356,9 @@ fn gap_along((h1, h2): (&Placed, &Placed), (w1, w2): (&mut World, &mut World), h
         let f = ha.hull.faces().get(k)?;
         let n = ha.pose.rotation * f.normal;
         let d = plane_offset(ha, k, n, |v| world_vertex(ha, v));
-        wb.v.clear();
-        wb.v.extend(hb.hull.points().iter().map(|p| hb.pose * *p));
+        wb.place_vertices(hb);
         // No depth above zero is the search's `FaceOverlap::Separates`.
-        let deepest = wb.v.iter().map(|p| d - n.dot(*p)).fold(f64::NEG_INFINITY, f64::max);
+        let deepest = deepest(n, d, &wb.v);
         return (deepest <= 0.0).then_some(-deepest);
     }
     if hint.0 == 0 {

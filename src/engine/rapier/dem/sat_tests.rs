@@ -239,14 +239,7 @@ fn the_candidates_give_the_full_searchs_contact() {
             let m = full_along(&a, &b, &mut want, &mut want_along);
             let before = memory.near().map(|c| c.reach);
             let usable = memory.touching && memory.near().and_then(|c| c.limit((&a, &b))).is_some();
-            let still = |m: &Memory| match m.kept.as_deref() {
-                Some(coherent::Kept::Apart(gap, at)) if !m.touching => {
-                    let (shift, theta) = at.moved((&a, &b));
-                    shift + theta * prep.radius < *gap
-                }
-                _ => false,
-            };
-            let skips = still(&memory);
+            let skips = memory.apart_by_gap((&a, &b));
             let n = depth_points((&a, &b), UNIT, (&mut w1, &mut w2), (&mut got, &mut got_along), &mut memory);
             assert_eq!(n, m, "pair {k}, step {step}: normal");
             assert_eq!((&got, &got_along), (&want, &want_along), "pair {k}, step {step}: points");
