@@ -267,8 +267,8 @@ fn contact_text(s: &Scene) -> String {
             if any_hull(s) {
                 let norm = hopper_dem::material::manifold::NORM_EXPONENT;
                 let pairs = match s.file.hull_overlap {
-                    HullOverlap::Depth => format!("hull pairs on their penetration depth (`hull_overlap: Depth`: the least overlap over their separating axes from the current poses, the {norm}-norm of a face axis's vertex depths, rounded by a soft minimum over the axes within {} times the least, edge pairs' weights tapered where their axes appear)", hopper_dem::engine::rapier::dem::ROUND_REACH),
-                    HullOverlap::Manifold => "hull pairs on parry's contact manifolds (`hull_overlap: Manifold`, the default: the clipped points' gaps along parry's normal)".into(),
+                    HullOverlap::Depth => format!("hull pairs on their penetration depth (`hull_overlap: Depth`, the default: the least overlap over their separating axes from the current poses, the {norm}-norm of a face axis's vertex depths, rounded by a soft minimum over the axes within {} times the least, edge pairs' weights tapered where their axes appear)", hopper_dem::engine::rapier::dem::ROUND_REACH),
+                    HullOverlap::Manifold => "hull pairs on parry's contact manifolds (`hull_overlap: Manifold`: the clipped points' gaps along parry's normal)".into(),
                 };
                 format!(
                     ", balls on hulls at the hull's surface point nearest the centre, {pairs}, hulls on walls on parry's contact manifolds; the sphere law's energy at the {norm}-norm of the points' overlaps, the force its gradient"

@@ -5,8 +5,8 @@
 //! # The normal law for polyhedra
 //! A manifold has one normal `n` (from body i towards body j) and points k with overlaps
 //! δ_k > 0, measured from the bodies' current poses: parry's clipped manifold's (hulls on
-//! walls, and hull pairs with `hull_overlap: Manifold`, the default), or for two hulls with
-//! `hull_overlap: Depth` the penetration depth's: `n` is the pair's separating axis of least
+//! walls, and hull pairs with `hull_overlap: Manifold`), or for two hulls with
+//! `hull_overlap: Depth` (the default) the penetration depth's: `n` is the pair's separating axis of least
 //! overlap, and the points the other hull's vertices below that face's plane, or for an axis of
 //! two edges their closest points (twice, as a face counts an edge lying on it); where several
 //! axes' overlaps lie near the least, their soft minimum, each point along its own axis's normal

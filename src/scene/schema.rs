@@ -45,7 +45,8 @@ pub struct SceneFile {
     /// [`crate::scene::DEFAULT_HULL_REUSE_GAP`]; 0 reuses only a pair that has not moved).
     #[serde(default)]
     pub hull_reuse_gap: Option<f64>,
-    /// How the DEM law measures two hulls' overlap (rapier engine; default parry's manifold).
+    /// How the DEM law measures two hulls' overlap (rapier engine; default their penetration
+    /// depth).
     #[serde(default)]
     pub hull_overlap: HullOverlap,
     /// Size classes, finest first.
@@ -105,13 +106,14 @@ pub enum ContactModel {
 pub enum HullOverlap {
     /// Parry's contact manifold: the points it clips, their gaps along its normal (snapped to a
     /// face normal within 1 degree) from the current poses; δ jumps where parry's normal turns.
-    #[default]
     Manifold,
-    /// The penetration depth: the least overlap over the pair's separating axes (faces of
-    /// either hull, pairs of edges), from the current poses; its points are the vertices below
-    /// that face, or the edges' closest points. Continuous where the axis changes; the search
-    /// skips only axes it can bound above one found (exact), so it costs about what the
-    /// manifold costs.
+    /// The penetration depth (the default): the least overlap over the pair's separating axes
+    /// (faces of either hull, pairs of edges), from the current poses, rounded by a soft
+    /// minimum where several lie near the least; its points are the vertices below those
+    /// faces, or the edges' closest points. Continuously differentiable in the poses, so an
+    /// elastic contact keeps its energy to the step's error; each pair keeps its candidate
+    /// axes between steps (exact), so it costs no more per step than the manifold.
+    #[default]
     Depth,
 }
 

@@ -4,8 +4,9 @@
 //! (untimed, at most 0.4 s as the peer deck does), then `steps` steps are timed inside the
 //! engine. Figures are printed, never asserted. The hull beds (coke-a) are settled once with
 //! Rapier's solver and then timed four ways: `bed-hull-10k` with the DEM law at the bed of
-//! record's dt (1e-5 s), `bed-hull-10k-depth` the same with the hull pairs on their penetration
-//! depth (`hull_overlap: Depth`), `bed-hull-10k-solver` with the solver model (`contact: Solver`) and
+//! record's dt (1e-5 s), the hull pairs on their penetration depth (the default),
+//! `bed-hull-10k-manifold` the same on parry's manifolds (`hull_overlap: Manifold`),
+//! `bed-hull-10k-solver` with the solver model (`contact: Solver`) and
 //! `bed-hull-10k-plain` with plain Rapier (solver contacts, no hook, no rolling), both at
 //! 1e-4 s, the step the solver is used at. Since their steps differ, each row also gives the
 //! simulated seconds per wall hour. `bed-rapier-ball-10k` is Rapier balls with the solver.
@@ -77,7 +78,7 @@ pub const BEDS: [&str; 12] = [
     "bed-tri-10k-rapier",
     "bed-tri-10k-mixed",
     "bed-hull-10k",
-    "bed-hull-10k-depth",
+    "bed-hull-10k-manifold",
     "bed-hull-10k-solver",
     "bed-hull-10k-plain",
     "bed-rapier-ball-10k",
@@ -97,7 +98,7 @@ pub fn bed_scene(name: &str) -> Result<Scene, StudyError> {
         "bed-mono-10k" | "bed-tri-10k" | "bed-tri-10k-rapier" | "bed-tri-10k-mixed" => (RollingModel::Cdt, 0.2),
         "bed-mono-10k-norolling" => (RollingModel::None, 0.0),
         "bed-mono-10k-epsd" => (RollingModel::Epsd, 0.2),
-        "bed-hull-10k" | "bed-hull-10k-depth" | "bed-hull-10k-solver" | "bed-rapier-ball-10k" => {
+        "bed-hull-10k" | "bed-hull-10k-manifold" | "bed-hull-10k-solver" | "bed-rapier-ball-10k" => {
             (RollingModel::Cdt, 0.2)
         }
         "bed-hull-10k-plain" => (RollingModel::None, 0.0),
@@ -130,7 +131,7 @@ pub fn bed_scene(name: &str) -> Result<Scene, StudyError> {
     };
     // Rapier's constraint solver holds this bed at 1e-4 s (its geometric limit here is 1.07e-4 s);
     // the DEM law (every tri bed's) runs at the bed of record's 1e-5 s.
-    let dem_hulls = name == "bed-hull-10k" || name == "bed-hull-10k-depth";
+    let dem_hulls = name == "bed-hull-10k" || name == "bed-hull-10k-manifold";
     let solver = rapier && !dem_hulls && !tri;
     let dt = if solver { 1.0e-4 } else { 1.0e-5 };
     let mut materials = BTreeMap::new();
@@ -174,7 +175,7 @@ pub fn bed_scene(name: &str) -> Result<Scene, StudyError> {
         output: OutputSpec::default(),
         neighbor_skin: Some(1.5e-3),
         hull_reuse_gap: None,
-        hull_overlap: if name == "bed-hull-10k-depth" { HullOverlap::Depth } else { Default::default() },
+        hull_overlap: if name == "bed-hull-10k-manifold" { HullOverlap::Manifold } else { Default::default() },
     };
     let mut scene = scene::from_file(Path::new(name), file)?;
     let coke_a = || crate::scene::ClassShape::Hull(crate::verify::hulls::builtin_shape("coke-a"));

@@ -460,46 +460,52 @@ pub fn hull_bed_at_rest_of(seed: u64, twisting: TwistingModel, overlap: HullOver
 const GAS_SEEDS: [u64; 5] = [1, 2, 3, 4, 5];
 
 /// Elastic (e = 1, μ = 0) gases of 27 coke-a hulls in a closed box, no gravity, one per seed
-/// of their orientations ([`hull_gases_of`] on [`GAS_SEEDS`]). What moves the energy is the
-/// two parts described at [`super::dem_pairs::elastic_hull_pairs`], a loss while a manifold
-/// keeps its points and the jumps where its points change (most where parry's normal turns
-/// within a step), which nearly cancel on average: summed over a few hundred collisions the
-/// error is not smaller at a half or a quarter of the step (measured), it differs in sign from
-/// seed to seed, and the five seeds measure -0.45%, -0.42%, -0.16%, -0.10% and -0.10%, -0.25%
-/// on average. Seeds 6 to 45 (an ignored test) spread wider: -2.10% to +0.96%, mean -0.02%,
-/// rms 0.58%.
+/// of their orientations ([`hull_gases_of`] on [`GAS_SEEDS`]), on both overlaps of hull pairs.
+/// - On the penetration depth (the default) the law is the exact gradient of a continuously
+///   differentiable energy, so what is left is the explicit step's error, which falls as the
+///   step squared: each gas within 0.5% (the bound). The five seeds measure -0.11%,
+///   -0.01%, -0.07%, -0.18% and -0.05%, -0.08% on average; seeds 1 to 25 (an ignored test)
+///   have an RMS of 0.22% at this step, seed 25 at -0.52%, and 0.05% at half of it, none beyond.
+/// - On parry's manifold what moves the energy is the two parts described at
+///   [`super::dem_pairs::elastic_hull_pairs`], a loss while a manifold keeps its points and the
+///   jumps where its points change (most where parry's normal turns within a step), which
+///   nearly cancel on average: summed over a few hundred collisions the error is not smaller at
+///   a half or a quarter of the step, it differs in sign from seed to seed, and the five seeds
+///   measure -0.45%, -0.42%, -0.16%, -0.10% and -0.10%, -0.25% on average; each is held to 1%.
 pub fn hull_gases() -> Vec<Check> {
-    hull_gases_of(&GAS_SEEDS)
+    [hull_gases_of(&GAS_SEEDS, HullOverlap::Depth, 0.005), hull_gases_of(&GAS_SEEDS, HullOverlap::Manifold, 0.01)]
+        .concat()
 }
 
-/// The gases of [`hull_gases`], one per seed of `seeds`: the total energy after 0.5 s, read at
-/// the first step from then on with no contact (so that it is all kinetic), within 1% of the
-/// start for each and within 0.5% on average.
-pub fn hull_gases_of(seeds: &[u64]) -> Vec<Check> {
-    let runs: Vec<(usize, f64, f64)> = seeds.iter().map(|&seed| hull_gas(seed)).collect();
+/// The gases of [`hull_gases`], one per seed of `seeds`, hull pairs on `overlap`: the total
+/// energy after 0.5 s, read at the first step from then on with no contact (so that it is all
+/// kinetic), within `each` (relative) of the start for each and within 0.5% on average.
+pub fn hull_gases_of(seeds: &[u64], overlap: HullOverlap, each: f64) -> Vec<Check> {
+    let runs: Vec<(usize, f64, f64)> = seeds.iter().map(|&seed| hull_gas(seed, overlap)).collect();
     let mut out: Vec<Check> = seeds
         .iter()
         .zip(&runs)
         .map(|(seed, (n, e0, e1))| {
             Check::rel(
-                format!("rapier (DEM) elastic gas of {n} coke-a hulls, seed {seed}: energy after 0.5 s"),
+                format!("rapier (DEM) elastic gas of {n} coke-a hulls, {overlap:?}, seed {seed}: energy after 0.5 s"),
                 "J",
                 *e0,
                 *e1,
-                0.01,
+                each,
             )
         })
         .collect();
     let mean = runs.iter().map(|(_, e0, e1)| e1 / e0 - 1.0).sum::<f64>() / runs.len() as f64;
-    out.push(Check::abs("rapier (DEM) elastic hull gases: mean relative energy change".into(), "-", 0.0, mean, 0.005));
+    let name = format!("rapier (DEM) elastic hull gases, {overlap:?}: mean relative energy change");
+    out.push(Check::abs(name, "-", 0.0, mean, 0.005));
     out
 }
 
 /// The number of hulls, and the energy (J) at the start and, at the first step with no contact
 /// after 0.5 s, at the end of an elastic gas of coke-a hulls in a closed box, orientations from
 /// `seed`.
-fn hull_gas(seed: u64) -> (usize, f64, f64) {
-    let (mut e, dt) = hull_gas_engine(seed);
+fn hull_gas(seed: u64, overlap: HullOverlap) -> (usize, f64, f64) {
+    let (mut e, dt) = hull_gas_engine_of(seed, overlap);
     let mut f0 = Frame::default();
     e.frame(&mut f0);
     let e0 = f0.kinetic_energy_j();
@@ -514,9 +520,10 @@ fn hull_gas(seed: u64) -> (usize, f64, f64) {
 }
 
 /// The elastic gas of [`hull_gases`] at its start, orientations from `seed`: 27 coke-a hulls at
-/// 1 m/s in a closed 6 cm box, none touching, no gravity; and its step, s (0.05 T_R).
+/// 1 m/s in a closed 6 cm box, none touching, no gravity, hull pairs on the default overlap
+/// (their depth); and its step, s (0.05 T_R).
 pub fn hull_gas_engine(seed: u64) -> (DemEngine, f64) {
-    hull_gas_engine_of(seed, HullOverlap::Manifold)
+    hull_gas_engine_of(seed, HullOverlap::default())
 }
 
 /// [`hull_gas_engine`] with the hull pairs' overlap `overlap`.

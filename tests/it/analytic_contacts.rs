@@ -166,15 +166,16 @@ fn rapier_dem_law_elastic_hull_gas_keeps_its_energy() {
     assert_group("dem-gas");
 }
 
-/// Open in issue #15: the elastic hull gas over 40 more seeds than `verify` runs (6 to 45), each
-/// within 1% and the mean within 0.5%, with the spread printed. Measured: from -2.10% to +0.96%,
-/// mean -0.02%, rms 0.58%; 25 seeds within 0.5%, 39 within 1% (one at -2.10% fails). The
-/// mean holds; a single gas's error is a random walk wider than the five seeds of `verify` show.
+/// The elastic hull gas on the default overlap (the hull pairs' depth) over 40 more seeds than
+/// `verify` runs (6 to 45), each within the issue's 0.5% and the mean within 0.5%, with the
+/// spread printed. Measured: from -0.519% to +0.403%, median +0.050%, mean +0.013%, rms 0.221%;
+/// 39 within 0.5% and all 40 within 1%: seed 25 (-0.519%) fails, the one seed of 1 to 45
+/// beyond 0.5% at this step (at half of it, none of 1 to 25 is).
 #[test]
-#[ignore = "open (#15): 1 of 40 elastic hull gases changes energy by more than 1%; about 5 minutes"]
+#[ignore = "open (#15): 1 of 40 elastic hull gases on the depth (seed 25, -0.52%) changes energy by more than 0.5%; about 2 minutes"]
 fn rapier_dem_law_elastic_hull_gas_keeps_its_energy_over_forty_seeds() {
     let seeds: Vec<u64> = (6..46).collect();
-    let checks = verify::dem::hull_gases_of(&seeds);
+    let checks = verify::dem::hull_gases_of(&seeds, HullOverlap::Depth, 0.005);
     let (runs, mean) = checks.split_at(seeds.len());
     let mut change: Vec<f64> = runs.iter().map(|c| c.measured / c.expected - 1.0).collect();
     change.sort_by(f64::total_cmp);
@@ -197,8 +198,9 @@ fn rapier_dem_law_elastic_hull_gas_keeps_its_energy_over_forty_seeds() {
     }
 }
 
-/// The energy ledger of the elastic hull gas books every contact: over 0.1 s of gas seed 1
-/// (hull pairs and hulls on the box's walls both touching), the contacts' work in the half
+/// The energy ledger of the elastic hull gas books every contact: over 0.1 s of gas seed 1 on
+/// parry's manifolds (hull pairs and hulls on the box's walls both touching; the depth's
+/// ledgers close likewise in [`gas_splits`]), the contacts' work in the half
 /// kicks is the change of kinetic energy to 1e-7 of the gas's energy, and the parts add up to
 /// the total. What is left unbooked is the orientation drift at fixed L, which changes
 /// ½ L·I⁻¹L by the rotation rule's third-order error: measured -4.3e-9 at this step, 1.7e-9
@@ -206,7 +208,7 @@ fn rapier_dem_law_elastic_hull_gas_keeps_its_energy_over_forty_seeds() {
 /// the ledger missed, would show at the contacts' own size (their parts are 1e-4 to 3e-3).
 #[test]
 fn the_energy_ledger_books_every_contact_of_the_hull_gas() {
-    let (mut e, dt) = verify::dem::hull_gas_engine(1);
+    let (mut e, dt) = verify::dem::hull_gas_engine_of(1, HullOverlap::Manifold);
     let s = verify::ledger::split(&mut e, dt, (0.1 / dt) as u64);
     assert!(s.unbooked.abs() < 1e-7, "{s:?}");
     assert!(s.pair_change != 0.0 && s.pair_smooth != 0.0 && s.wall_smooth != 0.0, "no contacts booked: {s:?}");

@@ -104,7 +104,7 @@ fn every_bed_is_a_valid_scene_on_its_engine() {
         let hull = name.starts_with("bed-hull");
         let tri_on_rapier = name == "bed-tri-10k-rapier" || name == "bed-tri-10k-mixed";
         let rapier = hull || name == "bed-rapier-ball-10k" || tri_on_rapier;
-        let dem_hulls = name == "bed-hull-10k" || name == "bed-hull-10k-depth";
+        let dem_hulls = name == "bed-hull-10k" || name == "bed-hull-10k-manifold";
         let solver = rapier && !dem_hulls && !tri_on_rapier;
         assert_eq!(s.engine, if rapier { EngineKind::Rapier } else { EngineKind::Sphere }, "{name}");
         assert_eq!(s.file.contact == ContactModel::Solver, solver, "{name}");
@@ -112,8 +112,8 @@ fn every_bed_is_a_valid_scene_on_its_engine() {
         assert_eq!(s.dt_s, if solver { 1.0e-4 } else { 1.0e-5 }, "{name}");
         assert!(s.dt_s <= s.limit.max_dt_s, "{name}: dt above the engine's limit");
         assert_eq!(matches!(s.classes[0].shape, ClassShape::Hull(_)), hull, "{name}");
-        let depth = s.file.hull_overlap == hopper_dem::scene::schema::HullOverlap::Depth;
-        assert_eq!(depth, name == "bed-hull-10k-depth", "{name}");
+        let manifold = s.file.hull_overlap == hopper_dem::scene::schema::HullOverlap::Manifold;
+        assert_eq!(manifold, name == "bed-hull-10k-manifold", "{name}");
         // The mixed bed: sphere fines, coke-a medium and large grains.
         let hulls: Vec<bool> = s.classes.iter().map(|c| matches!(c.shape, ClassShape::Hull(_))).collect();
         if name == "bed-tri-10k-mixed" {

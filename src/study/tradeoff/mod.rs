@@ -12,14 +12,15 @@
 //!   they are the same shape resolved more coarsely), reference 64;
 //! - the contact model: coke-a hulls with Rapier's constraint solver (`contact: Solver`, at its
 //!   own larger step) against the same hulls with the DEM law, the reference;
-//! - manifold reuse: coke-a hulls with the DEM law, every touching pair searched again at every
-//!   step unless it did not move (`hull_reuse_gap: 0`, the reference), against reuse bounded by
+//! - manifold reuse: coke-a hulls with the DEM law (on the default depth, only the hulls' wall
+//!   manifolds are reused), every touching pair searched again at every step unless it did not
+//!   move (`hull_reuse_gap: 0`, the reference), against reuse bounded by
 //!   gap errors of 1e-5, 1e-4 (the default) and 1e-3 of the smallest diameter; the reference
 //!   reseeded is this family's own noise floor (hulls scatter otherwise than spheres);
-//! - the hull pairs' overlap: coke-a hulls on the penetration depth (`hull_overlap: Depth`)
-//!   against parry's manifold (the default, the reference, reseeded as the family's noise
-//!   floor). Neither is exact: the depth keeps an elastic contact's energy better and costs more
-//!   per step, so the row says what the choice moves and at what cost.
+//! - the hull pairs' overlap: coke-a hulls on parry's manifold (`hull_overlap: Manifold`)
+//!   against the penetration depth (the default, the reference, reseeded as the family's noise
+//!   floor). Neither is exact: the depth keeps an elastic contact's energy to the step's error
+//!   and the manifold does not, so the row says what the choice moves and at what cost.
 //!
 //! Errors against the reference: RMS difference of the discharge curves (mean over classes),
 //! the segregation-index difference and the relative mean-discharge-rate difference. The
@@ -67,7 +68,7 @@ pub enum Family {
     Contact,
     /// Manifold reuse: looser gap bounds against none on coke-a hulls.
     Reuse,
-    /// Hull pairs' overlap: the penetration depth against parry's manifold on coke-a hulls.
+    /// Hull pairs' overlap: parry's manifold against the penetration depth on coke-a hulls.
     Overlap,
 }
 
@@ -319,12 +320,12 @@ pub fn variants(
     if on(Knob::Overlap) {
         // The scene on `overlap` with the seed `k` past its own.
         let at = |o: HullOverlap, k: u64| coke_a_reseeded(base, k, root, mass_scale, |f| f.hull_overlap = o);
-        let manifold = HullOverlap::Manifold;
-        push("coke-a, manifold".into(), Family::Overlap, Knob::Reference, at(manifold, 0)?);
+        let depth = HullOverlap::Depth;
+        push("coke-a, depth".into(), Family::Overlap, Knob::Reference, at(depth, 0)?);
         for k in 1..seeds as u64 {
-            push(format!("manifold, seed + {k}"), Family::Overlap, Knob::Noise, at(manifold, k)?);
+            push(format!("depth, seed + {k}"), Family::Overlap, Knob::Noise, at(depth, k)?);
         }
-        push("coke-a, depth".into(), Family::Overlap, Knob::Overlap, at(HullOverlap::Depth, 0)?);
+        push("coke-a, manifold".into(), Family::Overlap, Knob::Overlap, at(HullOverlap::Manifold, 0)?);
     }
     Ok(out)
 }
@@ -556,8 +557,8 @@ mod tests {
     }
 
     /// `--only overlap` turns the hull pairs' overlap alone: coke-a hulls on the DEM law on
-    /// parry's manifold (the reference), reseeded as the family's noise floor, and on the
-    /// penetration depth; the scenes differ in nothing else.
+    /// the penetration depth (the reference), reseeded as the family's noise floor, and on
+    /// parry's manifold; the scenes differ in nothing else.
     #[test]
     fn the_overlap_family_turns_the_overlap_alone() {
         use HullOverlap::{Depth, Manifold};
@@ -565,12 +566,12 @@ mod tests {
         let knobs: Vec<Knob> = fam.iter().map(|v| v.meta.knob).collect();
         assert_eq!(knobs, [Knob::Reference, Knob::Noise, Knob::Noise, Knob::Overlap]);
         let overlaps: Vec<HullOverlap> = fam.iter().map(|v| v.scene.file.hull_overlap).collect();
-        assert_eq!(overlaps, [Manifold, Manifold, Manifold, Depth]);
+        assert_eq!(overlaps, [Depth, Depth, Depth, Manifold]);
         let seeds: Vec<u64> = fam.iter().map(|v| v.scene.file.seed).collect();
         assert_eq!(seeds, [seed, seed + 1, seed + 2, seed]);
         for v in &fam {
             let mut same = v.scene.file.clone();
-            (same.hull_overlap, same.seed) = (Manifold, seed);
+            (same.hull_overlap, same.seed) = (Depth, seed);
             assert_eq!(same, fam[0].scene.file, "{} differs in more than its overlap", v.meta.label);
         }
     }

@@ -4,8 +4,9 @@
 //!
 //! # What runs where
 //! - Detection: Verlet lists over every particle (a hull by its bounding sphere) find the
-//!   candidate pairs ([`balls`]). Pairs of two hulls get their parry manifolds in the engine's
-//!   own pair table ([`hulls`]), from the particles' poses. Hulls meet walls through the walls'
+//!   candidate pairs ([`balls`]). Pairs of two hulls get their contact in the engine's own pair
+//!   table ([`hulls`]) from the particles' poses: their penetration depth ([`sat`], the
+//!   default) or parry's manifold. Hulls meet walls through the walls'
 //!   convex pieces (the facets and slabs of [`super::walls`], indexed once in a parry BVH): at
 //!   each build of the lists every hull takes the pieces it may reach, and the wall pair table
 //!   ([`wall_pairs`]) gets their parry manifolds from the hulls' poses as well. Every point's
@@ -27,8 +28,8 @@
 //! - Hull-hull and hull-wall pairs go through parry's manifolds and the
 //!   polyhedral law of [`crate::material::manifold`] (its docs give the normal law, the
 //!   equivalent radius and how a manifold's points share the force). For hull pairs the law's
-//!   normal and points are parry's clipped ones (`hull_overlap: Manifold`, the default) or the pair's
-//!   penetration depth's ([`sat`], `hull_overlap: Depth`). A
+//!   normal and points are the pair's penetration depth's ([`sat`], `hull_overlap: Depth`, the
+//!   default) or parry's clipped ones (`hull_overlap: Manifold`). A
 //!   hull touching two facets of a faceted wall at a seam meets the same vertex in both
 //!   manifolds: only the deeper point is kept, so a seam does not push twice.
 //! - Integration is the sphere engine's velocity Verlet: half kick, drift, forces at the
