@@ -249,7 +249,11 @@ fn law(
     let fn_total = per_share * sum_s;
     let mut f = V3::zeros();
     let (mut ti, mut tj) = (V3::zeros(), V3::zeros());
-    let old = *h;
+    // The springs are rewritten in place, slot by slot, so that no step copies the whole
+    // 280-byte history: slot s < `slot` holds this step's spring, and its last step's is in
+    // `displaced[s]`, kept as the slot was overwritten.
+    let old_features = h.features;
+    let mut displaced = [[0.0; 3]; SPRINGS];
     let mut slot = 0;
     h.features = [0; SPRINGS];
     for (k, p) in points.iter().enumerate() {
@@ -258,8 +262,9 @@ fn law(
         let v_rel = rel(p);
         let fk = w * fn_total;
         // This point's spring, found by its features.
-        let found = old.features.iter().position(|&key| key == p.features && key != 0);
-        let mut x = tangential::rotate_into_plane(found.map_or([0.0; 3], |k| old.xi[k]), [nk.x, nk.y, nk.z]);
+        let found = old_features.iter().position(|&key| key == p.features && key != 0);
+        let last = found.map_or([0.0; 3], |f| if f < slot { displaced[f] } else { h.xi[f] });
+        let mut x = tangential::rotate_into_plane(last, [nk.x, nk.y, nk.z]);
         let vt = v_rel - nk * v_rel.dot(&nk);
         x[0] += vt.x * dt;
         x[1] += vt.y * dt;
@@ -268,6 +273,7 @@ fn law(
         let ft = tangential::mindlin_force(&mut x, [vt.x, vt.y, vt.z], w * pc.kt * s, w * pc.ct * q, pc.mu * fk);
         if slot < SPRINGS && p.features != 0 {
             h.features[slot] = p.features;
+            displaced[slot] = h.xi[slot];
             h.xi[slot] = x;
             slot += 1;
         }
@@ -423,5 +429,39 @@ mod tests {
         // A point at 1e-24 m carries √(1e-24 / 2e-5) ≈ 2e-10 of the stiffness.
         assert!((one.f - two.f).norm() < 1e-8 * one.f.norm(), "{} vs {}", one.f, two.f);
         assert!((one.ti - two.ti).norm() < 1e-8 * one.ti.norm());
+    }
+
+    /// A point keeps its own spring whatever the order the points come in, also where a new
+    /// point takes the slot of a spring that a later point still reads: four sliding points,
+    /// then the same with one replaced by a new feature and the order turned, against the same
+    /// step in the first order (the springs' updates differ by round-off at most, a point given
+    /// another's spring by its full size).
+    #[test]
+    fn each_point_keeps_its_spring_in_any_order() {
+        let pc = PairConst::new(&law(RollingModel::Cdt), 5e-3, 1e-3, f64::INFINITY, f64::INFINITY);
+        let n = V3::new(0.0, 0.0, -1.0);
+        let i = ball(V3::zeros(), V3::new(1e-3, -2e-3, -0.01), V3::new(0.5, -0.3, 0.2), 5e-3, 1e-3);
+        let at = |k: u64| V3::new(1e-3 * (k as f64 - 2.5), 1e-3 * (k as f64 % 2.0), -5e-3);
+        let point = |k: u64| Point { at: at(k), overlap_m: 2e-5, features: k };
+        let mut h = History::default();
+        let first: Vec<Point> = (1..=4).map(point).collect();
+        evaluate(&pc, n, &first, &i, &Motion::WALL, &mut h, 1e-4);
+        let spring = |h: &History, f: u64| h.features.iter().position(|&k| k == f).map(|s| h.xi[s]);
+        let in_order: Vec<Point> = [1, 3, 4, 5].map(point).to_vec();
+        let turned: Vec<Point> = [5, 4, 3, 1].map(point).to_vec();
+        let (mut a, mut b) = (h, h);
+        evaluate(&pc, n, &in_order, &i, &Motion::WALL, &mut a, 1e-4);
+        evaluate(&pc, n, &turned, &i, &Motion::WALL, &mut b, 1e-4);
+        for f in [1, 3, 4, 5] {
+            let (xa, xb) = (spring(&a, f).expect("kept"), spring(&b, f).expect("kept"));
+            let size = xa.iter().map(|x| x.abs()).fold(0.0, f64::max);
+            assert!(size > 0.0, "feature {f}: no spring");
+            for c in 0..3 {
+                assert!((xa[c] - xb[c]).abs() <= 1e-12 * size, "feature {f}: {xa:?} against {xb:?}");
+            }
+        }
+        assert!(spring(&b, 2).is_none(), "the spring of a point gone is dropped");
+        // Springs kept from the first step differ from one another, so a mix-up would show.
+        assert!((spring(&a, 1).unwrap()[0] - spring(&a, 4).unwrap()[0]).abs() > 1e-3 * spring(&a, 1).unwrap()[0].abs());
     }
 }
