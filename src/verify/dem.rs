@@ -520,13 +520,8 @@ fn hull_gas(seed: u64, overlap: HullOverlap) -> (usize, f64, f64) {
 }
 
 /// The elastic gas of [`hull_gases`] at its start, orientations from `seed`: 27 coke-a hulls at
-/// 1 m/s in a closed 6 cm box, none touching, no gravity, hull pairs on the default overlap
-/// (their depth); and its step, s (0.05 T_R).
-pub fn hull_gas_engine(seed: u64) -> (DemEngine, f64) {
-    hull_gas_engine_of(seed, HullOverlap::default())
-}
-
-/// [`hull_gas_engine`] with the hull pairs' overlap `overlap`.
+/// 1 m/s in a closed 6 cm box, none touching, no gravity, hull pairs on `overlap`; and its
+/// step, s (0.05 T_R).
 pub fn hull_gas_engine_of(seed: u64, overlap: HullOverlap) -> (DemEngine, f64) {
     let l = 0.06;
     let walls = vec![closed_box(l)];
