@@ -459,6 +459,9 @@ pub fn hull_bed_at_rest_of(seed: u64, twisting: TwistingModel, overlap: HullOver
 /// Seeds of the elastic hull gases (their orientations).
 const GAS_SEEDS: [u64; 5] = [1, 2, 3, 4, 5];
 
+/// The hull gases' step, a fraction of the Rayleigh time.
+const GAS_STEP_T_R: f64 = 0.05;
+
 /// Elastic (e = 1, μ = 0) gases of 27 coke-a hulls in a closed box, no gravity, one per seed
 /// of their orientations ([`hull_gases_of`] on [`GAS_SEEDS`]), on both overlaps of hull pairs.
 /// - On the penetration depth (the default) the law is the exact gradient of a continuously
@@ -473,21 +476,29 @@ const GAS_SEEDS: [u64; 5] = [1, 2, 3, 4, 5];
 ///   a half or a quarter of the step, it differs in sign from seed to seed, and the five seeds
 ///   measure -0.45%, -0.42%, -0.16%, -0.10% and -0.10%, -0.25% on average; each is held to 1%.
 pub fn hull_gases() -> Vec<Check> {
-    [hull_gases_of(&GAS_SEEDS, HullOverlap::Depth, 0.005), hull_gases_of(&GAS_SEEDS, HullOverlap::Manifold, 0.01)]
-        .concat()
+    [
+        hull_gases_of(&GAS_SEEDS, HullOverlap::Depth, 1.0, 0.005),
+        hull_gases_of(&GAS_SEEDS, HullOverlap::Manifold, 1.0, 0.01),
+    ]
+    .concat()
 }
 
-/// The gases of [`hull_gases`], one per seed of `seeds`, hull pairs on `overlap`: the total
-/// energy after 0.5 s, read at the first step from then on with no contact (so that it is all
-/// kinetic), within `each` (relative) of the start for each and within 0.5% on average.
-pub fn hull_gases_of(seeds: &[u64], overlap: HullOverlap, each: f64) -> Vec<Check> {
-    let runs: Vec<(usize, f64, f64)> = seeds.iter().map(|&seed| hull_gas(seed, overlap)).collect();
+/// The gases of [`hull_gases`], one per seed of `seeds`, hull pairs on `overlap`, at
+/// `step_factor` times their step (0.05 T_R): the total energy after 0.5 s, read at the first
+/// step from then on with no contact (so that it is all kinetic), within `each` (relative) of
+/// the start for each and within 0.5% on average.
+pub fn hull_gases_of(seeds: &[u64], overlap: HullOverlap, step_factor: f64, each: f64) -> Vec<Check> {
+    let runs: Vec<(usize, f64, f64)> = seeds.iter().map(|&seed| hull_gas(seed, overlap, step_factor)).collect();
+    // The verification step goes unnamed, so that `verify`'s names stay as they were.
+    let step = if step_factor == 1.0 { String::new() } else { format!(" at {:.4} T_R", GAS_STEP_T_R * step_factor) };
     let mut out: Vec<Check> = seeds
         .iter()
         .zip(&runs)
         .map(|(seed, (n, e0, e1))| {
             Check::rel(
-                format!("rapier (DEM) elastic gas of {n} coke-a hulls, {overlap:?}, seed {seed}: energy after 0.5 s"),
+                format!(
+                    "rapier (DEM) elastic gas of {n} coke-a hulls, {overlap:?}{step}, seed {seed}: energy after 0.5 s"
+                ),
                 "J",
                 *e0,
                 *e1,
@@ -496,16 +507,17 @@ pub fn hull_gases_of(seeds: &[u64], overlap: HullOverlap, each: f64) -> Vec<Chec
         })
         .collect();
     let mean = runs.iter().map(|(_, e0, e1)| e1 / e0 - 1.0).sum::<f64>() / runs.len() as f64;
-    let name = format!("rapier (DEM) elastic hull gases, {overlap:?}: mean relative energy change");
+    let name = format!("rapier (DEM) elastic hull gases, {overlap:?}{step}: mean relative energy change");
     out.push(Check::abs(name, "-", 0.0, mean, 0.005));
     out
 }
 
 /// The number of hulls, and the energy (J) at the start and, at the first step with no contact
 /// after 0.5 s, at the end of an elastic gas of coke-a hulls in a closed box, orientations from
-/// `seed`.
-fn hull_gas(seed: u64, overlap: HullOverlap) -> (usize, f64, f64) {
+/// `seed`, at `step_factor` times its step.
+fn hull_gas(seed: u64, overlap: HullOverlap, step_factor: f64) -> (usize, f64, f64) {
     let (mut e, dt) = hull_gas_engine_of(seed, overlap);
+    let dt = dt * step_factor;
     let mut f0 = Frame::default();
     e.frame(&mut f0);
     let e0 = f0.kinetic_energy_j();
@@ -526,7 +538,7 @@ pub fn hull_gas_engine_of(seed: u64, overlap: HullOverlap) -> (DemEngine, f64) {
     let l = 0.06;
     let walls = vec![closed_box(l)];
     let coke = builtin_shape("coke-a");
-    let mut base = scene(SOFT, STEEL, D, Coeffs::ELASTIC, walls, [0.0; 3], TimeStep::RayleighFraction(0.05));
+    let mut base = scene(SOFT, STEEL, D, Coeffs::ELASTIC, walls, [0.0; 3], TimeStep::RayleighFraction(GAS_STEP_T_R));
     base.file.hull_overlap = overlap;
     let dt = base.dt_s;
     let s = on_rapier(base, Some(coke));

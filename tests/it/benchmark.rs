@@ -187,10 +187,13 @@ fn shape_study_of_the_reduced_hopper() {
 /// three seeds on each engine. Both run the same law, so the engines must agree within the
 /// sphere engine's own seed-to-seed scatter, on the discharge-curve RMS (against the sphere
 /// engine's first seed), the segregation index, the fines fraction at the centre and at the
-/// wall, and the mean rate: the difference of the engines' means is at most the larger of the
-/// two engines' seed ranges.
+/// wall, and the mean rate: the difference of the engines' means is at most the range of the
+/// sphere engine's seeds. The discharge RMS of the sphere engine's first seed is against itself
+/// (zero), so that figure's sphere side is its other two seeds: how far another realisation
+/// of the same charge on the same engine lies from the first, against which the rapier runs'
+/// distance from it is measured. About 2 minutes on 2 cores.
 #[test]
-#[ignore = "engine equivalence of the reduced hopper at 20%: hours on the rapier engine; run with --ignored --nocapture"]
+#[ignore = "engine equivalence of the reduced hopper at 20%: about 2 minutes; run with --ignored --nocapture"]
 fn engine_equivalence_of_the_reduced_hopper() {
     let mut runs: Vec<(String, Vec<Summary>)> = vec![];
     for engine in [EngineChoice::Sphere, EngineChoice::Rapier] {
@@ -224,12 +227,15 @@ fn engine_equivalence_of_the_reduced_hopper() {
     }
     for (f, name) in names.iter().enumerate() {
         let col = |e: usize| runs[e].1.iter().map(|s| figures(s)[f]).collect::<Vec<f64>>();
-        let (a, b) = (col(0), col(1));
+        let (mut a, b) = (col(0), col(1));
+        if f == 0 {
+            a.remove(0);
+        }
         let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
         let range = |v: &[f64]| {
             v.iter().copied().fold(f64::NEG_INFINITY, f64::max) - v.iter().copied().fold(f64::INFINITY, f64::min)
         };
-        let (diff, scatter) = ((mean(&a) - mean(&b)).abs(), range(&a).max(range(&b)));
+        let (diff, scatter) = ((mean(&a) - mean(&b)).abs(), range(&a));
         println!(
             "{name}: sphere {:.4} (range {:.4}), rapier {:.4} (range {:.4}), difference {diff:.4}",
             mean(&a),
@@ -237,8 +243,9 @@ fn engine_equivalence_of_the_reduced_hopper() {
             mean(&b),
             range(&b)
         );
-        // The discharge RMS of the sphere engine's first seed against itself is 0; its other two
-        // seeds give the scatter.
-        assert!(diff <= scatter, "{name}: engines differ by {diff:.4}, beyond the seed scatter {scatter:.4}");
+        assert!(
+            diff <= scatter,
+            "{name}: engines differ by {diff:.4}, beyond the sphere engine's seed range {scatter:.4}"
+        );
     }
 }
