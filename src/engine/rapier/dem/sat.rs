@@ -137,6 +137,9 @@ pub struct World {
     edges: Vec<WorldEdge>,
     /// The search's axes near the least (kept by the first hull's world).
     near: Vec<Near>,
+    /// The kept edges' caps' centres in the other hull's frame (the second hull's world, while
+    /// its candidates are made).
+    centres: Vec<DVec3>,
 }
 
 /// An edge in the world: its index, direction, first vertex, the two ends of its Gauss arc

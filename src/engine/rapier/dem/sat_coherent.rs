@@ -120,10 +120,16 @@ impl Candidates {
         let c = h2.pose.translation - h1.pose.translation;
         w1.keep_edges(h1, 1.0, c, p2.inradius - reach / twice(), true);
         w2.keep_edges(h2, -1.0, c, p1.inradius - reach / twice(), true);
+        // The second hull's kept caps' centres in the first hull's frame, negated as its arcs'
+        // ends are: against them the first hull's caps need no rotation.
+        let rel = h1.pose.rotation.inverse() * h2.pose.rotation;
+        w2.centres.clear();
+        w2.centres.extend(w2.edges.iter().map(|e| -(rel * p2.caps[e.k].centre)));
         let mut pairs = vec![];
         for (ia, ea) in w1.edges.iter().enumerate() {
-            for (ib, eb) in w2.edges.iter().enumerate() {
-                if arcs_near(ea, eb) {
+            let ca = &p1.caps[ea.k];
+            for (ib, (eb, cb)) in w2.edges.iter().zip(&w2.centres).enumerate() {
+                if !caps_apart(ca, cb, &p2.caps[eb.k]) && arcs_near(ea, eb) {
                     pairs.extend([ia as u16, ib as u16]);
                 }
             }
@@ -188,6 +194,21 @@ impl Candidates {
     pub fn bytes(&self) -> usize {
         2 * self.ids.len()
     }
+}
+
+/// Whether two Gauss arcs lie farther apart than [`arcs_near`] looks (its [`TURN`] and 1e-6
+/// rad) by their caps alone: cap `a`, and cap `b` whose centre is `b_centre` in `a`'s frame (a
+/// hull's caps are in its own frame). Two points of the arcs within an angle T of each other
+/// put the centres within a + b + T (the half angles), so caps farther apart than that hold
+/// no such points: one dot product rules out most of a pair's edge pairs before the exact
+/// test. The cosines are compared with 1e-9 to spare for round-off, and never where the angles
+/// add up to π or more.
+fn caps_apart(a: &super::Cap, b_centre: &DVec3, b: &super::Cap) -> bool {
+    let (cos_t, sin_t) = ((TURN + 1e-6).cos(), (TURN + 1e-6).sin());
+    // cos and sin of a + b, then of a + b + T; a solid's caps are below π/2 each.
+    let (cos_ab, sin_ab) = (a.cos * b.cos - a.sin * b.sin, a.sin * b.cos + a.cos * b.sin);
+    let (cos_all, sin_all) = (cos_ab * cos_t - sin_ab * sin_t, sin_ab * cos_t + cos_ab * sin_t);
+    a.cos > 0.0 && b.cos > 0.0 && sin_all > 0.0 && a.centre.dot(*b_centre) < cos_all - 1e-9
 }
 
 /// Whether the Gauss arcs of edges `ea` and `eb` cross or lie within [`TURN`] of each other
@@ -373,4 +394,56 @@ fn gap_along((h1, h2): (&Placed, &Placed), (w1, w2): (&mut World, &mut World), h
     };
     let (o, _) = edge_overlap(&edge(h1, a, 1.0), &edge(h2, b, -1.0), h1.pose.translation, twice())?;
     (o <= 0.0).then_some(-o / twice())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::{Prepared, World};
+    use super::*;
+    use rand::{Rng, SeedableRng};
+    use rapier3d_f64::parry::math::{Pose, Rotation};
+
+    /// A random rotation: about a random axis by up to π.
+    fn random_rotation(rng: &mut rand_pcg::Pcg64) -> Rotation {
+        let axis = DVec3::new(rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0));
+        Rotation::from_scaled_axis(
+            axis.try_normalize().unwrap_or(DVec3::X) * rng.random_range(0.0..std::f64::consts::PI),
+        )
+    }
+
+    /// The caps' test rules out only edge pairs that the exact test finds not near, and most
+    /// of them: every pair of edges (54 by 54) of two coke-a hulls at 400 random orientations,
+    /// about 1.2 million pairs, spread over every angle between two arcs, those just beyond
+    /// [`TURN`] included. A cap test that ruled out a near pair would drop an edge pair from a
+    /// contact's candidates, and with it the axis the full search could find.
+    #[test]
+    fn the_caps_rule_out_only_arcs_that_are_not_near() {
+        let hull = crate::shape::convex::shipped_hull("coke-a");
+        let prep = Prepared::new(&hull);
+        let mut rng = rand_pcg::Pcg64::seed_from_u64(17);
+        let (mut w1, mut w2) = (World::default(), World::default());
+        let (mut total, mut near, mut ruled_out) = (0usize, 0usize, 0usize);
+        for _ in 0..400 {
+            let (r1, r2) = (random_rotation(&mut rng), random_rotation(&mut rng));
+            let h1 = Placed { hull: &hull, prep: &prep, pose: Pose::from_parts(DVec3::ZERO, r1) };
+            let h2 = Placed { hull: &hull, prep: &prep, pose: Pose::from_parts(DVec3::X, r2) };
+            w1.place(&h1);
+            w2.place(&h2);
+            w1.keep_edges(&h1, 1.0, DVec3::X, 0.0, false);
+            w2.keep_edges(&h2, -1.0, DVec3::X, 0.0, false);
+            let rel = r1.inverse() * r2;
+            for ea in &w1.edges {
+                for eb in &w2.edges {
+                    let apart = caps_apart(&prep.caps[ea.k], &-(rel * prep.caps[eb.k].centre), &prep.caps[eb.k]);
+                    let is_near = arcs_near(ea, eb);
+                    assert!(!(apart && is_near), "edges {} and {}: near, and ruled out by their caps", ea.k, eb.k);
+                    (total, near, ruled_out) = (total + 1, near + is_near as usize, ruled_out + apart as usize);
+                }
+            }
+        }
+        assert_eq!(total, 400 * hull.edges().len().pow(2));
+        assert!(near > total / 100, "{near} of {total} pairs near: too few to test the bound");
+        assert!(ruled_out > total / 2, "{ruled_out} of {total} pairs ruled out by their caps");
+        println!("{near} of {total} edge pairs near, {ruled_out} ruled out by their caps");
+    }
 }
