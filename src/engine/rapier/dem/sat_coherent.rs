@@ -398,18 +398,11 @@ fn gap_along((h1, h2): (&Placed, &Placed), (w1, w2): (&mut World, &mut World), h
 
 #[cfg(test)]
 mod tests {
+    use super::super::tests::random_rotation;
     use super::super::{Prepared, World};
     use super::*;
-    use rand::{Rng, SeedableRng};
-    use rapier3d_f64::parry::math::{Pose, Rotation};
-
-    /// A random rotation: about a random axis by up to π.
-    fn random_rotation(rng: &mut rand_pcg::Pcg64) -> Rotation {
-        let axis = DVec3::new(rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0));
-        Rotation::from_scaled_axis(
-            axis.try_normalize().unwrap_or(DVec3::X) * rng.random_range(0.0..std::f64::consts::PI),
-        )
-    }
+    use rand::SeedableRng;
+    use rapier3d_f64::parry::math::Pose;
 
     /// The caps' test rules out only edge pairs that the exact test finds not near, and most
     /// of them: every pair of edges (54 by 54) of two coke-a hulls at 400 random orientations,

@@ -20,6 +20,11 @@ fn random_unit(rng: &mut rand_pcg::Pcg64) -> DVec3 {
     }
 }
 
+/// A random rotation: about a random axis by up to π.
+pub(super) fn random_rotation(rng: &mut rand_pcg::Pcg64) -> Rotation {
+    Rotation::from_scaled_axis(random_unit(rng) * rng.random_range(0.0..PI))
+}
+
 /// The full search: every axis.
 fn full(h1: &Placed, h2: &Placed, out: &mut Vec<Point>) -> Option<Found> {
     full_along(h1, h2, out, &mut vec![])
@@ -42,8 +47,8 @@ fn touching_pair(
     rng: &mut rand_pcg::Pcg64,
     overlap: f64,
 ) -> (Pose, Pose) {
-    let p1 = Pose::from_parts(DVec3::ZERO, Rotation::from_scaled_axis(random_unit(rng) * rng.random_range(0.0..PI)));
-    let r2 = Rotation::from_scaled_axis(random_unit(rng) * rng.random_range(0.0..PI));
+    let p1 = Pose::from_parts(DVec3::ZERO, random_rotation(rng));
+    let r2 = random_rotation(rng);
     let dir = random_unit(rng);
     let mut out = vec![];
     let (q1, q2) = (Prepared::new(h1), Prepared::new(h2));
